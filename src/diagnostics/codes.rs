@@ -1,0 +1,84 @@
+//! The registry of diagnostic codes. Every code has a long explanation in
+//! `docs/codes/NAME.md`, compiled in, which `asmc explain` prints.
+
+use std::fmt;
+
+/// A stable diagnostic code, shown as `asm::NAME`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Code(pub &'static str);
+
+impl fmt::Display for Code {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "asm::{}", self.0)
+    }
+}
+
+macro_rules! codes {
+    ($($konst:ident = $name:literal;)*) => {
+        $(pub const $konst: Code = Code($name);)*
+
+        /// Every code with its explanation, in declaration order.
+        pub const ALL: &[(Code, &str)] = &[
+            $(($konst, include_str!(concat!("../../docs/codes/", $name, ".md"))),)*
+        ];
+    };
+}
+
+codes! {
+    // syntax
+    SYNTAX_ERROR = "syntax-error";
+    INVALID_ESCAPE = "invalid-escape";
+    NUMBER_OUT_OF_RANGE = "number-out-of-range";
+    NESTING_TOO_DEEP = "nesting-too-deep";
+    NOT_UTF8 = "not-utf8";
+    WRONG_FILE_KIND = "wrong-file-kind";
+    // imports
+    USE_MISSING = "use-missing";
+    USE_CYCLE = "use-cycle";
+    // names
+    DUPLICATE_NAME = "duplicate-name";
+    DUPLICATE_SETTING = "duplicate-setting";
+    UNKNOWN_PART = "unknown-part";
+    UNKNOWN_MOUNT = "unknown-mount";
+    UNKNOWN_STEP = "unknown-step";
+    UNKNOWN_RULE = "unknown-rule";
+    UNKNOWN_PARAM = "unknown-param";
+    UNKNOWN_NAME = "unknown-name";
+    UNKNOWN_UNIT = "unknown-unit";
+    UNKNOWN_CAMERA = "unknown-camera";
+    INDEX_OUT_OF_RANGE = "index-out-of-range";
+    // parts and geometry
+    MISSING_GEOMETRY = "missing-geometry";
+    DUPLICATE_GEOMETRY = "duplicate-geometry";
+    INVALID_SIZE = "invalid-size";
+    ZERO_FACING = "zero-facing";
+    MESH_MISSING = "mesh-missing";
+    MESH_UNREADABLE = "mesh-unreadable";
+    MESH_UNSUPPORTED = "mesh-unsupported";
+    // mounting and steps
+    UNKNOWN_KIND = "unknown-kind";
+    KINDS_DO_NOT_FIT = "kinds-do-not-fit";
+    MISSING_START = "missing-start";
+    AFTER_CYCLE = "after-cycle";
+    MOUNTED_TWICE = "mounted-twice";
+    NEVER_MOUNTED = "never-mounted";
+    OCCUPIED_TWICE = "occupied-twice";
+    TARGET_NOT_PLACED = "target-not-placed";
+    EMPTY_STEP = "empty-step";
+    // rules
+    WRONG_UNIT = "wrong-unit";
+    TYPE_MISMATCH = "type-mismatch";
+    UNKNOWN_FUNCTION = "unknown-function";
+    WRONG_ARITY = "wrong-arity";
+    UNKNOWN_PLACEHOLDER = "unknown-placeholder";
+    RULE_ACTION = "rule-action";
+    // render settings
+    BAD_SPLIT = "bad-split";
+    BAD_RENDER_SETTING = "bad-render-setting";
+}
+
+/// The code named `asm::NAME` or `NAME`, with its explanation.
+pub fn lookup(name: &str) -> Option<(Code, &'static str)> {
+    let bare = name.strip_prefix("asm::").unwrap_or(name);
+    ALL.iter().copied().find(|(code, _)| code.0 == bare)
+}

@@ -1,0 +1,11 @@
+//! The syntax stage: source text to a spanned AST (pest grammar in
+//! `grammar/asm.pest`).
+
+pub mod ast;
+mod convert;
+mod errors;
+pub mod parser;
+pub mod source;
+
+pub use convert::parse_file;
+pub use source::{FileId, SourceFile, Sources, Span};
