@@ -1,5 +1,10 @@
 //! asmc: a compiler and runtime for error-aware AR assembly instructions.
 //! See DESIGN.md for the pipeline; each module is one stage.
 
+pub mod atomic;
 pub mod diagnostics;
+pub mod fmt;
 pub mod syntax;
+pub mod geometry;
+pub mod model;
+pub mod resolve;

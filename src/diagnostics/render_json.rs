@@ -5,6 +5,11 @@ use crate::syntax::Sources;
 use serde::Serialize;
 
 #[derive(Serialize)]
+struct Document<'a> {
+    diagnostics: Vec<JsonDiagnostic<'a>>,
+}
+
+#[derive(Serialize)]
 struct JsonDiagnostic<'a> {
     code: String,
     severity: &'static str,
@@ -37,8 +42,7 @@ pub fn render_json(diagnostics: &[Diagnostic], sources: &Sources) -> String {
             }
         })
         .collect();
-    let doc = serde_json::json!({ "diagnostics": items });
-    let mut out = serde_json::to_string_pretty(&doc).unwrap_or_default();
+    let mut out = serde_json::to_string_pretty(&Document { diagnostics: items }).unwrap_or_default();
     out.push('\n');
     out
 }

@@ -1,0 +1,41 @@
+//! `asmc explain CODE`.
+
+use super::{EXIT_FAILED, EXIT_OK};
+use asmc::diagnostics::{codes, suggest};
+use clap::Args;
+
+#[derive(Args)]
+pub struct ExplainArgs {
+    /// A code like `asm::unknown-part` (the `asm::` may be left out);
+    /// `--list` shows them all
+    #[arg(required_unless_present = "list")]
+    code: Option<String>,
+    /// List every code
+    #[arg(long)]
+    list: bool,
+}
+
+pub fn run(args: ExplainArgs) -> u8 {
+    if args.list {
+        for (code, text) in codes::ALL {
+            let summary = text.lines().find(|l| !l.starts_with('#') && !l.trim().is_empty()).unwrap_or("");
+            println!("{:<28} {summary}", code.to_string());
+        }
+        return EXIT_OK;
+    }
+    let name = args.code.unwrap_or_default();
+    match codes::lookup(&name) {
+        Some((_, text)) => {
+            print!("{text}");
+            EXIT_OK
+        }
+        None => {
+            let bare = name.strip_prefix("asm::").unwrap_or(&name);
+            let hint = suggest(bare, codes::ALL.iter().map(|(c, _)| c.0))
+                .map(|h| format!(" ({h})"))
+                .unwrap_or_default();
+            eprintln!("error: there is no diagnostic code `{name}`{hint}; `asmc explain --list` shows them all");
+            EXIT_FAILED
+        }
+    }
+}

@@ -1,0 +1,46 @@
+//! Expanding the FILES arguments: plain paths, directories and globs.
+
+use std::path::PathBuf;
+
+/// Every file named by `args`, in order, each once. A directory stands for
+/// the `.asm` and `.rules` files below it. A pattern that matches nothing
+/// is an error: it is almost always a typo.
+pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, String> {
+    let mut out: Vec<PathBuf> = Vec::new();
+    for arg in args {
+        let path = PathBuf::from(arg);
+        let found: Vec<PathBuf> = if path.is_dir() {
+            let mut v = Vec::new();
+            for ext in ["asm", "rules"] {
+                let pattern = format!("{}/**/*.{ext}", glob::Pattern::escape(arg.trim_end_matches('/')));
+                v.extend(matches(&pattern)?);
+            }
+            v.sort();
+            v
+        } else if path.exists() || !has_glob(arg) {
+            vec![path]
+        } else {
+            matches(arg)?
+        };
+        if found.is_empty() {
+            return Err(format!("no .asm or .rules file matches `{arg}`"));
+        }
+        for f in found {
+            if !out.contains(&f) {
+                out.push(f);
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn has_glob(arg: &str) -> bool {
+    arg.contains(['*', '?', '['])
+}
+
+fn matches(pattern: &str) -> Result<Vec<PathBuf>, String> {
+    let paths = glob::glob(pattern).map_err(|e| format!("bad pattern `{pattern}`: {e}"))?;
+    let mut v: Vec<PathBuf> = paths.filter_map(Result::ok).filter(|p| p.is_file()).collect();
+    v.sort();
+    Ok(v)
+}

@@ -1,0 +1,59 @@
+//! The command line: argument parsing and the commands. Everything printed
+//! is printed here; the library stages only return values and diagnostics.
+
+mod check;
+mod explain;
+mod files;
+mod format;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Exit codes shared by every command.
+pub const EXIT_OK: u8 = 0;
+pub const EXIT_FAILED: u8 = 1;
+pub const EXIT_USAGE: u8 = 2;
+
+#[derive(Parser)]
+#[command(
+    name = "asmc",
+    version,
+    about = "Compiler and runtime for error-aware AR assembly instructions",
+    long_about = "asmc compiles assembly procedures written in .asm (parts, mounting points, \
+steps) and error rules written in .rules into the extended assembly graph of correct and \
+error states, render jobs, a dataset config and runtime tables.\n\n\
+Start with `asmc check examples/drawer/drawer.asm`; `asmc explain CODE` explains any \
+diagnostic code.",
+    after_help = "Exit status: 0 success, 1 errors found (or warnings under --deny warnings), 2 usage or I/O failure."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Parse, resolve and validate .asm and .rules files
+    Check(check::CheckArgs),
+    /// Format .asm and .rules files canonically (comments are kept)
+    Fmt(format::FmtArgs),
+    /// Print the long explanation of a diagnostic code
+    Explain(explain::ExplainArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { EXIT_USAGE } else { EXIT_OK };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    let code = match cli.command {
+        Command::Check(args) => check::run(args),
+        Command::Fmt(args) => format::run(args),
+        Command::Explain(args) => explain::run(args),
+    };
+    ExitCode::from(code)
+}

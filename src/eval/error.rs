@@ -1,0 +1,49 @@
+use std::path::PathBuf;
+
+/// Everything that can stop an evaluation. Errors about a file carry its
+/// path and the 1-based line number so that a user can go straight there.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error("{what} folder `{}` does not exist or is not a folder", path.display())]
+    MissingFolder { what: &'static str, path: PathBuf },
+
+    #[error("cannot read `{}`: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error("{}:{line}: {message}", path.display())]
+    Parse {
+        path: PathBuf,
+        line: usize,
+        message: String,
+    },
+
+    #[error(
+        "{}:{line}: class index {class} is out of range: the dataset has {num_classes} classes (0..={})",
+        path.display(),
+        num_classes.saturating_sub(1)
+    )]
+    ClassOutOfRange {
+        path: PathBuf,
+        line: usize,
+        class: usize,
+        num_classes: usize,
+    },
+
+    #[error(
+        "{}:{line}: {field} = {value} is outside 0..1 (YOLO boxes are normalised by the image size)",
+        path.display()
+    )]
+    OutOfUnitRange {
+        path: PathBuf,
+        line: usize,
+        field: &'static str,
+        value: f64,
+    },
+
+    #[error("no ground-truth boxes in the dataset: mAP is undefined")]
+    NoLabels,
+}

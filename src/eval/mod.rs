@@ -1,0 +1,54 @@
+//! `asmc eval`: mAP50 and mAP50-95 per class and overall, in the two
+//! conventions users compare detectors with: pycocotools (`coco`) and the
+//! YOLO validators' `ap_per_class` (`yolo`). Both reproduce their reference
+//! to 1e-6 on the committed fixtures (`tests/eval_reference.rs`).
+
+mod coco;
+mod dataset;
+mod error;
+mod numpy_ops;
+mod report;
+mod thresholds;
+mod yolo;
+mod yolo_files;
+
+use std::path::Path;
+
+pub use coco::{coco_map, MAX_DETS};
+pub use dataset::{Dataset, Image, Label, NormBox, Prediction};
+pub use error::EvalError;
+pub use report::{ClassAp, Convention, EvalReport};
+pub use yolo::yolo_map;
+pub use yolo_files::read_dataset;
+
+/// Evaluates the predictions in one folder against the labels in another
+/// (YOLO text files matched by stem). With `class_names`, a class index
+/// beyond the list is an error and the report carries the names.
+pub fn evaluate(
+    labels_dir: &Path,
+    predictions_dir: &Path,
+    convention: Convention,
+    class_names: Option<&[String]>,
+) -> Result<EvalReport, EvalError> {
+    let dataset = read_dataset(
+        labels_dir,
+        predictions_dir,
+        class_names.map(<[String]>::len),
+    )?;
+    let report = evaluate_dataset(&dataset, convention)?;
+    Ok(match class_names {
+        Some(names) => report.with_class_names(names),
+        None => report,
+    })
+}
+
+/// [`coco_map`] or [`yolo_map`], by convention.
+pub fn evaluate_dataset(
+    dataset: &Dataset,
+    convention: Convention,
+) -> Result<EvalReport, EvalError> {
+    match convention {
+        Convention::Coco => coco_map(dataset),
+        Convention::Yolo => yolo_map(dataset),
+    }
+}

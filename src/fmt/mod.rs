@@ -1,0 +1,173 @@
+//! `asmc fmt`: the canonical layout of `.asm` and `.rules` files.
+//!
+//! Formatting changes only whitespace and where comments sit; the tokens
+//! of the file stay exactly as written, and formatting a formatted file
+//! changes nothing.
+//!
+//! # The canonical style
+//!
+//! * Two spaces of indentation per block level, one item per line.
+//! * A block (`assembly`, `part`, `step`, `errors`, `render`, `rule`) is
+//!   written `HEADER {`, its items one level deeper, then `}` alone on a
+//!   line. An empty block without comments is `HEADER {}`.
+//! * A `step` that holds exactly one `mount` line, was written on one line
+//!   and has no comment inside stays on one line:
+//!   `step s "Title" after a { mount p.m on q.n }`. Every other step is
+//!   written as a block. (So the author chooses, and the choice survives
+//!   reformatting.)
+//! * Everything else is one line, however long: a `for ... in ... where
+//!   ...` clause that the author broke over several lines is joined.
+//!   `partition g { a, b }` and `camera { fx 1000 ... }` stay inline.
+//! * Blank lines: the file's `use` lines come first and are followed by one
+//!   blank line. Two items of one block are separated by one blank line
+//!   when either of them is printed on several lines (parts, rules, block
+//!   steps ...). Elsewhere a blank line is kept where the author left one
+//!   or more, and none is added. A block never starts or ends with a
+//!   blank line.
+//! * Spacing within a line: one space between tokens, except none before
+//!   `,` `.` `:` `)` `]`, none after `(` `[` `.`, none between a name and
+//!   its `(` or `[` (`box(300, 12, 100)`, `distance(a, b)`, `side[0].p1`),
+//!   and none between a number and its unit. So `mount l1: hole at (-144,
+//!   6, -25) facing +y`, `param radius = 20%`, `a == b`, `after a, b`.
+//! * Numbers, units and strings are printed exactly as written (`1.5e3mm`,
+//!   `-125`, `"a \"quoted\" {{word}}"`); only the space between a number
+//!   and its unit goes (`15 mm` becomes `15mm`).
+//! * Line ends are `\n`; the text ends with one, unless it is empty (a
+//!   file of only whitespace formats to nothing). A byte-order mark goes.
+//!
+//! # Comments
+//!
+//! No comment is ever dropped. A line comment is printed without its
+//! trailing whitespace; a block comment verbatim (CRLF made LF).
+//!
+//! * A `//` comment at the end of an item's last line stays there, after one
+//!   space: `type panel // interchangeable`. After a block's `{` it stays
+//!   on the header line; after its `}` on the `}` line.
+//! * A `//` comment on the next line that starts in the same column as such
+//!   a trailing comment continues it, and stays aligned under it.
+//! * Comments on lines of their own, and block comments `/* */` wherever
+//!   they are, go on their own lines before the item that follows them, or
+//!   at the end of the block (before `}`) when no item follows.
+//! * Comments between the tokens of one item (or of a block's header) go on
+//!   their own lines just before that item.
+//!
+//! # Safety
+//!
+//! Before returning, the output is parsed again and its tokens and comments
+//! are compared with the input's; on a mismatch (a formatter bug) the result
+//! is an error and the caller keeps the file as it was.
+
+mod layout;
+mod lex;
+mod spacing;
+
+use crate::syntax::parser::{AsmParser, Rule};
+use pest::iterators::Pair;
+use pest::Parser;
+
+/// Deeper bracket nesting than this is refused before pest sees it, since
+/// pest recurses once per level (the same limit as the checker's).
+pub const MAX_NESTING: usize = 64;
+
+#[derive(Debug, thiserror::Error)]
+pub enum FormatError {
+    /// The input does not parse.
+    #[error("{0}")]
+    Syntax(Box<pest::error::Error<Rule>>),
+    /// The input nests brackets deeper than [`MAX_NESTING`].
+    #[error("brackets nest deeper than {MAX_NESTING} levels at byte {offset}")]
+    TooDeep { offset: usize },
+    /// The formatted text would not mean what the input meant: a bug in the
+    /// formatter. The input should be left untouched.
+    #[error("internal formatter error, file left unformatted: {0}")]
+    Internal(String),
+}
+
+/// The canonical form of a `.asm` or `.rules` file.
+pub fn format_source(text: &str) -> Result<String, FormatError> {
+    let root = parse(text)?;
+    let lexed = lex::lex(text, root.clone());
+    let formatted = layout::Layout::new(text, &lexed).file(root);
+    verify(text, &lexed, &formatted)?;
+    Ok(formatted)
+}
+
+fn parse(text: &str) -> Result<Pair<'_, Rule>, FormatError> {
+    check_nesting(text)?;
+    let mut pairs =
+        AsmParser::parse(Rule::file, text).map_err(|e| FormatError::Syntax(Box::new(e)))?;
+    pairs
+        .next()
+        .ok_or_else(|| FormatError::Internal("the parser returned no `file`".into()))
+}
+
+/// Refuses bracket nesting deeper than [`MAX_NESTING`], skipping strings
+/// and comments, whose brackets do not nest.
+fn check_nesting(text: &str) -> Result<(), FormatError> {
+    let bytes = text.as_bytes();
+    let mut depth = 0usize;
+    let mut i = 0;
+    while i < bytes.len() {
+        match bytes[i] {
+            b'"' => {
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' && bytes[i] != b'\n' {
+                    i += if bytes[i] == b'\\' { 2 } else { 1 };
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'/') => {
+                while i < bytes.len() && bytes[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            b'/' if bytes.get(i + 1) == Some(&b'*') => {
+                i += 2;
+                while i + 1 < bytes.len() && !(bytes[i] == b'*' && bytes[i + 1] == b'/') {
+                    i += 1;
+                }
+                i += 1;
+            }
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Err(FormatError::TooDeep { offset: i });
+                }
+            }
+            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        i += 1;
+    }
+    Ok(())
+}
+
+/// Checks that `formatted` has the tokens and comments of `text`.
+fn verify(text: &str, lexed: &lex::Lexed, formatted: &str) -> Result<(), FormatError> {
+    let root = parse(formatted)
+        .map_err(|e| FormatError::Internal(format!("the formatted text does not parse: {e}")))?;
+    let again = lex::lex(formatted, root);
+    let (before, after) = (lexed.token_texts(text), again.token_texts(formatted));
+    if before != after {
+        let at = before
+            .iter()
+            .zip(&after)
+            .position(|(a, b)| a != b)
+            .unwrap_or(before.len().min(after.len()));
+        return Err(FormatError::Internal(format!(
+            "token {at} changed from {:?} to {:?}",
+            before.get(at),
+            after.get(at)
+        )));
+    }
+    let comments = |src: &str, l: &lex::Lexed| {
+        let mut all: Vec<String> = l.comments.iter().map(|c| c.text(src)).collect();
+        all.sort();
+        all
+    };
+    if comments(text, lexed) != comments(formatted, &again) {
+        return Err(FormatError::Internal(
+            "a comment was lost or changed".into(),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,41 @@
+//! Lays a run of tokens out on one line with the canonical spacing: one
+//! space between tokens, except where the style glues them together.
+
+use super::lex::{Tok, TokKind};
+use crate::syntax::parser::Rule;
+
+/// A token that names what follows in parentheses or brackets: a call
+/// `distance(a, b)`, a shape `box(1, 2, 3)`, an instance `side[0]`.
+fn is_name(kind: TokKind) -> bool {
+    matches!(
+        kind,
+        TokKind::Atom(Rule::ident | Rule::kw_box | Rule::kw_cylinder | Rule::kw_sphere)
+    )
+}
+
+fn space_between(prev: TokKind, next: TokKind) -> bool {
+    use TokKind::{Atom, Punct};
+    match (prev, next) {
+        (_, Punct(',' | ')' | ']' | '.' | ':')) => false,
+        (Punct('(' | '[' | '.'), _) => false,
+        (Punct('{'), Punct('}')) => false,
+        (p, Punct('(' | '[')) => !is_name(p),
+        // A quantity's unit follows its number directly: `20%`, `15mm`.
+        (_, Atom(Rule::unit)) => false,
+        _ => true,
+    }
+}
+
+/// The tokens written out with canonical spacing.
+pub fn join(src: &str, toks: &[Tok]) -> String {
+    let mut line = String::new();
+    let mut prev: Option<TokKind> = None;
+    for tok in toks {
+        if prev.is_some_and(|p| space_between(p, tok.kind)) {
+            line.push(' ');
+        }
+        line.push_str(&src[tok.start..tok.end]);
+        prev = Some(tok.kind);
+    }
+    line
+}

@@ -1,0 +1,65 @@
+use std::path::PathBuf;
+
+/// Everything that can be wrong with a mesh, read from a file or built in
+/// memory. Messages name the file (or `mesh` for an in-memory one) and say
+/// what to fix.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    #[error("mesh file `{}` does not exist", path.display())]
+    NotFound { path: PathBuf },
+
+    #[error("cannot read mesh file `{}`: {source}", path.display())]
+    Unreadable {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error(
+        "mesh file `{}` has unsupported format `{ext}`; supported formats are .stl, .obj and .ply",
+        path.display()
+    )]
+    UnsupportedFormat { path: PathBuf, ext: String },
+
+    #[error("cannot parse {format} file `{}`: {message}", path.display())]
+    Parse {
+        path: PathBuf,
+        format: &'static str,
+        message: String,
+    },
+
+    #[error("{name} has no triangles")]
+    Empty { name: String },
+
+    #[error("{name} has zero surface area (every triangle is degenerate)")]
+    ZeroArea { name: String },
+
+    #[error("{name}: vertex {index} has a non-finite coordinate")]
+    NonFinite { name: String, index: usize },
+
+    #[error(
+        "{name}: triangle {triangle} refers to vertex {vertex}, but there are only {count} vertices"
+    )]
+    IndexOutOfRange {
+        name: String,
+        triangle: usize,
+        vertex: i64,
+        count: usize,
+    },
+
+    #[error("{name}: {count} vertices is more than a mesh may have (at most {max})")]
+    TooManyVertices {
+        name: String,
+        count: usize,
+        max: usize,
+    },
+
+    #[error("invalid {shape}: {message}")]
+    InvalidPrimitive {
+        shape: &'static str,
+        message: String,
+    },
+
+    #[error("invalid mesh scale {scale}: it must be finite and greater than zero")]
+    InvalidScale { scale: f64 },
+}

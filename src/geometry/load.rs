@@ -1,0 +1,429 @@
+//! Reading part meshes from STL (ascii and binary), OBJ and PLY (ascii and
+//! binary) files. Garbage input gives a [`MeshError`], never a panic.
+
+use std::io::{BufReader, Cursor};
+use std::path::Path;
+
+use nalgebra::Point3;
+use ply_rs::parser::Parser;
+use ply_rs::ply::{DefaultElement, Property};
+
+pub use super::error::MeshError;
+use super::mesh::TriMesh;
+
+/// The extensions [`load_mesh`] reads, lower case.
+pub const SUPPORTED_EXTENSIONS: [&str; 3] = ["stl", "obj", "ply"];
+
+/// Reads the mesh at `path` and multiplies every coordinate by `scale`
+/// (e.g. 0.001 for a file in millimetres), then validates it. Polygons are
+/// split into triangle fans. The format is chosen by the extension, in any
+/// case.
+pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(MeshError::InvalidScale { scale });
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .unwrap_or_default();
+    if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
+        return Err(MeshError::UnsupportedFormat {
+            path: path.to_path_buf(),
+            ext: if ext.is_empty() { "(none)".into() } else { ext },
+        });
+    }
+    if !path.exists() {
+        return Err(MeshError::NotFound {
+            path: path.to_path_buf(),
+        });
+    }
+    let bytes = std::fs::read(path).map_err(|source| MeshError::Unreadable {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let parse_error = |format: &'static str| {
+        move |message: String| MeshError::Parse {
+            path: path.to_path_buf(),
+            format,
+            message,
+        }
+    };
+    let (vertices, polygons) = match ext.as_str() {
+        "stl" => parse_stl(&bytes).map_err(parse_error("STL"))?,
+        "obj" => parse_obj(&bytes).map_err(parse_error("OBJ"))?,
+        _ => parse_ply(&bytes).map_err(parse_error("PLY"))?,
+    };
+    let name = format!("mesh file `{}`", path.display());
+    build(vertices, polygons, scale, &name)
+}
+
+/// Vertex positions as read, and faces as lists of (possibly bad) indices.
+type Raw = (Vec<[f64; 3]>, Vec<Vec<i64>>);
+
+/// Scales, triangulates (fans) and validates what a parser produced.
+fn build(
+    raw: Vec<[f64; 3]>,
+    polygons: Vec<Vec<i64>>,
+    scale: f64,
+    name: &str,
+) -> Result<TriMesh, MeshError> {
+    let count = raw.len();
+    if count > super::mesh::MAX_VERTICES {
+        return Err(MeshError::TooManyVertices {
+            name: name.into(),
+            count,
+            max: super::mesh::MAX_VERTICES,
+        });
+    }
+    let vertices: Vec<Point3<f64>> = raw
+        .iter()
+        .map(|v| Point3::new(v[0] * scale, v[1] * scale, v[2] * scale))
+        .collect();
+    let mut triangles = Vec::new();
+    for polygon in &polygons {
+        let tri = triangles.len();
+        let mut idx = Vec::with_capacity(polygon.len());
+        for &i in polygon {
+            if i < 0 || i as u64 >= count as u64 {
+                return Err(MeshError::IndexOutOfRange {
+                    name: name.into(),
+                    triangle: tri,
+                    vertex: i,
+                    count,
+                });
+            }
+            idx.push(i as u32);
+        }
+        for k in 1..idx.len().saturating_sub(1) {
+            triangles.push([idx[0], idx[k], idx[k + 1]]);
+        }
+    }
+    let mesh = TriMesh {
+        vertices,
+        triangles,
+    };
+    mesh.validate_named(name)?;
+    Ok(mesh)
+}
+
+fn parse_stl(bytes: &[u8]) -> Result<Raw, String> {
+    let mut data = bytes.to_vec();
+    // Many binary STL files start their 80-byte header with "solid", which
+    // stl_io takes for ascii. A size that matches the binary layout exactly
+    // settles it: blank the header (binary readers ignore it).
+    if data.len() >= 84 {
+        let n = u32::from_le_bytes([data[80], data[81], data[82], data[83]]) as u64;
+        if 84 + 50 * n == data.len() as u64 {
+            data[..80].fill(0);
+        }
+    }
+    let mesh = stl_io::read_stl(&mut Cursor::new(data)).map_err(|e| e.to_string())?;
+    let vertices = mesh
+        .vertices
+        .iter()
+        .map(|v| [f64::from(v[0]), f64::from(v[1]), f64::from(v[2])])
+        .collect();
+    let faces = mesh
+        .faces
+        .iter()
+        .map(|f| f.vertices.iter().map(|&i| i as i64).collect())
+        .collect();
+    Ok((vertices, faces))
+}
+
+fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
+    // Materials do not matter for geometry; an `mtllib` line must not make
+    // loading fail, so every material file "loads" as empty.
+    let (models, _materials) = tobj::load_obj_buf(&mut BufReader::new(bytes), &options, |_| {
+        Ok((Vec::new(), Default::default()))
+    })
+    .map_err(|e| e.to_string())?;
+    let mut vertices = Vec::new();
+    let mut faces = Vec::new();
+    for model in &models {
+        let offset = vertices.len() as i64;
+        let m = &model.mesh;
+        if m.positions.len() % 3 != 0 {
+            return Err(format!(
+                "object `{}` has a truncated vertex list",
+                model.name
+            ));
+        }
+        vertices.extend(
+            m.positions
+                .chunks_exact(3)
+                .map(|p| [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]),
+        );
+        if m.indices.len() % 3 != 0 {
+            return Err(format!("object `{}` has a truncated face list", model.name));
+        }
+        faces.extend(
+            m.indices
+                .chunks_exact(3)
+                .map(|t| t.iter().map(|&i| offset + i64::from(i)).collect()),
+        );
+    }
+    Ok((vertices, faces))
+}
+
+fn parse_ply(bytes: &[u8]) -> Result<Raw, String> {
+    let parser = Parser::<DefaultElement>::new();
+    let ply = parser
+        .read_ply(&mut BufReader::new(bytes))
+        .map_err(|e| e.to_string())?;
+    let vertex_elements = ply
+        .payload
+        .get("vertex")
+        .ok_or("the file has no `vertex` element")?;
+    let mut vertices = Vec::with_capacity(vertex_elements.len());
+    for (i, v) in vertex_elements.iter().enumerate() {
+        let coord = |name: &str| {
+            v.get(name)
+                .and_then(scalar)
+                .ok_or_else(|| format!("vertex {i} has no numeric `{name}` property"))
+        };
+        vertices.push([coord("x")?, coord("y")?, coord("z")?]);
+    }
+    let face_elements = ply
+        .payload
+        .get("face")
+        .ok_or("the file has no `face` element")?;
+    let mut faces = Vec::with_capacity(face_elements.len());
+    for (i, f) in face_elements.iter().enumerate() {
+        let list = f
+            .get("vertex_indices")
+            .or_else(|| f.get("vertex_index"))
+            .ok_or_else(|| format!("face {i} has no `vertex_indices` or `vertex_index` list"))?;
+        let indices = index_list(list)
+            .ok_or_else(|| format!("face {i}: `vertex_indices` is not a list of integers"))?;
+        if indices.len() < 3 {
+            return Err(format!(
+                "face {i} has {} vertices; a face needs at least 3",
+                indices.len()
+            ));
+        }
+        faces.push(indices);
+    }
+    Ok((vertices, faces))
+}
+
+fn scalar(p: &Property) -> Option<f64> {
+    Some(match *p {
+        Property::Char(v) => f64::from(v),
+        Property::UChar(v) => f64::from(v),
+        Property::Short(v) => f64::from(v),
+        Property::UShort(v) => f64::from(v),
+        Property::Int(v) => f64::from(v),
+        Property::UInt(v) => f64::from(v),
+        Property::Float(v) => f64::from(v),
+        Property::Double(v) => v,
+        _ => return None,
+    })
+}
+
+fn index_list(p: &Property) -> Option<Vec<i64>> {
+    Some(match p {
+        Property::ListChar(v) => v.iter().map(|&i| i64::from(i)).collect(),
+        Property::ListUChar(v) => v.iter().map(|&i| i64::from(i)).collect(),
+        Property::ListShort(v) => v.iter().map(|&i| i64::from(i)).collect(),
+        Property::ListUShort(v) => v.iter().map(|&i| i64::from(i)).collect(),
+        Property::ListInt(v) => v.iter().map(|&i| i64::from(i)).collect(),
+        Property::ListUInt(v) => v.iter().map(|&i| i64::from(i)).collect(),
+        _ => return None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::primitives::box_mesh;
+    use crate::geometry::write::write_binary_stl;
+    use std::io::Write;
+
+    fn write(dir: &tempfile::TempDir, name: &str, data: &[u8]) -> std::path::PathBuf {
+        let p = dir.path().join(name);
+        std::fs::File::create(&p).unwrap().write_all(data).unwrap();
+        p
+    }
+
+    const ASCII_STL: &str = "solid t
+facet normal 0 0 1
+ outer loop
+  vertex 0 0 0
+  vertex 10 0 0
+  vertex 0 10 0
+ endloop
+endfacet
+facet normal 0 0 1
+ outer loop
+  vertex 10 0 0
+  vertex 10 10 0
+  vertex 0 10 0
+ endloop
+endfacet
+endsolid t
+";
+
+    #[test]
+    fn ascii_stl_with_scale() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(&d, "a.STL", ASCII_STL.as_bytes());
+        let m = load_mesh(&p, 0.001).unwrap();
+        assert_eq!(m.triangles.len(), 2);
+        assert_eq!(m.vertices.len(), 4);
+        assert!((m.area() - 1e-4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn binary_stl_round_trip_even_with_solid_header() {
+        let d = tempfile::tempdir().unwrap();
+        let b = box_mesh(0.25, 0.5, 1.0).unwrap();
+        let mut bytes = Vec::new();
+        write_binary_stl(&b, &mut bytes).unwrap();
+        let p = write(&d, "b.stl", &bytes);
+        let m = load_mesh(&p, 1.0).unwrap();
+        assert_eq!(m.triangles.len(), 12);
+        assert_eq!(m.vertices.len(), 8);
+        assert!((m.area() - b.area()).abs() < 1e-6);
+        bytes[..6].copy_from_slice(b"solid ");
+        let p = write(&d, "c.stl", &bytes);
+        assert_eq!(load_mesh(&p, 1.0).unwrap().triangles.len(), 12);
+    }
+
+    #[test]
+    fn obj_with_quads_materials_and_negative_indices() {
+        let d = tempfile::tempdir().unwrap();
+        let obj = "mtllib nothing.mtl\no quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nusemtl red\nf 1 2 3 4\no tri\nv 0 0 1\nv 1 0 1\nv 0 1 1\nf -3 -2 -1\n";
+        let p = write(&d, "q.obj", obj.as_bytes());
+        let m = load_mesh(&p, 2.0).unwrap();
+        assert_eq!(m.triangles.len(), 3);
+        assert!((m.area() - (4.0 + 2.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn obj_index_out_of_range_is_an_error() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(&d, "bad.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n");
+        assert!(load_mesh(&p, 1.0).is_err());
+    }
+
+    #[test]
+    fn ascii_ply_with_polygon_and_either_index_name() {
+        let d = tempfile::tempdir().unwrap();
+        for prop in ["vertex_indices", "vertex_index"] {
+            let ply = format!(
+                "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int {prop}\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n"
+            );
+            let p = write(&d, "q.ply", ply.as_bytes());
+            let m = load_mesh(&p, 1.0).unwrap();
+            assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+        }
+    }
+
+    #[test]
+    fn binary_ply() {
+        let d = tempfile::tempdir().unwrap();
+        let mut data = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty double x\nproperty double y\nproperty double z\nelement face 1\nproperty list uchar uint vertex_indices\nend_header\n".to_vec();
+        for v in [[0.0f64, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0]] {
+            for c in v {
+                data.extend(c.to_le_bytes());
+            }
+        }
+        data.push(3);
+        for i in [0u32, 1, 2] {
+            data.extend(i.to_le_bytes());
+        }
+        let p = write(&d, "b.ply", &data);
+        let m = load_mesh(&p, 1.0).unwrap();
+        assert_eq!(m.triangles, vec![[0, 1, 2]]);
+        assert!((m.area() - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn ply_index_out_of_range_and_missing_faces() {
+        let d = tempfile::tempdir().unwrap();
+        let head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n";
+        let bad = format!("{head}element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n");
+        let e = load_mesh(&write(&d, "a.ply", bad.as_bytes()), 1.0).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                MeshError::IndexOutOfRange {
+                    vertex: 5,
+                    count: 3,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        let none = format!("{head}end_header\n0 0 0\n1 0 0\n0 1 0\n");
+        let e = load_mesh(&write(&d, "b.ply", none.as_bytes()), 1.0).unwrap_err();
+        assert!(e.to_string().contains("no `face` element"), "{e}");
+    }
+
+    #[test]
+    fn errors_are_specific() {
+        let d = tempfile::tempdir().unwrap();
+        let e = load_mesh(&d.path().join("missing.stl"), 1.0).unwrap_err();
+        assert!(matches!(e, MeshError::NotFound { .. }));
+        assert!(e.to_string().contains("does not exist"));
+        let e = load_mesh(&write(&d, "x.gltf", b"{}"), 1.0).unwrap_err();
+        assert!(e.to_string().contains(".stl, .obj and .ply"), "{e}");
+        let dir = d.path().join("dir.stl");
+        std::fs::create_dir(&dir).unwrap();
+        assert!(matches!(
+            load_mesh(&dir, 1.0),
+            Err(MeshError::Unreadable { .. })
+        ));
+        let e = load_mesh(&write(&d, "e.obj", b"# nothing\nv 0 0 0\n"), 1.0).unwrap_err();
+        assert!(matches!(e, MeshError::Empty { .. }), "{e}");
+        let e = load_mesh(
+            &write(&d, "n.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+            f64::NAN,
+        )
+        .unwrap_err();
+        assert!(matches!(e, MeshError::InvalidScale { .. }));
+        let e = load_mesh(
+            &write(&d, "i.obj", b"v 0 0 inf\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"),
+            1.0,
+        );
+        assert!(e.is_err());
+        let e = load_mesh(&write(&d, "g.stl", b"solid x\nfacet banana\n"), 1.0).unwrap_err();
+        assert!(matches!(e, MeshError::Parse { format: "STL", .. }), "{e}");
+    }
+
+    /// Deterministic random bytes (and random bytes after a valid header)
+    /// must never panic.
+    #[test]
+    fn garbage_never_panics() {
+        let d = tempfile::tempdir().unwrap();
+        let mut rng = crate::geometry::sampling::SplitMix64::new(99);
+        let prefixes: [&[u8]; 6] = [
+            b"",
+            b"solid x\n",
+            b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n",
+            b"ply\nformat binary_little_endian 1.0\nelement vertex 300000000\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uint int vertex_indices\nend_header\n",
+            b"v 1 2 3\nf ",
+            b"\x00\x00\x00",
+        ];
+        for round in 0..300 {
+            let len = (rng.next_u64() % 400) as usize;
+            let mut data = prefixes[round % prefixes.len()].to_vec();
+            data.extend((0..len).map(|_| rng.next_u64() as u8));
+            // Binary STL with a face count that does not match the length.
+            if round % 7 == 0 && data.len() >= 84 {
+                data[80..84].copy_from_slice(&u32::MAX.to_le_bytes());
+            }
+            for ext in SUPPORTED_EXTENSIONS {
+                let p = write(&d, &format!("g.{ext}"), &data);
+                let _ = load_mesh(&p, 1.0);
+            }
+        }
+    }
+}

@@ -1,0 +1,23 @@
+//! Geometry of parts and assemblies: meshes and their loading, primitive
+//! shapes, mount frames and mating, bounding boxes, surface sampling, a point
+//! index, and the shape comparisons the error rules need (similarity,
+//! mirror symmetry, collision, visual distinguishability).
+//!
+//! Everything is in metres, `f64`, with nalgebra 0.34 types. This module
+//! knows nothing about the `.asm` language: callers pass meshes and poses.
+
+pub mod error;
+pub mod frames;
+pub mod load;
+pub mod mesh;
+pub mod primitives;
+pub mod sampling;
+pub mod write;
+
+pub use error::MeshError;
+pub use frames::{mate, mount_frame};
+pub use load::load_mesh;
+pub use mesh::{Aabb, TriMesh};
+pub use primitives::{box_mesh, cylinder_mesh, sphere_mesh};
+pub use sampling::sample_surface;
+pub use write::write_binary_stl;

@@ -1,0 +1,176 @@
+//! Reading source files and following `use` lines to rule packs.
+
+use crate::diagnostics::{codes, Diagnostic, Diagnostics};
+use crate::syntax::ast::{self, Body, UseTarget};
+use crate::syntax::{parse_file, FileId, Sources, Span};
+use std::path::{Path, PathBuf};
+
+/// The standard pack, compiled in so that `use std` works wherever the
+/// binary is.
+const STD_RULES: &str = include_str!("../../rules/std.rules");
+const STD_NAME: &str = "<std>/std.rules";
+
+/// A parsed rule pack, named after its file stem (`std` for the shipped
+/// one).
+#[derive(Debug, Clone)]
+pub struct Pack {
+    pub name: String,
+    pub file: FileId,
+    pub rules: Vec<ast::Rule>,
+    /// The `use` line that first imported it.
+    pub used_at: Span,
+}
+
+/// Reads a file into `sources`. Text that is not UTF-8 is kept (lossily)
+/// so the diagnostic can point at the first bad byte.
+pub fn read_source(
+    sources: &mut Sources,
+    path: &Path,
+    name: String,
+    diags: &mut Diagnostics,
+) -> std::io::Result<FileId> {
+    let bytes = std::fs::read(path)?;
+    Ok(add_source(sources, path, name, bytes, diags))
+}
+
+fn add_source(
+    sources: &mut Sources,
+    path: &Path,
+    name: String,
+    bytes: Vec<u8>,
+    diags: &mut Diagnostics,
+) -> FileId {
+    match String::from_utf8(bytes) {
+        Ok(text) => sources.add(name, path, text),
+        Err(e) => {
+            let bad = e.utf8_error().valid_up_to();
+            let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
+            let id = sources.add(name, path, text);
+            diags.push(
+                Diagnostic::error(codes::NOT_UTF8, Span::new(id, bad, bad + 1), "this file is not UTF-8 text")
+                    .label("invalid byte here")
+                    .help("save the file as UTF-8; binary files cannot be checked"),
+            );
+            id
+        }
+    }
+}
+
+/// Parses a file already in `sources`; a syntax error becomes a diagnostic.
+pub fn parse(sources: &Sources, id: FileId, diags: &mut Diagnostics) -> Option<ast::File> {
+    match parse_file(id, &sources.get(id).text) {
+        Ok((file, value_errors)) => {
+            diags.extend(value_errors);
+            Some(file)
+        }
+        Err(d) => {
+            diags.push(d);
+            None
+        }
+    }
+}
+
+/// Follows `use` lines depth-first. Packs come out in import order, each
+/// once; a cycle or a missing file is a diagnostic at the `use` line.
+pub struct Importer<'a> {
+    pub sources: &'a mut Sources,
+    pub diags: &'a mut Diagnostics,
+    pub packs: Vec<Pack>,
+    stack: Vec<PathBuf>,
+}
+
+impl<'a> Importer<'a> {
+    pub fn new(sources: &'a mut Sources, diags: &'a mut Diagnostics, root: &Path) -> Self {
+        Importer {
+            sources,
+            diags,
+            packs: Vec::new(),
+            stack: vec![identity(root)],
+        }
+    }
+
+    pub fn import_all(&mut self, uses: &[ast::Use], from: &Path) {
+        for u in uses {
+            self.import(u, from);
+        }
+    }
+
+    fn import(&mut self, u: &ast::Use, from: &Path) {
+        let (path, display) = match &u.target.node {
+            UseTarget::Std => (PathBuf::from(STD_NAME), STD_NAME.to_string()),
+            UseTarget::Path(p) => {
+                let dir = from.parent().unwrap_or(Path::new(""));
+                let joined = dir.join(p);
+                (joined.clone(), joined.display().to_string())
+            }
+        };
+        let key = identity(&path);
+        if let Some(pos) = self.stack.iter().position(|p| *p == key) {
+            let chain: Vec<String> = self.stack[pos..]
+                .iter()
+                .chain(std::iter::once(&key))
+                .map(|p| p.display().to_string())
+                .collect();
+            self.diags.push(
+                Diagnostic::error(codes::USE_CYCLE, u.target.span, "rule packs import each other in a cycle")
+                    .label("this import closes the cycle")
+                    .help(format!("the chain is {}; remove one of these `use` lines", chain.join(" -> "))),
+            );
+            return;
+        }
+        if self.packs.iter().any(|p| identity(&self.sources.get(p.file).path) == key) {
+            return;
+        }
+        let id = if matches!(u.target.node, UseTarget::Std) {
+            match self.sources.find(&path) {
+                Some(id) => id,
+                None => add_source(self.sources, &path, display, STD_RULES.as_bytes().to_vec(), self.diags),
+            }
+        } else {
+            match read_source(self.sources, &path, display.clone(), self.diags) {
+                Ok(id) => id,
+                Err(e) => {
+                    self.diags.push(
+                        Diagnostic::error(codes::USE_MISSING, u.target.span, format!("cannot read rule pack `{display}`: {e}"))
+                            .label("imported here")
+                            .help("paths in `use` are relative to the importing file; `use std` imports the standard pack"),
+                    );
+                    return;
+                }
+            }
+        };
+        let Some(file) = parse(self.sources, id, self.diags) else {
+            return;
+        };
+        let rules = match file.body {
+            Body::Rules(rules) => rules,
+            Body::Assembly(a) => {
+                self.diags.push(
+                    Diagnostic::error(codes::WRONG_FILE_KIND, u.target.span, "`use` imports rule packs, but this file holds an assembly")
+                        .label("not a rule pack")
+                        .with_secondary(a.name.span, "the assembly is here")
+                        .help("move the rules into a `.rules` file and import that"),
+                );
+                return;
+            }
+        };
+        self.stack.push(key);
+        self.import_all(&file.uses, &path);
+        self.stack.pop();
+        let name = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        self.packs.push(Pack {
+            name,
+            file: id,
+            rules,
+            used_at: u.target.span,
+        });
+    }
+}
+
+/// One path per file, however it was spelled.
+fn identity(path: &Path) -> PathBuf {
+    std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
+}

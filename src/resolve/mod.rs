@@ -1,0 +1,89 @@
+//! The resolve stage: AST → `Model`. Follows `use` imports, binds every
+//! name, normalises units, opens meshes, and reports every semantic error
+//! it finds in one run.
+
+mod assembly;
+mod exprs;
+mod imports;
+mod meshes;
+mod parts;
+mod render;
+mod rules;
+mod steps;
+mod units;
+
+use crate::diagnostics::{codes, Diagnostic, Diagnostics};
+use crate::model::{Model, RuleDef};
+use crate::syntax::ast::Body;
+use crate::syntax::{Sources, Span};
+use std::path::Path;
+
+/// What a checked file turned out to be.
+#[derive(Debug)]
+pub enum Checked {
+    Assembly(Box<Model>),
+    /// A rule pack on its own, with its rules' defaults.
+    Pack { name: String, rules: Vec<RuleDef> },
+}
+
+/// Reads, parses and resolves the file at `path` and everything it
+/// imports. I/O failure on the file itself is the only `Err`; everything
+/// else is a diagnostic. `None` when errors prevent a model.
+pub fn load(path: &Path, sources: &mut Sources, diags: &mut Diagnostics) -> std::io::Result<Option<Checked>> {
+    let id = imports::read_source(sources, path, path.display().to_string(), diags)?;
+    if diags.has_errors() {
+        return Ok(None);
+    }
+    Ok(resolve_file(id, path, sources, diags))
+}
+
+fn resolve_file(
+    id: crate::syntax::FileId,
+    path: &Path,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> Option<Checked> {
+    let file = imports::parse(sources, id, diags)?;
+    let is_pack = path.extension().is_some_and(|e| e == "rules");
+    match (&file.body, is_pack) {
+        (Body::Assembly(a), false) => {
+            assembly::resolve_assembly(&file, a, path, sources, diags).map(|m| Checked::Assembly(Box::new(m)))
+        }
+        (Body::Rules(rules), true) => {
+            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let errors_before = diags.count(crate::diagnostics::Severity::Error);
+            let pack = imports::Pack {
+                name: name.clone(),
+                file: id,
+                rules: rules.clone(),
+                used_at: file.span,
+            };
+            let mut importer = imports::Importer::new(sources, diags, path);
+            importer.import_all(&file.uses, path);
+            let resolved = rules::resolve_pack(&pack, sources, diags);
+            let clean = diags.count(crate::diagnostics::Severity::Error) == errors_before;
+            clean.then_some(Checked::Pack {
+                name,
+                rules: resolved.rules,
+            })
+        }
+        (Body::Assembly(a), true) => {
+            diags.push(
+                Diagnostic::error(codes::WRONG_FILE_KIND, a.name.span, "a `.rules` file holds rules, not an assembly")
+                    .label("assembly in a rule pack")
+                    .help("rename the file to `.asm`"),
+            );
+            None
+        }
+        (Body::Rules(rules), false) => {
+            let span = rules.first().map(|r| r.name.span).unwrap_or(Span::new(id, 0, 0));
+            let what = if rules.is_empty() { "nothing" } else { "rules but no assembly" };
+            diags.push(
+                Diagnostic::error(codes::WRONG_FILE_KIND, span, format!("this `.asm` file holds {what}"))
+                    .label("expected `assembly NAME { … }`")
+                    .help("an `.asm` file holds one assembly; put rules in a `.rules` file"),
+            );
+            None
+        }
+    }
+}

@@ -1,0 +1,225 @@
+//! Parts, their geometry and mounts, and the expansion into instances.
+
+use super::rules::duplicate;
+use super::units;
+use crate::diagnostics::{codes, Diagnostic, Diagnostics};
+use crate::model::{Geometry, Instance, MountDef, PartDef};
+use crate::syntax::ast::{self, Facing, PartItem, Shape};
+use crate::syntax::Span;
+use nalgebra::{Point3, Vector3};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// More instances than this in one part is a typo, not an assembly.
+const MAX_COUNT: u64 = 10_000;
+
+pub struct Parts {
+    pub parts: Vec<PartDef>,
+    pub instances: Vec<Instance>,
+}
+
+pub fn resolve_parts(
+    items: &[&ast::Part],
+    scale: f64,
+    dir: &Path,
+    diags: &mut Diagnostics,
+) -> Parts {
+    let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
+    let mut parts = Vec::new();
+    let mut instances = Vec::new();
+    for part in items {
+        if let Some(first) = seen.get(part.name.node.as_str()) {
+            diags.push(duplicate("part", &part.name, *first));
+            continue;
+        }
+        seen.insert(&part.name.node, part.name.span);
+        let Some(def) = resolve_part(part, scale, dir, diags) else {
+            continue;
+        };
+        let index = parts.len();
+        match part.count {
+            None => instances.push(Instance {
+                name: def.name.clone(),
+                part: index,
+            }),
+            Some(_) => instances.extend((0..def.count).map(|i| Instance {
+                name: format!("{}[{i}]", def.name),
+                part: index,
+            })),
+        }
+        parts.push(def);
+    }
+    Parts { parts, instances }
+}
+
+fn resolve_part(part: &ast::Part, scale: f64, dir: &Path, diags: &mut Diagnostics) -> Option<PartDef> {
+    let count = match &part.count {
+        None => 1,
+        Some(c) if (1..=MAX_COUNT).contains(&c.node) => c.node as usize,
+        Some(c) => {
+            diags.push(
+                Diagnostic::error(codes::INVALID_SIZE, c.span, format!("a part has 1 to {MAX_COUNT} instances, not {}", c.node))
+                    .label("instance count out of range"),
+            );
+            return None;
+        }
+    };
+    let mut geometry: Option<(Geometry, Span)> = None;
+    let mut type_name: Option<&ast::Ident> = None;
+    let mut mounts: Vec<MountDef> = Vec::new();
+    let mut mount_spans: BTreeMap<&str, Span> = BTreeMap::new();
+    // False once a geometry item was wrong (and reported).
+    let mut ok = true;
+    for item in &part.items {
+        match item {
+            PartItem::Shape(s) => {
+                let g = shape(&s.node, scale, diags);
+                ok &= set_geometry(&mut geometry, g, s.span, diags);
+            }
+            PartItem::Mesh(m) => {
+                let g = super::meshes::mesh(m, dir, scale, diags);
+                ok &= set_geometry(&mut geometry, g, m.span, diags);
+            }
+            PartItem::Type(t) => {
+                if let Some(first) = type_name {
+                    diags.push(
+                        Diagnostic::error(codes::DUPLICATE_SETTING, t.span, "a part has one `type`")
+                            .label("given again here")
+                            .with_secondary(first.span, "first given here")
+                            .help("keep one of them"),
+                    );
+                }
+                type_name = Some(t);
+            }
+            PartItem::Mount(m) => {
+                if let Some(first) = mount_spans.get(m.id.node.as_str()) {
+                    diags.push(duplicate("mount", &m.id, *first));
+                    continue;
+                }
+                mount_spans.insert(&m.id.node, m.id.span);
+                match mount(m, scale, diags) {
+                    Ok(def) => mounts.push(def),
+                    Err(d) => diags.push(d),
+                }
+            }
+        }
+    }
+    if geometry.is_none() && ok {
+        diags.push(
+            Diagnostic::error(codes::MISSING_GEOMETRY, part.name.span, format!("part `{}` has no geometry", part.name.node))
+                .label("no shape or mesh")
+                .help("add `shape box(x, y, z)`, `shape cylinder(r: R, h: H)`, `shape sphere(r: R)` or `mesh \"FILE\"`"),
+        );
+    }
+    // A part whose geometry is broken is still declared, so that the steps
+    // naming it are checked too; the errors already reported keep the
+    // model from being built.
+    let geometry = geometry.map(|(g, _)| g).unwrap_or(Geometry::Box { size: [0.0; 3] });
+    Some(PartDef {
+        name: part.name.node.clone(),
+        type_name: type_name.map(|t| t.node.clone()).unwrap_or_else(|| part.name.node.clone()),
+        count,
+        geometry,
+        mounts,
+        span: part.span,
+    })
+}
+
+fn set_geometry(
+    slot: &mut Option<(Geometry, Span)>,
+    g: Option<Geometry>,
+    span: Span,
+    diags: &mut Diagnostics,
+) -> bool {
+    if let Some((_, first)) = slot {
+        diags.push(
+            Diagnostic::error(codes::DUPLICATE_GEOMETRY, span, "a part has exactly one geometry")
+                .label("second geometry")
+                .with_secondary(*first, "first geometry")
+                .help("keep either the shape or the mesh"),
+        );
+        return false;
+    }
+    match g {
+        Some(g) => {
+            *slot = Some((g, span));
+            true
+        }
+        None => false,
+    }
+}
+
+fn shape(s: &Shape, scale: f64, diags: &mut Diagnostics) -> Option<Geometry> {
+    let mut size = |q: &ast::Quantity| -> Option<f64> {
+        match units::length(q, scale) {
+            Ok(v) if v > 0.0 => Some(v),
+            Ok(_) => {
+                diags.push(
+                    Diagnostic::error(codes::INVALID_SIZE, q.span, "a size must be greater than zero")
+                        .label("not a positive length"),
+                );
+                None
+            }
+            Err(d) => {
+                diags.push(d);
+                None
+            }
+        }
+    };
+    match s {
+        Shape::Box([x, y, z]) => {
+            let (x, y, z) = (size(x), size(y), size(z));
+            Some(Geometry::Box { size: [x?, y?, z?] })
+        }
+        Shape::Cylinder { r, h } => {
+            let (r, h) = (size(r), size(h));
+            Some(Geometry::Cylinder { radius: r?, height: h? })
+        }
+        Shape::Sphere { r } => Some(Geometry::Sphere { radius: size(r)? }),
+    }
+}
+
+pub fn point(v: &ast::Vec3, scale: f64) -> Result<Point3<f64>, Diagnostic> {
+    Ok(Point3::new(
+        units::length(&v.xyz[0], scale)?,
+        units::length(&v.xyz[1], scale)?,
+        units::length(&v.xyz[2], scale)?,
+    ))
+}
+
+pub fn axis_vector(a: ast::Axis) -> Vector3<f64> {
+    let mut v = Vector3::zeros();
+    v[a.axis] = f64::from(a.sign);
+    v
+}
+
+/// A zero facing is reported and replaced by +z, so that the steps using
+/// the mount are still checked.
+fn mount(m: &ast::Mount, scale: f64, diags: &mut Diagnostics) -> Result<MountDef, Diagnostic> {
+    let origin = point(&m.at, scale)?;
+    let facing = match &m.facing {
+        Facing::Axis(a) => axis_vector(a.node),
+        // A direction has no unit: its components are read as written.
+        Facing::Vector(v) => Vector3::new(v.xyz[0].value, v.xyz[1].value, v.xyz[2].value),
+    };
+    let norm = facing.norm();
+    let facing = if norm.is_finite() && norm > 1e-12 {
+        facing / norm
+    } else {
+        diags.push(
+            Diagnostic::error(codes::ZERO_FACING, m.facing.span(), "a mount cannot face a zero-length direction")
+                .label("length zero")
+                .help("give the outward direction, e.g. `facing +y` or `facing (0, 1, 1)`"),
+        );
+        Vector3::z()
+    };
+    let roll = m.roll.as_ref().map(units::angle).transpose()?.unwrap_or(0.0);
+    Ok(MountDef {
+        id: m.id.node.clone(),
+        kind: m.kind.node.clone(),
+        origin,
+        facing,
+        roll,
+        span: m.span,
+    })
+}

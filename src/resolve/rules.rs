@@ -1,0 +1,463 @@
+//! Rule packs → `RuleDef`s with their default parameters; then the
+//! assembly's `errors` block selects and tunes them.
+
+use super::exprs::{self, Scope};
+use super::imports::Pack;
+use super::units;
+use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
+use crate::model::{Action, ForDef, ParamValue, Piece, RuleDef, Template, Type};
+use crate::syntax::ast::{self, RuleItem};
+use crate::syntax::{Sources, Span};
+use std::collections::BTreeMap;
+
+const DEFAULT_CATEGORY: &str = "execution";
+const DEFAULT_MESSAGE: &str = "{part} mounted wrongly";
+const DEFAULT_REPAIR: &str = "take {part} off and mount it on {expected}";
+
+/// A pack's rules, resolved with their defaults.
+pub struct ResolvedPack {
+    pub name: String,
+    pub rules: Vec<RuleDef>,
+    pub used_at: Span,
+}
+
+pub fn resolve_pack(pack: &Pack, sources: &Sources, diags: &mut Diagnostics) -> ResolvedPack {
+    let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
+    let mut rules = Vec::new();
+    for rule in &pack.rules {
+        if let Some(first) = seen.get(rule.name.node.as_str()) {
+            diags.push(duplicate("rule", &rule.name, *first));
+            continue;
+        }
+        seen.insert(&rule.name.node, rule.name.span);
+        if let Some(def) = resolve_rule(&pack.name, rule, sources, diags) {
+            rules.push(def);
+        }
+    }
+    ResolvedPack {
+        name: pack.name.clone(),
+        rules,
+        used_at: pack.used_at,
+    }
+}
+
+pub fn duplicate(what: &str, name: &ast::Ident, first: Span) -> Diagnostic {
+    Diagnostic::error(
+        codes::DUPLICATE_NAME,
+        name.span,
+        format!("{what} `{}` is declared twice", name.node),
+    )
+    .label("declared again here")
+    .with_secondary(first, "first declared here")
+    .help(format!("rename one of them; {what} names must be unique"))
+}
+
+fn resolve_rule(pack: &str, rule: &ast::Rule, sources: &Sources, diags: &mut Diagnostics) -> Option<RuleDef> {
+    let errors_before = diags.count(crate::diagnostics::Severity::Error);
+    let mut category: Option<&ast::Ident> = None;
+    let mut message: Option<&ast::Spanned<String>> = None;
+    let mut repair: Option<&ast::Spanned<String>> = None;
+    let mut params = BTreeMap::new();
+    let mut param_spans: BTreeMap<&str, Span> = BTreeMap::new();
+    let mut allow_overlap = false;
+    let mut action_at: Option<Span> = None;
+    let once = |slot: Span, what: &str, prev: Option<Span>, diags: &mut Diagnostics| {
+        if let Some(first) = prev {
+            diags.push(
+                Diagnostic::error(codes::DUPLICATE_SETTING, slot, format!("a rule has one `{what}`"))
+                    .label("given again here")
+                    .with_secondary(first, "first given here")
+                    .help("keep one of them"),
+            );
+        }
+    };
+    // Parameters first: expressions anywhere in the rule may name them.
+    for item in &rule.items {
+        if let RuleItem::Param(p) = item {
+            if let Some(first) = param_spans.get(p.name.node.as_str()) {
+                diags.push(duplicate("parameter", &p.name, *first));
+                continue;
+            }
+            param_spans.insert(&p.name.node, p.name.span);
+            params.insert(p.name.node.clone(), value(&p.value, None));
+        }
+    }
+    let mut scope = Scope {
+        fors: Vec::new(),
+        params: &params,
+    };
+    let mut fors = Vec::new();
+    let mut action = None;
+    for item in &rule.items {
+        match item {
+            RuleItem::Category(c) => {
+                once(c.span, "category", category.map(|c| c.span), diags);
+                category = Some(c);
+            }
+            RuleItem::Message(m) => {
+                once(m.span, "message", message.map(|m| m.span), diags);
+                message = Some(m);
+            }
+            RuleItem::Repair(r) => {
+                once(r.span, "repair", repair.map(|r| r.span), diags);
+                repair = Some(r);
+            }
+            RuleItem::AllowOverlap(_) => allow_overlap = true,
+            RuleItem::Param(_) => {}
+            RuleItem::For(f) => {
+                if action_at.is_some() {
+                    diags.push(
+                        Diagnostic::error(codes::RULE_ACTION, f.span, "`for` must come before the rule's action")
+                            .label("after the action")
+                            .help("move the `for` clause above `place` or `omit`"),
+                    );
+                }
+                let source = exprs::resolve(&f.source, &scope, diags);
+                let elem = match source.as_ref().map(|s| &s.ty) {
+                    Some(Type::List(t)) => Some((**t).clone()),
+                    Some(other) => {
+                        diags.push(
+                            Diagnostic::error(codes::TYPE_MISMATCH, f.source.span, format!("`for` ranges over a list, but this is {}", other.describe()))
+                                .label("not a list")
+                                .help("write a generator like `sites`, `spares`, `mirrored(expected)` or a list `[90deg, 270deg]`"),
+                        );
+                        None
+                    }
+                    None => None,
+                };
+                if scope.fors.iter().any(|(n, _)| *n == f.var.node) {
+                    diags.push(
+                        Diagnostic::error(codes::DUPLICATE_NAME, f.var.span, format!("`{}` is already a `for` variable of this rule", f.var.node))
+                            .label("declared again")
+                            .help("give each `for` variable its own name"),
+                    );
+                }
+                scope.fors.push((f.var.node.clone(), elem.clone().unwrap_or(Type::Any)));
+                let filter = f.filter.as_ref().and_then(|w| {
+                    let e = exprs::resolve(w, &scope, diags)?;
+                    exprs::expect(&e, &Type::Bool, diags)?;
+                    Some(e)
+                });
+                if let (Some(source), Some(_)) = (source, elem) {
+                    fors.push(ForDef {
+                        var: f.var.node.clone(),
+                        source,
+                        filter,
+                    });
+                }
+            }
+            RuleItem::Place(p) => {
+                if let Some(first) = action_at {
+                    diags.push(two_actions(p.span, first));
+                }
+                action_at = Some(p.span);
+                action = resolve_place(p, &scope, diags);
+            }
+            RuleItem::Omit(span) => {
+                if let Some(first) = action_at {
+                    diags.push(two_actions(*span, first));
+                }
+                action_at = Some(*span);
+                action = Some(Action::Omit);
+            }
+        }
+    }
+    if action_at.is_none() {
+        diags.push(
+            Diagnostic::error(codes::RULE_ACTION, rule.name.span, format!("rule `{}` has no action", rule.name.node))
+                .label("this rule does nothing")
+                .help("end the rule with `place PART on MOUNT` or `omit`"),
+        );
+    }
+    let message = template(message, DEFAULT_MESSAGE, &scope, sources, diags);
+    let repair = template(repair, DEFAULT_REPAIR, &scope, sources, diags);
+    if diags.count(crate::diagnostics::Severity::Error) > errors_before {
+        return None;
+    }
+    Some(RuleDef {
+        pack: pack.to_string(),
+        name: rule.name.node.clone(),
+        category: category.map(|c| c.node.clone()).unwrap_or_else(|| DEFAULT_CATEGORY.into()),
+        params,
+        message,
+        repair,
+        allow_overlap,
+        fors,
+        action: action?,
+        span: rule.span,
+    })
+}
+
+fn two_actions(span: Span, first: Span) -> Diagnostic {
+    Diagnostic::error(codes::RULE_ACTION, span, "a rule has exactly one action")
+        .label("second action")
+        .with_secondary(first, "first action")
+        .help("split the rule in two, one per action")
+}
+
+fn resolve_place(p: &ast::Place, scope: &Scope, diags: &mut Diagnostics) -> Option<Action> {
+    let what = exprs::resolve(&p.what, scope, diags);
+    let on = exprs::resolve(&p.on, scope, diags);
+    let turned = p.turned.as_ref().map(|t| exprs::resolve(t, scope, diags));
+    let what = what?;
+    let on = on?;
+    exprs::expect(&what, &Type::Part, diags)?;
+    exprs::expect(&on, &Type::Mount, diags)?;
+    let turned = match turned {
+        Some(t) => {
+            let t = t?;
+            exprs::expect(&t, &Type::Angle, diags)?;
+            Some(t)
+        }
+        None => None,
+    };
+    Some(Action::Place {
+        what,
+        on,
+        turned,
+        flipped: p.flipped.as_ref().map(|a| (a.node.sign, a.node.axis)),
+    })
+}
+
+/// Parses `{name}` holes. Holes are found in the raw source text, so that
+/// each one gets its exact span; escapes apply only to the text between.
+fn template(
+    text: Option<&ast::Spanned<String>>,
+    default: &str,
+    scope: &Scope,
+    sources: &Sources,
+    diags: &mut Diagnostics,
+) -> Template {
+    let Some(text) = text else {
+        return parse_default(default, scope);
+    };
+    let raw_full = sources.text(text.span);
+    let raw = &raw_full[1..raw_full.len() - 1];
+    let base = text.span.start + 1;
+    let mut pieces = Vec::new();
+    let mut literal = String::new();
+    let mut i = 0;
+    let bytes = raw.as_bytes();
+    while i < raw.len() {
+        match (bytes[i], bytes.get(i + 1)) {
+            (b'{', Some(b'{')) | (b'}', Some(b'}')) => {
+                literal.push(bytes[i] as char);
+                i += 2;
+            }
+            (b'{', _) => {
+                let Some(close) = raw[i..].find('}') else {
+                    diags.push(
+                        Diagnostic::error(codes::UNKNOWN_PLACEHOLDER, span_at(text.span, base + i, 1), "`{` opens a placeholder that is never closed")
+                            .label("unclosed")
+                            .help("close it with `}`, or write `{{` for a literal brace"),
+                    );
+                    return Template::default();
+                };
+                let inner = &raw[i + 1..i + close];
+                let start = base + i + 1;
+                if let Some(expr) = hole(inner, span_at(text.span, start, inner.len()), scope, diags) {
+                    if !literal.is_empty() {
+                        pieces.push(Piece::Text(unescape(&std::mem::take(&mut literal))));
+                    }
+                    pieces.push(Piece::Hole(expr));
+                }
+                i += close + 1;
+            }
+            (b'}', _) => {
+                diags.push(
+                    Diagnostic::error(codes::UNKNOWN_PLACEHOLDER, span_at(text.span, base + i, 1), "`}` without a `{` before it")
+                        .label("stray brace")
+                        .help("write `}}` for a literal brace"),
+                );
+                i += 1;
+            }
+            _ => {
+                let ch = raw[i..].chars().next().unwrap_or(' ');
+                literal.push(ch);
+                i += ch.len_utf8();
+            }
+        }
+    }
+    if !literal.is_empty() {
+        pieces.push(Piece::Text(unescape(&literal)));
+    }
+    Template { pieces }
+}
+
+fn span_at(like: Span, start: usize, len: usize) -> Span {
+    Span::new(like.file, start, start + len)
+}
+
+fn unescape(raw: &str) -> String {
+    raw.replace("\\\"", "\"").replace("\\n", "\n").replace("\\\\", "\\")
+}
+
+/// The default texts name `part` and `expected`, which every rule has.
+fn parse_default(text: &str, scope: &Scope) -> Template {
+    let mut pieces = Vec::new();
+    let mut rest = text;
+    while let Some(open) = rest.find('{') {
+        let close = open + rest[open..].find('}').unwrap_or(rest.len() - open);
+        if open > 0 {
+            pieces.push(Piece::Text(rest[..open].to_string()));
+        }
+        let mut sink = Diagnostics::default();
+        if let Some(e) = hole(&rest[open + 1..close], Span::default(), scope, &mut sink) {
+            pieces.push(Piece::Hole(e));
+        }
+        rest = &rest[(close + 1).min(rest.len())..];
+    }
+    if !rest.is_empty() {
+        pieces.push(Piece::Text(rest.to_string()));
+    }
+    Template { pieces }
+}
+
+fn hole(inner: &str, span: Span, scope: &Scope, diags: &mut Diagnostics) -> Option<crate::model::Expr> {
+    let names: Vec<&str> = inner.split('.').map(str::trim).collect();
+    if names.iter().any(|n| n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')) {
+        diags.push(
+            Diagnostic::error(codes::UNKNOWN_PLACEHOLDER, span, format!("`{{{inner}}}` is not a placeholder"))
+                .label("not a name")
+                .help("a placeholder is a name in the rule, like `{part}`, `{site}` or `{next.part}`"),
+        );
+        return None;
+    }
+    let mut offset = span.start;
+    let segments: Vec<ast::Ident> = inner
+        .split('.')
+        .map(|seg| {
+            let s = Span::new(span.file, offset, offset + seg.len());
+            offset += seg.len() + 1;
+            ast::Spanned::new(seg.trim().to_string(), s)
+        })
+        .collect();
+    let expr = ast::Expr {
+        kind: ast::ExprKind::Path(segments),
+        span,
+    };
+    let mut local = Diagnostics::default();
+    let resolved = exprs::resolve(&expr, scope, &mut local);
+    for mut d in local.items {
+        d.code = codes::UNKNOWN_PLACEHOLDER;
+        d.message = format!("placeholder `{{{inner}}}`: {}", d.message);
+        diags.push(d);
+    }
+    resolved
+}
+
+/// A parameter value as written; `bare_length` gives bare numbers a length
+/// unit (the assembly's), where a length is expected.
+pub fn value(v: &ast::Value, bare_length: Option<f64>) -> ParamValue {
+    match v {
+        ast::Value::Qty(q) => units::value(q, bare_length),
+        ast::Value::List(items, _) => ParamValue::List(items.iter().map(|i| value(i, bare_length)).collect()),
+        ast::Value::Str(s) => ParamValue::Text(s.node.clone()),
+        ast::Value::Ident(i) => ParamValue::Name(i.node.clone()),
+    }
+}
+
+/// The rules that run for an assembly: all of every imported pack when it
+/// has no `errors` block, else those the block names, tuned by `with`.
+pub fn select(
+    packs: &[ResolvedPack],
+    errors: &[&ast::Errors],
+    length_scale: f64,
+    diags: &mut Diagnostics,
+) -> Vec<RuleDef> {
+    if errors.is_empty() {
+        return packs.iter().flat_map(|p| p.rules.iter().cloned()).collect();
+    }
+    let mut chosen: Vec<RuleDef> = Vec::new();
+    let mut chosen_at: BTreeMap<String, Span> = BTreeMap::new();
+    for u in errors.iter().flat_map(|e| &e.uses) {
+        let Some(pack) = packs.iter().find(|p| p.name == u.pack.node) else {
+            let names: Vec<&str> = packs.iter().map(|p| p.name.as_str()).collect();
+            let help = suggest(&u.pack.node, names.iter().copied()).unwrap_or_else(|| {
+                if u.pack.node == "std" {
+                    "add `use std` at the top of the file".to_string()
+                } else {
+                    format!("import the pack with `use \"{}.rules\"`", u.pack.node)
+                }
+            });
+            diags.push(
+                Diagnostic::error(codes::UNKNOWN_RULE, u.pack.span, format!("no rule pack `{}` is imported", u.pack.node))
+                    .label("unknown pack")
+                    .help(help),
+            );
+            continue;
+        };
+        let Some(rule) = pack.rules.iter().find(|r| r.name == u.rule.node) else {
+            let names: Vec<&str> = pack.rules.iter().map(|r| r.name.as_str()).collect();
+            diags.push(
+                Diagnostic::error(codes::UNKNOWN_RULE, u.rule.span, format!("pack `{}` has no rule `{}`", pack.name, u.rule.node))
+                    .label("unknown rule")
+                    .help(suggest(&u.rule.node, names.iter().copied())
+                        .unwrap_or_else(|| format!("its rules are {}", names.join(", ")))),
+            );
+            continue;
+        };
+        let key = rule.qualified();
+        if let Some(first) = chosen_at.get(&key) {
+            diags.push(
+                Diagnostic::error(codes::DUPLICATE_NAME, u.span, format!("rule `{key}` is selected twice"))
+                    .label("selected again")
+                    .with_secondary(*first, "first selected here")
+                    .help("select each rule once, with all its parameters"),
+            );
+            continue;
+        }
+        let mut rule = rule.clone();
+        for p in &u.params {
+            override_param(&mut rule, p, length_scale, diags);
+        }
+        chosen_at.insert(key, u.span);
+        chosen.push(rule);
+    }
+    chosen
+}
+
+fn override_param(rule: &mut RuleDef, p: &ast::ParamSet, length_scale: f64, diags: &mut Diagnostics) {
+    let Some(default) = rule.params.get(&p.name.node) else {
+        let names: Vec<&str> = rule.params.keys().map(String::as_str).collect();
+        let help = if names.is_empty() {
+            format!("rule `{}` has no parameters", rule.qualified())
+        } else {
+            suggest(&p.name.node, names.iter().copied())
+                .unwrap_or_else(|| format!("its parameters are {}", names.join(", ")))
+        };
+        diags.push(
+            Diagnostic::error(codes::UNKNOWN_PARAM, p.name.span, format!("rule `{}` has no parameter `{}`", rule.qualified(), p.name.node))
+                .label("unknown parameter")
+                .help(help),
+        );
+        return;
+    };
+    let wants_length = default.ty().is_length_like();
+    let v = value(&p.value, wants_length.then_some(length_scale));
+    if !v.ty().compatible(&default.ty()) {
+        diags.push(
+            Diagnostic::error(
+                codes::WRONG_UNIT,
+                p.value.span(),
+                format!("parameter `{}` is {}, not {}", p.name.node, default.ty().describe(), v.ty().describe()),
+            )
+            .label(format!("expected {}", default.ty().describe()))
+            .help(example_of(default)),
+        );
+        return;
+    }
+    rule.params.insert(p.name.node.clone(), v);
+}
+
+fn example_of(default: &ParamValue) -> String {
+    match default {
+        ParamValue::Length(_) | ParamValue::Fraction(_) => {
+            "write a length like `15mm` or a fraction of the extent like `20%`".into()
+        }
+        ParamValue::Angle(_) => "write an angle like `90deg`".into(),
+        ParamValue::List(_) => "write a list like `[90deg, 270deg]`".into(),
+        ParamValue::Number(_) => "write a plain number".into(),
+        ParamValue::Text(_) | ParamValue::Name(_) => "write a string or a name".into(),
+    }
+}
