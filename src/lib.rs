@@ -3,6 +3,7 @@
 
 pub mod atomic;
 pub mod diagnostics;
+pub mod eval;
 pub mod fmt;
 pub mod syntax;
 pub mod geometry;

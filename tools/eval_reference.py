@@ -153,6 +153,11 @@ def edge_case_dataset():
     # which of the two detections end up true positives.
     images["iou_tie_two_labels"] = ([[7, 0.25, 0.5, 0.5, 0.25], [7, 0.375, 0.5, 0.5, 0.25]],
                                     [[7, 0.3125, 0.5, 0.5, 0.25, 0.8], [7, 0.25, 0.5, 0.5, 0.25, 0.7]])
+    # maxDets caps each category of an image on its own: a class-9 hit at
+    # low score survives 120 class-8 predictions above it.
+    crowd = [[8] + random_box(rng, 0.02, 0.1) + [round(0.6 + 0.3 * k / 120, 6)] for k in range(120)]
+    images["max_dets_per_category"] = ([[9, 0.5, 0.5, 0.3, 0.3], [8, 0.1, 0.1, 0.05, 0.05]],
+                                       crowd + [[9, 0.5, 0.5, 0.3, 0.3, 0.05]])
     # Boxes touching the image border.
     images["border"] = ([[1, 0.05, 0.05, 0.1, 0.1], [1, 0.95, 0.5, 0.1, 1.0]],
                         [[1, 0.05, 0.05, 0.1, 0.1, 1.0], [1, 0.95, 0.5, 0.1, 0.9, 0.0]])

@@ -44,7 +44,6 @@ codes! {
     UNKNOWN_RULE = "unknown-rule";
     UNKNOWN_PARAM = "unknown-param";
     UNKNOWN_NAME = "unknown-name";
-    UNKNOWN_UNIT = "unknown-unit";
     UNKNOWN_CAMERA = "unknown-camera";
     INDEX_OUT_OF_RANGE = "index-out-of-range";
     // parts and geometry

@@ -9,7 +9,7 @@
 
 use rayon::prelude::*;
 
-use super::dataset::{Dataset, NormBox};
+use super::dataset::{ClassTable, Dataset, NormBox};
 use super::error::EvalError;
 use super::report::{ClassAp, Convention, EvalReport};
 use super::thresholds::{coco_iou_thresholds, coco_recall_thresholds};
@@ -162,9 +162,8 @@ fn mean(values: impl Iterator<Item = f64>) -> f64 {
 /// Classes without ground truth are left out of the mean (pycocotools' -1);
 /// `per_class` lists the classes with ground truth.
 pub fn coco_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
-    let bound = dataset.class_bound();
-    let (label_counts, prediction_counts) = dataset.class_counts(bound);
-    if label_counts.iter().all(|&n| n == 0) {
+    let table = ClassTable::of(dataset);
+    if !table.has_labels() {
         return Err(EvalError::NoLabels);
     }
     let iou_thresholds = coco_iou_thresholds();
@@ -185,8 +184,9 @@ pub fn coco_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
             classes.dedup();
             classes
                 .into_iter()
-                .filter(|&c| label_counts[c] > 0)
-                .map(|c| {
+                .map(|c| (c, table.slot(c)))
+                .filter(|&(_, slot)| table.labels[slot] > 0)
+                .map(|(c, slot)| {
                     let gts: Vec<Xywh> = image
                         .labels
                         .iter()
@@ -199,37 +199,37 @@ pub fn coco_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
                         .filter(|p| p.class == c)
                         .map(|p| (p.confidence, p.bbox.into()))
                         .collect();
-                    (c, evaluate_image(&gts, &mut dts, &iou_thresholds))
+                    (slot, evaluate_image(&gts, &mut dts, &iou_thresholds))
                 })
                 .collect()
         })
         .collect();
 
-    let mut per_class: Vec<Vec<Scored>> = vec![Vec::new(); bound];
+    let mut per_class: Vec<Vec<Scored>> = vec![Vec::new(); table.len()];
     for image in per_image {
-        for (c, dets) in image {
-            per_class[c].extend(dets);
+        for (slot, dets) in image {
+            per_class[slot].extend(dets);
         }
     }
 
     let classes: Vec<ClassAp> = per_class
         .into_par_iter()
         .enumerate()
-        .filter(|(c, _)| label_counts[*c] > 0)
-        .map(|(c, dets)| {
-            let table = precision_table(
+        .filter(|(slot, _)| table.labels[*slot] > 0)
+        .map(|(slot, dets)| {
+            let precision = precision_table(
                 dets,
-                label_counts[c],
+                table.labels[slot],
                 iou_thresholds.len(),
                 &recall_thresholds,
             );
             ClassAp {
-                class: c,
+                class: table.classes[slot],
                 name: None,
-                ap50: mean(table[0].iter().copied()),
-                ap50_95: mean(table.iter().flatten().copied()),
-                labels: label_counts[c],
-                predictions: prediction_counts[c],
+                ap50: mean(precision[0].iter().copied()),
+                ap50_95: mean(precision.iter().flatten().copied()),
+                labels: table.labels[slot],
+                predictions: table.predictions[slot],
             }
         })
         .collect();
@@ -281,6 +281,33 @@ mod tests {
         assert_eq!(r.map50, 1.0);
         assert_eq!(r.map50_95, 1.0);
         assert_eq!(r.per_class.len(), 2);
+    }
+
+    #[test]
+    fn huge_class_indices_cost_nothing() {
+        let b = nb(0.5, 0.5, 0.2, 0.2);
+        let ds = Dataset {
+            images: vec![Image {
+                name: "a".into(),
+                labels: vec![Label {
+                    class: 4_000_000_000,
+                    bbox: b,
+                }],
+                predictions: vec![Prediction {
+                    class: 4_000_000_000,
+                    bbox: b,
+                    confidence: 0.5,
+                }],
+            }],
+        };
+        let r = coco_map(&ds).expect("labels present");
+        assert_eq!(r.per_class[0].class, 4_000_000_000);
+        // pycocotools' precision is tp / (tp + fp + eps): 1 / (1 + eps) < 1.
+        assert!(r.map50 < 1.0 && r.map50 > 1.0 - 1e-12, "{}", r.map50);
+        assert_eq!(
+            crate::eval::yolo_map(&ds).expect("labels").per_class.len(),
+            1
+        );
     }
 
     #[test]

@@ -4,6 +4,8 @@
 //! convention derives its own box form from them with the same arithmetic as
 //! the reference implementation, so that IoUs agree to the last bit.
 
+use std::collections::BTreeMap;
+
 /// A box in YOLO's normalised centre form.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NormBox {
@@ -45,33 +47,45 @@ pub struct Dataset {
     pub images: Vec<Image>,
 }
 
-impl Dataset {
-    /// One past the highest class index that occurs in labels or predictions.
-    pub fn class_bound(&self) -> usize {
-        self.images
-            .iter()
-            .flat_map(|im| {
-                im.labels
-                    .iter()
-                    .map(|l| l.class)
-                    .chain(im.predictions.iter().map(|p| p.class))
-            })
-            .max()
-            .map_or(0, |c| c + 1)
-    }
+/// The class indices that occur in a dataset, each with a dense slot (its
+/// rank), so that per-class work is sized by the classes present and not by
+/// the largest index a file names.
+pub(crate) struct ClassTable {
+    pub classes: Vec<usize>,
+    pub labels: Vec<usize>,
+    pub predictions: Vec<usize>,
+}
 
-    /// Ground-truth and prediction counts per class index, up to `bound`.
-    pub fn class_counts(&self, bound: usize) -> (Vec<usize>, Vec<usize>) {
-        let mut labels = vec![0; bound];
-        let mut predictions = vec![0; bound];
-        for im in &self.images {
+impl ClassTable {
+    pub fn of(dataset: &Dataset) -> Self {
+        let mut counts: BTreeMap<usize, (usize, usize)> = BTreeMap::new();
+        for im in &dataset.images {
             for l in &im.labels {
-                labels[l.class] += 1;
+                counts.entry(l.class).or_default().0 += 1;
             }
             for p in &im.predictions {
-                predictions[p.class] += 1;
+                counts.entry(p.class).or_default().1 += 1;
             }
         }
-        (labels, predictions)
+        ClassTable {
+            classes: counts.keys().copied().collect(),
+            labels: counts.values().map(|c| c.0).collect(),
+            predictions: counts.values().map(|c| c.1).collect(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.classes.len()
+    }
+
+    pub fn has_labels(&self) -> bool {
+        self.labels.iter().any(|&n| n > 0)
+    }
+
+    /// The slot of a class of the dataset the table was built from.
+    pub fn slot(&self, class: usize) -> usize {
+        self.classes
+            .binary_search(&class)
+            .expect("every class of the dataset is in its table")
     }
 }

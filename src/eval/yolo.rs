@@ -13,7 +13,7 @@
 
 use rayon::prelude::*;
 
-use super::dataset::{Dataset, NormBox};
+use super::dataset::{ClassTable, Dataset, NormBox};
 use super::error::EvalError;
 use super::numpy_ops::{interp, trapezoid};
 use super::report::{ClassAp, Convention, EvalReport};
@@ -148,9 +148,8 @@ struct Det {
 /// them: over the classes that occur in the labels, a labelled class that is
 /// never predicted counting as 0.
 pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
-    let bound = dataset.class_bound();
-    let (label_counts, prediction_counts) = dataset.class_counts(bound);
-    if label_counts.iter().all(|&n| n == 0) {
+    let table = ClassTable::of(dataset);
+    if !table.has_labels() {
         return Err(EvalError::NoLabels);
     }
     let thresholds = yolo_iou_thresholds();
@@ -189,18 +188,18 @@ pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
             .unwrap_or(std::cmp::Ordering::Equal)
     });
 
-    let mut by_class: Vec<Vec<u16>> = vec![Vec::new(); bound];
+    let mut by_class: Vec<Vec<u16>> = vec![Vec::new(); table.len()];
     for d in &dets {
-        by_class[d.class].push(d.correct);
+        by_class[table.slot(d.class)].push(d.correct);
     }
     let x = np_linspace(0.0, 1.0, 101);
 
     let classes: Vec<ClassAp> = by_class
         .into_par_iter()
         .enumerate()
-        .filter(|(c, _)| label_counts[*c] > 0)
-        .map(|(c, correct)| {
-            let n_l = label_counts[c];
+        .filter(|(slot, _)| table.labels[*slot] > 0)
+        .map(|(slot, correct)| {
+            let n_l = table.labels[slot];
             let aps: Vec<f64> = if correct.is_empty() {
                 vec![0.0; thresholds.len()]
             } else {
@@ -223,12 +222,12 @@ pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
                     .collect()
             };
             ClassAp {
-                class: c,
+                class: table.classes[slot],
                 name: None,
                 ap50: aps[0],
                 ap50_95: aps.iter().sum::<f64>() / aps.len() as f64,
                 labels: n_l,
-                predictions: prediction_counts[c],
+                predictions: table.predictions[slot],
             }
         })
         .collect();

@@ -37,6 +37,13 @@ pub fn load(path: &Path, sources: &mut Sources, diags: &mut Diagnostics) -> std:
     Ok(resolve_file(id, path, sources, diags))
 }
 
+/// As `load`, for text already in memory; `path` places it for relative
+/// imports and meshes.
+pub fn load_text(path: &Path, text: String, sources: &mut Sources, diags: &mut Diagnostics) -> Option<Checked> {
+    let id = sources.add(path.display().to_string(), path, text);
+    resolve_file(id, path, sources, diags)
+}
+
 fn resolve_file(
     id: crate::syntax::FileId,
     path: &Path,
