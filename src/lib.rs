@@ -3,9 +3,12 @@
 
 pub mod atomic;
 pub mod diagnostics;
+pub mod emit;
 pub mod eval;
 pub mod fmt;
 pub mod syntax;
 pub mod geometry;
+pub mod graph;
 pub mod model;
 pub mod resolve;
+pub mod rules;

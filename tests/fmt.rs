@@ -814,6 +814,36 @@ proptest! {
     }
 
     #[test]
+    fn trailing_comment_runs_are_stable(
+        lines in prop::collection::vec(
+            (0..4usize, 0..4usize, prop::option::of(0..6usize), prop::collection::vec(0..4usize, 0..3), any::<bool>()),
+            1..8,
+        ),
+    ) {
+        // Items with runs of spaces inside, each maybe with a trailing
+        // comment and comment lines after it in, or near, its column.
+        const ITEMS: &[&str] = &["category x", "param a = 1", "message \"m\"", "allow overlap"];
+        let mut src = String::from("rule r {\n");
+        for (n, (item, pad, trailing, more, blank)) in lines.iter().enumerate() {
+            let line = format!("  {}", ITEMS[*item].replace(' ', &" ".repeat(pad + 1)));
+            src.push_str(&line);
+            let mut col = 2;
+            if let Some(gap) = trailing {
+                col = line.len() + gap + 1;
+                src.push_str(&format!("{}// t{n}", " ".repeat(gap + 1)));
+            }
+            for (k, shift) in more.iter().enumerate() {
+                let at = (col + shift).saturating_sub(1);
+                src.push_str(&format!("\n{}// c{n}.{k}", " ".repeat(at)));
+            }
+            src.push_str(if *blank { "\n\n" } else { "\n" });
+        }
+        src.push_str("  omit\n}\n");
+        let out = check_properties(&src);
+        prop_assert_eq!(comments(&out).len(), comments(&src).len());
+    }
+
+    #[test]
     fn arbitrary_text_never_panics(text in "\\PC{0,200}") {
         let _ = format_source(&text);
     }

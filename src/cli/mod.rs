@@ -1,7 +1,9 @@
 //! The command line: argument parsing and the commands. Everything printed
 //! is printed here; the library stages only return values and diagnostics.
 
+mod build;
 mod check;
+mod compile;
 mod explain;
 mod files;
 mod format;
@@ -39,6 +41,10 @@ enum Command {
     Fmt(format::FmtArgs),
     /// Print the long explanation of a diagnostic code
     Explain(explain::ExplainArgs),
+    /// Compile an assembly: graph.json, graph.dot and the other artifacts
+    Build(build::BuildArgs),
+    /// Print the extended graph (DOT, Mermaid or JSON)
+    Graph(build::GraphArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -54,6 +60,8 @@ pub fn main() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Fmt(args) => format::run(args),
         Command::Explain(args) => explain::run(args),
+        Command::Build(args) => build::build(args),
+        Command::Graph(args) => build::graph(args),
     };
     ExitCode::from(code)
 }

@@ -1,0 +1,65 @@
+//! Shared by the commands that compile one assembly: check it, print its
+//! diagnostics, build the extended graph with a progress bar.
+
+use super::{EXIT_FAILED, EXIT_USAGE};
+use asmc::diagnostics::{render_human, Diagnostics};
+use asmc::graph::{self, BuildOptions, ExtendedGraph};
+use asmc::model::Model;
+use asmc::resolve::{self, Checked};
+use asmc::syntax::Sources;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::Path;
+
+/// The model of an `.asm` file, or the exit code to stop with. Diagnostics
+/// (warnings too) go to stderr.
+pub fn model(path: &Path) -> Result<Model, u8> {
+    let mut sources = Sources::new();
+    let mut diags = Diagnostics::default();
+    let checked = match resolve::load(path, &mut sources, &mut diags) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: cannot read `{}`: {e}", path.display());
+            return Err(EXIT_USAGE);
+        }
+    };
+    let sorted = diags.sorted(&sources);
+    if !sorted.is_empty() {
+        eprint!("{}", render_human(&sorted, &sources, std::io::stderr().is_terminal()));
+    }
+    match checked {
+        Some(Checked::Assembly(model)) => Ok(*model),
+        Some(Checked::Pack { .. }) => {
+            eprintln!("error: `{}` is a rule pack; give an .asm file with an assembly", path.display());
+            Err(EXIT_USAGE)
+        }
+        None => {
+            eprintln!("error: `{}` has errors; nothing was built (`asmc check` lists them)", path.display());
+            Err(EXIT_FAILED)
+        }
+    }
+}
+
+/// The extended graph, with a progress bar on a terminal.
+pub fn graph(model: &Model, options: &BuildOptions) -> Result<ExtendedGraph, u8> {
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_message(format!("generating error states of {}", model.name));
+        bar
+    } else {
+        ProgressBar::hidden()
+    };
+    let result = graph::build(model, options, &mut |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    result.map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_FAILED
+    })
+}

@@ -1,0 +1,94 @@
+//! A configuration: which instances are placed where, and which mounts are
+//! occupied. Its canonical key identifies a state: equal keys are one
+//! state, however the parts got there.
+
+use super::shapes::Shapes;
+use crate::geometry::{mate, Aabb};
+use crate::model::{InstanceId, Model, MountAt, StepDef};
+use nalgebra::Isometry3;
+use std::collections::BTreeSet;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Configuration {
+    /// Indexed by instance; `None` when not placed.
+    pub poses: Vec<Option<Isometry3<f64>>>,
+    pub occupied: BTreeSet<MountAt>,
+}
+
+/// Poses are compared after rounding to this many metres (and the same
+/// fraction of a unit rotation entry): far below any visible difference,
+/// far above floating-point noise.
+const KEY_RESOLUTION: f64 = 1e-6;
+
+/// Sorted (type, rounded pose) of every placed part: instances of one type
+/// are interchangeable, so which instance sits where does not matter.
+pub type ConfigKey = Vec<(String, [i64; 12])>;
+
+impl Configuration {
+    pub fn start(model: &Model) -> Configuration {
+        let mut poses = vec![None; model.instances.len()];
+        poses[model.start.instance] = Some(model.start.pose);
+        Configuration {
+            poses,
+            occupied: BTreeSet::new(),
+        }
+    }
+
+    pub fn is_placed(&self, instance: InstanceId) -> bool {
+        self.poses[instance].is_some()
+    }
+
+    pub fn placed(&self) -> impl Iterator<Item = (InstanceId, &Isometry3<f64>)> {
+        self.poses.iter().enumerate().filter_map(|(i, p)| p.as_ref().map(|p| (i, p)))
+    }
+
+    pub fn key(&self, model: &Model) -> ConfigKey {
+        let mut key: ConfigKey = self
+            .placed()
+            .map(|(i, pose)| (model.part_of(i).type_name.clone(), quantize(pose)))
+            .collect();
+        key.sort();
+        key
+    }
+
+    /// World-space bounding box of the placed parts.
+    pub fn bounds(&self, model: &Model, shapes: &Shapes) -> Option<Aabb> {
+        crate::geometry::world_bounds(self.placed().map(|(i, pose)| (&*shapes.of(model, i).mesh, pose)))
+    }
+
+    /// The world frame of a mount of a placed instance.
+    pub fn mount_world(&self, model: &Model, shapes: &Shapes, at: MountAt) -> Option<Isometry3<f64>> {
+        self.poses[at.instance].map(|pose| pose * shapes.frame(model, at))
+    }
+
+    /// The step applied here, or `None` when it cannot be: a part it adds
+    /// is placed, a target is not, or a mount it occupies is taken.
+    pub fn apply(&self, model: &Model, shapes: &Shapes, step: &StepDef) -> Option<Configuration> {
+        let mut next = self.clone();
+        for m in &step.matings {
+            if next.is_placed(m.moving.instance) {
+                return None;
+            }
+            let target = next.poses[m.target.instance]?;
+            let pose = mate(&target, shapes.frame(model, m.target), shapes.frame(model, m.moving), m.turned);
+            next.poses[m.moving.instance] = Some(pose);
+            for at in std::iter::once(m.moving).chain(std::iter::once(m.target)).chain(m.occupies.iter().copied()) {
+                if !next.occupied.insert(at) {
+                    return None;
+                }
+            }
+        }
+        Some(next)
+    }
+}
+
+fn quantize(pose: &Isometry3<f64>) -> [i64; 12] {
+    let m = pose.to_homogeneous();
+    let mut out = [0i64; 12];
+    for r in 0..3 {
+        for c in 0..4 {
+            out[r * 4 + c] = (m[(r, c)] / KEY_RESOLUTION).round() as i64;
+        }
+    }
+    out
+}

@@ -1,0 +1,273 @@
+//! Error-state generation (LANGUAGE.md §4, "Required semantics"): every
+//! rule on every correct edge; candidates equal to a correct state, visually
+//! indistinguishable from the intended one, or colliding are dropped with a
+//! reason; equal candidates merge and keep every cause.
+
+use super::config::{ConfigKey, Configuration};
+use super::lattice::{Lattice, TooManyStates};
+use super::shapes::Shapes;
+use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
+use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
+use crate::geometry::distinguish::{group_pose_difference, Placement, DEFAULT_THRESHOLD};
+use crate::geometry::{MeshError, SimilarityCache};
+use crate::model::Model;
+use crate::rules::{run_rule, Cause, EdgeContext, Generated};
+use petgraph::graph::{DiGraph, NodeIndex};
+use std::cell::RefCell;
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone)]
+pub struct BuildOptions {
+    /// More states than this is an error, not a hang (LANGUAGE.md §3).
+    pub max_states: usize,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions { max_states: 10_000 }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    #[error("the assembly has more than {limit} states; raise --max-states or constrain the steps with `after`")]
+    TooManyStates { limit: usize },
+    #[error("a part's geometry is unusable: {0}")]
+    Mesh(#[from] MeshError),
+    #[error("rule `{rule}` failed on step `{step}`: {message}")]
+    Rule { rule: String, step: String, message: String },
+}
+
+impl From<TooManyStates> for BuildError {
+    fn from(e: TooManyStates) -> Self {
+        BuildError::TooManyStates { limit: e.limit }
+    }
+}
+
+/// Builds the extended graph. `progress` is called after each correct
+/// edge with (done, total).
+pub fn build(model: &Model, options: &BuildOptions, progress: &mut dyn FnMut(usize, usize)) -> Result<ExtendedGraph, BuildError> {
+    let shapes = Shapes::new(model)?;
+    let lattice = Lattice::build(model, &shapes, options.max_states)?;
+    let similarity = RefCell::new(SimilarityCache::new());
+    let mut errors: Vec<ErrorState> = Vec::new();
+    let mut error_keys: BTreeMap<ConfigKey, usize> = BTreeMap::new();
+    let mut dropped = Vec::new();
+    for (n, edge) in lattice.edges.iter().enumerate() {
+        let cx = EdgeContext::new(model, &shapes, &lattice, *edge, &similarity);
+        for rule in &model.rules {
+            let generated = run_rule(rule, &cx).map_err(|message| BuildError::Rule {
+                rule: rule.qualified(),
+                step: cx.step().id.clone(),
+                message,
+            })?;
+            for g in generated {
+                let (config, cause, allow_overlap) = match g {
+                    Generated::Candidate { config, cause, allow_overlap } => (config, cause, allow_overlap),
+                    Generated::NotApplicable { cause, why } => {
+                        dropped.push(drop_of(&cause, "not_applicable", why));
+                        continue;
+                    }
+                };
+                let key = config.key(model);
+                if let Some(&s) = lattice.keys.get(&key) {
+                    let detail = format!("same configuration as correct state {}", lattice.states[s].name);
+                    dropped.push(drop_of(&cause, "duplicate", detail));
+                    continue;
+                }
+                let state_cause = StateCause { cause, from: edge.from, to: edge.to };
+                if let Some(&e) = error_keys.get(&key) {
+                    if !errors[e].causes.contains(&state_cause) {
+                        errors[e].causes.push(state_cause);
+                    }
+                    continue;
+                }
+                if let Some(detail) = indistinguishable(model, &shapes, &config, cx.v()) {
+                    dropped.push(drop_of(&state_cause.cause, "indistinguishable", detail));
+                    continue;
+                }
+                if !allow_overlap {
+                    if let Some(detail) = collision(model, &shapes, cx.u(), &config) {
+                        dropped.push(drop_of(&state_cause.cause, "collision", detail));
+                        continue;
+                    }
+                }
+                if lattice.states.len() + errors.len() >= options.max_states {
+                    return Err(BuildError::TooManyStates { limit: options.max_states });
+                }
+                error_keys.insert(key, errors.len());
+                errors.push(ErrorState { config, causes: vec![state_cause] });
+            }
+        }
+        progress(n + 1, lattice.edges.len());
+    }
+    Ok(assemble(model, &shapes, lattice, errors, dropped))
+}
+
+struct ErrorState {
+    config: Configuration,
+    causes: Vec<StateCause>,
+}
+
+fn drop_of(cause: &Cause, reason: &'static str, detail: String) -> Dropped {
+    Dropped {
+        rule: cause.rule.clone(),
+        step: cause.step.clone(),
+        part: cause.part.clone(),
+        site: cause.site.clone(),
+        reason,
+        detail,
+    }
+}
+
+/// Visually indistinguishable from the intended state `v`: the same parts,
+/// and those whose poses differ look the same in both (the geometry
+/// module's measure, below 1% of the part's size). A candidate with other
+/// parts than `v` (an omission, a confused part) always differs.
+fn indistinguishable(model: &Model, shapes: &Shapes, candidate: &Configuration, v: &Configuration) -> Option<String> {
+    let mut moved = Vec::new();
+    for (i, (a, b)) in candidate.poses.iter().zip(&v.poses).enumerate() {
+        match (a, b) {
+            (Some(a), Some(b)) if a != b => moved.push(Placement {
+                model: &shapes.of(model, i).surface,
+                pose1: *a,
+                pose2: *b,
+            }),
+            (Some(_), Some(_)) | (None, None) => {}
+            _ => return None,
+        }
+    }
+    if moved.is_empty() {
+        return Some("the same placement as the correct state".into());
+    }
+    let difference = group_pose_difference(&moved);
+    (difference < DEFAULT_THRESHOLD).then(|| {
+        format!(
+            "differs from the correct placement by {:.2}% of the part's size (threshold {}%)",
+            difference * 100.0,
+            DEFAULT_THRESHOLD * 100.0
+        )
+    })
+}
+
+/// A part the candidate places that passes through a part already placed.
+fn collision(model: &Model, shapes: &Shapes, u: &Configuration, candidate: &Configuration) -> Option<String> {
+    let new: Vec<usize> = (0..candidate.poses.len())
+        .filter(|&i| candidate.poses[i].is_some() && u.poses[i].is_none())
+        .collect();
+    for &a in &new {
+        let pose_a = candidate.poses[a]?;
+        for (b, pose_b) in u.placed() {
+            let (sa, sb) = (&shapes.of(model, a).surface, &shapes.of(model, b).surface);
+            if models_interpenetrate(sa, &pose_a, sb, pose_b, DEFAULT_TOLERANCE) {
+                return Some(format!(
+                    "{} would pass through {}",
+                    model.instances[a].name, model.instances[b].name
+                ));
+            }
+        }
+    }
+    None
+}
+
+/// The final graph: correct states in lattice order, then error states in
+/// order of discovery; step, error and repair edges.
+fn assemble(model: &Model, shapes: &Shapes, lattice: Lattice, errors: Vec<ErrorState>, dropped: Vec<Dropped>) -> ExtendedGraph {
+    let extent = lattice
+        .states
+        .iter()
+        .filter_map(|s| s.config.bounds(model, shapes))
+        .map(|b| b.extent())
+        .fold(0.0, f64::max);
+    let steps_done = |done: &std::collections::BTreeSet<usize>| -> Vec<String> {
+        done.iter().map(|&s| model.steps[s].id.clone()).collect()
+    };
+    let mut graph: DiGraph<State, EdgeKind> = DiGraph::new();
+    for (i, s) in lattice.states.iter().enumerate() {
+        graph.add_node(State {
+            id: format!("S{i}"),
+            index: i,
+            kind: StateKind::Correct,
+            name: s.name.clone(),
+            steps_done: steps_done(&s.done),
+            config: s.config.clone(),
+            causes: Vec::new(),
+        });
+    }
+    let names = error_names(&lattice, &errors);
+    let n = lattice.states.len();
+    for (i, (e, name)) in errors.into_iter().zip(names).enumerate() {
+        let from = e.causes[0].from;
+        graph.add_node(State {
+            id: format!("E{i}"),
+            index: n + i,
+            kind: StateKind::Error,
+            name,
+            steps_done: steps_done(&lattice.states[from].done),
+            config: e.config,
+            causes: e.causes,
+        });
+    }
+    for e in &lattice.edges {
+        graph.add_edge(NodeIndex::new(e.from), NodeIndex::new(e.to), EdgeKind::Step { step: model.steps[e.step].id.clone() });
+    }
+    let error_edges: Vec<(usize, StateCause)> = graph
+        .node_weights()
+        .filter(|s| s.kind == StateKind::Error)
+        .flat_map(|s| s.causes.iter().map(move |c| (s.index, c.clone())))
+        .collect();
+    for (index, c) in &error_edges {
+        graph.add_edge(
+            NodeIndex::new(c.from),
+            NodeIndex::new(*index),
+            EdgeKind::Error { rule: c.cause.rule.clone(), step: c.cause.step.clone() },
+        );
+    }
+    let mut repairs: Vec<(usize, usize, String)> = Vec::new();
+    for (index, c) in &error_edges {
+        let repair = (*index, c.from, c.cause.repair.clone());
+        if !repairs.contains(&repair) {
+            repairs.push(repair);
+        }
+    }
+    for (index, to, instruction) in repairs {
+        graph.add_edge(NodeIndex::new(index), NodeIndex::new(to), EdgeKind::Repair { instruction });
+    }
+    ExtendedGraph {
+        assembly: model.name.clone(),
+        extent,
+        graph,
+        dropped,
+    }
+}
+
+/// `wrong_location(left)`; where one rule makes several errors of a step,
+/// the shortest of these that is unique: with the site
+/// (`wrong_location(left)@back.r2`), with the state it was made in
+/// (`wrong_location(right) in screw_left`), with both, else numbered.
+fn error_names(lattice: &Lattice, errors: &[ErrorState]) -> Vec<String> {
+    let options: Vec<[String; 4]> = errors
+        .iter()
+        .map(|e| {
+            let c = &e.causes[0].cause;
+            let rule = c.rule.rsplit('.').next().unwrap_or(&c.rule);
+            let base = format!("{rule}({})", c.step);
+            let sited = match &c.site {
+                Some(site) => format!("{base}@{site}"),
+                None => base.clone(),
+            };
+            let from = &lattice.states[e.causes[0].from].name;
+            [base.clone(), sited.clone(), format!("{base} in {from}"), format!("{sited} in {from}")]
+        })
+        .collect();
+    let mut out: Vec<String> = Vec::with_capacity(errors.len());
+    for (i, names) in options.iter().enumerate() {
+        let unique = (0..4).find(|&k| options.iter().filter(|o| o[k] == names[k]).count() == 1);
+        let name = match unique {
+            Some(k) => names[k].clone(),
+            None => format!("{}#{i}", names[3]),
+        };
+        out.push(name);
+    }
+    out
+}

@@ -1,0 +1,104 @@
+//! The actions: `place … on … [turned] [flipped about]` and `omit`, each
+//! turning one binding of the rule's variables into a configuration.
+
+use super::context::EdgeContext;
+use super::value::PartVal;
+use crate::geometry::mate;
+use crate::graph::config::Configuration;
+use crate::model::MountAt;
+use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+
+/// `place what on site`. `Err` says why the placement does not apply.
+pub fn place(
+    cx: &EdgeContext,
+    what: &PartVal,
+    site: MountAt,
+    extra_turn: f64,
+    flipped: Option<(i8, usize)>,
+) -> Result<Configuration, String> {
+    let (model, shapes, u) = (cx.model, cx.shapes, cx.u());
+    let Some(site_parent) = u.poses[site.instance] else {
+        return Err(format!("{} is not on a placed part", model.mount_name(site)));
+    };
+    if let Some(&i) = what.instances.iter().find(|&&i| u.is_placed(i)) {
+        return Err(format!("{} is already placed", model.instances[i].name));
+    }
+    if what.instances.contains(&site.instance) {
+        return Err(format!("{} cannot be mounted on itself", what.name));
+    }
+    let first = &cx.step().matings[0];
+    let turned = first.turned + extra_turn;
+    let site_frame = shapes.frame(model, site);
+    // The pose the step's own part would take on the site.
+    let own_pose = mate(&site_parent, site_frame, shapes.frame(model, first.moving), turned)
+        * flip(shapes.frame(model, first.moving), flipped);
+    let mut config = u.clone();
+    config.occupied.insert(site);
+    let group = cx.step().added();
+    if what.instances == group {
+        let anchor = cx.v().poses[first.moving.instance].ok_or("the step's part is not placed by the step")?;
+        for &i in &group {
+            let in_v = cx.v().poses[i].ok_or("a member of the group is not placed by the step")?;
+            config.poses[i] = Some(own_pose * anchor.inverse() * in_v);
+        }
+        config.occupied.insert(first.moving);
+        for m in &cx.step().matings[1..] {
+            config.occupied.extend([m.moving, m.target].into_iter().chain(m.occupies.iter().copied()));
+        }
+        return Ok(config);
+    }
+    let [other] = what.instances.as_slice() else {
+        return Err(format!("{} is a group, and only the step's own group can be placed", what.name));
+    };
+    let site_kind = &model.mount(site).kind;
+    let fitting = model
+        .part_of(*other)
+        .mounts
+        .iter()
+        .position(|m| model.fits(&m.kind, site_kind));
+    let pose = match fitting {
+        Some(mount) => {
+            let own = MountAt { instance: *other, mount };
+            config.occupied.insert(own);
+            mate(&site_parent, site_frame, shapes.frame(model, own), turned) * flip(shapes.frame(model, own), flipped)
+        }
+        None => own_pose,
+    };
+    config.poses[*other] = Some(pose);
+    Ok(config)
+}
+
+/// A half turn of the part about one of its own axes through the mount's
+/// origin, so the mount stays on the site: the part upside down.
+fn flip(mount: &Isometry3<f64>, flipped: Option<(i8, usize)>) -> Isometry3<f64> {
+    let Some((_, axis)) = flipped else {
+        return Isometry3::identity();
+    };
+    let mut v = Vector3::zeros();
+    v[axis] = 1.0;
+    let origin = mount.translation.vector;
+    let rotation = UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), std::f64::consts::PI);
+    Translation3::from(origin) * Isometry3::from_parts(Translation3::identity(), rotation) * Translation3::from(-origin)
+}
+
+/// `omit`: for each step leaving `v` whose part is not placed in `u` and
+/// whose target mount is on a part placed in `u` and free there, that step
+/// applied to `u`. Returns the skipped-to step with its configuration.
+pub fn omit(cx: &EdgeContext) -> Vec<(usize, Configuration)> {
+    let u = cx.u();
+    let mut out = Vec::new();
+    for step in cx.next_steps() {
+        let t = &cx.model.steps[step];
+        let target = t.matings[0].target;
+        let applies = t.added().iter().all(|&i| !u.is_placed(i))
+            && u.is_placed(target.instance)
+            && !u.occupied.contains(&target);
+        if !applies {
+            continue;
+        }
+        if let Some(config) = u.apply(cx.model, cx.shapes, t) {
+            out.push((step, config));
+        }
+    }
+    out
+}

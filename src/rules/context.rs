@@ -1,0 +1,129 @@
+//! What a rule can see of one correct edge `u -> v`.
+
+use super::value::PartVal;
+use crate::geometry::{Aabb, SimilarityCache};
+use crate::graph::config::Configuration;
+use crate::graph::lattice::{CorrectEdge, Lattice};
+use crate::graph::shapes::Shapes;
+use crate::model::{InstanceId, Model, MountAt, StepDef};
+use nalgebra::Point3;
+use std::cell::RefCell;
+use std::collections::BTreeSet;
+
+pub struct EdgeContext<'a> {
+    pub model: &'a Model,
+    pub shapes: &'a Shapes,
+    pub lattice: &'a Lattice,
+    pub edge: CorrectEdge,
+    pub similarity: &'a RefCell<SimilarityCache>,
+    /// Bounding box of `u` and its longest side.
+    pub bounds: Aabb,
+    pub extent: f64,
+}
+
+impl<'a> EdgeContext<'a> {
+    pub fn new(
+        model: &'a Model,
+        shapes: &'a Shapes,
+        lattice: &'a Lattice,
+        edge: CorrectEdge,
+        similarity: &'a RefCell<SimilarityCache>,
+    ) -> Self {
+        let u = &lattice.states[edge.from].config;
+        let bounds = u
+            .bounds(model, shapes)
+            .unwrap_or_else(|| Aabb::from_point(Point3::origin()));
+        let extent = bounds.extent();
+        EdgeContext {
+            model,
+            shapes,
+            lattice,
+            edge,
+            similarity,
+            bounds,
+            extent,
+        }
+    }
+
+    pub fn u(&self) -> &Configuration {
+        &self.lattice.states[self.edge.from].config
+    }
+
+    pub fn v(&self) -> &Configuration {
+        &self.lattice.states[self.edge.to].config
+    }
+
+    pub fn step(&self) -> &StepDef {
+        &self.model.steps[self.edge.step]
+    }
+
+    /// The instances the step adds, as one part value.
+    pub fn group_value(&self) -> PartVal {
+        self.step_group(self.edge.step)
+    }
+
+    pub fn step_group(&self, step: usize) -> PartVal {
+        let s = &self.model.steps[step];
+        let instances = s.added();
+        let name = match s.partition {
+            Some(p) => self.model.partitions[p].name.clone(),
+            None => instances
+                .iter()
+                .map(|&i| self.model.instances[i].name.as_str())
+                .collect::<Vec<_>>()
+                .join(" + "),
+        };
+        PartVal { instances, name }
+    }
+
+    pub fn instance_value(&self, instance: InstanceId) -> PartVal {
+        PartVal {
+            instances: vec![instance],
+            name: self.model.instances[instance].name.clone(),
+        }
+    }
+
+    /// Every mount of the parts placed in `u`, in instance and mount order.
+    pub fn sites(&self) -> Vec<MountAt> {
+        self.u()
+            .placed()
+            .flat_map(|(instance, _)| {
+                (0..self.model.part_of(instance).mounts.len()).map(move |mount| MountAt { instance, mount })
+            })
+            .collect()
+    }
+
+    /// Parts not placed in `u`, one per type, other than the type of the
+    /// step's part.
+    pub fn spares(&self) -> Vec<PartVal> {
+        let group = self.step().added();
+        let own_types: BTreeSet<&str> = group.iter().map(|&i| self.model.part_of(i).type_name.as_str()).collect();
+        let mut seen: BTreeSet<&str> = BTreeSet::new();
+        let mut out = Vec::new();
+        for i in 0..self.model.instances.len() {
+            let t = self.model.part_of(i).type_name.as_str();
+            if self.u().is_placed(i) || group.contains(&i) || own_types.contains(t) || !seen.insert(t) {
+                continue;
+            }
+            out.push(self.instance_value(i));
+        }
+        out
+    }
+
+    /// The steps that leave `v`.
+    pub fn next_steps(&self) -> Vec<usize> {
+        self.lattice.edges_from(self.edge.to).map(|e| e.step).collect()
+    }
+
+    /// A mount's world position: in `u` when its part is placed there, else
+    /// where the step puts it (`own`).
+    pub fn mount_position(&self, at: MountAt) -> Point3<f64> {
+        let frame = self
+            .u()
+            .mount_world(self.model, self.shapes, at)
+            .or_else(|| self.v().mount_world(self.model, self.shapes, at));
+        frame
+            .map(|f| Point3::from(f.translation.vector))
+            .unwrap_or_else(|| self.model.mount(at).origin)
+    }
+}

@@ -1,0 +1,152 @@
+//! The rule interpreter. A rule runs once for every correct edge `u -> v`:
+//! its `for` clauses range over their product, the `where` filters prune,
+//! and the action turns each binding into a candidate error state. No rule
+//! is written here; they all come from rule packs.
+
+mod actions;
+pub mod context;
+mod eval;
+pub mod value;
+
+pub use context::EdgeContext;
+
+use crate::graph::config::Configuration;
+use crate::model::{Action, Piece, RuleDef, Template};
+use eval::Env;
+use value::Value;
+
+/// Why an error state exists: one rule on one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cause {
+    /// `std.wrong_location`.
+    pub rule: String,
+    pub category: String,
+    pub step: String,
+    pub part: String,
+    pub site: Option<String>,
+    pub expected: Option<String>,
+    pub message: String,
+    pub repair: String,
+}
+
+/// What one binding of a rule produced.
+#[derive(Debug, Clone)]
+pub enum Generated {
+    Candidate {
+        config: Configuration,
+        cause: Cause,
+        allow_overlap: bool,
+    },
+    /// The action made no sense for this binding (placing a part twice,
+    /// say); kept so that `graph.json` can list it.
+    NotApplicable { cause: Cause, why: String },
+}
+
+/// Runs `rule` on the edge of `cx`.
+pub fn run_rule(rule: &RuleDef, cx: &EdgeContext) -> Result<Vec<Generated>, String> {
+    let mut env = Env {
+        cx,
+        rule,
+        fors: Vec::new(),
+        next: None,
+    };
+    let mut out = Vec::new();
+    bind(&mut env, 0, &mut out)?;
+    Ok(out)
+}
+
+/// Binds the `depth`-th `for` variable to each element that passes its
+/// filter, then the next; at the bottom, runs the action.
+fn bind(env: &mut Env, depth: usize, out: &mut Vec<Generated>) -> Result<(), String> {
+    let Some(clause) = env.rule.fors.get(depth) else {
+        return act(env, out);
+    };
+    let Value::List(items) = env.eval(&clause.source)? else {
+        return Err(format!("`for {}` does not range over a list", clause.var));
+    };
+    for item in items {
+        env.fors.push(item);
+        let keep = match &clause.filter {
+            Some(f) => env.truth(f)?,
+            None => true,
+        };
+        if keep {
+            bind(env, depth + 1, out)?;
+        }
+        env.fors.pop();
+    }
+    Ok(())
+}
+
+fn act(env: &mut Env, out: &mut Vec<Generated>) -> Result<(), String> {
+    let cx = env.cx;
+    match &env.rule.action {
+        Action::Place {
+            what,
+            on,
+            turned,
+            flipped,
+        } => {
+            let Value::Part(part) = env.eval(what)? else {
+                return Err("`place` needs a part".into());
+            };
+            let Value::Mount(site) = env.eval(on)? else {
+                return Err("`place … on` needs a mount".into());
+            };
+            let extra = match turned.as_ref().map(|t| env.eval(t)).transpose()? {
+                Some(Value::Angle(a)) => a,
+                Some(other) => return Err(format!("`turned` needs an angle, got {other:?}")),
+                None => 0.0,
+            };
+            let cause = cause(env, Some(cx.model.mount_name(site)));
+            out.push(match actions::place(cx, &part, site, extra, *flipped) {
+                Ok(config) => Generated::Candidate {
+                    config,
+                    cause,
+                    allow_overlap: env.rule.allow_overlap,
+                },
+                Err(why) => Generated::NotApplicable { cause, why },
+            });
+        }
+        Action::Omit => {
+            for (step, config) in actions::omit(cx) {
+                env.next = Some(step);
+                let cause = cause(env, None);
+                env.next = None;
+                out.push(Generated::Candidate {
+                    config,
+                    cause,
+                    allow_overlap: env.rule.allow_overlap,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+fn cause(env: &Env, site: Option<String>) -> Cause {
+    let cx = env.cx;
+    let first = &cx.step().matings[0];
+    Cause {
+        rule: env.rule.qualified(),
+        category: env.rule.category.clone(),
+        step: cx.step().id.clone(),
+        part: cx.group_value().name,
+        site,
+        expected: Some(cx.model.mount_name(first.target)),
+        message: render(env, &env.rule.message),
+        repair: render(env, &env.rule.repair),
+    }
+}
+
+/// A template with its holes filled; a hole that cannot be evaluated here
+/// (none, after resolve) reads as `?`.
+fn render(env: &Env, t: &Template) -> String {
+    t.pieces
+        .iter()
+        .map(|p| match p {
+            Piece::Text(s) => s.clone(),
+            Piece::Hole(e) => env.eval(e).map(|v| env.display(&v)).unwrap_or_else(|_| "?".into()),
+        })
+        .collect()
+}
