@@ -10,5 +10,6 @@ pub mod syntax;
 pub mod geometry;
 pub mod graph;
 pub mod model;
+pub mod packtest;
 pub mod resolve;
 pub mod rules;

@@ -7,6 +7,7 @@ mod compile;
 mod explain;
 mod files;
 mod format;
+mod test;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -45,6 +46,8 @@ enum Command {
     Build(build::BuildArgs),
     /// Print the extended graph (DOT, Mermaid or JSON)
     Graph(build::GraphArgs),
+    /// Run rule-pack snapshot tests
+    Test(test::TestArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -62,6 +65,7 @@ pub fn main() -> ExitCode {
         Command::Explain(args) => explain::run(args),
         Command::Build(args) => build::build(args),
         Command::Graph(args) => build::graph(args),
+        Command::Test(args) => test::run(args),
     };
     ExitCode::from(code)
 }

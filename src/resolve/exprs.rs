@@ -87,7 +87,12 @@ pub fn resolve(e: &ast::Expr, scope: &Scope, diags: &mut Diagnostics) -> Option<
                     Diagnostic::error(
                         codes::WRONG_ARITY,
                         e.span,
-                        format!("`{}` takes {} argument(s), but {} were given", name.node, params.len(), args.len()),
+                        format!(
+                            "`{}` takes {}, but {} given",
+                            name.node,
+                            plural(params.len(), "argument"),
+                            plural_was(args.len())
+                        ),
                     )
                     .label("wrong number of arguments"),
                 );
@@ -228,5 +233,21 @@ fn mismatch(e: &Expr, want: &Type, help: &str) -> Diagnostic {
         d
     } else {
         d.help(help)
+    }
+}
+
+fn plural(n: usize, word: &str) -> String {
+    if n == 1 {
+        format!("1 {word}")
+    } else {
+        format!("{n} {word}s")
+    }
+}
+
+fn plural_was(n: usize) -> String {
+    if n == 1 {
+        "1 was".into()
+    } else {
+        format!("{n} were")
     }
 }

@@ -85,7 +85,7 @@ impl<'a> Importer<'a> {
             sources,
             diags,
             packs: Vec::new(),
-            stack: vec![identity(root)],
+            stack: vec![(identity(root), root.display().to_string())],
         }
     }
 
@@ -105,11 +105,11 @@ impl<'a> Importer<'a> {
             }
         };
         let key = identity(&path);
-        if let Some(pos) = self.stack.iter().position(|p| *p == key) {
-            let chain: Vec<String> = self.stack[pos..]
+        if let Some(pos) = self.stack.iter().position(|(p, _)| *p == key) {
+            let chain: Vec<&str> = self.stack[pos..]
                 .iter()
-                .chain(std::iter::once(&key))
-                .map(|p| p.display().to_string())
+                .map(|(_, name)| name.as_str())
+                .chain(std::iter::once(display.as_str()))
                 .collect();
             self.diags.push(
                 Diagnostic::error(codes::USE_CYCLE, u.target.span, "rule packs import each other in a cycle")
@@ -130,8 +130,12 @@ impl<'a> Importer<'a> {
             match read_source(self.sources, &path, display.clone(), self.diags) {
                 Ok(id) => id,
                 Err(e) => {
+                    let why = match e.kind() {
+                        std::io::ErrorKind::NotFound => "no such file".to_string(),
+                        _ => e.to_string(),
+                    };
                     self.diags.push(
-                        Diagnostic::error(codes::USE_MISSING, u.target.span, format!("cannot read rule pack `{display}`: {e}"))
+                        Diagnostic::error(codes::USE_MISSING, u.target.span, format!("cannot read rule pack `{display}`: {why}"))
                             .label("imported here")
                             .help("paths in `use` are relative to the importing file; `use std` imports the standard pack"),
                     );
@@ -154,7 +158,7 @@ impl<'a> Importer<'a> {
                 return;
             }
         };
-        self.stack.push(key);
+        self.stack.push((key, display));
         self.import_all(&file.uses, &path);
         self.stack.pop();
         let name = path

@@ -44,7 +44,19 @@ pub fn load_text(path: &Path, text: String, sources: &mut Sources, diags: &mut D
     resolve_file(id, path, sources, diags)
 }
 
+/// `None` when the file, or anything it imports, has an error.
 fn resolve_file(
+    id: crate::syntax::FileId,
+    path: &Path,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> Option<Checked> {
+    let errors_before = diags.count(crate::diagnostics::Severity::Error);
+    let checked = resolve_parsed(id, path, sources, diags)?;
+    (diags.count(crate::diagnostics::Severity::Error) == errors_before).then_some(checked)
+}
+
+fn resolve_parsed(
     id: crate::syntax::FileId,
     path: &Path,
     sources: &mut Sources,
@@ -58,7 +70,6 @@ fn resolve_file(
         }
         (Body::Rules(rules), true) => {
             let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let errors_before = diags.count(crate::diagnostics::Severity::Error);
             let pack = imports::Pack {
                 name: name.clone(),
                 file: id,
@@ -68,8 +79,7 @@ fn resolve_file(
             let mut importer = imports::Importer::new(sources, diags, path);
             importer.import_all(&file.uses, path);
             let resolved = rules::resolve_pack(&pack, sources, diags);
-            let clean = diags.count(crate::diagnostics::Severity::Error) == errors_before;
-            clean.then_some(Checked::Pack {
+            Some(Checked::Pack {
                 name,
                 rules: resolved.rules,
             })

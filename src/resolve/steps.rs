@@ -163,6 +163,9 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
                 .iter()
                 .filter_map(|a| match ids.get(a.node.as_str()) {
                     Some(&i) => Some(i),
+                    // `after start`: only the start state is needed, so a
+                    // second step can begin a branch of its own.
+                    None if a.node == "start" => None,
                     None => {
                         diags.push(
                             Diagnostic::error(codes::UNKNOWN_STEP, a.span, format!("there is no step `{}`", a.node))
@@ -343,8 +346,24 @@ fn check_placement(
     all_resolved: bool,
     diags: &mut Diagnostics,
 ) {
-    // Which step (and mating) moves each instance.
-    let mut mover: BTreeMap<InstanceId, (usize, Span)> = BTreeMap::new();
+    let uses: Vec<BTreeSet<MountAt>> = steps.iter().map(|s| s.occupied().into_iter().collect()).collect();
+    let ordered = |a: usize, b: usize| a == b || ancestors[a].contains(&b) || ancestors[b].contains(&a);
+    // Two steps exclude each other when they, or steps they wait for, use
+    // one mount without an order between them: no path takes both.
+    let exclusive = |a: usize, b: usize| {
+        let with = |s: usize| std::iter::once(s).chain(ancestors[s].iter().copied()).collect::<Vec<_>>();
+        with(a).iter().any(|&p| {
+            with(b)
+                .iter()
+                .any(|&q| !ordered(p, q) && !uses[p].is_disjoint(&uses[q]))
+        })
+    };
+    // Which steps (and matings) move each instance: several only when
+    // they are alternatives.
+    let mut movers: BTreeMap<InstanceId, Vec<(usize, Span)>> = BTreeMap::new();
+    // Matings already reported as mounting a part twice: their mounts are
+    // not reported again as occupied twice.
+    let mut remounted: BTreeSet<usize> = BTreeSet::new();
     for (si, s) in steps.iter().enumerate() {
         for m in &s.matings {
             let inst = m.moving.instance;
@@ -355,15 +374,19 @@ fn check_placement(
                         .with_secondary(model.start.span, "placed here")
                         .help("mount another part, or start from a different one"),
                 );
-            } else if let Some((_, first)) = mover.get(&inst) {
+                continue;
+            }
+            let earlier = movers.entry(inst).or_default();
+            if let Some((_, first)) = earlier.iter().find(|(o, _)| !exclusive(*o, si)) {
+                remounted.insert(m.span.start);
                 diags.push(
-                    Diagnostic::error(codes::MOUNTED_TWICE, m.span, format!("`{}` is mounted by two steps", model.instances[inst].name))
+                    Diagnostic::error(codes::MOUNTED_TWICE, m.span, format!("`{}` is mounted by two steps on one path", model.instances[inst].name))
                         .label("mounted again here")
                         .with_secondary(*first, "first mounted here")
-                        .help("each part instance is added by one step; use another instance (e.g. `part screw[2]`)"),
+                        .help("each part instance is added once per path; use another instance (e.g. `part screw[2]`), or make the steps alternatives"),
                 );
             } else {
-                mover.insert(inst, (si, m.span));
+                earlier.push((si, m.span));
             }
         }
     }
@@ -375,15 +398,18 @@ fn check_placement(
                 continue;
             }
             let name = &model.instances[inst].name;
-            match mover.get(&inst) {
-                Some((by, _)) if ancestors[si].contains(by) => {}
-                Some((by, span)) if *by != si => diags.push(
+            let by = movers.get(&inst).map(Vec::as_slice).unwrap_or_default();
+            if by.iter().any(|(b, _)| ancestors[si].contains(b)) {
+                continue;
+            }
+            match by.iter().find(|(b, _)| *b != si) {
+                Some((b, span)) => diags.push(
                     Diagnostic::error(codes::TARGET_NOT_PLACED, m.span, format!("`{name}` may not be placed yet when step `{}` runs", s.id))
                         .label(format!("mounts onto `{name}`"))
-                        .with_secondary(*span, format!("`{name}` is mounted by step `{}`", steps[*by].id))
-                        .help(format!("add `after {}` to step `{}`", steps[*by].id, s.id)),
+                        .with_secondary(*span, format!("`{name}` is mounted by step `{}`", steps[*b].id))
+                        .help(format!("add `after {}` to step `{}`", steps[*b].id, s.id)),
                 ),
-                _ => diags.push(
+                None => diags.push(
                     Diagnostic::error(codes::TARGET_NOT_PLACED, m.span, format!("`{name}` is never placed before this step"))
                         .label(format!("mounts onto `{name}`"))
                         .help(format!("mount `{name}` in an earlier step, or in this step before this line")),
@@ -391,9 +417,9 @@ fn check_placement(
             }
         }
     }
-    check_occupancy(model, steps, ancestors, diags);
+    check_occupancy(model, steps, ancestors, &remounted, diags);
     for (inst, i) in model.instances.iter().enumerate() {
-        if all_resolved && inst != model.start.instance && !mover.contains_key(&inst) {
+        if all_resolved && inst != model.start.instance && !movers.contains_key(&inst) {
             let part = model.part_of(inst);
             diags.push(
                 Diagnostic::warning(codes::NEVER_MOUNTED, part.span, format!("`{}` is never mounted by any step", i.name))
@@ -407,10 +433,16 @@ fn check_placement(
 /// A mount used by two steps on one path (one after the other) is occupied
 /// twice. Two steps that no `after` orders and that use one mount are
 /// alternatives: only one of them can happen on a path.
-fn check_occupancy(model: &Model, steps: &[StepDef], ancestors: &[BTreeSet<usize>], diags: &mut Diagnostics) {
+fn check_occupancy(
+    model: &Model,
+    steps: &[StepDef],
+    ancestors: &[BTreeSet<usize>],
+    remounted: &BTreeSet<usize>,
+    diags: &mut Diagnostics,
+) {
     let mut users: BTreeMap<MountAt, Vec<(usize, Span)>> = BTreeMap::new();
     for (si, s) in steps.iter().enumerate() {
-        for m in &s.matings {
+        for m in s.matings.iter().filter(|m| !remounted.contains(&m.span.start)) {
             let mut here: Vec<MountAt> = vec![m.moving, m.target];
             here.extend(m.occupies.iter().copied());
             for at in here {

@@ -58,7 +58,9 @@ pub fn syntax_diagnostic(error: &pest::error::Error<Rule>, file: FileId, text: &
 /// character.
 fn token_at(text: &str, pos: usize) -> &str {
     let rest = &text[pos.min(text.len())..];
-    let word_len: usize = rest
+    // A signed axis or number reads as one token: `+y`, `-12`.
+    let sign = usize::from(rest.starts_with(['+', '-']) && rest[1..].starts_with(|c: char| c.is_ascii_alphanumeric()));
+    let word_len: usize = sign + rest[sign..]
         .char_indices()
         .take_while(|(_, c)| c.is_ascii_alphanumeric() || *c == '_' || *c == '.')
         .map(|(_, c)| c.len_utf8())

@@ -1,0 +1,89 @@
+"""python -m asmc_render --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--limit K] [--samples S]"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .jobs import JobError, default_build_dir, parse_shard, read_jobs
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(
+        prog="python -m asmc_render",
+        description="Render asmc render jobs (render/jobs.jsonl) into a YOLO dataset with Blender Cycles on the CPU.",
+    )
+    p.add_argument("--jobs", required=True, type=Path, help="jobs file written by `asmc build` (BUILD/render/jobs.jsonl), or a shard of it")
+    p.add_argument("--out", required=True, type=Path, help="dataset folder: images/SPLIT/JOB.png, labels/SPLIT/JOB.txt, render_report.json")
+    p.add_argument("--build-dir", type=Path, help="folder the job's mesh and background paths are relative to (default: the folder above render/)")
+    p.add_argument("--shard", help="I/N: render only the jobs whose 0-based index is I modulo N (0 <= I < N)")
+    p.add_argument("--limit", type=int, help="render at most K jobs (after sharding)")
+    p.add_argument("--samples", type=int, default=16, help="Cycles samples per pixel (default 16)")
+    p.add_argument("--threads", type=int, default=0, help="Cycles CPU threads (default 0: all cores)")
+    p.add_argument("--report", type=Path, help="report path (default OUT/render_report.json, or render_report-I-of-N.json with --shard)")
+    p.add_argument("--verbose", action="store_true", help="let Blender's own log through to stdout")
+    a = p.parse_args(argv)
+    if a.samples < 1:
+        p.error("--samples must be at least 1")
+    if a.limit is not None and a.limit < 0:
+        p.error("--limit must be >= 0")
+    if a.threads < 0:
+        p.error("--threads must be >= 0")
+    try:
+        a.shard = parse_shard(a.shard) if a.shard else None
+    except ValueError as e:
+        p.error(str(e))
+    return a
+
+
+def main(argv: list[str] | None = None) -> int:
+    a = parse_args(argv)
+    if not a.jobs.is_file():
+        print(f"asmc_render: error: jobs file not found: {a.jobs}", file=sys.stderr)
+        return 2
+    build_dir = a.build_dir or default_build_dir(a.jobs)
+    try:
+        jobs = read_jobs(a.jobs, build_dir, a.shard, a.limit)
+    except JobError as e:
+        print(f"asmc_render: error: {a.jobs}: {e}", file=sys.stderr)
+        return 2
+    except (OSError, UnicodeDecodeError) as e:
+        print(f"asmc_render: error: cannot read {a.jobs}: {e}", file=sys.stderr)
+        return 2
+
+    from .blender import BlenderMissing
+    from .pipeline import Options, run
+
+    if a.report:
+        report_path = a.report
+    elif a.shard:
+        report_path = a.out / f"render_report-{a.shard[0]}-of-{a.shard[1]}.json"
+    else:
+        report_path = a.out / "render_report.json"
+    meta = {
+        "jobs_file": str(a.jobs),
+        "build_dir": str(build_dir),
+        "shard": f"{a.shard[0]}/{a.shard[1]}" if a.shard else None,
+        "limit": a.limit,
+    }
+    shard = f" (shard {meta['shard']})" if a.shard else ""
+    print(f"asmc_render: {len(jobs)} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
+    try:
+        report = run(jobs, Options(out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose), meta, report_path)
+    except BlenderMissing as e:
+        print(f"asmc_render: error: {e}", file=sys.stderr)
+        return 3
+    except (OSError, RuntimeError) as e:
+        print(f"asmc_render: error: {e}", file=sys.stderr)
+        return 1
+    print(
+        f"asmc_render: rendered {len(report['rendered'])}, dropped {len(report['dropped'])} "
+        f"in {report['timing']['total_s']:.1f}s; report {report_path}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

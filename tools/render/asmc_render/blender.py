@@ -1,0 +1,282 @@
+"""Everything that talks to Blender's `bpy` module.
+
+The module is imported on first use, so the job parser and the maths work
+(and report errors) without Blender installed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .camera import Intrinsics, blender_intrinsics, blender_matrix
+from .sampling import HandSpec, Lighting, part_colour
+
+INSTALL_HINT = (
+    "Blender's Python module is not installed. It needs Python 3.11:\n"
+    "  bash tools/render/setup.sh .venv-render     # creates the venv, installs bpy==4.2.0, OpenEXR, numpy\n"
+    "  .venv-render/bin/python -m asmc_render --jobs BUILD/render/jobs.jsonl --out dataset/\n"
+    "(or: python3.11 -m pip install -r tools/render/requirements.txt)"
+)
+
+
+class BlenderMissing(RuntimeError):
+    pass
+
+
+def import_bpy():
+    try:
+        import bpy  # noqa: F401
+    except ImportError as e:
+        raise BlenderMissing(f"{INSTALL_HINT}\n(import bpy failed: {e})") from None
+    if bpy.app.version[:2] != (4, 2):
+        print(f"asmc_render: warning: tested with bpy 4.2, found {bpy.app.version_string}", file=sys.stderr)
+    return bpy
+
+
+def import_openexr():
+    try:
+        import OpenEXR
+    except ImportError as e:
+        raise BlenderMissing(f"the OpenEXR package is missing: pip install -r tools/render/requirements.txt ({e})") from None
+    return OpenEXR
+
+
+@contextlib.contextmanager
+def quiet_stdout(enabled: bool):
+    """Blender prints its render log on file descriptor 1; keep it off our stdout."""
+    if not enabled:
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+_IMPORTERS = {".stl": "stl_import", ".obj": "obj_import", ".ply": "ply_import"}
+
+
+class Scene:
+    """One frame's Blender scene, rebuilt from factory settings for every job."""
+
+    def __init__(self, *, width: int, height: int, samples: int, seed: int, threads: int, quiet: bool):
+        self.bpy = bpy = import_bpy()
+        self.quiet = quiet
+        with quiet_stdout(quiet):
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+        sc = self.sc = bpy.context.scene
+        sc.render.engine = "CYCLES"
+        cy = sc.cycles
+        cy.device = "CPU"
+        cy.samples = samples
+        cy.use_adaptive_sampling = False
+        cy.use_denoising = False
+        cy.seed = seed % (2**31)
+        cy.max_bounces = 4
+        cy.diffuse_bounces = 2
+        cy.glossy_bounces = 2
+        cy.transmission_bounces = 2
+        cy.transparent_max_bounces = 4
+        # At a few samples per pixel, bright indirect paths would stay as white speckles.
+        cy.sample_clamp_direct = 3.0
+        cy.sample_clamp_indirect = 2.0
+        cy.blur_glossy = 1.0
+        cy.caustics_reflective = False
+        cy.caustics_refractive = False
+        sc.render.resolution_x = width
+        sc.render.resolution_y = height
+        sc.render.resolution_percentage = 100
+        sc.render.film_transparent = True
+        if threads > 0:
+            sc.render.threads_mode = "FIXED"
+            sc.render.threads = threads
+        vl = sc.view_layers[0]
+        vl.use_pass_object_index = True
+        settings = sc.render.image_settings
+        settings.file_format = "OPEN_EXR_MULTILAYER"
+        settings.color_depth = "32"
+        settings.exr_codec = "ZIP"
+        self._mesh_cache: dict[Path, list[tuple[object, np.ndarray]]] = {}
+        self._materials: dict[str, object] = {}
+
+    # -- objects ---------------------------------------------------------
+
+    def _import(self, path: Path) -> list[tuple[object, np.ndarray]]:
+        """Meshes of a file with the matrix the importer gave each (file coordinates, metres)."""
+        if path in self._mesh_cache:
+            return self._mesh_cache[path]
+        bpy = self.bpy
+        before = set(bpy.data.objects)
+        op = getattr(bpy.ops.wm, _IMPORTERS[path.suffix.lower()])
+        # Forward +y and up +z is Blender's own frame: the coordinates stay as written.
+        with quiet_stdout(self.quiet):
+            result = op(filepath=str(path), forward_axis="Y", up_axis="Z", global_scale=1.0)
+        new = sorted((o for o in bpy.data.objects if o not in before and o.type == "MESH"), key=lambda o: o.name)
+        if "FINISHED" not in result or not new or not any(len(o.data.vertices) for o in new):
+            raise RuntimeError(f"could not read a mesh from {path}")
+        items = []
+        for o in new:
+            items.append((o.data, np.array(o.matrix_world)))
+            bpy.data.objects.remove(o)
+        self._mesh_cache[path] = items
+        return items
+
+    def mesh_vertices(self, path: Path) -> np.ndarray:
+        """All vertices of a mesh file, in its own frame (metres)."""
+        out = []
+        for data, m in self._import(path):
+            co = np.empty(len(data.vertices) * 3)
+            data.vertices.foreach_get("co", co)
+            co = co.reshape(-1, 3)
+            out.append(co @ m[:3, :3].T + m[:3, 3])
+        return np.concatenate(out)
+
+    def material(self, key: str, colour, roughness: float):
+        mat = self._materials.get(key)
+        if mat is None:
+            mat = self.bpy.data.materials.new(f"mat:{key}")
+            mat.use_nodes = True
+            bsdf = mat.node_tree.nodes["Principled BSDF"]
+            bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
+            bsdf.inputs["Roughness"].default_value = roughness
+            self._materials[key] = mat
+        return mat
+
+    def add_part(self, name: str, path: Path, world_pose: np.ndarray, pass_index: int, look_key: str, roughness: float) -> None:
+        bpy = self.bpy
+        for i, (data, m) in enumerate(self._import(path)):
+            o = bpy.data.objects.new(f"{name}#{i}", data)
+            self.sc.collection.objects.link(o)
+            o.matrix_world = _mat(world_pose @ m)
+            o.pass_index = pass_index
+            if not data.materials:
+                data.materials.append(self.material(look_key, part_colour(look_key), roughness))
+
+    def add_mesh(self, name: str, verts: np.ndarray, faces, colour, pass_index: int, smooth: bool = True) -> None:
+        bpy = self.bpy
+        me = bpy.data.meshes.new(name)
+        me.from_pydata([tuple(v) for v in verts.tolist()], [], [tuple(f) for f in faces])
+        me.update()
+        if smooth:
+            me.shade_smooth()
+        me.materials.append(self.material(f"{name}:colour", colour, 0.6))
+        o = bpy.data.objects.new(name, me)
+        self.sc.collection.objects.link(o)
+        o.pass_index = pass_index
+
+    def add_hand(self, name: str, spec: HandSpec, pass_index: int) -> None:
+        from .shapes import hand_mesh
+
+        verts, faces = hand_mesh(spec)
+        self.add_mesh(name, verts, faces, spec.colour, pass_index)
+
+    def add_table(self, center: np.ndarray, ground_z: float, size: float) -> None:
+        """An invisible table that only catches the parts' shadows."""
+        h = size / 2
+        c = center
+        verts = np.array([[c[0] - h, c[1] - h, ground_z], [c[0] + h, c[1] - h, ground_z], [c[0] + h, c[1] + h, ground_z], [c[0] - h, c[1] + h, ground_z]])
+        self.add_mesh("table", verts, [(0, 1, 2, 3)], (0.5, 0.5, 0.5), 0, smooth=False)
+        self.bpy.data.objects["table"].is_shadow_catcher = True
+
+    # -- camera and light ------------------------------------------------
+
+    def set_camera(self, k: Intrinsics, world_from_cam_cv: np.ndarray, clip_start: float, clip_end: float) -> None:
+        bpy = self.bpy
+        b = blender_intrinsics(k)
+        cam = bpy.data.cameras.new("camera")
+        cam.sensor_fit = b.sensor_fit
+        cam.sensor_width = b.sensor_width
+        cam.lens_unit = "MILLIMETERS"
+        cam.lens = b.lens
+        cam.shift_x = b.shift_x
+        cam.shift_y = b.shift_y
+        cam.clip_start = clip_start
+        cam.clip_end = clip_end
+        self.sc.render.pixel_aspect_x = b.pixel_aspect_x
+        self.sc.render.pixel_aspect_y = b.pixel_aspect_y
+        o = bpy.data.objects.new("camera", cam)
+        self.sc.collection.objects.link(o)
+        o.matrix_world = _mat(blender_matrix(world_from_cam_cv))
+        self.sc.camera = o
+
+    def set_lighting(self, lighting: Lighting) -> None:
+        bpy = self.bpy
+        from mathutils import Vector
+
+        for name, light in (("key", lighting.key), ("fill", lighting.fill)):
+            data = bpy.data.lights.new(name, type="SUN")
+            data.energy = light.strength
+            data.color = light.colour
+            data.angle = np.radians(light.angle_deg)
+            o = bpy.data.objects.new(name, data)
+            self.sc.collection.objects.link(o)
+            # A sun shines along its local -z.
+            o.rotation_mode = "QUATERNION"
+            o.rotation_quaternion = Vector(tuple(light.direction)).to_track_quat("Z", "Y")
+        world = bpy.data.worlds.new("world")
+        world.use_nodes = True
+        bg = world.node_tree.nodes["Background"]
+        bg.inputs["Color"].default_value = (*lighting.ambient, 1.0)
+        bg.inputs["Strength"].default_value = 1.0
+        self.sc.world = world
+
+    def load_image(self, path: Path) -> np.ndarray:
+        """An image file as display-referred RGB floats, rows top to bottom."""
+        img = self.bpy.data.images.load(str(path), check_existing=False)
+        try:
+            w, h = img.size
+            if w == 0 or h == 0:
+                raise RuntimeError(f"cannot read background image {path}")
+            px = np.empty(w * h * 4, dtype=np.float32)
+            img.pixels.foreach_get(px)
+            px = px.reshape(h, w, 4)[::-1, :, :3]
+            if img.is_float:  # float images are stored linear: bring them to display values
+                from .imageio import linear_to_srgb
+
+                px = linear_to_srgb(px)
+            return np.ascontiguousarray(px, dtype=np.float64)
+        finally:
+            self.bpy.data.images.remove(img)
+
+    # -- rendering -------------------------------------------------------
+
+    def render(self, exr_path: Path) -> tuple[np.ndarray, np.ndarray]:
+        """Render to a multilayer EXR; return premultiplied linear RGBA and the object-index pass."""
+        self.sc.render.filepath = str(exr_path)
+        with quiet_stdout(self.quiet):
+            self.bpy.ops.render.render(write_still=True)
+        return read_exr(exr_path)
+
+
+def read_exr(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    OpenEXR = import_openexr()
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        ch = f.channels()
+
+        def get(suffix: str) -> np.ndarray:
+            names = [n for n in ch if n.endswith(suffix)]
+            if len(names) != 1:
+                raise RuntimeError(f"{path}: expected one channel *{suffix}, found {sorted(ch)}")
+            return np.asarray(ch[names[0]].pixels, dtype=np.float32)
+
+        rgba = np.stack([get(".Combined." + c) for c in "RGBA"], axis=-1)
+        index = get(".IndexOB.X")
+    return rgba, index
+
+
+def _mat(m: np.ndarray):
+    from mathutils import Matrix
+
+    return Matrix([list(map(float, row)) for row in m])

@@ -1,0 +1,205 @@
+"""One job from its JSON line to an image, a label and a line of the report."""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__, sampling
+from .camera import Intrinsics, look_at, project, scale_intrinsics
+from .imageio import colour_background, composite, crop_to_aspect, list_backgrounds, resize_bilinear, write_atomic, write_png
+from .jobs import Job
+from .labels import judge, union_box, visible_counts, yolo_line
+
+REPORT_FORMAT = "asmc-render-report/1"
+
+
+@dataclass(frozen=True)
+class Options:
+    out: Path
+    samples: int = 16
+    threads: int = 0  # 0: Blender picks (all cores)
+    quiet: bool = True
+
+
+def image_path(out: Path, job: Job) -> Path:
+    return out / "images" / job.split / f"{job.job}.png"
+
+
+def label_path(out: Path, job: Job) -> Path:
+    return out / "labels" / job.split / f"{job.job}.txt"
+
+
+def _np(m) -> np.ndarray:
+    return np.array(m, dtype=float)
+
+
+def _round(m: np.ndarray) -> list:
+    return np.round(m, 9).tolist()
+
+
+def render_job(job: Job, opts: Options, tmp: Path) -> dict:
+    """Render one job and write its files; returns its entry of the report."""
+    from .blender import Scene
+
+    t0 = time.monotonic()
+    scene = Scene(width=job.width, height=job.height, samples=opts.samples, seed=job.seed, threads=opts.threads, quiet=opts.quiet)
+    align = sampling.up_alignment(job.up)
+
+    labelled = job.by_role("assembly", "newest")
+    world = {o.instance: align @ _np(o.pose) for o in labelled}
+    verts = {o.instance: scene.mesh_vertices(o.mesh) for o in job.objects}
+    assembly_pts = np.concatenate([sampling.transform(world[o.instance], verts[o.instance]) for o in labelled])
+    motion = sampling.assembly_motion(job.seed, sampling.bounding_sphere(assembly_pts).center, job.randomize.object_pose)
+    world = {name: motion @ m for name, m in world.items()}
+    assembly_pts = sampling.transform(motion, assembly_pts)
+    sphere = sampling.bounding_sphere(assembly_pts)
+    ground_z = float(assembly_pts[:, 2].min())
+
+    spares = job.by_role("spare")
+    for o, pose in zip(spares, sampling.place_spares(job.seed, sphere, ground_z, [(align @ _np(o.pose), verts[o.instance]) for o in spares])):
+        world[o.instance] = pose
+
+    rough = sampling.stream(job.seed, "materials")
+    pass_index = {o.instance: i + 1 for i, o in enumerate(job.objects)}
+    for o in job.objects:
+        scene.add_part(o.instance, o.mesh, world[o.instance], pass_index[o.instance], o.look_key, rough.uniform(0.3, 0.8))
+    hands = sampling.hands(job.seed, sphere, ground_z, job.randomize.hands)
+    for i, h in enumerate(hands):
+        scene.add_hand(f"hand{i}", h, len(job.objects) + 1 + i)
+
+    k = scale_intrinsics(job.K, job.cam_width, job.cam_height, job.width, job.height)
+    view = sampling.viewpoint(job.seed, sphere, k.half_fov(), job.randomize.object_pose)
+    world_from_cam = look_at(view.eye, view.target, [0.0, 0.0, 1.0], view.roll)
+    scene_extent = max(sphere.radius * 6, 1.0)
+    scene.set_camera(k, world_from_cam, clip_start=min(0.01, view.distance / 100), clip_end=view.distance + scene_extent)
+    scene.set_lighting(sampling.lighting(job.seed, job.randomize.light_color))
+    scene.add_table(sphere.center, ground_z, scene_extent * 2)
+
+    background, bg_kind = _background(scene, job)
+
+    t_render = time.monotonic()
+    rgba, index = scene.render(tmp / f"{job.job}.exr")
+    render_s = time.monotonic() - t_render
+    (tmp / f"{job.job}.exr").unlink(missing_ok=True)
+
+    counts = visible_counts(index, pass_index)
+    newest = [o.instance for o in job.by_role("newest")]
+    names = [o.instance for o in labelled]
+    verdict = judge(counts, newest, names, job.min_visible_px)
+    entry = {
+        "job": job.job,
+        "state": job.state,
+        "class": job.cls,
+        "split": job.split,
+        "seed": job.seed,
+        "visible_px": counts,
+        "hands": len(hands),
+        "background": bg_kind,
+        "camera": {"K": _round(np.array(k.K())), "width": k.width, "height": k.height, "world_from_cam": _round(world_from_cam)},
+        "poses": {name: _round(world[name]) for name in sorted(world)},
+        "projected_center": _round(project(k, world_from_cam, sphere.center)[0]),
+        "render_s": round(render_s, 3),
+    }
+    img, lbl = image_path(opts.out, job), label_path(opts.out, job)
+    if not verdict.keep:
+        # A rerun that now drops the frame must not leave the old files behind.
+        img.unlink(missing_ok=True)
+        lbl.unlink(missing_ok=True)
+        entry.update(reason=verdict.reason, detail=verdict.detail)
+    else:
+        box = union_box(index, [pass_index[n] for n in names])
+        write_png(img, composite(rgba, background))
+        line = yolo_line(job.cls, box, job.width, job.height)
+        write_atomic(lbl, line.encode("ascii"))
+        entry.update(
+            image=str(img.relative_to(opts.out)),
+            label=str(lbl.relative_to(opts.out)),
+            box_px=[box.x0, box.y0, box.x1, box.y1],
+            yolo=[float(x) for x in line.split()[1:]],
+        )
+    entry["seconds"] = round(time.monotonic() - t0, 3)
+    entry["kept"] = verdict.keep
+    return entry
+
+
+def _background(scene, job: Job) -> tuple[np.ndarray, str]:
+    files = list_backgrounds(job.randomize.background)
+    if files:
+        pick = files[sampling.stream(job.seed, "background-file").randrange(len(files))]
+        try:
+            img = scene.load_image(pick)
+        except RuntimeError as e:
+            # One unreadable photo in a folder of thousands should cost a background, not the shard.
+            print(f"asmc_render: warning: {job.job}: {e}: using a colour", file=sys.stderr)
+        else:
+            img = resize_bilinear(crop_to_aspect(img, job.width, job.height, job.seed), job.width, job.height)
+            return img, f"image:{pick.name}"
+    return colour_background(job.seed, job.width, job.height)
+
+
+def run(jobs: list[Job], opts: Options, meta: dict, report_path: Path) -> dict:
+    """Render the jobs one after another; the report is rewritten after each job, so a killed shard still says how far it got."""
+    from .blender import import_bpy
+
+    bpy = import_bpy()
+    t0 = time.monotonic()
+    rendered, dropped = [], []
+    warned: set[Path] = set()
+    report = _report(rendered, dropped, opts, meta, bpy.app.version_string, 0.0, len(jobs))
+    with tempfile.TemporaryDirectory(prefix="asmc-render-") as tmp:
+        for n, job in enumerate(jobs, start=1):
+            bg = job.randomize.background
+            if bg is not None and bg not in warned and not list_backgrounds(bg):
+                warned.add(bg)
+                print(f"asmc_render: background folder {bg} is missing or has no images: using colours", file=sys.stderr)
+            entry = render_job(job, opts, Path(tmp))
+            (rendered if entry.pop("kept") else dropped).append(entry)
+            what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
+            print(f"[{n}/{len(jobs)}] {job.job} {job.split}: {what} in {entry['seconds']:.2f}s", file=sys.stderr, flush=True)
+            report = _report(rendered, dropped, opts, meta, bpy.app.version_string, time.monotonic() - t0, len(jobs))
+            _write_report(report_path, report)
+    if not jobs:
+        _write_report(report_path, report)
+    return report
+
+
+def _write_report(path: Path, report: dict) -> None:
+    write_atomic(path, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode("utf-8"))
+
+
+def _report(rendered: list, dropped: list, opts: Options, meta: dict, blender: str, total_s: float, planned: int) -> dict:
+    splits: dict[str, dict] = {}
+    for e in rendered:
+        s = splits.setdefault(e["split"], {"rendered": 0, "dropped": 0, "per_class": {}})
+        s["rendered"] += 1
+        s["per_class"][str(e["class"])] = s["per_class"].get(str(e["class"]), 0) + 1
+    for e in dropped:
+        splits.setdefault(e["split"], {"rendered": 0, "dropped": 0, "per_class": {}})["dropped"] += 1
+    reasons: dict[str, int] = {}
+    for e in dropped:
+        reasons[e["reason"]] = reasons.get(e["reason"], 0) + 1
+    done = rendered + dropped
+    return {
+        "format": REPORT_FORMAT,
+        "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles CPU",
+        **meta,
+        "samples": opts.samples,
+        "jobs_planned": planned,
+        "jobs_done": len(done),
+        "rendered": rendered,
+        "dropped": dropped,
+        "drop_reasons": reasons,
+        "splits": splits,
+        "timing": {
+            "total_s": round(total_s, 3),
+            "mean_job_s": round(sum(e["seconds"] for e in done) / len(done), 3) if done else 0.0,
+            "mean_render_s": round(sum(e["render_s"] for e in done) / len(done), 3) if done else 0.0,
+        },
+    }

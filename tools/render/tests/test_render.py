@@ -1,0 +1,326 @@
+"""End-to-end test of the Blender renderer on a hand-written jobs file (FORMATS.md, asmc-render-job/1).
+
+Runs the real CLI (`python -m asmc_render`) twice on three 64x64 jobs of a
+box on a box: one kept plain, one kept with a spare part and hands, one
+whose `min_visible_px` cannot be met. Needs the render venv (tools/render/setup.sh).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import struct
+import subprocess
+import sys
+import tempfile
+import unittest
+from pathlib import Path
+
+import numpy as np
+
+TOOL_DIR = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(TOOL_DIR))
+
+from asmc_render.camera import Intrinsics, blender_intrinsics, look_at, project, scale_intrinsics  # noqa: E402
+from asmc_render.jobs import JobError, parse_job, read_jobs  # noqa: E402
+from asmc_render.labels import Box, judge, union_box, yolo_line  # noqa: E402
+
+HOLO_K = [[1010.6, 0, 640], [0, 1010.6, 360], [0, 0, 1]]
+
+
+def box_corners(sx, sy, sz):
+    return [(x, y, z) for x in (-sx / 2, sx / 2) for y in (-sy / 2, sy / 2) for z in (-sz / 2, sz / 2)]
+
+
+BOX_QUADS = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+
+
+def box_triangles(sx, sy, sz):
+    v = box_corners(sx, sy, sz)
+    return [(v[a], v[b], v[c]) for q in BOX_QUADS for a, b, c in ((q[0], q[1], q[2]), (q[0], q[2], q[3]))]
+
+
+def write_stl(path: Path, size):
+    tris = box_triangles(*size)
+    data = bytearray(b"asmc test box".ljust(80, b" ") + struct.pack("<I", len(tris)))
+    for t in tris:
+        data += struct.pack("<3f", 0, 0, 0) + b"".join(struct.pack("<3f", *p) for p in t) + b"\0\0"
+    path.write_bytes(bytes(data))
+
+
+def write_obj(path: Path, size):
+    lines = [f"v {x} {y} {z}" for x, y, z in box_corners(*size)]
+    lines += ["f " + " ".join(str(i + 1) for i in q) for q in BOX_QUADS]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_ply(path: Path, size):
+    v = box_corners(*size)
+    head = ["ply", "format ascii 1.0", f"element vertex {len(v)}", "property float x", "property float y", "property float z",
+            f"element face {len(BOX_QUADS)}", "property list uchar int vertex_indices", "end_header"]
+    body = [f"{x} {y} {z}" for x, y, z in v] + ["4 " + " ".join(map(str, q)) for q in BOX_QUADS]
+    path.write_text("\n".join(head + body) + "\n")
+
+
+def pose(tx=0.0, ty=0.0, tz=0.0, yaw_deg=0.0):
+    c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
+    return [[c, -s, 0, tx], [s, c, 0, ty], [0, 0, 1, tz], [0, 0, 0, 1]]
+
+
+BASE, TOP, SPARE = (0.12, 0.08, 0.04), (0.06, 0.05, 0.03), (0.03, 0.03, 0.03)
+
+
+def job_line(job, state, cls, split, seed, objects, randomize, min_visible):
+    return json.dumps({
+        "format": "asmc-render-job/1", "job": job, "state": state, "class": cls, "split": split,
+        "seed": seed, "image": {"width": 64, "height": 64},
+        "camera": {"K": HOLO_K, "width": 1280, "height": 720},
+        "objects": objects, "randomize": randomize, "min_visible_px": min_visible,
+    })
+
+
+def write_build(build: Path) -> None:
+    """A build directory as `asmc build` lays it out: meshes/ and render/jobs.jsonl."""
+    (build / "meshes").mkdir(parents=True)
+    (build / "render").mkdir()
+    write_stl(build / "meshes" / "base.stl", BASE)
+    write_obj(build / "meshes" / "top.obj", TOP)
+    write_ply(build / "meshes" / "peg.ply", SPARE)
+    base = {"instance": "base", "mesh": "meshes/base.stl", "pose": pose(tz=BASE[2] / 2), "role": "assembly"}
+    top = {"instance": "top", "mesh": "meshes/top.obj", "pose": pose(0.02, 0.0, BASE[2] + TOP[2] / 2, 30), "role": "newest"}
+    peg = {"instance": "peg[0]", "mesh": "meshes/peg.ply", "pose": pose(), "role": "spare"}
+    plain = {"object_pose": False, "background": None, "light_color": [[1, 1, 1], [1, 1, 1]], "hands": False}
+    busy = {"object_pose": True, "background": "backgrounds/", "light_color": [[0.5, 0.5, 0.5], [1, 1, 1]], "hands": True}
+    lines = [
+        job_line("S1-0000", "S1", 1, "train", 11, [base, top], plain, 20),
+        job_line("S0-0001", "S0", 0, "val", 22, [base, dict(top, role="spare"), peg], busy, 20),
+        # 64x64 has 4096 pixels: no frame can show more, so this one must be dropped.
+        job_line("S1-0002", "S1", 1, "test", 33, [base, top], plain, 64 * 64 + 1),
+    ]
+    (build / "render" / "jobs.jsonl").write_text("\n".join(lines) + "\n")
+
+
+def run_renderer(build: Path, out: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(TOOL_DIR) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(build / "render" / "jobs.jsonl"), "--out", str(out), "--samples", "4"]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def have_blender() -> bool:
+    try:
+        import bpy  # noqa: F401
+        import OpenEXR  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class PureTests(unittest.TestCase):
+    """Parts that need no Blender."""
+
+    def test_scaled_intrinsics_keep_square_pixels_and_native_view(self):
+        k = scale_intrinsics(HOLO_K, 1280, 720, 512, 512)
+        self.assertAlmostEqual(k.fx, 1010.6 * 0.4)
+        self.assertAlmostEqual(k.fy, k.fx)
+        self.assertAlmostEqual(k.cx, 256.0)
+        self.assertAlmostEqual(k.cy, 256.0)
+        off = scale_intrinsics([[1000, 0, 700], [0, 1000, 300], [0, 0, 1]], 1280, 720, 640, 360)
+        self.assertAlmostEqual(off.cx, 350.0)
+        self.assertAlmostEqual(off.cy, 150.0)
+
+    def test_blender_intrinsics(self):
+        b = blender_intrinsics(Intrinsics(1000, 1000, 640, 360, 1280, 720))
+        self.assertAlmostEqual(b.lens, 1000 * 36 / 1280)
+        self.assertAlmostEqual(b.shift_x, 0.0)
+        self.assertAlmostEqual(b.shift_y, 0.0)
+        b = blender_intrinsics(Intrinsics(1000, 1000, 600, 400, 1280, 720))
+        self.assertGreater(b.shift_x, 0)  # principal point left of centre: the view moves right
+        self.assertGreater(b.shift_y, 0)  # principal point low: the view moves up
+
+    def test_look_at_projects_target_to_principal_point(self):
+        k = Intrinsics(100, 100, 30, 40, 64, 64)
+        m = look_at([0.3, -0.2, 0.4], [0.0, 0.0, 0.05], [0, 0, 1])
+        u, v = project(k, m, [0.0, 0.0, 0.05])[0]
+        self.assertAlmostEqual(u, 30)
+        self.assertAlmostEqual(v, 40)
+        # World up appears up in the image (smaller v).
+        _, v_up = project(k, m, [0.0, 0.0, 0.1])[0]
+        self.assertLess(v_up, v)
+
+    def test_box_and_label(self):
+        index = np.zeros((8, 10))
+        index[2:5, 3:7] = 1
+        index[6, 8] = 2
+        index[0, 0] = 3  # not labelled (a hand)
+        box = union_box(index, [1, 2])
+        self.assertEqual(box, Box(3, 2, 9, 7))
+        self.assertEqual(yolo_line(4, box, 10, 8), "4 0.600000 0.562500 0.600000 0.625000\n")
+        self.assertIsNone(union_box(index, [5]))
+
+    def test_judge(self):
+        self.assertTrue(judge({"a": 10, "n": 5}, ["n"], ["a", "n"], 5).keep)
+        v = judge({"a": 10, "n": 4}, ["n"], ["a", "n"], 5)
+        self.assertEqual((v.keep, v.reason), (False, "newest_occluded"))
+        self.assertEqual(judge({"a": 0}, [], ["a"], 0).reason, "assembly_not_visible")
+
+    def test_job_errors_name_the_line(self):
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d)
+            write_build(build)
+            good = (build / "render" / "jobs.jsonl").read_text().splitlines()[0]
+            bad = json.loads(good)
+            bad["objects"][0]["role"] = "decor"
+            with self.assertRaisesRegex(JobError, "line 7: .*role"):
+                parse_job(json.dumps(bad), 7, build)
+            bad = json.loads(good)
+            bad["format"] = "asmc-render-job/9"
+            with self.assertRaisesRegex(JobError, "format"):
+                parse_job(json.dumps(bad), 1, build)
+            bad = json.loads(good)
+            bad["job"] = "../escape"
+            with self.assertRaisesRegex(JobError, "plain name"):
+                parse_job(json.dumps(bad), 1, build)
+            (build / "meshes" / "top.obj").unlink()
+            with self.assertRaisesRegex(JobError, "mesh of top not found"):
+                read_jobs(build / "render" / "jobs.jsonl", build)
+
+    def test_shards_partition_the_jobs(self):
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d)
+            write_build(build)
+            path = build / "render" / "jobs.jsonl"
+            every = [j.job for j in read_jobs(path, build)]
+            parts = [[j.job for j in read_jobs(path, build, (i, 2))] for i in range(2)]
+            self.assertEqual(sorted(parts[0] + parts[1]), sorted(every))
+            self.assertEqual(parts[0], ["S1-0000", "S1-0002"])
+            self.assertEqual([j.job for j in read_jobs(path, build, None, 1)], ["S1-0000"])
+
+
+class MissingBlenderTest(unittest.TestCase):
+    def test_clear_message_when_bpy_is_missing(self):
+        with tempfile.TemporaryDirectory() as d:
+            root = Path(d)
+            write_build(root / "build")
+            stub = root / "stub" / "bpy"
+            stub.mkdir(parents=True)
+            (stub / "__init__.py").write_text("raise ImportError('no bpy here')\n")
+            env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root / "stub"), str(TOOL_DIR)]))
+            cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(root / "build" / "render" / "jobs.jsonl"), "--out", str(root / "out")]
+            r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60)
+            self.assertEqual(r.returncode, 3, r.stderr)
+            self.assertIn("setup.sh", r.stderr)
+            self.assertIn("bpy==4.2.0", r.stderr)
+
+
+@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run tools/render/setup.sh)")
+class BlenderCameraTest(unittest.TestCase):
+    def test_blender_camera_reproduces_K(self):
+        """Blender's own projection of the camera we set equals K's, shifts and non-square pixels included."""
+        from bpy_extras.object_utils import world_to_camera_view
+        from mathutils import Vector
+
+        from asmc_render.blender import Scene
+
+        pts = np.array([[0.02, -0.01, 0.03], [-0.04, 0.03, 0.0], [0.0, 0.0, 0.02], [0.05, 0.05, -0.02]])
+        eye, target = [0.35, -0.25, 0.3], [0.0, 0.01, 0.02]
+        for k in (Intrinsics(80.0, 80.0, 30.0, 35.0, 64, 48), Intrinsics(90.0, 70.0, 33.0, 20.0, 64, 48)):
+            scene = Scene(width=k.width, height=k.height, samples=1, seed=0, threads=1, quiet=True)
+            world_from_cam = look_at(eye, target, [0, 0, 1], roll=0.2)
+            scene.set_camera(k, world_from_cam, 0.01, 10.0)
+            expected = project(k, world_from_cam, pts)
+            for p, (u, v) in zip(pts, expected):
+                ndc = world_to_camera_view(scene.sc, scene.sc.camera, Vector(p.tolist()))
+                self.assertAlmostEqual(ndc.x * k.width, u, places=3, msg=f"{k}: u of {p}")
+                self.assertAlmostEqual((1 - ndc.y) * k.height, v, places=3, msg=f"{k}: v of {p}")
+
+
+@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run tools/render/setup.sh)")
+class RenderTests(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        root = Path(cls.tmp.name)
+        cls.build = root / "build"
+        write_build(cls.build)
+        cls.outs = [root / "dataset-a", root / "dataset-b"]
+        cls.runs = [run_renderer(cls.build, out) for out in cls.outs]
+        for r in cls.runs:
+            if r.returncode != 0:
+                raise AssertionError(f"renderer failed ({r.returncode}):\n{r.stderr}")
+        cls.report = json.loads((cls.outs[0] / "render_report.json").read_text())
+        cls.jobs = {j.job: j for j in read_jobs(cls.build / "render" / "jobs.jsonl", cls.build)}
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_kept_jobs_have_image_and_label(self):
+        kept = sorted(e["job"] for e in self.report["rendered"])
+        self.assertEqual(kept, ["S0-0001", "S1-0000"])
+        for name in kept:
+            job = self.jobs[name]
+            png = self.outs[0] / "images" / job.split / f"{name}.png"
+            self.assertEqual(png.read_bytes()[:8], b"\x89PNG\r\n\x1a\n")
+            w, h = struct.unpack(">II", png.read_bytes()[16:24])
+            self.assertEqual((w, h), (64, 64))
+            self.assertTrue((self.outs[0] / "labels" / job.split / f"{name}.txt").is_file())
+
+    def test_label_class_and_box(self):
+        for e in self.report["rendered"]:
+            job = self.jobs[e["job"]]
+            lines = (self.outs[0] / "labels" / job.split / f"{job.job}.txt").read_text().splitlines()
+            self.assertEqual(len(lines), 1)
+            fields = lines[0].split()
+            self.assertEqual(int(fields[0]), job.cls)
+            cx, cy, w, h = map(float, fields[1:])
+            x0, x1, y0, y1 = cx - w / 2, cx + w / 2, cy - h / 2, cy + h / 2
+            for v in (x0, x1, y0, y1):
+                self.assertGreaterEqual(v, -1e-6)
+                self.assertLessEqual(v, 1 + 1e-6)
+            self.assertGreater(w * h, 0)
+            # The centre of the assembly, projected with the camera the report
+            # records, lies inside the box of its visible pixels.
+            k = Intrinsics(*(e["camera"]["K"][0][0], e["camera"]["K"][1][1], e["camera"]["K"][0][2], e["camera"]["K"][1][2]), 64, 64)
+            corners = []
+            for o in job.by_role("assembly", "newest"):
+                size = BASE if o.instance == "base" else TOP
+                m = np.array(e["poses"][o.instance])
+                corners += [m[:3, :3] @ np.array(c) + m[:3, 3] for c in box_corners(*size)]
+            corners = np.array(corners)
+            center = (corners.min(axis=0) + corners.max(axis=0)) / 2
+            u, v = project(k, np.array(e["camera"]["world_from_cam"]), center)[0]
+            self.assertTrue(x0 * 64 <= u <= x1 * 64 and y0 * 64 <= v <= y1 * 64, f"{job.job}: centre ({u:.1f},{v:.1f}) outside {lines[0]}")
+            # The box hugs the projected assembly: its corners' projections span at least the box.
+            uv = project(k, np.array(e["camera"]["world_from_cam"]), corners)
+            self.assertLessEqual(uv[:, 0].min(), x0 * 64 + 1)
+            self.assertGreaterEqual(uv[:, 0].max(), x1 * 64 - 1)
+            self.assertLessEqual(uv[:, 1].min(), y0 * 64 + 1)
+            self.assertGreaterEqual(uv[:, 1].max(), y1 * 64 - 1)
+
+    def test_dropped_job_is_reported_with_reason(self):
+        dropped = {e["job"]: e for e in self.report["dropped"]}
+        self.assertEqual(list(dropped), ["S1-0002"])
+        self.assertEqual(dropped["S1-0002"]["reason"], "newest_occluded")
+        self.assertIn("min_visible_px 4097", dropped["S1-0002"]["detail"])
+        self.assertGreater(dropped["S1-0002"]["visible_px"]["top"], 0)
+        self.assertFalse((self.outs[0] / "images" / "test" / "S1-0002.png").exists())
+        self.assertFalse((self.outs[0] / "labels" / "test" / "S1-0002.txt").exists())
+        self.assertEqual(self.report["splits"]["test"], {"rendered": 0, "dropped": 1, "per_class": {}})
+
+    def test_spare_is_scattered_off_the_assembly(self):
+        e = next(e for e in self.report["rendered"] if e["job"] == "S0-0001")
+        self.assertGreater(e["visible_px"]["base"], 0)
+        spare_at = np.array(e["poses"]["peg[0]"])[:3, 3]
+        base_at = np.array(e["poses"]["base"])[:3, 3]
+        self.assertGreater(np.linalg.norm((spare_at - base_at)[:2]), 0.07)
+
+    def test_two_runs_give_identical_files(self):
+        for e in self.report["rendered"]:
+            for key in ("label", "image"):
+                a, b = (out / e[key] for out in self.outs)
+                self.assertEqual(a.read_bytes(), b.read_bytes(), f"{e[key]} differs between runs")
+
+
+if __name__ == "__main__":
+    unittest.main()
