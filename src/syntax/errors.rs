@@ -64,7 +64,7 @@ fn token_at(text: &str, pos: usize) -> &str {
         .char_indices()
         .take_while(|(_, c)| c.is_ascii_alphanumeric() || *c == '_' || *c == '.')
         .map(|(_, c)| c.len_utf8())
-        .sum();
+        .sum::<usize>();
     if word_len > 0 {
         return &rest[..word_len];
     }
