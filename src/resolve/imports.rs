@@ -76,7 +76,9 @@ pub struct Importer<'a> {
     pub sources: &'a mut Sources,
     pub diags: &'a mut Diagnostics,
     pub packs: Vec<Pack>,
-    stack: Vec<PathBuf>,
+    /// The files being imported, outermost first: identity, and the name
+    /// shown to users.
+    stack: Vec<(PathBuf, String)>,
 }
 
 impl<'a> Importer<'a> {
