@@ -126,7 +126,7 @@ impl<'a> Importer<'a> {
         let id = if matches!(u.target.node, UseTarget::Std) {
             match self.sources.find(&path) {
                 Some(id) => id,
-                None => add_source(self.sources, &path, display, STD_RULES.as_bytes().to_vec(), self.diags),
+                None => add_source(self.sources, &path, display.clone(), STD_RULES.as_bytes().to_vec(), self.diags),
             }
         } else {
             match read_source(self.sources, &path, display.clone(), self.diags) {
