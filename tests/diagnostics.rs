@@ -17,12 +17,20 @@ fn every_check_fixture_renders_its_diagnostic() {
             assert!(checked.is_none(), "{f} has errors but produced a model");
         }
         seen.extend(diags.items.iter().map(|d| d.code.0.to_string()));
-        let name = std::path::Path::new(f).file_name().unwrap().to_string_lossy().replace('.', "_");
+        let name = std::path::Path::new(f)
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .replace('.', "_");
         insta::with_settings!({ snapshot_path => "snapshots/check", prepend_module_to_snapshot => false }, {
             insta::assert_snapshot!(name, text);
         });
     }
-    let missing: Vec<&str> = codes::ALL.iter().map(|(c, _)| c.0).filter(|c| !seen.contains(*c)).collect();
+    let missing: Vec<&str> = codes::ALL
+        .iter()
+        .map(|(c, _)| c.0)
+        .filter(|c| !seen.contains(*c))
+        .collect();
     assert!(missing.is_empty(), "codes without a fixture: {missing:?}");
 }
 
@@ -30,7 +38,10 @@ fn every_check_fixture_renders_its_diagnostic() {
 fn every_code_has_an_explanation_with_an_example() {
     for (code, text) in codes::ALL {
         assert!(text.starts_with(&format!("# {code}\n")), "{code}: heading");
-        assert!(text.contains("## Example") && text.contains("## Fix"), "{code}: sections");
+        assert!(
+            text.contains("## Example") && text.contains("## Fix"),
+            "{code}: sections"
+        );
     }
 }
 
@@ -39,5 +50,9 @@ fn every_code_in_use_is_registered() {
     // A code constant that no fixture produces would be caught above; here
     // the registry and docs/codes/ agree.
     let docs = common::files("docs/codes", &["md"]);
-    assert_eq!(docs.len(), codes::ALL.len(), "docs/codes and the registry differ");
+    assert_eq!(
+        docs.len(),
+        codes::ALL.len(),
+        "docs/codes and the registry differ"
+    );
 }

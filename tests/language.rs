@@ -12,7 +12,10 @@ fn assert_clean(rel: &str) {
 #[test]
 fn language_examples_check_clean() {
     let files = common::files("tests/fixtures/language", &["asm", "rules"]);
-    assert!(files.len() >= 5, "the LANGUAGE.md fixtures are missing: {files:?}");
+    assert!(
+        files.len() >= 5,
+        "the LANGUAGE.md fixtures are missing: {files:?}"
+    );
     for f in files {
         assert_clean(&f);
     }
@@ -44,7 +47,13 @@ fn std_pack_has_the_five_rules_of_the_method() {
     let names: Vec<&str> = rules.iter().map(|r| r.name.as_str()).collect();
     assert_eq!(
         names,
-        ["wrong_location", "wrong_orientation", "omission", "similar_part", "symmetric_location"]
+        [
+            "wrong_location",
+            "wrong_orientation",
+            "omission",
+            "similar_part",
+            "symmetric_location"
+        ]
     );
 }
 
@@ -55,7 +64,10 @@ fn drawer_model_is_resolved_in_metres() {
         panic!("drawer does not resolve:\n{text}");
     };
     let names: Vec<&str> = model.instances.iter().map(|i| i.name.as_str()).collect();
-    assert_eq!(names, ["back", "side[0]", "side[1]", "screw[0]", "screw[1]"]);
+    assert_eq!(
+        names,
+        ["back", "side[0]", "side[1]", "screw[0]", "screw[1]"]
+    );
     let side = &model.parts[1];
     assert_eq!(side.type_name, "panel");
     let p1 = &side.mounts[0];
@@ -75,7 +87,11 @@ fn errors_block_selects_and_tunes_rules() {
     let Some(asmc::resolve::Checked::Assembly(model)) = checked else {
         panic!("errors_block does not resolve:\n{text}");
     };
-    let wl = model.rules.iter().find(|r| r.name == "wrong_location").expect("selected");
+    let wl = model
+        .rules
+        .iter()
+        .find(|r| r.name == "wrong_location")
+        .expect("selected");
     assert_eq!(wl.params["radius"], asmc::model::ParamValue::Fraction(0.15));
     assert_eq!(model.rules.len(), 5);
 }

@@ -46,7 +46,12 @@ pub fn build(args: BuildArgs) -> u8 {
         Ok(m) => m,
         Err(code) => return code,
     };
-    let g = match compile::graph(&model, &BuildOptions { max_states: args.max_states }) {
+    let g = match compile::graph(
+        &model,
+        &BuildOptions {
+            max_states: args.max_states,
+        },
+    ) {
         Ok(g) => g,
         Err(code) => return code,
     };
@@ -81,7 +86,12 @@ pub fn graph(args: GraphArgs) -> u8 {
         Ok(m) => m,
         Err(code) => return code,
     };
-    let g = match compile::graph(&model, &BuildOptions { max_states: args.max_states }) {
+    let g = match compile::graph(
+        &model,
+        &BuildOptions {
+            max_states: args.max_states,
+        },
+    ) {
         Ok(g) => g,
         Err(code) => return code,
     };

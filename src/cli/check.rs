@@ -58,10 +58,17 @@ pub fn run(args: CheckArgs) -> u8 {
         OutputFormat::Github => render_github(&sorted, &sources),
     };
     print!("{out}");
-    let errors = sorted.iter().filter(|d| d.severity == Severity::Error).count();
+    let errors = sorted
+        .iter()
+        .filter(|d| d.severity == Severity::Error)
+        .count();
     let warnings = sorted.len() - errors;
     if args.format == OutputFormat::Human {
-        let files = if paths.len() == 1 { "file".to_string() } else { "files".to_string() };
+        let files = if paths.len() == 1 {
+            "file".to_string()
+        } else {
+            "files".to_string()
+        };
         eprintln!(
             "checked {} {files}: {errors} error{}, {warnings} warning{}",
             paths.len(),

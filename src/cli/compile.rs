@@ -25,16 +25,25 @@ pub fn model(path: &Path) -> Result<Model, u8> {
     };
     let sorted = diags.sorted(&sources);
     if !sorted.is_empty() {
-        eprint!("{}", render_human(&sorted, &sources, std::io::stderr().is_terminal()));
+        eprint!(
+            "{}",
+            render_human(&sorted, &sources, std::io::stderr().is_terminal())
+        );
     }
     match checked {
         Some(Checked::Assembly(model)) => Ok(*model),
         Some(Checked::Pack { .. }) => {
-            eprintln!("error: `{}` is a rule pack; give an .asm file with an assembly", path.display());
+            eprintln!(
+                "error: `{}` is a rule pack; give an .asm file with an assembly",
+                path.display()
+            );
             Err(EXIT_USAGE)
         }
         None => {
-            eprintln!("error: `{}` has errors; nothing was built (`asmc check` lists them)", path.display());
+            eprintln!(
+                "error: `{}` has errors; nothing was built (`asmc check` lists them)",
+                path.display()
+            );
             Err(EXIT_FAILED)
         }
     }

@@ -18,7 +18,10 @@ pub struct ExplainArgs {
 pub fn run(args: ExplainArgs) -> u8 {
     if args.list {
         for (code, text) in codes::ALL {
-            let summary = text.lines().find(|l| !l.starts_with('#') && !l.trim().is_empty()).unwrap_or("");
+            let summary = text
+                .lines()
+                .find(|l| !l.starts_with('#') && !l.trim().is_empty())
+                .unwrap_or("");
             println!("{:<28} {summary}", code.to_string());
         }
         return EXIT_OK;

@@ -12,7 +12,10 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, String> {
         let found: Vec<PathBuf> = if path.is_dir() {
             let mut v = Vec::new();
             for ext in ["asm", "rules"] {
-                let pattern = format!("{}/**/*.{ext}", glob::Pattern::escape(arg.trim_end_matches('/')));
+                let pattern = format!(
+                    "{}/**/*.{ext}",
+                    glob::Pattern::escape(arg.trim_end_matches('/'))
+                );
                 v.extend(matches(&pattern)?);
             }
             v.sort();
@@ -40,7 +43,10 @@ fn has_glob(arg: &str) -> bool {
 
 fn matches(pattern: &str) -> Result<Vec<PathBuf>, String> {
     let paths = glob::glob(pattern).map_err(|e| format!("bad pattern `{pattern}`: {e}"))?;
-    let mut v: Vec<PathBuf> = paths.filter_map(Result::ok).filter(|p| p.is_file()).collect();
+    let mut v: Vec<PathBuf> = paths
+        .filter_map(Result::ok)
+        .filter(|p| p.is_file())
+        .collect();
     v.sort();
     Ok(v)
 }

@@ -33,7 +33,10 @@ pub fn run(args: FmtArgs) -> u8 {
             Ok(bytes) => match String::from_utf8(bytes) {
                 Ok(t) => t,
                 Err(_) => {
-                    eprintln!("error: `{}` is not UTF-8 text; `asmc check` shows where", path.display());
+                    eprintln!(
+                        "error: `{}` is not UTF-8 text; `asmc check` shows where",
+                        path.display()
+                    );
                     status = EXIT_FAILED;
                     continue;
                 }
@@ -47,8 +50,14 @@ pub fn run(args: FmtArgs) -> u8 {
         if let Err(d) = parse_file(id, &text) {
             let mut diags = Diagnostics::default();
             diags.push(d);
-            print!("{}", render_human(&diags.items, &sources, std::io::stdout().is_terminal()));
-            eprintln!("error: `{}` left unformatted: it does not parse", path.display());
+            print!(
+                "{}",
+                render_human(&diags.items, &sources, std::io::stdout().is_terminal())
+            );
+            eprintln!(
+                "error: `{}` left unformatted: it does not parse",
+                path.display()
+            );
             status = EXIT_FAILED;
             continue;
         }

@@ -22,7 +22,10 @@ pub fn run(args: TestArgs) -> u8 {
     let fixtures = match packtest::fixtures(&args.dir) {
         Ok(f) if !f.is_empty() => f,
         Ok(_) => {
-            eprintln!("error: no .asm test fixtures under `{}`", args.dir.display());
+            eprintln!(
+                "error: no .asm test fixtures under `{}`",
+                args.dir.display()
+            );
             return EXIT_USAGE;
         }
         Err(e) => {
@@ -79,7 +82,11 @@ pub fn run(args: TestArgs) -> u8 {
     }
     println!("\n{passed} passed, {failed} failed");
     if failed > 0 && !args.accept {
-        println!("review with `asmc test {} --review`, accept with `asmc test {} --accept`", args.dir.display(), args.dir.display());
+        println!(
+            "review with `asmc test {} --review`, accept with `asmc test {} --accept`",
+            args.dir.display(),
+            args.dir.display()
+        );
     }
     if failed > 0 {
         EXIT_FAILED
@@ -97,7 +104,11 @@ fn diff(expected: &str, actual: &str, full: bool) -> String {
     let mut lcs = vec![vec![0usize; b.len() + 1]; a.len() + 1];
     for i in (0..a.len()).rev() {
         for j in (0..b.len()).rev() {
-            lcs[i][j] = if a[i] == b[j] { lcs[i + 1][j + 1] + 1 } else { lcs[i + 1][j].max(lcs[i][j + 1]) };
+            lcs[i][j] = if a[i] == b[j] {
+                lcs[i + 1][j + 1] + 1
+            } else {
+                lcs[i + 1][j].max(lcs[i][j + 1])
+            };
         }
     }
     let (mut i, mut j, mut out) = (0, 0, String::new());

@@ -42,7 +42,8 @@ pub fn render_json(diagnostics: &[Diagnostic], sources: &Sources) -> String {
             }
         })
         .collect();
-    let mut out = serde_json::to_string_pretty(&Document { diagnostics: items }).unwrap_or_default();
+    let mut out =
+        serde_json::to_string_pretty(&Document { diagnostics: items }).unwrap_or_default();
     out.push('\n');
     out
 }

@@ -25,11 +25,25 @@ pub fn emit(g: &ExtendedGraph) -> String {
         }
     }
     for e in g.graph.edge_references() {
-        let (a, b) = (quote(&g.graph[e.source()].id), quote(&g.graph[e.target()].id));
+        let (a, b) = (
+            quote(&g.graph[e.source()].id),
+            quote(&g.graph[e.target()].id),
+        );
         let _ = match e.weight() {
-            EdgeKind::Step { step } => writeln!(out, "  {a} -> {b} [label=\"{}\", penwidth=2];", escape(step)),
-            EdgeKind::Error { rule, .. } => writeln!(out, "  {a} -> {b} [label=\"{}\", color=red, fontcolor=red];", escape(rule)),
-            EdgeKind::Repair { .. } => writeln!(out, "  {a} -> {b} [style=dashed, color=gray40, constraint=false];"),
+            EdgeKind::Step { step } => writeln!(
+                out,
+                "  {a} -> {b} [label=\"{}\", penwidth=2];",
+                escape(step)
+            ),
+            EdgeKind::Error { rule, .. } => writeln!(
+                out,
+                "  {a} -> {b} [label=\"{}\", color=red, fontcolor=red];",
+                escape(rule)
+            ),
+            EdgeKind::Repair { .. } => writeln!(
+                out,
+                "  {a} -> {b} [style=dashed, color=gray40, constraint=false];"
+            ),
         };
     }
     out.push_str("}\n");
@@ -41,5 +55,7 @@ fn quote(s: &str) -> String {
 }
 
 fn escape(s: &str) -> String {
-    s.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n")
+    s.replace('\\', "\\\\")
+        .replace('"', "\\\"")
+        .replace('\n', "\\n")
 }

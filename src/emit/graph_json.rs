@@ -123,11 +123,20 @@ pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
                 })
                 .collect(),
             occupied: {
-                let mut o: Vec<String> = s.config.occupied.iter().map(|&m| model.mount_name(m)).collect();
+                let mut o: Vec<String> = s
+                    .config
+                    .occupied
+                    .iter()
+                    .map(|&m| model.mount_name(m))
+                    .collect();
                 o.sort();
                 o
             },
-            causes: if s.kind == StateKind::Error { causes_of(g, s) } else { Vec::new() },
+            causes: if s.kind == StateKind::Error {
+                causes_of(g, s)
+            } else {
+                Vec::new()
+            },
         })
         .collect();
     let edges = g
@@ -137,10 +146,21 @@ pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
             let (from, to) = (&g.graph[e.source()].id, &g.graph[e.target()].id);
             let (kind, step, rule, instruction) = match e.weight() {
                 EdgeKind::Step { step } => ("step", Some(step.as_str()), None, None),
-                EdgeKind::Error { rule, step } => ("error", Some(step.as_str()), Some(rule.as_str()), None),
-                EdgeKind::Repair { instruction } => ("repair", None, None, Some(instruction.as_str())),
+                EdgeKind::Error { rule, step } => {
+                    ("error", Some(step.as_str()), Some(rule.as_str()), None)
+                }
+                EdgeKind::Repair { instruction } => {
+                    ("repair", None, None, Some(instruction.as_str()))
+                }
             };
-            JsonEdge { from, to, kind, step, rule, instruction }
+            JsonEdge {
+                from,
+                to,
+                kind,
+                step,
+                rule,
+                instruction,
+            }
         })
         .collect();
     let dropped = g

@@ -18,7 +18,11 @@ pub fn emit(g: &ExtendedGraph) -> String {
         };
     }
     out.push_str("  classDef error fill:#fde8e8,stroke:#c00,color:#900\n");
-    let errors: Vec<&str> = g.states().filter(|s| s.kind == StateKind::Error).map(|s| s.id.as_str()).collect();
+    let errors: Vec<&str> = g
+        .states()
+        .filter(|s| s.kind == StateKind::Error)
+        .map(|s| s.id.as_str())
+        .collect();
     if !errors.is_empty() {
         let _ = writeln!(out, "  class {} error", errors.join(","));
     }

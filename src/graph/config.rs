@@ -39,7 +39,10 @@ impl Configuration {
     }
 
     pub fn placed(&self) -> impl Iterator<Item = (InstanceId, &Isometry3<f64>)> {
-        self.poses.iter().enumerate().filter_map(|(i, p)| p.as_ref().map(|p| (i, p)))
+        self.poses
+            .iter()
+            .enumerate()
+            .filter_map(|(i, p)| p.as_ref().map(|p| (i, p)))
     }
 
     pub fn key(&self, model: &Model) -> ConfigKey {
@@ -53,11 +56,19 @@ impl Configuration {
 
     /// World-space bounding box of the placed parts.
     pub fn bounds(&self, model: &Model, shapes: &Shapes) -> Option<Aabb> {
-        crate::geometry::world_bounds(self.placed().map(|(i, pose)| (&*shapes.of(model, i).mesh, pose)))
+        crate::geometry::world_bounds(
+            self.placed()
+                .map(|(i, pose)| (&*shapes.of(model, i).mesh, pose)),
+        )
     }
 
     /// The world frame of a mount of a placed instance.
-    pub fn mount_world(&self, model: &Model, shapes: &Shapes, at: MountAt) -> Option<Isometry3<f64>> {
+    pub fn mount_world(
+        &self,
+        model: &Model,
+        shapes: &Shapes,
+        at: MountAt,
+    ) -> Option<Isometry3<f64>> {
         self.poses[at.instance].map(|pose| pose * shapes.frame(model, at))
     }
 
@@ -70,9 +81,17 @@ impl Configuration {
                 return None;
             }
             let target = next.poses[m.target.instance]?;
-            let pose = mate(&target, shapes.frame(model, m.target), shapes.frame(model, m.moving), m.turned);
+            let pose = mate(
+                &target,
+                shapes.frame(model, m.target),
+                shapes.frame(model, m.moving),
+                m.turned,
+            );
             next.poses[m.moving.instance] = Some(pose);
-            for at in std::iter::once(m.moving).chain(std::iter::once(m.target)).chain(m.occupies.iter().copied()) {
+            for at in std::iter::once(m.moving)
+                .chain(std::iter::once(m.target))
+                .chain(m.occupies.iter().copied())
+            {
                 if !next.occupied.insert(at) {
                     return None;
                 }

@@ -35,7 +35,11 @@ pub enum BuildError {
     #[error("a part's geometry is unusable: {0}")]
     Mesh(#[from] MeshError),
     #[error("rule `{rule}` failed on step `{step}`: {message}")]
-    Rule { rule: String, step: String, message: String },
+    Rule {
+        rule: String,
+        step: String,
+        message: String,
+    },
 }
 
 impl From<TooManyStates> for BuildError {
@@ -46,7 +50,11 @@ impl From<TooManyStates> for BuildError {
 
 /// Builds the extended graph. `progress` is called after each correct
 /// edge with (done, total).
-pub fn build(model: &Model, options: &BuildOptions, progress: &mut dyn FnMut(usize, usize)) -> Result<ExtendedGraph, BuildError> {
+pub fn build(
+    model: &Model,
+    options: &BuildOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<ExtendedGraph, BuildError> {
     let shapes = Shapes::new(model)?;
     let lattice = Lattice::build(model, &shapes, options.max_states)?;
     let similarity = RefCell::new(SimilarityCache::new());
@@ -63,7 +71,11 @@ pub fn build(model: &Model, options: &BuildOptions, progress: &mut dyn FnMut(usi
             })?;
             for g in generated {
                 let (config, cause, allow_overlap) = match g {
-                    Generated::Candidate { config, cause, allow_overlap } => (config, cause, allow_overlap),
+                    Generated::Candidate {
+                        config,
+                        cause,
+                        allow_overlap,
+                    } => (config, cause, allow_overlap),
                     Generated::NotApplicable { cause, why } => {
                         dropped.push(drop_of(&cause, "not_applicable", why));
                         continue;
@@ -71,11 +83,18 @@ pub fn build(model: &Model, options: &BuildOptions, progress: &mut dyn FnMut(usi
                 };
                 let key = config.key(model);
                 if let Some(&s) = lattice.keys.get(&key) {
-                    let detail = format!("same configuration as correct state {}", lattice.states[s].name);
+                    let detail = format!(
+                        "same configuration as correct state {}",
+                        lattice.states[s].name
+                    );
                     dropped.push(drop_of(&cause, "duplicate", detail));
                     continue;
                 }
-                let state_cause = StateCause { cause, from: edge.from, to: edge.to };
+                let state_cause = StateCause {
+                    cause,
+                    from: edge.from,
+                    to: edge.to,
+                };
                 if let Some(&e) = error_keys.get(&key) {
                     if !errors[e].causes.contains(&state_cause) {
                         errors[e].causes.push(state_cause);
@@ -93,10 +112,15 @@ pub fn build(model: &Model, options: &BuildOptions, progress: &mut dyn FnMut(usi
                     }
                 }
                 if lattice.states.len() + errors.len() >= options.max_states {
-                    return Err(BuildError::TooManyStates { limit: options.max_states });
+                    return Err(BuildError::TooManyStates {
+                        limit: options.max_states,
+                    });
                 }
                 error_keys.insert(key, errors.len());
-                errors.push(ErrorState { config, causes: vec![state_cause] });
+                errors.push(ErrorState {
+                    config,
+                    causes: vec![state_cause],
+                });
             }
         }
         progress(n + 1, lattice.edges.len());
@@ -124,7 +148,12 @@ fn drop_of(cause: &Cause, reason: &'static str, detail: String) -> Dropped {
 /// and those whose poses differ look the same in both (the geometry
 /// module's measure, below 1% of the part's size). A candidate with other
 /// parts than `v` (an omission, a confused part) always differs.
-fn indistinguishable(model: &Model, shapes: &Shapes, candidate: &Configuration, v: &Configuration) -> Option<String> {
+fn indistinguishable(
+    model: &Model,
+    shapes: &Shapes,
+    candidate: &Configuration,
+    v: &Configuration,
+) -> Option<String> {
     let mut moved = Vec::new();
     for (i, (a, b)) in candidate.poses.iter().zip(&v.poses).enumerate() {
         match (a, b) {
@@ -151,7 +180,12 @@ fn indistinguishable(model: &Model, shapes: &Shapes, candidate: &Configuration, 
 }
 
 /// A part the candidate places that passes through a part already placed.
-fn collision(model: &Model, shapes: &Shapes, u: &Configuration, candidate: &Configuration) -> Option<String> {
+fn collision(
+    model: &Model,
+    shapes: &Shapes,
+    u: &Configuration,
+    candidate: &Configuration,
+) -> Option<String> {
     let new: Vec<usize> = (0..candidate.poses.len())
         .filter(|&i| candidate.poses[i].is_some() && u.poses[i].is_none())
         .collect();
@@ -172,7 +206,13 @@ fn collision(model: &Model, shapes: &Shapes, u: &Configuration, candidate: &Conf
 
 /// The final graph: correct states in lattice order, then error states in
 /// order of discovery; step, error and repair edges.
-fn assemble(model: &Model, shapes: &Shapes, lattice: Lattice, errors: Vec<ErrorState>, dropped: Vec<Dropped>) -> ExtendedGraph {
+fn assemble(
+    model: &Model,
+    shapes: &Shapes,
+    lattice: Lattice,
+    errors: Vec<ErrorState>,
+    dropped: Vec<Dropped>,
+) -> ExtendedGraph {
     let extent = lattice
         .states
         .iter()
@@ -209,7 +249,13 @@ fn assemble(model: &Model, shapes: &Shapes, lattice: Lattice, errors: Vec<ErrorS
         });
     }
     for e in &lattice.edges {
-        graph.add_edge(NodeIndex::new(e.from), NodeIndex::new(e.to), EdgeKind::Step { step: model.steps[e.step].id.clone() });
+        graph.add_edge(
+            NodeIndex::new(e.from),
+            NodeIndex::new(e.to),
+            EdgeKind::Step {
+                step: model.steps[e.step].id.clone(),
+            },
+        );
     }
     let error_edges: Vec<(usize, StateCause)> = graph
         .node_weights()
@@ -220,7 +266,10 @@ fn assemble(model: &Model, shapes: &Shapes, lattice: Lattice, errors: Vec<ErrorS
         graph.add_edge(
             NodeIndex::new(c.from),
             NodeIndex::new(*index),
-            EdgeKind::Error { rule: c.cause.rule.clone(), step: c.cause.step.clone() },
+            EdgeKind::Error {
+                rule: c.cause.rule.clone(),
+                step: c.cause.step.clone(),
+            },
         );
     }
     let mut repairs: Vec<(usize, usize, String)> = Vec::new();
@@ -231,7 +280,11 @@ fn assemble(model: &Model, shapes: &Shapes, lattice: Lattice, errors: Vec<ErrorS
         }
     }
     for (index, to, instruction) in repairs {
-        graph.add_edge(NodeIndex::new(index), NodeIndex::new(to), EdgeKind::Repair { instruction });
+        graph.add_edge(
+            NodeIndex::new(index),
+            NodeIndex::new(to),
+            EdgeKind::Repair { instruction },
+        );
     }
     ExtendedGraph {
         assembly: model.name.clone(),
@@ -257,7 +310,12 @@ fn error_names(lattice: &Lattice, errors: &[ErrorState]) -> Vec<String> {
                 None => base.clone(),
             };
             let from = &lattice.states[e.causes[0].from].name;
-            [base.clone(), sited.clone(), format!("{base} in {from}"), format!("{sited} in {from}")]
+            [
+                base.clone(),
+                sited.clone(),
+                format!("{base} in {from}"),
+                format!("{sited} in {from}"),
+            ]
         })
         .collect();
     let mut out: Vec<String> = Vec::with_capacity(errors.len());

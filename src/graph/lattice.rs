@@ -36,7 +36,11 @@ pub struct TooManyStates {
 impl Lattice {
     /// Breadth first, steps in file order: states come out by the number
     /// of steps done, which is the class order of the detector.
-    pub fn build(model: &Model, shapes: &Shapes, max_states: usize) -> Result<Lattice, TooManyStates> {
+    pub fn build(
+        model: &Model,
+        shapes: &Shapes,
+        max_states: usize,
+    ) -> Result<Lattice, TooManyStates> {
         let start = CorrectState {
             done: BTreeSet::new(),
             config: Configuration::start(model),

@@ -91,6 +91,8 @@ impl ExtendedGraph {
     }
 
     pub fn correct_count(&self) -> usize {
-        self.states().filter(|s| s.kind == StateKind::Correct).count()
+        self.states()
+            .filter(|s| s.kind == StateKind::Correct)
+            .count()
     }
 }

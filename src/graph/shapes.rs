@@ -2,7 +2,9 @@
 //! triangulated), the surface model the collision and distinguishability
 //! tests use, and its mount frames.
 
-use crate::geometry::{box_mesh, cylinder_mesh, mount_frame, sphere_mesh, MeshError, SurfaceModel, TriMesh};
+use crate::geometry::{
+    box_mesh, cylinder_mesh, mount_frame, sphere_mesh, MeshError, SurfaceModel, TriMesh,
+};
 use crate::model::{Geometry, Model, MountAt};
 use nalgebra::Isometry3;
 use std::sync::Arc;
@@ -27,7 +29,9 @@ impl Shapes {
             .map(|part| {
                 let mesh = match &part.geometry {
                     Geometry::Box { size } => Arc::new(box_mesh(size[0], size[1], size[2])?),
-                    Geometry::Cylinder { radius, height } => Arc::new(cylinder_mesh(*radius, *height)?),
+                    Geometry::Cylinder { radius, height } => {
+                        Arc::new(cylinder_mesh(*radius, *height)?)
+                    }
                     Geometry::Sphere { radius } => Arc::new(sphere_mesh(*radius)?),
                     Geometry::Mesh { mesh, .. } => Arc::clone(mesh),
                 };
@@ -36,9 +40,15 @@ impl Shapes {
                     .mounts
                     .iter()
                     // Resolve rejected zero facings, so every frame exists.
-                    .map(|m| mount_frame(m.origin, m.facing, m.roll).unwrap_or_else(Isometry3::identity))
+                    .map(|m| {
+                        mount_frame(m.origin, m.facing, m.roll).unwrap_or_else(Isometry3::identity)
+                    })
                     .collect();
-                Ok(PartShape { mesh, surface, frames })
+                Ok(PartShape {
+                    mesh,
+                    surface,
+                    frames,
+                })
             })
             .collect::<Result<_, MeshError>>()?;
         Ok(Shapes { parts })

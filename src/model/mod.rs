@@ -6,12 +6,12 @@ pub mod rules;
 
 pub use rules::*;
 
+use crate::geometry::TriMesh;
 use crate::syntax::Span;
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 use std::sync::Arc;
-use crate::geometry::TriMesh;
 
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -48,11 +48,7 @@ impl Model {
 
     /// `side[0].p1`, as users write it.
     pub fn mount_name(&self, at: MountAt) -> String {
-        format!(
-            "{}.{}",
-            self.instances[at.instance].name,
-            self.mount(at).id
-        )
+        format!("{}.{}", self.instances[at.instance].name, self.mount(at).id)
     }
 }
 
@@ -81,13 +77,23 @@ pub struct PartDef {
 #[derive(Debug, Clone)]
 pub enum Geometry {
     /// Full side lengths, centred on the origin.
-    Box { size: [f64; 3] },
+    Box {
+        size: [f64; 3],
+    },
     /// Axis +z, centred on the origin.
-    Cylinder { radius: f64, height: f64 },
-    Sphere { radius: f64 },
+    Cylinder {
+        radius: f64,
+        height: f64,
+    },
+    Sphere {
+        radius: f64,
+    },
     /// A mesh file, read and validated at resolve time; its coordinates
     /// are in the assembly's units, already scaled to metres here.
-    Mesh { path: PathBuf, mesh: Arc<TriMesh> },
+    Mesh {
+        path: PathBuf,
+        mesh: Arc<TriMesh>,
+    },
 }
 
 #[derive(Debug, Clone)]

@@ -67,8 +67,12 @@ pub fn actual(fixture: &Path) -> Result<String, String> {
         let sorted = diags.sorted(&sources);
         return Err(render_human(&sorted, &sources, false));
     };
-    let graph = build(&model, &BuildOptions::default(), &mut |_, _| {}).map_err(|e| e.to_string())?;
-    let name = fixture.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let graph =
+        build(&model, &BuildOptions::default(), &mut |_, _| {}).map_err(|e| e.to_string())?;
+    let name = fixture
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     Ok(render(&name, &graph))
 }
 

@@ -28,8 +28,10 @@ pub fn resolve_assembly(
     let mut title: Option<&ast::Spanned<String>> = None;
     let mut units_item: Option<&ast::Spanned<String>> = None;
     let mut connectors = BTreeSet::new();
-    let (mut part_items, mut partition_items, mut step_items) = (Vec::new(), Vec::new(), Vec::new());
-    let (mut starts, mut errors, mut renders, mut symmetries) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut part_items, mut partition_items, mut step_items) =
+        (Vec::new(), Vec::new(), Vec::new());
+    let (mut starts, mut errors, mut renders, mut symmetries) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for item in &a.items {
         match item {
             Item::Title(t) => {
@@ -78,10 +80,7 @@ pub fn resolve_assembly(
         span: a.span,
     };
     let start = resolve_start(&starts, &model, a, scale, diags);
-    let Some(start) = start else {
-        return None;
-    };
-    model.start = start;
+    model.start = start?;
     model.partitions = steps::resolve_partitions(&partition_items, &Names { model: &model }, diags);
     model.steps = steps::resolve_steps(&step_items, &model, diags);
     for s in symmetries {
@@ -100,15 +99,24 @@ pub fn resolve_assembly(
 fn once(diags: &mut Diagnostics, what: &str, span: Span, first: Option<Span>) {
     if let Some(first) = first {
         diags.push(
-            Diagnostic::error(codes::DUPLICATE_SETTING, span, format!("`{what}` is set twice"))
-                .label("set again here")
-                .with_secondary(first, "first set here")
-                .help("keep one of them"),
+            Diagnostic::error(
+                codes::DUPLICATE_SETTING,
+                span,
+                format!("`{what}` is set twice"),
+            )
+            .label("set again here")
+            .with_secondary(first, "first set here")
+            .help("keep one of them"),
         );
     }
 }
 
-fn import_packs(file: &ast::File, path: &Path, sources: &mut Sources, diags: &mut Diagnostics) -> Vec<ResolvedPack> {
+fn import_packs(
+    file: &ast::File,
+    path: &Path,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> Vec<ResolvedPack> {
     let packs: Vec<Pack> = {
         let mut importer = Importer::new(sources, diags, path);
         importer.import_all(&file.uses, path);
@@ -118,10 +126,14 @@ fn import_packs(file: &ast::File, path: &Path, sources: &mut Sources, diags: &mu
     for pack in &packs {
         if let Some(first) = out.iter().find(|p| p.name == pack.name) {
             diags.push(
-                Diagnostic::error(codes::DUPLICATE_NAME, pack.used_at, format!("two rule packs are named `{}`", pack.name))
-                    .label("second pack of this name")
-                    .with_secondary(first.used_at, "first imported here")
-                    .help("a pack is named after its file stem; rename one of the files"),
+                Diagnostic::error(
+                    codes::DUPLICATE_NAME,
+                    pack.used_at,
+                    format!("two rule packs are named `{}`", pack.name),
+                )
+                .label("second pack of this name")
+                .with_secondary(first.used_at, "first imported here")
+                .help("a pack is named after its file stem; rename one of the files"),
             );
             continue;
         }
@@ -131,7 +143,11 @@ fn import_packs(file: &ast::File, path: &Path, sources: &mut Sources, diags: &mu
 }
 
 /// Kinds that no connector mentions are usually typos of ones that do.
-fn warn_unknown_kinds(parts: &[crate::model::PartDef], connectors: &BTreeSet<(String, String)>, diags: &mut Diagnostics) {
+fn warn_unknown_kinds(
+    parts: &[crate::model::PartDef],
+    connectors: &BTreeSet<(String, String)>,
+    diags: &mut Diagnostics,
+) {
     let known: BTreeSet<&str> = connectors
         .iter()
         .flat_map(|(a, b)| [a.as_str(), b.as_str()])
@@ -142,12 +158,19 @@ fn warn_unknown_kinds(parts: &[crate::model::PartDef], connectors: &BTreeSet<(St
                 continue;
             }
             let help = suggest(&m.kind, known.iter().copied()).unwrap_or_else(|| {
-                format!("add a line like `connector {} fits KIND`, or correct the kind", m.kind)
+                format!(
+                    "add a line like `connector {} fits KIND`, or correct the kind",
+                    m.kind
+                )
             });
             diags.push(
-                Diagnostic::warning(codes::UNKNOWN_KIND, m.span, format!("no connector mentions the mount kind `{}`", m.kind))
-                    .label("nothing fits this mount")
-                    .help(help),
+                Diagnostic::warning(
+                    codes::UNKNOWN_KIND,
+                    m.span,
+                    format!("no connector mentions the mount kind `{}`", m.kind),
+                )
+                .label("nothing fits this mount")
+                .help(help),
             );
         }
     }
@@ -164,19 +187,31 @@ fn resolve_start(
         let hint = model
             .parts
             .first()
-            .map(|p| format!("add `start {}` to name the part the assembly begins with", p.name))
+            .map(|p| {
+                format!(
+                    "add `start {}` to name the part the assembly begins with",
+                    p.name
+                )
+            })
             .unwrap_or_else(|| "declare a part and `start` with it".into());
         diags.push(
-            Diagnostic::error(codes::MISSING_START, a.name.span, format!("assembly `{}` has no `start`", a.name.node))
-                .label("no first part")
-                .help(hint),
+            Diagnostic::error(
+                codes::MISSING_START,
+                a.name.span,
+                format!("assembly `{}` has no `start`", a.name.node),
+            )
+            .label("no first part")
+            .help(hint),
         );
         return None;
     };
     for again in &starts[1..] {
         once(diags, "start", again.span, Some(first.span));
     }
-    let instance = Names { model }.instance(&first.part).map_err(|d| diags.push(d)).ok()?;
+    let instance = Names { model }
+        .instance(&first.part)
+        .map_err(|d| diags.push(d))
+        .ok()?;
     let translation = match &first.at {
         Some(v) => match parts::point(v, scale) {
             Ok(p) => p.coords,
@@ -189,7 +224,9 @@ fn resolve_start(
     };
     let rotation = match &first.rotated {
         Some((angle, axis)) => match units::angle(angle) {
-            Ok(rad) => UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis_vector(axis.node)), rad),
+            Ok(rad) => {
+                UnitQuaternion::from_axis_angle(&Unit::new_normalize(axis_vector(axis.node)), rad)
+            }
             Err(d) => {
                 diags.push(d);
                 return None;

@@ -53,7 +53,11 @@ pub fn resolve(e: &ast::Expr, scope: &Scope, diags: &mut Diagnostics) -> Option<
             let elem = items.first().map(|i| i.ty.clone()).unwrap_or(Type::Any);
             for item in &items[1..] {
                 if !item.ty.compatible(&elem) {
-                    diags.push(mismatch(item, &elem, "every element of a list has the same type"));
+                    diags.push(mismatch(
+                        item,
+                        &elem,
+                        "every element of a list has the same type",
+                    ));
                     return None;
                 }
             }
@@ -74,10 +78,16 @@ pub fn resolve(e: &ast::Expr, scope: &Scope, diags: &mut Diagnostics) -> Option<
             let Some((func, _)) = Func::ALL.iter().find(|(_, n)| *n == name.node) else {
                 let known: Vec<&str> = Func::ALL.iter().map(|(_, n)| *n).collect();
                 diags.push(
-                    Diagnostic::error(codes::UNKNOWN_FUNCTION, name.span, format!("there is no function `{}`", name.node))
-                        .label("unknown function")
-                        .help(suggest(&name.node, known.iter().copied())
-                            .unwrap_or_else(|| format!("the functions are {}", known.join(", ")))),
+                    Diagnostic::error(
+                        codes::UNKNOWN_FUNCTION,
+                        name.span,
+                        format!("there is no function `{}`", name.node),
+                    )
+                    .label("unknown function")
+                    .help(
+                        suggest(&name.node, known.iter().copied())
+                            .unwrap_or_else(|| format!("the functions are {}", known.join(", "))),
+                    ),
                 );
                 return None;
             };
@@ -113,19 +123,21 @@ pub fn resolve(e: &ast::Expr, scope: &Scope, diags: &mut Diagnostics) -> Option<
     })
 }
 
-fn resolve_path(
-    segments: &[ast::Ident],
-    scope: &Scope,
-    diags: &mut Diagnostics,
-) -> Option<Expr> {
+fn resolve_path(segments: &[ast::Ident], scope: &Scope, diags: &mut Diagnostics) -> Option<Expr> {
     let first = &segments[0];
     let Some((var, ty)) = scope.lookup(&first.node) else {
         let names = scope.names();
         diags.push(
-            Diagnostic::error(codes::UNKNOWN_NAME, first.span, format!("`{}` names nothing in this rule", first.node))
-                .label("unknown name")
-                .help(suggest(&first.node, names.iter().copied())
-                    .unwrap_or_else(|| format!("the names in scope are {}", names.join(", ")))),
+            Diagnostic::error(
+                codes::UNKNOWN_NAME,
+                first.span,
+                format!("`{}` names nothing in this rule", first.node),
+            )
+            .label("unknown name")
+            .help(
+                suggest(&first.node, names.iter().copied())
+                    .unwrap_or_else(|| format!("the names in scope are {}", names.join(", "))),
+            ),
         );
         return None;
     };
@@ -164,7 +176,13 @@ fn resolve_path(
     Some(expr)
 }
 
-fn binary(op: BinOp, l: Expr, r: Expr, span: Span, diags: &mut Diagnostics) -> Option<(ExprKind, Type)> {
+fn binary(
+    op: BinOp,
+    l: Expr,
+    r: Expr,
+    span: Span,
+    diags: &mut Diagnostics,
+) -> Option<(ExprKind, Type)> {
     let (l, r) = (Box::new(l), Box::new(r));
     let cmp = match op {
         BinOp::And | BinOp::Or => {
@@ -194,7 +212,11 @@ fn binary(op: BinOp, l: Expr, r: Expr, span: Span, diags: &mut Diagnostics) -> O
             Diagnostic::error(
                 codes::TYPE_MISMATCH,
                 span,
-                format!("cannot compare {} with {}", l.ty.describe(), r.ty.describe()),
+                format!(
+                    "cannot compare {} with {}",
+                    l.ty.describe(),
+                    r.ty.describe()
+                ),
             )
             .label("these do not compare")
             .help(help),
@@ -202,10 +224,22 @@ fn binary(op: BinOp, l: Expr, r: Expr, span: Span, diags: &mut Diagnostics) -> O
         return None;
     }
     let ordered = matches!(cmp, CmpOp::Lt | CmpOp::Le | CmpOp::Gt | CmpOp::Ge);
-    if ordered && !matches!(l.ty, Type::Number | Type::Length | Type::Fraction | Type::Angle) {
+    if ordered
+        && !matches!(
+            l.ty,
+            Type::Number | Type::Length | Type::Fraction | Type::Angle
+        )
+    {
         diags.push(
-            Diagnostic::error(codes::TYPE_MISMATCH, span, format!("{} has no order", l.ty.describe()))
-                .label(format!("`{}` needs numbers, lengths or angles", op.as_str())),
+            Diagnostic::error(
+                codes::TYPE_MISMATCH,
+                span,
+                format!("{} has no order", l.ty.describe()),
+            )
+            .label(format!(
+                "`{}` needs numbers, lengths or angles",
+                op.as_str()
+            )),
         );
         return None;
     }

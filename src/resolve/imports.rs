@@ -47,9 +47,13 @@ fn add_source(
             let text = String::from_utf8_lossy(e.as_bytes()).into_owned();
             let id = sources.add(name, path, text);
             diags.push(
-                Diagnostic::error(codes::NOT_UTF8, Span::new(id, bad, bad + 1), "this file is not UTF-8 text")
-                    .label("invalid byte here")
-                    .help("save the file as UTF-8; binary files cannot be checked"),
+                Diagnostic::error(
+                    codes::NOT_UTF8,
+                    Span::new(id, bad, bad + 1),
+                    "this file is not UTF-8 text",
+                )
+                .label("invalid byte here")
+                .help("save the file as UTF-8; binary files cannot be checked"),
             );
             id
         }
@@ -114,19 +118,36 @@ impl<'a> Importer<'a> {
                 .chain(std::iter::once(display.as_str()))
                 .collect();
             self.diags.push(
-                Diagnostic::error(codes::USE_CYCLE, u.target.span, "rule packs import each other in a cycle")
-                    .label("this import closes the cycle")
-                    .help(format!("the chain is {}; remove one of these `use` lines", chain.join(" -> "))),
+                Diagnostic::error(
+                    codes::USE_CYCLE,
+                    u.target.span,
+                    "rule packs import each other in a cycle",
+                )
+                .label("this import closes the cycle")
+                .help(format!(
+                    "the chain is {}; remove one of these `use` lines",
+                    chain.join(" -> ")
+                )),
             );
             return;
         }
-        if self.packs.iter().any(|p| identity(&self.sources.get(p.file).path) == key) {
+        if self
+            .packs
+            .iter()
+            .any(|p| identity(&self.sources.get(p.file).path) == key)
+        {
             return;
         }
         let id = if matches!(u.target.node, UseTarget::Std) {
             match self.sources.find(&path) {
                 Some(id) => id,
-                None => add_source(self.sources, &path, display.clone(), STD_RULES.as_bytes().to_vec(), self.diags),
+                None => add_source(
+                    self.sources,
+                    &path,
+                    display.clone(),
+                    STD_RULES.as_bytes().to_vec(),
+                    self.diags,
+                ),
             }
         } else {
             match read_source(self.sources, &path, display.clone(), self.diags) {
@@ -152,10 +173,14 @@ impl<'a> Importer<'a> {
             Body::Rules(rules) => rules,
             Body::Assembly(a) => {
                 self.diags.push(
-                    Diagnostic::error(codes::WRONG_FILE_KIND, u.target.span, "`use` imports rule packs, but this file holds an assembly")
-                        .label("not a rule pack")
-                        .with_secondary(a.name.span, "the assembly is here")
-                        .help("move the rules into a `.rules` file and import that"),
+                    Diagnostic::error(
+                        codes::WRONG_FILE_KIND,
+                        u.target.span,
+                        "`use` imports rule packs, but this file holds an assembly",
+                    )
+                    .label("not a rule pack")
+                    .with_secondary(a.name.span, "the assembly is here")
+                    .help("move the rules into a `.rules` file and import that"),
                 );
                 return;
             }

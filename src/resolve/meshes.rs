@@ -8,7 +8,12 @@ use crate::syntax::ast::Spanned;
 use std::path::Path;
 use std::sync::Arc;
 
-pub fn mesh(m: &Spanned<String>, dir: &Path, scale: f64, diags: &mut Diagnostics) -> Option<Geometry> {
+pub fn mesh(
+    m: &Spanned<String>,
+    dir: &Path,
+    scale: f64,
+    diags: &mut Diagnostics,
+) -> Option<Geometry> {
     let path = dir.join(&m.node);
     match load_mesh(&path, scale) {
         Ok(mesh) => Some(Geometry::Mesh {
@@ -33,7 +38,11 @@ pub fn mesh(m: &Spanned<String>, dir: &Path, scale: f64, diags: &mut Diagnostics
                     "re-export the mesh from your CAD tool as STL, OBJ or PLY",
                 ),
             };
-            diags.push(Diagnostic::error(code, m.span, e.to_string()).label(label).help(help));
+            diags.push(
+                Diagnostic::error(code, m.span, e.to_string())
+                    .label(label)
+                    .help(help),
+            );
             None
         }
     }

@@ -23,13 +23,20 @@ use std::path::Path;
 pub enum Checked {
     Assembly(Box<Model>),
     /// A rule pack on its own, with its rules' defaults.
-    Pack { name: String, rules: Vec<RuleDef> },
+    Pack {
+        name: String,
+        rules: Vec<RuleDef>,
+    },
 }
 
 /// Reads, parses and resolves the file at `path` and everything it
 /// imports. I/O failure on the file itself is the only `Err`; everything
 /// else is a diagnostic. `None` when errors prevent a model.
-pub fn load(path: &Path, sources: &mut Sources, diags: &mut Diagnostics) -> std::io::Result<Option<Checked>> {
+pub fn load(
+    path: &Path,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> std::io::Result<Option<Checked>> {
     let id = imports::read_source(sources, path, path.display().to_string(), diags)?;
     if diags.has_errors() {
         return Ok(None);
@@ -39,7 +46,12 @@ pub fn load(path: &Path, sources: &mut Sources, diags: &mut Diagnostics) -> std:
 
 /// As `load`, for text already in memory; `path` places it for relative
 /// imports and meshes.
-pub fn load_text(path: &Path, text: String, sources: &mut Sources, diags: &mut Diagnostics) -> Option<Checked> {
+pub fn load_text(
+    path: &Path,
+    text: String,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> Option<Checked> {
     let id = sources.add(path.display().to_string(), path, text);
     resolve_file(id, path, sources, diags)
 }
@@ -65,11 +77,13 @@ fn resolve_parsed(
     let file = imports::parse(sources, id, diags)?;
     let is_pack = path.extension().is_some_and(|e| e == "rules");
     match (&file.body, is_pack) {
-        (Body::Assembly(a), false) => {
-            assembly::resolve_assembly(&file, a, path, sources, diags).map(|m| Checked::Assembly(Box::new(m)))
-        }
+        (Body::Assembly(a), false) => assembly::resolve_assembly(&file, a, path, sources, diags)
+            .map(|m| Checked::Assembly(Box::new(m))),
         (Body::Rules(rules), true) => {
-            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let pack = imports::Pack {
                 name: name.clone(),
                 file: id,
@@ -86,19 +100,34 @@ fn resolve_parsed(
         }
         (Body::Assembly(a), true) => {
             diags.push(
-                Diagnostic::error(codes::WRONG_FILE_KIND, a.name.span, "a `.rules` file holds rules, not an assembly")
-                    .label("assembly in a rule pack")
-                    .help("rename the file to `.asm`"),
+                Diagnostic::error(
+                    codes::WRONG_FILE_KIND,
+                    a.name.span,
+                    "a `.rules` file holds rules, not an assembly",
+                )
+                .label("assembly in a rule pack")
+                .help("rename the file to `.asm`"),
             );
             None
         }
         (Body::Rules(rules), false) => {
-            let span = rules.first().map(|r| r.name.span).unwrap_or(Span::new(id, 0, 0));
-            let what = if rules.is_empty() { "nothing" } else { "rules but no assembly" };
+            let span = rules
+                .first()
+                .map(|r| r.name.span)
+                .unwrap_or(Span::new(id, 0, 0));
+            let what = if rules.is_empty() {
+                "nothing"
+            } else {
+                "rules but no assembly"
+            };
             diags.push(
-                Diagnostic::error(codes::WRONG_FILE_KIND, span, format!("this `.asm` file holds {what}"))
-                    .label("expected `assembly NAME { … }`")
-                    .help("an `.asm` file holds one assembly; put rules in a `.rules` file"),
+                Diagnostic::error(
+                    codes::WRONG_FILE_KIND,
+                    span,
+                    format!("this `.asm` file holds {what}"),
+                )
+                .label("expected `assembly NAME { … }`")
+                .help("an `.asm` file holds one assembly; put rules in a `.rules` file"),
             );
             None
         }

@@ -52,14 +52,23 @@ pub fn resolve_parts(
     Parts { parts, instances }
 }
 
-fn resolve_part(part: &ast::Part, scale: f64, dir: &Path, diags: &mut Diagnostics) -> Option<PartDef> {
+fn resolve_part(
+    part: &ast::Part,
+    scale: f64,
+    dir: &Path,
+    diags: &mut Diagnostics,
+) -> Option<PartDef> {
     let count = match &part.count {
         None => 1,
         Some(c) if (1..=MAX_COUNT).contains(&c.node) => c.node as usize,
         Some(c) => {
             diags.push(
-                Diagnostic::error(codes::INVALID_SIZE, c.span, format!("a part has 1 to {MAX_COUNT} instances, not {}", c.node))
-                    .label("instance count out of range"),
+                Diagnostic::error(
+                    codes::INVALID_SIZE,
+                    c.span,
+                    format!("a part has 1 to {MAX_COUNT} instances, not {}", c.node),
+                )
+                .label("instance count out of range"),
             );
             return None;
         }
@@ -83,10 +92,14 @@ fn resolve_part(part: &ast::Part, scale: f64, dir: &Path, diags: &mut Diagnostic
             PartItem::Type(t) => {
                 if let Some(first) = type_name {
                     diags.push(
-                        Diagnostic::error(codes::DUPLICATE_SETTING, t.span, "a part has one `type`")
-                            .label("given again here")
-                            .with_secondary(first.span, "first given here")
-                            .help("keep one of them"),
+                        Diagnostic::error(
+                            codes::DUPLICATE_SETTING,
+                            t.span,
+                            "a part has one `type`",
+                        )
+                        .label("given again here")
+                        .with_secondary(first.span, "first given here")
+                        .help("keep one of them"),
                     );
                 }
                 type_name = Some(t);
@@ -114,10 +127,14 @@ fn resolve_part(part: &ast::Part, scale: f64, dir: &Path, diags: &mut Diagnostic
     // A part whose geometry is broken is still declared, so that the steps
     // naming it are checked too; the errors already reported keep the
     // model from being built.
-    let geometry = geometry.map(|(g, _)| g).unwrap_or(Geometry::Box { size: [0.0; 3] });
+    let geometry = geometry
+        .map(|(g, _)| g)
+        .unwrap_or(Geometry::Box { size: [0.0; 3] });
     Some(PartDef {
         name: part.name.node.clone(),
-        type_name: type_name.map(|t| t.node.clone()).unwrap_or_else(|| part.name.node.clone()),
+        type_name: type_name
+            .map(|t| t.node.clone())
+            .unwrap_or_else(|| part.name.node.clone()),
         count,
         geometry,
         mounts,
@@ -133,10 +150,14 @@ fn set_geometry(
 ) -> bool {
     if let Some((_, first)) = slot {
         diags.push(
-            Diagnostic::error(codes::DUPLICATE_GEOMETRY, span, "a part has exactly one geometry")
-                .label("second geometry")
-                .with_secondary(*first, "first geometry")
-                .help("keep either the shape or the mesh"),
+            Diagnostic::error(
+                codes::DUPLICATE_GEOMETRY,
+                span,
+                "a part has exactly one geometry",
+            )
+            .label("second geometry")
+            .with_secondary(*first, "first geometry")
+            .help("keep either the shape or the mesh"),
         );
         return false;
     }
@@ -155,8 +176,12 @@ fn shape(s: &Shape, scale: f64, diags: &mut Diagnostics) -> Option<Geometry> {
             Ok(v) if v > 0.0 => Some(v),
             Ok(_) => {
                 diags.push(
-                    Diagnostic::error(codes::INVALID_SIZE, q.span, "a size must be greater than zero")
-                        .label("not a positive length"),
+                    Diagnostic::error(
+                        codes::INVALID_SIZE,
+                        q.span,
+                        "a size must be greater than zero",
+                    )
+                    .label("not a positive length"),
                 );
                 None
             }
@@ -173,7 +198,10 @@ fn shape(s: &Shape, scale: f64, diags: &mut Diagnostics) -> Option<Geometry> {
         }
         Shape::Cylinder { r, h } => {
             let (r, h) = (size(r), size(h));
-            Some(Geometry::Cylinder { radius: r?, height: h? })
+            Some(Geometry::Cylinder {
+                radius: r?,
+                height: h?,
+            })
         }
         Shape::Sphere { r } => Some(Geometry::Sphere { radius: size(r)? }),
     }
@@ -207,13 +235,22 @@ fn mount(m: &ast::Mount, scale: f64, diags: &mut Diagnostics) -> Result<MountDef
         facing / norm
     } else {
         diags.push(
-            Diagnostic::error(codes::ZERO_FACING, m.facing.span(), "a mount cannot face a zero-length direction")
-                .label("length zero")
-                .help("give the outward direction, e.g. `facing +y` or `facing (0, 1, 1)`"),
+            Diagnostic::error(
+                codes::ZERO_FACING,
+                m.facing.span(),
+                "a mount cannot face a zero-length direction",
+            )
+            .label("length zero")
+            .help("give the outward direction, e.g. `facing +y` or `facing (0, 1, 1)`"),
         );
         Vector3::z()
     };
-    let roll = m.roll.as_ref().map(units::angle).transpose()?.unwrap_or(0.0);
+    let roll = m
+        .roll
+        .as_ref()
+        .map(units::angle)
+        .transpose()?
+        .unwrap_or(0.0);
     Ok(MountDef {
         id: m.id.node.clone(),
         kind: m.kind.node.clone(),

@@ -19,10 +19,14 @@ pub fn resolve_render(blocks: &[&ast::Render], diags: &mut Diagnostics) -> Rende
         let (key, span) = key_of(item);
         if let Some(first) = seen.get(key) {
             diags.push(
-                Diagnostic::error(codes::DUPLICATE_SETTING, span, format!("`{key}` is set twice"))
-                    .label("set again here")
-                    .with_secondary(*first, "first set here")
-                    .help("keep one of them"),
+                Diagnostic::error(
+                    codes::DUPLICATE_SETTING,
+                    span,
+                    format!("`{key}` is set twice"),
+                )
+                .label("set again here")
+                .with_secondary(*first, "first set here")
+                .help("keep one of them"),
             );
             continue;
         }
@@ -39,9 +43,13 @@ pub fn resolve_render(blocks: &[&ast::Render], diags: &mut Diagnostics) -> Rende
                 }
             }
             RenderItem::Samples(n) if n.node == 0 => diags.push(
-                Diagnostic::error(codes::BAD_RENDER_SETTING, n.span, "at least one sample per state is needed")
-                    .label("zero samples")
-                    .help("the method renders 1500 images per state"),
+                Diagnostic::error(
+                    codes::BAD_RENDER_SETTING,
+                    n.span,
+                    "at least one sample per state is needed",
+                )
+                .label("zero samples")
+                .help("the method renders 1500 images per state"),
             ),
             RenderItem::Samples(n) => settings.samples_per_state = n.node,
             RenderItem::Split(parts) => {
@@ -78,9 +86,15 @@ fn image_size(s: &ast::Spanned<(u64, u64)>, diags: &mut Diagnostics) -> Option<(
         return Some((w as u32, h as u32));
     }
     diags.push(
-        Diagnostic::error(codes::BAD_RENDER_SETTING, s.span, format!("an image of {w} x {h} pixels cannot be rendered"))
-            .label("size out of range")
-            .help(format!("each side is 1 to {MAX_IMAGE_SIDE} pixels; the method uses 512 x 512")),
+        Diagnostic::error(
+            codes::BAD_RENDER_SETTING,
+            s.span,
+            format!("an image of {w} x {h} pixels cannot be rendered"),
+        )
+        .label("size out of range")
+        .help(format!(
+            "each side is 1 to {MAX_IMAGE_SIDE} pixels; the method uses 512 x 512"
+        )),
     );
     None
 }
@@ -105,14 +119,22 @@ fn camera(c: &ast::Spanned<ast::Camera>, diags: &mut Diagnostics) -> Option<Came
                 if values.insert(&key.node, value.node).is_some() {
                     ok = false;
                     diags.push(
-                        Diagnostic::error(codes::DUPLICATE_SETTING, key.span, format!("`{}` is given twice", key.node))
-                            .label("given again"),
+                        Diagnostic::error(
+                            codes::DUPLICATE_SETTING,
+                            key.span,
+                            format!("`{}` is given twice", key.node),
+                        )
+                        .label("given again"),
                     );
-                } else if !(value.node > 0.0) && (key.node == "fx" || key.node == "fy") {
+                } else if value.node.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) && (key.node == "fx" || key.node == "fy") {
                     ok = false;
                     diags.push(
-                        Diagnostic::error(codes::BAD_RENDER_SETTING, value.span, "a focal length must be greater than zero")
-                            .label("not positive"),
+                        Diagnostic::error(
+                            codes::BAD_RENDER_SETTING,
+                            value.span,
+                            "a focal length must be greater than zero",
+                        )
+                        .label("not positive"),
                     );
                 }
             }
@@ -126,9 +148,13 @@ fn camera(c: &ast::Spanned<ast::Camera>, diags: &mut Diagnostics) -> Option<Came
                     what.push("`size W x H`".into());
                 }
                 diags.push(
-                    Diagnostic::error(codes::BAD_RENDER_SETTING, c.span, format!("the camera lacks {}", what.join(", ")))
-                        .label("incomplete intrinsics")
-                        .help("write `camera { fx 1000 fy 1000 cx 640 cy 360 size 1280 x 720 }`"),
+                    Diagnostic::error(
+                        codes::BAD_RENDER_SETTING,
+                        c.span,
+                        format!("the camera lacks {}", what.join(", ")),
+                    )
+                    .label("incomplete intrinsics")
+                    .help("write `camera { fx 1000 fy 1000 cx 640 cy 360 size 1280 x 720 }`"),
                 );
                 return None;
             }
@@ -145,7 +171,10 @@ fn camera(c: &ast::Spanned<ast::Camera>, diags: &mut Diagnostics) -> Option<Came
     }
 }
 
-fn split(parts: &ast::Spanned<Vec<(ast::Quantity, ast::Ident)>>, diags: &mut Diagnostics) -> Option<[f64; 3]> {
+fn split(
+    parts: &ast::Spanned<Vec<(ast::Quantity, ast::Ident)>>,
+    diags: &mut Diagnostics,
+) -> Option<[f64; 3]> {
     let mut out = [0.0; 3];
     let mut given = [false; 3];
     let mut ok = true;
@@ -153,17 +182,28 @@ fn split(parts: &ast::Spanned<Vec<(ast::Quantity, ast::Ident)>>, diags: &mut Dia
         let Some(i) = SPLITS.iter().position(|s| *s == name.node) else {
             ok = false;
             diags.push(
-                Diagnostic::error(codes::BAD_SPLIT, name.span, format!("`{}` is not a dataset split", name.node))
-                    .label("unknown split")
-                    .help(suggest(&name.node, SPLITS).unwrap_or_else(|| "the splits are train, val and test".into())),
+                Diagnostic::error(
+                    codes::BAD_SPLIT,
+                    name.span,
+                    format!("`{}` is not a dataset split", name.node),
+                )
+                .label("unknown split")
+                .help(
+                    suggest(&name.node, SPLITS)
+                        .unwrap_or_else(|| "the splits are train, val and test".into()),
+                ),
             );
             continue;
         };
         if given[i] {
             ok = false;
             diags.push(
-                Diagnostic::error(codes::BAD_SPLIT, name.span, format!("`{}` is given twice", name.node))
-                    .label("given again"),
+                Diagnostic::error(
+                    codes::BAD_SPLIT,
+                    name.span,
+                    format!("`{}` is given twice", name.node),
+                )
+                .label("given again"),
             );
             continue;
         }
@@ -186,9 +226,13 @@ fn split(parts: &ast::Spanned<Vec<(ast::Quantity, ast::Ident)>>, diags: &mut Dia
     let total: f64 = out.iter().sum();
     if ok && (total - 1.0).abs() > 1e-9 {
         diags.push(
-            Diagnostic::error(codes::BAD_SPLIT, parts.span, format!("the split adds up to {}%, not 100%", fmt_percent(total)))
-                .label("shares must sum to 100%")
-                .help("e.g. `split 70% train, 10% val, 20% test`"),
+            Diagnostic::error(
+                codes::BAD_SPLIT,
+                parts.span,
+                format!("the split adds up to {}%, not 100%", fmt_percent(total)),
+            )
+            .label("shares must sum to 100%")
+            .help("e.g. `split 70% train, 10% val, 20% test`"),
         );
         return None;
     }

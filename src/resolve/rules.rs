@@ -52,7 +52,12 @@ pub fn duplicate(what: &str, name: &ast::Ident, first: Span) -> Diagnostic {
     .help(format!("rename one of them; {what} names must be unique"))
 }
 
-fn resolve_rule(pack: &str, rule: &ast::Rule, sources: &Sources, diags: &mut Diagnostics) -> Option<RuleDef> {
+fn resolve_rule(
+    pack: &str,
+    rule: &ast::Rule,
+    sources: &Sources,
+    diags: &mut Diagnostics,
+) -> Option<RuleDef> {
     let errors_before = diags.count(crate::diagnostics::Severity::Error);
     let mut category: Option<&ast::Ident> = None;
     let mut message: Option<&ast::Spanned<String>> = None;
@@ -64,10 +69,14 @@ fn resolve_rule(pack: &str, rule: &ast::Rule, sources: &Sources, diags: &mut Dia
     let once = |slot: Span, what: &str, prev: Option<Span>, diags: &mut Diagnostics| {
         if let Some(first) = prev {
             diags.push(
-                Diagnostic::error(codes::DUPLICATE_SETTING, slot, format!("a rule has one `{what}`"))
-                    .label("given again here")
-                    .with_secondary(first, "first given here")
-                    .help("keep one of them"),
+                Diagnostic::error(
+                    codes::DUPLICATE_SETTING,
+                    slot,
+                    format!("a rule has one `{what}`"),
+                )
+                .label("given again here")
+                .with_secondary(first, "first given here")
+                .help("keep one of them"),
             );
         }
     };
@@ -107,9 +116,13 @@ fn resolve_rule(pack: &str, rule: &ast::Rule, sources: &Sources, diags: &mut Dia
             RuleItem::For(f) => {
                 if action_at.is_some() {
                     diags.push(
-                        Diagnostic::error(codes::RULE_ACTION, f.span, "`for` must come before the rule's action")
-                            .label("after the action")
-                            .help("move the `for` clause above `place` or `omit`"),
+                        Diagnostic::error(
+                            codes::RULE_ACTION,
+                            f.span,
+                            "`for` must come before the rule's action",
+                        )
+                        .label("after the action")
+                        .help("move the `for` clause above `place` or `omit`"),
                     );
                 }
                 let source = exprs::resolve(&f.source, &scope, diags);
@@ -127,12 +140,18 @@ fn resolve_rule(pack: &str, rule: &ast::Rule, sources: &Sources, diags: &mut Dia
                 };
                 if scope.fors.iter().any(|(n, _)| *n == f.var.node) {
                     diags.push(
-                        Diagnostic::error(codes::DUPLICATE_NAME, f.var.span, format!("`{}` is already a `for` variable of this rule", f.var.node))
-                            .label("declared again")
-                            .help("give each `for` variable its own name"),
+                        Diagnostic::error(
+                            codes::DUPLICATE_NAME,
+                            f.var.span,
+                            format!("`{}` is already a `for` variable of this rule", f.var.node),
+                        )
+                        .label("declared again")
+                        .help("give each `for` variable its own name"),
                     );
                 }
-                scope.fors.push((f.var.node.clone(), elem.clone().unwrap_or(Type::Any)));
+                scope
+                    .fors
+                    .push((f.var.node.clone(), elem.clone().unwrap_or(Type::Any)));
                 let filter = f.filter.as_ref().and_then(|w| {
                     let e = exprs::resolve(w, &scope, diags)?;
                     exprs::expect(&e, &Type::Bool, diags)?;
@@ -164,9 +183,13 @@ fn resolve_rule(pack: &str, rule: &ast::Rule, sources: &Sources, diags: &mut Dia
     }
     if action_at.is_none() {
         diags.push(
-            Diagnostic::error(codes::RULE_ACTION, rule.name.span, format!("rule `{}` has no action", rule.name.node))
-                .label("this rule does nothing")
-                .help("end the rule with `place PART on MOUNT` or `omit`"),
+            Diagnostic::error(
+                codes::RULE_ACTION,
+                rule.name.span,
+                format!("rule `{}` has no action", rule.name.node),
+            )
+            .label("this rule does nothing")
+            .help("end the rule with `place PART on MOUNT` or `omit`"),
         );
     }
     let message = template(message, DEFAULT_MESSAGE, &scope, sources, diags);
@@ -177,7 +200,9 @@ fn resolve_rule(pack: &str, rule: &ast::Rule, sources: &Sources, diags: &mut Dia
     Some(RuleDef {
         pack: pack.to_string(),
         name: rule.name.node.clone(),
-        category: category.map(|c| c.node.clone()).unwrap_or_else(|| DEFAULT_CATEGORY.into()),
+        category: category
+            .map(|c| c.node.clone())
+            .unwrap_or_else(|| DEFAULT_CATEGORY.into()),
         params,
         message,
         repair,
@@ -247,15 +272,21 @@ fn template(
             (b'{', _) => {
                 let Some(close) = raw[i..].find('}') else {
                     diags.push(
-                        Diagnostic::error(codes::UNKNOWN_PLACEHOLDER, span_at(text.span, base + i, 1), "`{` opens a placeholder that is never closed")
-                            .label("unclosed")
-                            .help("close it with `}`, or write `{{` for a literal brace"),
+                        Diagnostic::error(
+                            codes::UNKNOWN_PLACEHOLDER,
+                            span_at(text.span, base + i, 1),
+                            "`{` opens a placeholder that is never closed",
+                        )
+                        .label("unclosed")
+                        .help("close it with `}`, or write `{{` for a literal brace"),
                     );
                     return Template::default();
                 };
                 let inner = &raw[i + 1..i + close];
                 let start = base + i + 1;
-                if let Some(expr) = hole(inner, span_at(text.span, start, inner.len()), scope, diags) {
+                if let Some(expr) =
+                    hole(inner, span_at(text.span, start, inner.len()), scope, diags)
+                {
                     if !literal.is_empty() {
                         pieces.push(Piece::Text(unescape(&std::mem::take(&mut literal))));
                     }
@@ -265,9 +296,13 @@ fn template(
             }
             (b'}', _) => {
                 diags.push(
-                    Diagnostic::error(codes::UNKNOWN_PLACEHOLDER, span_at(text.span, base + i, 1), "`}` without a `{` before it")
-                        .label("stray brace")
-                        .help("write `}}` for a literal brace"),
+                    Diagnostic::error(
+                        codes::UNKNOWN_PLACEHOLDER,
+                        span_at(text.span, base + i, 1),
+                        "`}` without a `{` before it",
+                    )
+                    .label("stray brace")
+                    .help("write `}}` for a literal brace"),
                 );
                 i += 1;
             }
@@ -289,7 +324,9 @@ fn span_at(like: Span, start: usize, len: usize) -> Span {
 }
 
 fn unescape(raw: &str) -> String {
-    raw.replace("\\\"", "\"").replace("\\n", "\n").replace("\\\\", "\\")
+    raw.replace("\\\"", "\"")
+        .replace("\\n", "\n")
+        .replace("\\\\", "\\")
 }
 
 /// The default texts name `part` and `expected`, which every rule has.
@@ -313,13 +350,25 @@ fn parse_default(text: &str, scope: &Scope) -> Template {
     Template { pieces }
 }
 
-fn hole(inner: &str, span: Span, scope: &Scope, diags: &mut Diagnostics) -> Option<crate::model::Expr> {
+fn hole(
+    inner: &str,
+    span: Span,
+    scope: &Scope,
+    diags: &mut Diagnostics,
+) -> Option<crate::model::Expr> {
     let names: Vec<&str> = inner.split('.').map(str::trim).collect();
-    if names.iter().any(|n| n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')) {
+    if names
+        .iter()
+        .any(|n| n.is_empty() || !n.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
+    {
         diags.push(
-            Diagnostic::error(codes::UNKNOWN_PLACEHOLDER, span, format!("`{{{inner}}}` is not a placeholder"))
-                .label("not a name")
-                .help("a placeholder is a name in the rule, like `{part}`, `{site}` or `{next.part}`"),
+            Diagnostic::error(
+                codes::UNKNOWN_PLACEHOLDER,
+                span,
+                format!("`{{{inner}}}` is not a placeholder"),
+            )
+            .label("not a name")
+            .help("a placeholder is a name in the rule, like `{part}`, `{site}` or `{next.part}`"),
         );
         return None;
     }
@@ -351,7 +400,9 @@ fn hole(inner: &str, span: Span, scope: &Scope, diags: &mut Diagnostics) -> Opti
 pub fn value(v: &ast::Value, bare_length: Option<f64>) -> ParamValue {
     match v {
         ast::Value::Qty(q) => units::value(q, bare_length),
-        ast::Value::List(items, _) => ParamValue::List(items.iter().map(|i| value(i, bare_length)).collect()),
+        ast::Value::List(items, _) => {
+            ParamValue::List(items.iter().map(|i| value(i, bare_length)).collect())
+        }
         ast::Value::Str(s) => ParamValue::Text(s.node.clone()),
         ast::Value::Ident(i) => ParamValue::Name(i.node.clone()),
     }
@@ -381,29 +432,43 @@ pub fn select(
                 }
             });
             diags.push(
-                Diagnostic::error(codes::UNKNOWN_RULE, u.pack.span, format!("no rule pack `{}` is imported", u.pack.node))
-                    .label("unknown pack")
-                    .help(help),
+                Diagnostic::error(
+                    codes::UNKNOWN_RULE,
+                    u.pack.span,
+                    format!("no rule pack `{}` is imported", u.pack.node),
+                )
+                .label("unknown pack")
+                .help(help),
             );
             continue;
         };
         let Some(rule) = pack.rules.iter().find(|r| r.name == u.rule.node) else {
             let names: Vec<&str> = pack.rules.iter().map(|r| r.name.as_str()).collect();
             diags.push(
-                Diagnostic::error(codes::UNKNOWN_RULE, u.rule.span, format!("pack `{}` has no rule `{}`", pack.name, u.rule.node))
-                    .label("unknown rule")
-                    .help(suggest(&u.rule.node, names.iter().copied())
-                        .unwrap_or_else(|| format!("its rules are {}", names.join(", ")))),
+                Diagnostic::error(
+                    codes::UNKNOWN_RULE,
+                    u.rule.span,
+                    format!("pack `{}` has no rule `{}`", pack.name, u.rule.node),
+                )
+                .label("unknown rule")
+                .help(
+                    suggest(&u.rule.node, names.iter().copied())
+                        .unwrap_or_else(|| format!("its rules are {}", names.join(", "))),
+                ),
             );
             continue;
         };
         let key = rule.qualified();
         if let Some(first) = chosen_at.get(&key) {
             diags.push(
-                Diagnostic::error(codes::DUPLICATE_NAME, u.span, format!("rule `{key}` is selected twice"))
-                    .label("selected again")
-                    .with_secondary(*first, "first selected here")
-                    .help("select each rule once, with all its parameters"),
+                Diagnostic::error(
+                    codes::DUPLICATE_NAME,
+                    u.span,
+                    format!("rule `{key}` is selected twice"),
+                )
+                .label("selected again")
+                .with_secondary(*first, "first selected here")
+                .help("select each rule once, with all its parameters"),
             );
             continue;
         }
@@ -417,7 +482,12 @@ pub fn select(
     chosen
 }
 
-fn override_param(rule: &mut RuleDef, p: &ast::ParamSet, length_scale: f64, diags: &mut Diagnostics) {
+fn override_param(
+    rule: &mut RuleDef,
+    p: &ast::ParamSet,
+    length_scale: f64,
+    diags: &mut Diagnostics,
+) {
     let Some(default) = rule.params.get(&p.name.node) else {
         let names: Vec<&str> = rule.params.keys().map(String::as_str).collect();
         let help = if names.is_empty() {
@@ -427,9 +497,17 @@ fn override_param(rule: &mut RuleDef, p: &ast::ParamSet, length_scale: f64, diag
                 .unwrap_or_else(|| format!("its parameters are {}", names.join(", ")))
         };
         diags.push(
-            Diagnostic::error(codes::UNKNOWN_PARAM, p.name.span, format!("rule `{}` has no parameter `{}`", rule.qualified(), p.name.node))
-                .label("unknown parameter")
-                .help(help),
+            Diagnostic::error(
+                codes::UNKNOWN_PARAM,
+                p.name.span,
+                format!(
+                    "rule `{}` has no parameter `{}`",
+                    rule.qualified(),
+                    p.name.node
+                ),
+            )
+            .label("unknown parameter")
+            .help(help),
         );
         return;
     };
@@ -440,7 +518,12 @@ fn override_param(rule: &mut RuleDef, p: &ast::ParamSet, length_scale: f64, diag
             Diagnostic::error(
                 codes::WRONG_UNIT,
                 p.value.span(),
-                format!("parameter `{}` is {}, not {}", p.name.node, default.ty().describe(), v.ty().describe()),
+                format!(
+                    "parameter `{}` is {}, not {}",
+                    p.name.node,
+                    default.ty().describe(),
+                    v.ty().describe()
+                ),
             )
             .label(format!("expected {}", default.ty().describe()))
             .help(example_of(default)),

@@ -4,9 +4,7 @@
 use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
-use crate::model::{
-    InstanceId, MatingDef, Model, MountAt, PartitionDef, StepDef, StepLabel,
-};
+use crate::model::{InstanceId, MatingDef, Model, MountAt, PartitionDef, StepDef, StepLabel};
 use crate::syntax::ast::{self, Label};
 use crate::syntax::Span;
 use std::collections::{BTreeMap, BTreeSet};
@@ -22,9 +20,13 @@ impl Names<'_> {
         let m = self.model;
         let Some(part_index) = m.parts.iter().position(|p| p.name == r.name.node) else {
             let names: Vec<&str> = m.parts.iter().map(|p| p.name.as_str()).collect();
-            return Err(Diagnostic::error(codes::UNKNOWN_PART, r.name.span, format!("there is no part `{}`", r.name.node))
-                .label("unknown part")
-                .maybe_help(suggest(&r.name.node, names.iter().copied())));
+            return Err(Diagnostic::error(
+                codes::UNKNOWN_PART,
+                r.name.span,
+                format!("there is no part `{}`", r.name.node),
+            )
+            .label("unknown part")
+            .maybe_help(suggest(&r.name.node, names.iter().copied())));
         };
         let part = &m.parts[part_index];
         let first = m
@@ -38,15 +40,26 @@ impl Names<'_> {
             (None, true) => Err(Diagnostic::error(
                 codes::INDEX_OUT_OF_RANGE,
                 r.span,
-                format!("`{}` has {} instances; say which one", part.name, part.count),
+                format!(
+                    "`{}` has {} instances; say which one",
+                    part.name, part.count
+                ),
             )
             .label("which instance?")
-            .help(format!("write `{}[0]` … `{}[{}]`", part.name, part.name, part.count - 1))),
+            .help(format!(
+                "write `{}[0]` … `{}[{}]`",
+                part.name,
+                part.name,
+                part.count - 1
+            ))),
             (Some(i), true) if (i.node as usize) < part.count => Ok(first + i.node as usize),
             (Some(i), true) => Err(Diagnostic::error(
                 codes::INDEX_OUT_OF_RANGE,
                 i.span,
-                format!("`{}` has {} instances, so index {} does not exist", part.name, part.count, i.node),
+                format!(
+                    "`{}` has {} instances, so index {} does not exist",
+                    part.name, part.count, i.node
+                ),
             )
             .label("out of range")
             .help(format!("indices run from 0 to {}", part.count - 1))),
@@ -56,12 +69,19 @@ impl Names<'_> {
                 format!("`{}` is a single part, it has no index", part.name),
             )
             .label("no instances to pick from")
-            .help(format!("write `{}`, or declare `part {}[N]` for N instances", part.name, part.name))),
+            .help(format!(
+                "write `{}`, or declare `part {}[N]` for N instances",
+                part.name, part.name
+            ))),
         }
     }
 
     /// `side[0].p1` or `partition.member.mount`.
-    pub fn mount(&self, r: &ast::MountRef, partitions: &[PartitionDef]) -> Result<MountAt, Diagnostic> {
+    pub fn mount(
+        &self,
+        r: &ast::MountRef,
+        partitions: &[PartitionDef],
+    ) -> Result<MountAt, Diagnostic> {
         let m = self.model;
         let (instance, mount) = match r.path.as_slice() {
             [mount] => (self.instance(&r.inst)?, mount),
@@ -75,17 +95,34 @@ impl Names<'_> {
                     m.instances[i].name == member.node || m.part_of(i).name == member.node
                 });
                 let Some(instance) = found else {
-                    let names: Vec<&str> = partition.members.iter().map(|&i| m.instances[i].name.as_str()).collect();
-                    return Err(Diagnostic::error(codes::UNKNOWN_PART, member.span, format!("partition `{}` has no member `{}`", partition.name, member.node))
-                        .label("not a member")
-                        .help(suggest(&member.node, names.iter().copied())
-                            .unwrap_or_else(|| format!("its members are {}", names.join(", ")))));
+                    let names: Vec<&str> = partition
+                        .members
+                        .iter()
+                        .map(|&i| m.instances[i].name.as_str())
+                        .collect();
+                    return Err(Diagnostic::error(
+                        codes::UNKNOWN_PART,
+                        member.span,
+                        format!(
+                            "partition `{}` has no member `{}`",
+                            partition.name, member.node
+                        ),
+                    )
+                    .label("not a member")
+                    .help(
+                        suggest(&member.node, names.iter().copied())
+                            .unwrap_or_else(|| format!("its members are {}", names.join(", "))),
+                    ));
                 };
                 (instance, mount)
             }
             _ => {
-                return Err(Diagnostic::error(codes::UNKNOWN_MOUNT, r.span, "a mount is named `part.mount` or `partition.member.mount`")
-                    .label("too many parts to this name"))
+                return Err(Diagnostic::error(
+                    codes::UNKNOWN_MOUNT,
+                    r.span,
+                    "a mount is named `part.mount` or `partition.member.mount`",
+                )
+                .label("too many parts to this name"))
             }
         };
         let part = m.part_of(instance);
@@ -103,16 +140,24 @@ impl Names<'_> {
                         format!("the mounts of `{}` are {}", part.name, names.join(", "))
                     }
                 });
-                Err(Diagnostic::error(codes::UNKNOWN_MOUNT, mount.span, format!("part `{}` has no mount `{}`", part.name, mount.node))
-                    .label("unknown mount")
-                    .with_secondary(part.span, format!("`{}` is declared here", part.name))
-                    .help(help))
+                Err(Diagnostic::error(
+                    codes::UNKNOWN_MOUNT,
+                    mount.span,
+                    format!("part `{}` has no mount `{}`", part.name, mount.node),
+                )
+                .label("unknown mount")
+                .with_secondary(part.span, format!("`{}` is declared here", part.name))
+                .help(help))
             }
         }
     }
 }
 
-pub fn resolve_partitions(items: &[&ast::Partition], names: &Names, diags: &mut Diagnostics) -> Vec<PartitionDef> {
+pub fn resolve_partitions(
+    items: &[&ast::Partition],
+    names: &Names,
+    diags: &mut Diagnostics,
+) -> Vec<PartitionDef> {
     let mut out: Vec<PartitionDef> = Vec::new();
     for p in items {
         if let Some(first) = out.iter().find(|q| q.name == p.name.node) {
@@ -168,9 +213,13 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
                     None if a.node == "start" => None,
                     None => {
                         diags.push(
-                            Diagnostic::error(codes::UNKNOWN_STEP, a.span, format!("there is no step `{}`", a.node))
-                                .label("unknown step")
-                                .maybe_help(suggest(&a.node, ids.keys().copied())),
+                            Diagnostic::error(
+                                codes::UNKNOWN_STEP,
+                                a.span,
+                                format!("there is no step `{}`", a.node),
+                            )
+                            .label("unknown step")
+                            .maybe_help(suggest(&a.node, ids.keys().copied())),
                         );
                         None
                     }
@@ -184,7 +233,12 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
             let occupies: Vec<MountAt> = mt
                 .occupies
                 .iter()
-                .filter_map(|o| names.mount(o, &model.partitions).map_err(|d| diags.push(d)).ok())
+                .filter_map(|o| {
+                    names
+                        .mount(o, &model.partitions)
+                        .map_err(|d| diags.push(d))
+                        .ok()
+                })
                 .collect();
             let turned = mt.turned.as_ref().map(units::angle).transpose();
             match (moving, target, turned) {
@@ -207,9 +261,13 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
         }
         if s.matings.is_empty() {
             diags.push(
-                Diagnostic::error(codes::EMPTY_STEP, s.id.span, format!("step `{}` mounts nothing", s.id.node))
-                    .label("no `mount` line")
-                    .help("add `mount PART.MOUNT on OTHER.MOUNT` inside the braces"),
+                Diagnostic::error(
+                    codes::EMPTY_STEP,
+                    s.id.span,
+                    format!("step `{}` mounts nothing", s.id.node),
+                )
+                .label("no `mount` line")
+                .help("add `mount PART.MOUNT on OTHER.MOUNT` inside the braces"),
             );
         }
         let added: BTreeSet<InstanceId> = matings.iter().map(|m| m.moving.instance).collect();
@@ -234,14 +292,23 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
             span: s.span,
         });
     }
-    let all_resolved = steps.iter().zip(&kept).all(|(s, k)| s.matings.len() == k.matings.len());
+    let all_resolved = steps
+        .iter()
+        .zip(&kept)
+        .all(|(s, k)| s.matings.len() == k.matings.len());
     if let Some(ancestors) = check_order(&steps, &kept, diags) {
         check_placement(model, &steps, &ancestors, all_resolved, diags);
     }
     steps
 }
 
-fn check_fit(model: &Model, moving: MountAt, target: MountAt, mt: &ast::Mating, diags: &mut Diagnostics) {
+fn check_fit(
+    model: &Model,
+    moving: MountAt,
+    target: MountAt,
+    mt: &ast::Mating,
+    diags: &mut Diagnostics,
+) {
     let (a, b) = (model.mount(moving), model.mount(target));
     if model.fits(&a.kind, &b.kind) {
         return;
@@ -253,7 +320,10 @@ fn check_fit(model: &Model, moving: MountAt, target: MountAt, mt: &ast::Mating, 
         .map(|(_, to)| format!("`{to}`"))
         .collect();
     let help = if fits.is_empty() {
-        format!("add `connector {} fits {}` if these really fit", a.kind, b.kind)
+        format!(
+            "add `connector {} fits {}` if these really fit",
+            a.kind, b.kind
+        )
     } else {
         format!(
             "a `{}` fits {}; add `connector {} fits {}` if this one does too",
@@ -267,12 +337,15 @@ fn check_fit(model: &Model, moving: MountAt, target: MountAt, mt: &ast::Mating, 
         Diagnostic::error(
             codes::KINDS_DO_NOT_FIT,
             mt.span,
-            format!(
-                "a `{}` mount cannot go into a `{}` mount",
-                a.kind, b.kind
-            ),
+            format!("a `{}` mount cannot go into a `{}` mount", a.kind, b.kind),
         )
-        .label(format!("{} ({}) on {} ({})", model.mount_name(moving), a.kind, model.mount_name(target), b.kind))
+        .label(format!(
+            "{} ({}) on {} ({})",
+            model.mount_name(moving),
+            a.kind,
+            model.mount_name(target),
+            b.kind
+        ))
         .with_secondary(a.span, "the moving mount")
         .with_secondary(b.span, "the target mount")
         .help(help),
@@ -280,7 +353,11 @@ fn check_fit(model: &Model, moving: MountAt, target: MountAt, mt: &ast::Mating, 
 }
 
 /// Detects cycles in `after`; returns each step's transitive prerequisites.
-fn check_order(steps: &[StepDef], spans: &[&ast::Step], diags: &mut Diagnostics) -> Option<Vec<BTreeSet<usize>>> {
+fn check_order(
+    steps: &[StepDef],
+    spans: &[&ast::Step],
+    diags: &mut Diagnostics,
+) -> Option<Vec<BTreeSet<usize>>> {
     // 0 = unvisited, 1 = on the stack, 2 = done.
     let mut state = vec![0u8; steps.len()];
     let mut ancestors: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); steps.len()];
@@ -315,9 +392,16 @@ fn check_order(steps: &[StepDef], spans: &[&ast::Step], diags: &mut Diagnostics)
                             .collect();
                         chain.push(&steps[p].id);
                         diags.push(
-                            Diagnostic::error(codes::AFTER_CYCLE, at, "steps wait for each other in a cycle")
-                                .label("this `after` closes the cycle")
-                                .help(format!("the cycle is {}; remove one of these `after`s", chain.join(" -> "))),
+                            Diagnostic::error(
+                                codes::AFTER_CYCLE,
+                                at,
+                                "steps wait for each other in a cycle",
+                            )
+                            .label("this `after` closes the cycle")
+                            .help(format!(
+                                "the cycle is {}; remove one of these `after`s",
+                                chain.join(" -> ")
+                            )),
                         );
                     }
                     _ => {}
@@ -346,12 +430,20 @@ fn check_placement(
     all_resolved: bool,
     diags: &mut Diagnostics,
 ) {
-    let uses: Vec<BTreeSet<MountAt>> = steps.iter().map(|s| s.occupied().into_iter().collect()).collect();
-    let ordered = |a: usize, b: usize| a == b || ancestors[a].contains(&b) || ancestors[b].contains(&a);
+    let uses: Vec<BTreeSet<MountAt>> = steps
+        .iter()
+        .map(|s| s.occupied().into_iter().collect())
+        .collect();
+    let ordered =
+        |a: usize, b: usize| a == b || ancestors[a].contains(&b) || ancestors[b].contains(&a);
     // Two steps exclude each other when they, or steps they wait for, use
     // one mount without an order between them: no path takes both.
     let exclusive = |a: usize, b: usize| {
-        let with = |s: usize| std::iter::once(s).chain(ancestors[s].iter().copied()).collect::<Vec<_>>();
+        let with = |s: usize| {
+            std::iter::once(s)
+                .chain(ancestors[s].iter().copied())
+                .collect::<Vec<_>>()
+        };
         with(a).iter().any(|&p| {
             with(b)
                 .iter()
@@ -369,10 +461,17 @@ fn check_placement(
             let inst = m.moving.instance;
             if inst == model.start.instance {
                 diags.push(
-                    Diagnostic::error(codes::MOUNTED_TWICE, m.span, format!("`{}` is the start part; it is already placed", model.instances[inst].name))
-                        .label("mounted again here")
-                        .with_secondary(model.start.span, "placed here")
-                        .help("mount another part, or start from a different one"),
+                    Diagnostic::error(
+                        codes::MOUNTED_TWICE,
+                        m.span,
+                        format!(
+                            "`{}` is the start part; it is already placed",
+                            model.instances[inst].name
+                        ),
+                    )
+                    .label("mounted again here")
+                    .with_secondary(model.start.span, "placed here")
+                    .help("mount another part, or start from a different one"),
                 );
                 continue;
             }
@@ -404,15 +503,28 @@ fn check_placement(
             }
             match by.iter().find(|(b, _)| *b != si) {
                 Some((b, span)) => diags.push(
-                    Diagnostic::error(codes::TARGET_NOT_PLACED, m.span, format!("`{name}` may not be placed yet when step `{}` runs", s.id))
-                        .label(format!("mounts onto `{name}`"))
-                        .with_secondary(*span, format!("`{name}` is mounted by step `{}`", steps[*b].id))
-                        .help(format!("add `after {}` to step `{}`", steps[*b].id, s.id)),
+                    Diagnostic::error(
+                        codes::TARGET_NOT_PLACED,
+                        m.span,
+                        format!("`{name}` may not be placed yet when step `{}` runs", s.id),
+                    )
+                    .label(format!("mounts onto `{name}`"))
+                    .with_secondary(
+                        *span,
+                        format!("`{name}` is mounted by step `{}`", steps[*b].id),
+                    )
+                    .help(format!("add `after {}` to step `{}`", steps[*b].id, s.id)),
                 ),
                 None => diags.push(
-                    Diagnostic::error(codes::TARGET_NOT_PLACED, m.span, format!("`{name}` is never placed before this step"))
-                        .label(format!("mounts onto `{name}`"))
-                        .help(format!("mount `{name}` in an earlier step, or in this step before this line")),
+                    Diagnostic::error(
+                        codes::TARGET_NOT_PLACED,
+                        m.span,
+                        format!("`{name}` is never placed before this step"),
+                    )
+                    .label(format!("mounts onto `{name}`"))
+                    .help(format!(
+                        "mount `{name}` in an earlier step, or in this step before this line"
+                    )),
                 ),
             }
         }
@@ -442,17 +554,30 @@ fn check_occupancy(
 ) {
     let mut users: BTreeMap<MountAt, Vec<(usize, Span)>> = BTreeMap::new();
     for (si, s) in steps.iter().enumerate() {
-        for m in s.matings.iter().filter(|m| !remounted.contains(&m.span.start)) {
+        for m in s
+            .matings
+            .iter()
+            .filter(|m| !remounted.contains(&m.span.start))
+        {
             let mut here: Vec<MountAt> = vec![m.moving, m.target];
             here.extend(m.occupies.iter().copied());
             for at in here {
                 let entry = users.entry(at).or_default();
-                if let Some((first_step, first)) = entry.iter().find(|(o, _)| *o == si || ancestors[si].contains(o) || ancestors[*o].contains(&si)) {
+                if let Some((first_step, first)) = entry.iter().find(|(o, _)| {
+                    *o == si || ancestors[si].contains(o) || ancestors[*o].contains(&si)
+                }) {
                     diags.push(
-                        Diagnostic::error(codes::OCCUPIED_TWICE, m.span, format!("mount `{}` is already occupied here", model.mount_name(at)))
-                            .label("occupied again")
-                            .with_secondary(*first, format!("occupied by step `{}`", steps[*first_step].id))
-                            .help("mount onto a free mount, or drop it from `occupies`"),
+                        Diagnostic::error(
+                            codes::OCCUPIED_TWICE,
+                            m.span,
+                            format!("mount `{}` is already occupied here", model.mount_name(at)),
+                        )
+                        .label("occupied again")
+                        .with_secondary(
+                            *first,
+                            format!("occupied by step `{}`", steps[*first_step].id),
+                        )
+                        .help("mount onto a free mount, or drop it from `occupies`"),
                     );
                 } else {
                     entry.push((si, m.span));

@@ -81,7 +81,10 @@ fn wrong_unit(q: &Quantity, wanted: &str, units: &str) -> Diagnostic {
     Diagnostic::error(
         codes::WRONG_UNIT,
         unit.span,
-        format!("expected {wanted}, but `{}` is not a unit of it", unit.node.as_str()),
+        format!(
+            "expected {wanted}, but `{}` is not a unit of it",
+            unit.node.as_str()
+        ),
     )
     .label(format!("expected {units}"))
     .help(format!("write {wanted} in {units}"))

@@ -18,7 +18,10 @@ pub fn place(
 ) -> Result<Configuration, String> {
     let (model, shapes, u) = (cx.model, cx.shapes, cx.u());
     let Some(site_parent) = u.poses[site.instance] else {
-        return Err(format!("{} is not on a placed part", model.mount_name(site)));
+        return Err(format!(
+            "{} is not on a placed part",
+            model.mount_name(site)
+        ));
     };
     if let Some(&i) = what.instances.iter().find(|&&i| u.is_placed(i)) {
         return Err(format!("{} is already placed", model.instances[i].name));
@@ -30,25 +33,37 @@ pub fn place(
     let turned = first.turned + extra_turn;
     let site_frame = shapes.frame(model, site);
     // The pose the step's own part would take on the site.
-    let own_pose = mate(&site_parent, site_frame, shapes.frame(model, first.moving), turned)
-        * flip(shapes.frame(model, first.moving), flipped);
+    let own_pose = mate(
+        &site_parent,
+        site_frame,
+        shapes.frame(model, first.moving),
+        turned,
+    ) * flip(shapes.frame(model, first.moving), flipped);
     let mut config = u.clone();
     config.occupied.insert(site);
     let group = cx.step().added();
     if what.instances == group {
-        let anchor = cx.v().poses[first.moving.instance].ok_or("the step's part is not placed by the step")?;
+        let anchor = cx.v().poses[first.moving.instance]
+            .ok_or("the step's part is not placed by the step")?;
         for &i in &group {
             let in_v = cx.v().poses[i].ok_or("a member of the group is not placed by the step")?;
             config.poses[i] = Some(own_pose * anchor.inverse() * in_v);
         }
         config.occupied.insert(first.moving);
         for m in &cx.step().matings[1..] {
-            config.occupied.extend([m.moving, m.target].into_iter().chain(m.occupies.iter().copied()));
+            config.occupied.extend(
+                [m.moving, m.target]
+                    .into_iter()
+                    .chain(m.occupies.iter().copied()),
+            );
         }
         return Ok(config);
     }
     let [other] = what.instances.as_slice() else {
-        return Err(format!("{} is a group, and only the step's own group can be placed", what.name));
+        return Err(format!(
+            "{} is a group, and only the step's own group can be placed",
+            what.name
+        ));
     };
     let site_kind = &model.mount(site).kind;
     let fitting = model
@@ -58,9 +73,13 @@ pub fn place(
         .position(|m| model.fits(&m.kind, site_kind));
     let pose = match fitting {
         Some(mount) => {
-            let own = MountAt { instance: *other, mount };
+            let own = MountAt {
+                instance: *other,
+                mount,
+            };
             config.occupied.insert(own);
-            mate(&site_parent, site_frame, shapes.frame(model, own), turned) * flip(shapes.frame(model, own), flipped)
+            mate(&site_parent, site_frame, shapes.frame(model, own), turned)
+                * flip(shapes.frame(model, own), flipped)
         }
         None => own_pose,
     };
@@ -78,7 +97,9 @@ fn flip(mount: &Isometry3<f64>, flipped: Option<(i8, usize)>) -> Isometry3<f64> 
     v[axis] = 1.0;
     let origin = mount.translation.vector;
     let rotation = UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), std::f64::consts::PI);
-    Translation3::from(origin) * Isometry3::from_parts(Translation3::identity(), rotation) * Translation3::from(-origin)
+    Translation3::from(origin)
+        * Isometry3::from_parts(Translation3::identity(), rotation)
+        * Translation3::from(-origin)
 }
 
 /// `omit`: for each step leaving `v` whose part is not placed in `u` and

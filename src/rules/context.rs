@@ -88,7 +88,8 @@ impl<'a> EdgeContext<'a> {
         self.u()
             .placed()
             .flat_map(|(instance, _)| {
-                (0..self.model.part_of(instance).mounts.len()).map(move |mount| MountAt { instance, mount })
+                (0..self.model.part_of(instance).mounts.len())
+                    .map(move |mount| MountAt { instance, mount })
             })
             .collect()
     }
@@ -97,12 +98,19 @@ impl<'a> EdgeContext<'a> {
     /// step's part.
     pub fn spares(&self) -> Vec<PartVal> {
         let group = self.step().added();
-        let own_types: BTreeSet<&str> = group.iter().map(|&i| self.model.part_of(i).type_name.as_str()).collect();
+        let own_types: BTreeSet<&str> = group
+            .iter()
+            .map(|&i| self.model.part_of(i).type_name.as_str())
+            .collect();
         let mut seen: BTreeSet<&str> = BTreeSet::new();
         let mut out = Vec::new();
         for i in 0..self.model.instances.len() {
             let t = self.model.part_of(i).type_name.as_str();
-            if self.u().is_placed(i) || group.contains(&i) || own_types.contains(t) || !seen.insert(t) {
+            if self.u().is_placed(i)
+                || group.contains(&i)
+                || own_types.contains(t)
+                || !seen.insert(t)
+            {
                 continue;
             }
             out.push(self.instance_value(i));
@@ -112,7 +120,10 @@ impl<'a> EdgeContext<'a> {
 
     /// The steps that leave `v`.
     pub fn next_steps(&self) -> Vec<usize> {
-        self.lattice.edges_from(self.edge.to).map(|e| e.step).collect()
+        self.lattice
+            .edges_from(self.edge.to)
+            .map(|e| e.step)
+            .collect()
     }
 
     /// A mount's world position: in `u` when its part is placed there, else

@@ -20,21 +20,38 @@ impl Env<'_> {
     pub fn eval(&self, e: &Expr) -> EvalResult {
         Ok(match &e.kind {
             ExprKind::Var(Var::Binding(b)) => self.binding(*b)?,
-            ExprKind::Var(Var::For(i)) => self.fors.get(*i).cloned().ok_or("`for` variable not bound")?,
-            ExprKind::Var(Var::Param(name)) => {
-                param_value(self.rule.params.get(name).ok_or_else(|| format!("parameter `{name}` missing"))?)
-            }
+            ExprKind::Var(Var::For(i)) => self
+                .fors
+                .get(*i)
+                .cloned()
+                .ok_or("`for` variable not bound")?,
+            ExprKind::Var(Var::Param(name)) => param_value(
+                self.rule
+                    .params
+                    .get(name)
+                    .ok_or_else(|| format!("parameter `{name}` missing"))?,
+            ),
             ExprKind::Member(base, member) => self.member(self.eval(base)?, *member)?,
             ExprKind::Call(func, args) => {
-                let args: Vec<Value> = args.iter().map(|a| self.eval(a)).collect::<Result<_, _>>()?;
+                let args: Vec<Value> = args
+                    .iter()
+                    .map(|a| self.eval(a))
+                    .collect::<Result<_, _>>()?;
                 self.call(*func, &args)?
             }
-            ExprKind::List(items) => Value::List(items.iter().map(|i| self.eval(i)).collect::<Result<_, _>>()?),
+            ExprKind::List(items) => Value::List(
+                items
+                    .iter()
+                    .map(|i| self.eval(i))
+                    .collect::<Result<_, _>>()?,
+            ),
             ExprKind::Literal(v) => param_value(v),
             ExprKind::Not(inner) => Value::Bool(!self.truth(inner)?),
             ExprKind::And(a, b) => Value::Bool(self.truth(a)? && self.truth(b)?),
             ExprKind::Or(a, b) => Value::Bool(self.truth(a)? || self.truth(b)?),
-            ExprKind::Compare(op, a, b) => Value::Bool(self.compare(*op, &self.eval(a)?, &self.eval(b)?)?),
+            ExprKind::Compare(op, a, b) => {
+                Value::Bool(self.compare(*op, &self.eval(a)?, &self.eval(b)?)?)
+            }
         })
     }
 
@@ -71,9 +88,12 @@ impl Env<'_> {
             (Value::Step(s), Member::Own) => Value::Mount(m.steps[s].matings[0].moving),
             (Value::Step(s), Member::Expected) => Value::Mount(m.steps[s].matings[0].target),
             (Value::Mount(at), Member::Kind) => Value::Text(m.mount(at).kind.clone()),
-            (Value::Part(p), Member::Kind) => {
-                Value::Text(p.instances.first().map(|&i| m.part_of(i).type_name.clone()).unwrap_or_default())
-            }
+            (Value::Part(p), Member::Kind) => Value::Text(
+                p.instances
+                    .first()
+                    .map(|&i| m.part_of(i).type_name.clone())
+                    .unwrap_or_default(),
+            ),
             (v, Member::Name) => Value::Text(self.display(&v)),
             (Value::Text(t), _) => Value::Text(t),
             (v, member) => return Err(format!("{v:?} has no field {member:?}")),
@@ -83,15 +103,18 @@ impl Env<'_> {
     fn call(&self, func: Func, args: &[Value]) -> EvalResult {
         let cx = self.cx;
         Ok(match (func, args) {
-            (Func::Compatible, [Value::Mount(a), Value::Mount(b)]) => {
-                Value::Bool(cx.model.fits(&cx.model.mount(*a).kind, &cx.model.mount(*b).kind))
-            }
+            (Func::Compatible, [Value::Mount(a), Value::Mount(b)]) => Value::Bool(
+                cx.model
+                    .fits(&cx.model.mount(*a).kind, &cx.model.mount(*b).kind),
+            ),
             (Func::Free, [Value::Mount(s)]) => Value::Bool(!cx.u().occupied.contains(s)),
             (Func::Distance, [Value::Mount(a), Value::Mount(b)]) => {
                 let (pa, pb) = (cx.mount_position(*a), cx.mount_position(*b));
                 Value::Length((pa - pb).norm())
             }
-            (Func::Mirrored, [Value::Mount(m)]) => Value::List(self.mirrored(*m).into_iter().map(Value::Mount).collect()),
+            (Func::Mirrored, [Value::Mount(m)]) => {
+                Value::List(self.mirrored(*m).into_iter().map(Value::Mount).collect())
+            }
             (Func::Similar, [Value::Part(p), Value::Part(q)]) => Value::Bool(self.similar(p, q)?),
             (func, args) => return Err(format!("bad call {func:?}({args:?})")),
         })
@@ -124,7 +147,10 @@ impl Env<'_> {
             return Ok(false);
         };
         let cx = self.cx;
-        let (ma, mb) = (&cx.shapes.of(cx.model, *a).mesh, &cx.shapes.of(cx.model, *b).mesh);
+        let (ma, mb) = (
+            &cx.shapes.of(cx.model, *a).mesh,
+            &cx.shapes.of(cx.model, *b).mesh,
+        );
         let size = self.fraction_param("size", 0.30);
         let surface = self.fraction_param("surface", 0.05);
         cx.similarity
@@ -198,7 +224,11 @@ impl Env<'_> {
             Value::Mount(at) => m.mount_name(*at),
             Value::Step(s) => m.steps[*s].id.clone(),
             Value::State => self.cx.lattice.states[self.cx.edge.from].name.clone(),
-            Value::List(items) => items.iter().map(|i| self.display(i)).collect::<Vec<_>>().join(", "),
+            Value::List(items) => items
+                .iter()
+                .map(|i| self.display(i))
+                .collect::<Vec<_>>()
+                .join(", "),
         }
     }
 }

@@ -146,7 +146,10 @@ fn render(env: &Env, t: &Template) -> String {
         .iter()
         .map(|p| match p {
             Piece::Text(s) => s.clone(),
-            Piece::Hole(e) => env.eval(e).map(|v| env.display(&v)).unwrap_or_else(|_| "?".into()),
+            Piece::Hole(e) => env
+                .eval(e)
+                .map(|v| env.display(&v))
+                .unwrap_or_else(|_| "?".into()),
         })
         .collect()
 }

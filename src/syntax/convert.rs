@@ -21,8 +21,8 @@ const MAX_NESTING: usize = 64;
 /// beside a usable AST.
 pub fn parse_file(file: FileId, text: &str) -> Result<(File, Vec<Diagnostic>), Diagnostic> {
     check_nesting(file, text)?;
-    let mut pairs = AsmParser::parse(Rule::file, text)
-        .map_err(|e| syntax_diagnostic(&e, file, text))?;
+    let mut pairs =
+        AsmParser::parse(Rule::file, text).map_err(|e| syntax_diagnostic(&e, file, text))?;
     let mut cx = Convert {
         file,
         diagnostics: Vec::new(),
@@ -325,7 +325,9 @@ impl Convert {
         for p in inner {
             let pspan = self.span(&p);
             match p.as_rule() {
-                Rule::count => count = Some(self.int(p.into_inner().next().expect("grammar: count"))),
+                Rule::count => {
+                    count = Some(self.int(p.into_inner().next().expect("grammar: count")))
+                }
                 Rule::shape => {
                     let shape = p.into_inner().nth(1).expect("grammar: shape");
                     let mut q: Vec<Quantity> = shape
@@ -415,7 +417,12 @@ impl Convert {
                 _ => {}
             }
         }
-        Start { part, at, rotated, span }
+        Start {
+            part,
+            at,
+            rotated,
+            span,
+        }
     }
 
     fn step(&mut self, mut inner: Pairs<Rule>, span: Span) -> Step {
@@ -461,7 +468,9 @@ impl Convert {
         let mut occupies = Vec::new();
         for p in inner {
             match p.as_rule() {
-                Rule::turned => turned = Some(self.qty(p.into_inner().nth(1).expect("grammar: turned"))),
+                Rule::turned => {
+                    turned = Some(self.qty(p.into_inner().nth(1).expect("grammar: turned")))
+                }
                 Rule::occupies => occupies = p.into_inner().skip(1).map(|m| self.mref(m)).collect(),
                 _ => {}
             }
@@ -555,7 +564,9 @@ impl Convert {
                 RenderItem::Camera(Spanned::new(node, span))
             }
             Rule::r_image => RenderItem::Image(Spanned::new(size(self, &mut inner), span)),
-            Rule::r_samples => RenderItem::Samples(self.int(inner.next().expect("grammar: samples"))),
+            Rule::r_samples => {
+                RenderItem::Samples(self.int(inner.next().expect("grammar: samples")))
+            }
             Rule::r_split => {
                 let parts = inner
                     .map(|p| {
@@ -595,8 +606,12 @@ impl Convert {
         let mut inner = pair.into_inner();
         inner.next(); // keyword
         match kind {
-            Rule::category => RuleItem::Category(self.ident(inner.next().expect("grammar: category"))),
-            Rule::message => RuleItem::Message(self.string(inner.next().expect("grammar: message"))),
+            Rule::category => {
+                RuleItem::Category(self.ident(inner.next().expect("grammar: category")))
+            }
+            Rule::message => {
+                RuleItem::Message(self.string(inner.next().expect("grammar: message")))
+            }
             Rule::repair => RuleItem::Repair(self.string(inner.next().expect("grammar: repair"))),
             Rule::allow_overlap => RuleItem::AllowOverlap(span),
             Rule::for_clause => {
@@ -620,9 +635,13 @@ impl Convert {
                 for p in inner {
                     match p.as_rule() {
                         Rule::place_turned => {
-                            turned = Some(self.expr(p.into_inner().nth(1).expect("grammar: turned")))
+                            turned =
+                                Some(self.expr(p.into_inner().nth(1).expect("grammar: turned")))
                         }
-                        _ => flipped = Some(self.axis(p.into_inner().nth(2).expect("grammar: flip axis"))),
+                        _ => {
+                            flipped =
+                                Some(self.axis(p.into_inner().nth(2).expect("grammar: flip axis")))
+                        }
                     }
                 }
                 RuleItem::Place(Place {

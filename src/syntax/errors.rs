@@ -38,7 +38,8 @@ pub fn syntax_diagnostic(error: &pest::error::Error<Rule>, file: FileId, text: &
         .iter()
         .filter_map(|r| rule_word(*r).strip_prefix('`')?.strip_suffix('`'))
         .collect();
-    let help = if found.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') && !found.is_empty() {
+    let help = if found.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') && !found.is_empty()
+    {
         suggest(found, keywords.iter().copied())
     } else if found.is_empty() {
         Some("the file ends early: is a closing `}` or `\"` missing?".to_string())
@@ -59,12 +60,15 @@ pub fn syntax_diagnostic(error: &pest::error::Error<Rule>, file: FileId, text: &
 fn token_at(text: &str, pos: usize) -> &str {
     let rest = &text[pos.min(text.len())..];
     // A signed axis or number reads as one token: `+y`, `-12`.
-    let sign = usize::from(rest.starts_with(['+', '-']) && rest[1..].starts_with(|c: char| c.is_ascii_alphanumeric()));
-    let word_len: usize = sign + rest[sign..]
-        .char_indices()
-        .take_while(|(_, c)| c.is_ascii_alphanumeric() || *c == '_' || *c == '.')
-        .map(|(_, c)| c.len_utf8())
-        .sum::<usize>();
+    let sign = usize::from(
+        rest.starts_with(['+', '-']) && rest[1..].starts_with(|c: char| c.is_ascii_alphanumeric()),
+    );
+    let word_len: usize = sign
+        + rest[sign..]
+            .char_indices()
+            .take_while(|(_, c)| c.is_ascii_alphanumeric() || *c == '_' || *c == '.')
+            .map(|(_, c)| c.len_utf8())
+            .sum::<usize>();
     if word_len > 0 {
         return &rest[..word_len];
     }

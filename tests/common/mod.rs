@@ -17,7 +17,8 @@ pub fn check(rel: &str) -> (Option<Checked>, Diagnostics, String) {
     std::env::set_current_dir(&root).expect("cd to the crate root");
     let mut sources = Sources::new();
     let mut diags = Diagnostics::default();
-    let checked = resolve::load(Path::new(rel), &mut sources, &mut diags).expect("fixture readable");
+    let checked =
+        resolve::load(Path::new(rel), &mut sources, &mut diags).expect("fixture readable");
     let sorted = diags.sorted(&sources);
     let text = render_human(&sorted, &sources, false);
     (checked, diags, text)
@@ -28,7 +29,9 @@ pub fn files(dir: &str, exts: &[&str]) -> Vec<String> {
     let mut out = Vec::new();
     let mut stack = vec![root().join(dir)];
     while let Some(d) = stack.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
         for e in entries.flatten() {
             let p = e.path();
             if p.is_dir() {

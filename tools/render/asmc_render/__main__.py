@@ -14,14 +14,43 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         prog="python -m asmc_render",
         description="Render asmc render jobs (render/jobs.jsonl) into a YOLO dataset with Blender Cycles on the CPU.",
     )
-    p.add_argument("--jobs", required=True, type=Path, help="jobs file written by `asmc build` (BUILD/render/jobs.jsonl), or a shard of it")
-    p.add_argument("--out", required=True, type=Path, help="dataset folder: images/SPLIT/JOB.png, labels/SPLIT/JOB.txt, render_report.json")
-    p.add_argument("--build-dir", type=Path, help="folder the job's mesh and background paths are relative to (default: the folder above render/)")
+    p.add_argument(
+        "--jobs",
+        required=True,
+        type=Path,
+        help="jobs file written by `asmc build` (BUILD/render/jobs.jsonl), or a shard of it",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        type=Path,
+        help="dataset folder: images/SPLIT/JOB.png, labels/SPLIT/JOB.txt, render_report.json",
+    )
+    p.add_argument(
+        "--build-dir",
+        type=Path,
+        help="folder the job's mesh and background paths are relative to (default: the folder above render/)",
+    )
     p.add_argument("--shard", help="I/N: render only the jobs whose 0-based index is I modulo N (0 <= I < N)")
     p.add_argument("--limit", type=int, help="render at most K jobs (after sharding)")
     p.add_argument("--samples", type=int, default=16, help="Cycles samples per pixel (default 16)")
     p.add_argument("--threads", type=int, default=0, help="Cycles CPU threads (default 0: all cores)")
-    p.add_argument("--report", type=Path, help="report path (default OUT/render_report.json, or render_report-I-of-N.json with --shard)")
+    p.add_argument(
+        "--report",
+        type=Path,
+        help="report path (default OUT/render_report.json, or render_report-I-of-N.json with --shard)",
+    )
+    p.add_argument(
+        "--shadows",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="cast the parts' shadows onto the background (default; --no-shadows renders about 4x faster)",
+    )
+    p.add_argument(
+        "--masks",
+        action="store_true",
+        help="also write each kept frame's object-index pass as masks/SPLIT/JOB.png (ids in the report's pass_index)",
+    )
     p.add_argument("--verbose", action="store_true", help="let Blender's own log through to stdout")
     a = p.parse_args(argv)
     if a.samples < 1:
@@ -70,7 +99,14 @@ def main(argv: list[str] | None = None) -> int:
     shard = f" (shard {meta['shard']})" if a.shard else ""
     print(f"asmc_render: {len(jobs)} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
     try:
-        report = run(jobs, Options(out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose), meta, report_path)
+        report = run(
+            jobs,
+            Options(
+                out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose, shadows=a.shadows, masks=a.masks
+            ),
+            meta,
+            report_path,
+        )
     except BlenderMissing as e:
         print(f"asmc_render: error: {e}", file=sys.stderr)
         return 3

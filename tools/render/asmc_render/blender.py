@@ -42,7 +42,9 @@ def import_openexr():
     try:
         import OpenEXR
     except ImportError as e:
-        raise BlenderMissing(f"the OpenEXR package is missing: pip install -r tools/render/requirements.txt ({e})") from None
+        raise BlenderMissing(
+            f"the OpenEXR package is missing: pip install -r tools/render/requirements.txt ({e})"
+        ) from None
     return OpenEXR
 
 
@@ -154,7 +156,9 @@ class Scene:
             self._materials[key] = mat
         return mat
 
-    def add_part(self, name: str, path: Path, world_pose: np.ndarray, pass_index: int, look_key: str, roughness: float) -> None:
+    def add_part(
+        self, name: str, path: Path, world_pose: np.ndarray, pass_index: int, look_key: str, roughness: float
+    ) -> None:
         bpy = self.bpy
         for i, (data, m) in enumerate(self._import(path)):
             o = bpy.data.objects.new(f"{name}#{i}", data)
@@ -186,7 +190,14 @@ class Scene:
         """An invisible table that only catches the parts' shadows."""
         h = size / 2
         c = center
-        verts = np.array([[c[0] - h, c[1] - h, ground_z], [c[0] + h, c[1] - h, ground_z], [c[0] + h, c[1] + h, ground_z], [c[0] - h, c[1] + h, ground_z]])
+        verts = np.array(
+            [
+                [c[0] - h, c[1] - h, ground_z],
+                [c[0] + h, c[1] - h, ground_z],
+                [c[0] + h, c[1] + h, ground_z],
+                [c[0] - h, c[1] + h, ground_z],
+            ]
+        )
         self.add_mesh("table", verts, [(0, 1, 2, 3)], (0.5, 0.5, 0.5), 0, smooth=False)
         self.bpy.data.objects["table"].is_shadow_catcher = True
 

@@ -32,19 +32,27 @@ def to_uint8(srgb: np.ndarray) -> np.ndarray:
     return np.floor(np.clip(srgb, 0.0, 1.0) * 255.0 + 0.5).astype(np.uint8)
 
 
-def write_png(path: Path, rgb8: np.ndarray) -> None:
-    """8-bit RGB PNG, rows top to bottom; written to a temporary name and renamed."""
-    h, w, c = rgb8.shape
-    if c != 3 or rgb8.dtype != np.uint8:
-        raise ValueError("write_png wants an HxWx3 uint8 array")
-    raw = b"".join(b"\x00" + rgb8[y].tobytes() for y in range(h))
+def write_png(path: Path, pixels: np.ndarray) -> None:
+    """PNG of an HxWx3 uint8 (RGB), HxW uint8 or HxW uint16 (grey) array, rows top to bottom.
+
+    Written to a temporary name and renamed, so a killed render leaves no half file.
+    """
+    if pixels.ndim == 3 and pixels.shape[2] == 3 and pixels.dtype == np.uint8:
+        colour_type, depth = 2, 8
+    elif pixels.ndim == 2 and pixels.dtype in (np.uint8, np.uint16):
+        colour_type, depth = 0, 8 * pixels.dtype.itemsize
+    else:
+        raise ValueError(f"write_png: unsupported array {pixels.shape} {pixels.dtype}")
+    h, w = pixels.shape[:2]
+    rows = pixels.astype(pixels.dtype.newbyteorder(">"), copy=False)  # PNG samples are big-endian
+    raw = b"".join(b"\x00" + rows[y].tobytes() for y in range(h))
 
     def chunk(tag: bytes, data: bytes) -> bytes:
         return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF)
 
     png = (
         b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, depth, colour_type, 0, 0, 0))
         + chunk(b"IDAT", zlib.compress(raw, 6))
         + chunk(b"IEND", b"")
     )

@@ -233,7 +233,9 @@ def parse_shard(text: str) -> tuple[int, int]:
     return i, n
 
 
-def read_jobs(jobs_path: Path, build_dir: Path, shard: tuple[int, int] | None = None, limit: int | None = None) -> list[Job]:
+def read_jobs(
+    jobs_path: Path, build_dir: Path, shard: tuple[int, int] | None = None, limit: int | None = None
+) -> list[Job]:
     """Parse the jobs of one shard (all lines without one), at most `limit` of them.
 
     Lines outside the shard are not parsed, so a cluster task pays only for its own.

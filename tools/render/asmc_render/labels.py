@@ -64,7 +64,11 @@ def judge(counts: dict[str, int], newest: list[str], labelled: list[str], min_vi
     if newest:
         seen = sum(counts[n] for n in newest)
         if seen < min_visible_px:
-            return Verdict(False, "newest_occluded", f"newest part {'+'.join(newest)} shows {seen} px < min_visible_px {min_visible_px}")
+            return Verdict(
+                False,
+                "newest_occluded",
+                f"newest part {'+'.join(newest)} shows {seen} px < min_visible_px {min_visible_px}",
+            )
     seen_all = sum(counts[n] for n in labelled)
     if seen_all == 0:
         return Verdict(False, "assembly_not_visible", "no pixel of the assembly is in view")

@@ -13,7 +13,15 @@ import numpy as np
 
 from . import __version__, sampling
 from .camera import Intrinsics, look_at, project, scale_intrinsics
-from .imageio import colour_background, composite, crop_to_aspect, list_backgrounds, resize_bilinear, write_atomic, write_png
+from .imageio import (
+    colour_background,
+    composite,
+    crop_to_aspect,
+    list_backgrounds,
+    resize_bilinear,
+    write_atomic,
+    write_png,
+)
 from .jobs import Job
 from .labels import judge, union_box, visible_counts, yolo_line
 
@@ -26,6 +34,8 @@ class Options:
     samples: int = 16
     threads: int = 0  # 0: Blender picks (all cores)
     quiet: bool = True
+    shadows: bool = True  # the shadow-catching table costs about 4x the render time
+    masks: bool = False  # also write the object-index pass as masks/SPLIT/JOB.png
 
 
 def image_path(out: Path, job: Job) -> Path:
@@ -36,6 +46,16 @@ def label_path(out: Path, job: Job) -> Path:
     return out / "labels" / job.split / f"{job.job}.txt"
 
 
+def mask_path(out: Path, job: Job) -> Path:
+    return out / "masks" / job.split / f"{job.job}.png"
+
+
+def index_image(index: np.ndarray) -> np.ndarray:
+    """The object-index pass as integers: 8-bit while the ids fit, else 16-bit."""
+    ids = np.rint(index).astype(np.int64)
+    return ids.astype(np.uint8 if ids.max(initial=0) < 256 else np.uint16)
+
+
 def _np(m) -> np.ndarray:
     return np.array(m, dtype=float)
 
@@ -44,32 +64,44 @@ def _round(m: np.ndarray) -> list:
     return np.round(m, 9).tolist()
 
 
-def render_job(job: Job, opts: Options, tmp: Path) -> dict:
-    """Render one job and write its files; returns its entry of the report."""
-    from .blender import Scene
+@dataclass
+class Layout:
+    """Where everything of one frame is, in the render scene's frame (z up)."""
 
-    t0 = time.monotonic()
-    scene = Scene(width=job.width, height=job.height, samples=opts.samples, seed=job.seed, threads=opts.threads, quiet=opts.quiet)
+    world: dict[str, np.ndarray]  # instance → world pose
+    pass_index: dict[str, int]  # instance → object index in the EXR pass
+    sphere: sampling.Sphere  # around the assembly (roles assembly and newest)
+    intrinsics: Intrinsics
+    world_from_cam: np.ndarray  # OpenCV camera axes
+    hands: int
+
+
+def lay_out(job: Job, scene, shadows: bool) -> Layout:
+    """Place the parts, spares, hands, camera, lights and table of a job in the Blender scene."""
     align = sampling.up_alignment(job.up)
-
     labelled = job.by_role("assembly", "newest")
-    world = {o.instance: align @ _np(o.pose) for o in labelled}
     verts = {o.instance: scene.mesh_vertices(o.mesh) for o in job.objects}
-    assembly_pts = np.concatenate([sampling.transform(world[o.instance], verts[o.instance]) for o in labelled])
-    motion = sampling.assembly_motion(job.seed, sampling.bounding_sphere(assembly_pts).center, job.randomize.object_pose)
+
+    world = {o.instance: align @ _np(o.pose) for o in labelled}
+    pts = np.concatenate([sampling.transform(world[o.instance], verts[o.instance]) for o in labelled])
+    motion = sampling.assembly_motion(job.seed, sampling.bounding_sphere(pts).center, job.randomize.object_pose)
     world = {name: motion @ m for name, m in world.items()}
-    assembly_pts = sampling.transform(motion, assembly_pts)
-    sphere = sampling.bounding_sphere(assembly_pts)
-    ground_z = float(assembly_pts[:, 2].min())
+    pts = sampling.transform(motion, pts)
+    sphere = sampling.bounding_sphere(pts)
+    ground_z = float(pts[:, 2].min())
 
     spares = job.by_role("spare")
-    for o, pose in zip(spares, sampling.place_spares(job.seed, sphere, ground_z, [(align @ _np(o.pose), verts[o.instance]) for o in spares])):
-        world[o.instance] = pose
+    placed = sampling.place_spares(
+        job.seed, sphere, ground_z, [(align @ _np(o.pose), verts[o.instance]) for o in spares]
+    )
+    world.update({o.instance: pose for o, pose in zip(spares, placed)})
 
     rough = sampling.stream(job.seed, "materials")
     pass_index = {o.instance: i + 1 for i, o in enumerate(job.objects)}
     for o in job.objects:
-        scene.add_part(o.instance, o.mesh, world[o.instance], pass_index[o.instance], o.look_key, rough.uniform(0.3, 0.8))
+        scene.add_part(
+            o.instance, o.mesh, world[o.instance], pass_index[o.instance], o.look_key, rough.uniform(0.3, 0.8)
+        )
     hands = sampling.hands(job.seed, sphere, ground_z, job.randomize.hands)
     for i, h in enumerate(hands):
         scene.add_hand(f"hand{i}", h, len(job.objects) + 1 + i)
@@ -77,22 +109,35 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
     k = scale_intrinsics(job.K, job.cam_width, job.cam_height, job.width, job.height)
     view = sampling.viewpoint(job.seed, sphere, k.half_fov(), job.randomize.object_pose)
     world_from_cam = look_at(view.eye, view.target, [0.0, 0.0, 1.0], view.roll)
-    scene_extent = max(sphere.radius * 6, 1.0)
-    scene.set_camera(k, world_from_cam, clip_start=min(0.01, view.distance / 100), clip_end=view.distance + scene_extent)
+    extent = max(sphere.radius * 6, 1.0)
+    scene.set_camera(k, world_from_cam, clip_start=min(0.01, view.distance / 100), clip_end=view.distance + extent)
     scene.set_lighting(sampling.lighting(job.seed, job.randomize.light_color))
-    scene.add_table(sphere.center, ground_z, scene_extent * 2)
+    if shadows:
+        scene.add_table(sphere.center, ground_z, extent * 2)
+    return Layout(world, pass_index, sphere, k, world_from_cam, len(hands))
 
+
+def render_job(job: Job, opts: Options, tmp: Path) -> dict:
+    """Render one job and write its files; returns its entry of the report."""
+    from .blender import Scene
+
+    t0 = time.monotonic()
+    scene = Scene(
+        width=job.width, height=job.height, samples=opts.samples, seed=job.seed, threads=opts.threads, quiet=opts.quiet
+    )
+    lay = lay_out(job, scene, opts.shadows)
     background, bg_kind = _background(scene, job)
 
     t_render = time.monotonic()
-    rgba, index = scene.render(tmp / f"{job.job}.exr")
+    exr = tmp / f"{job.job}.exr"
+    rgba, index = scene.render(exr)
     render_s = time.monotonic() - t_render
-    (tmp / f"{job.job}.exr").unlink(missing_ok=True)
+    exr.unlink(missing_ok=True)
 
-    counts = visible_counts(index, pass_index)
-    newest = [o.instance for o in job.by_role("newest")]
-    names = [o.instance for o in labelled]
-    verdict = judge(counts, newest, names, job.min_visible_px)
+    counts = visible_counts(index, lay.pass_index)
+    labelled = [o.instance for o in job.by_role("assembly", "newest")]
+    verdict = judge(counts, [o.instance for o in job.by_role("newest")], labelled, job.min_visible_px)
+    k = lay.intrinsics
     entry = {
         "job": job.job,
         "state": job.state,
@@ -100,21 +145,27 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
         "split": job.split,
         "seed": job.seed,
         "visible_px": counts,
-        "hands": len(hands),
+        "pass_index": lay.pass_index,
+        "hands": lay.hands,
         "background": bg_kind,
-        "camera": {"K": _round(np.array(k.K())), "width": k.width, "height": k.height, "world_from_cam": _round(world_from_cam)},
-        "poses": {name: _round(world[name]) for name in sorted(world)},
-        "projected_center": _round(project(k, world_from_cam, sphere.center)[0]),
+        "camera": {
+            "K": _round(np.array(k.K())),
+            "width": k.width,
+            "height": k.height,
+            "world_from_cam": _round(lay.world_from_cam),
+        },
+        "poses": {name: _round(lay.world[name]) for name in sorted(lay.world)},
+        "projected_center": _round(project(k, lay.world_from_cam, lay.sphere.center)[0]),
         "render_s": round(render_s, 3),
     }
-    img, lbl = image_path(opts.out, job), label_path(opts.out, job)
+    img, lbl, msk = image_path(opts.out, job), label_path(opts.out, job), mask_path(opts.out, job)
     if not verdict.keep:
         # A rerun that now drops the frame must not leave the old files behind.
-        img.unlink(missing_ok=True)
-        lbl.unlink(missing_ok=True)
+        for path in (img, lbl, msk):
+            path.unlink(missing_ok=True)
         entry.update(reason=verdict.reason, detail=verdict.detail)
     else:
-        box = union_box(index, [pass_index[n] for n in names])
+        box = union_box(index, [lay.pass_index[n] for n in labelled])
         write_png(img, composite(rgba, background))
         line = yolo_line(job.cls, box, job.width, job.height)
         write_atomic(lbl, line.encode("ascii"))
@@ -124,6 +175,9 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
             box_px=[box.x0, box.y0, box.x1, box.y1],
             yolo=[float(x) for x in line.split()[1:]],
         )
+        if opts.masks:
+            write_png(msk, index_image(index))
+            entry["mask"] = str(msk.relative_to(opts.out))
     entry["seconds"] = round(time.monotonic() - t0, 3)
     entry["kept"] = verdict.keep
     return entry
@@ -145,7 +199,10 @@ def _background(scene, job: Job) -> tuple[np.ndarray, str]:
 
 
 def run(jobs: list[Job], opts: Options, meta: dict, report_path: Path) -> dict:
-    """Render the jobs one after another; the report is rewritten after each job, so a killed shard still says how far it got."""
+    """Render the jobs one after another.
+
+    The report is rewritten after each job, so a killed shard still says how far it got.
+    """
     from .blender import import_bpy
 
     bpy = import_bpy()
@@ -158,11 +215,17 @@ def run(jobs: list[Job], opts: Options, meta: dict, report_path: Path) -> dict:
             bg = job.randomize.background
             if bg is not None and bg not in warned and not list_backgrounds(bg):
                 warned.add(bg)
-                print(f"asmc_render: background folder {bg} is missing or has no images: using colours", file=sys.stderr)
+                print(
+                    f"asmc_render: background folder {bg} is missing or has no images: using colours", file=sys.stderr
+                )
             entry = render_job(job, opts, Path(tmp))
             (rendered if entry.pop("kept") else dropped).append(entry)
             what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
-            print(f"[{n}/{len(jobs)}] {job.job} {job.split}: {what} in {entry['seconds']:.2f}s", file=sys.stderr, flush=True)
+            print(
+                f"[{n}/{len(jobs)}] {job.job} {job.split}: {what} in {entry['seconds']:.2f}s",
+                file=sys.stderr,
+                flush=True,
+            )
             report = _report(rendered, dropped, opts, meta, bpy.app.version_string, time.monotonic() - t0, len(jobs))
             _write_report(report_path, report)
     if not jobs:
@@ -174,7 +237,9 @@ def _write_report(path: Path, report: dict) -> None:
     write_atomic(path, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode("utf-8"))
 
 
-def _report(rendered: list, dropped: list, opts: Options, meta: dict, blender: str, total_s: float, planned: int) -> dict:
+def _report(
+    rendered: list, dropped: list, opts: Options, meta: dict, blender: str, total_s: float, planned: int
+) -> dict:
     splits: dict[str, dict] = {}
     for e in rendered:
         s = splits.setdefault(e["split"], {"rendered": 0, "dropped": 0, "per_class": {}})
@@ -191,6 +256,8 @@ def _report(rendered: list, dropped: list, opts: Options, meta: dict, blender: s
         "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles CPU",
         **meta,
         "samples": opts.samples,
+        "shadows": opts.shadows,
+        "masks": opts.masks,
         "jobs_planned": planned,
         "jobs_done": len(done),
         "rendered": rendered,

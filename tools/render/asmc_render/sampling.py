@@ -118,7 +118,9 @@ def viewpoint(seed: int, sphere: Sphere, half_fov: float, jitter: bool) -> Viewp
     return Viewpoint(sphere.center + d * direction, sphere.center.copy(), roll, az, el, d)
 
 
-def place_spares(seed: int, assembly: Sphere, ground_z: float, spares: list[tuple[np.ndarray, np.ndarray]]) -> list[np.ndarray]:
+def place_spares(
+    seed: int, assembly: Sphere, ground_z: float, spares: list[tuple[np.ndarray, np.ndarray]]
+) -> list[np.ndarray]:
     """World poses for the spare parts, lying on the table around the assembly.
 
     `spares` holds (pose from the job, mesh vertices) per part. Each keeps its
@@ -131,7 +133,9 @@ def place_spares(seed: int, assembly: Sphere, ground_z: float, spares: list[tupl
     poses = []
     for pose, verts in spares:
         yaw = rotation([0.0, 0.0, 1.0], rng.uniform(0.0, 2 * math.pi))
-        rot = yaw @ np.block([[pose[:3, :3], np.zeros((3, 1))], [np.zeros((1, 3)), np.ones((1, 1))]])
+        turn = np.eye(4)
+        turn[:3, :3] = pose[:3, :3]
+        rot = yaw @ turn
         local = transform(rot, verts)
         s = bounding_sphere(local)
         lo = local.min(axis=0)
@@ -237,7 +241,9 @@ def lighting(seed: int, light_range) -> Lighting:
 
     az = rng.uniform(0.0, 360.0)
     key = Light(_direction(az, rng.uniform(30.0, 80.0)), tint(), rng.uniform(2.5, 4.5), rng.uniform(2.0, 15.0))
-    fill = Light(_direction(az + 180.0 + rng.uniform(-40, 40), rng.uniform(20.0, 60.0)), tint(), rng.uniform(0.4, 1.2), 30.0)
+    fill = Light(
+        _direction(az + 180.0 + rng.uniform(-40, 40), rng.uniform(20.0, 60.0)), tint(), rng.uniform(0.4, 1.2), 30.0
+    )
     amb = rng.uniform(0.15, 0.4)
     return Lighting(key, fill, tuple(amb * c for c in tint()))
 

@@ -15,7 +15,9 @@ def box(sx: float, sy: float, sz: float) -> tuple[np.ndarray, list[tuple[int, ..
     return v, faces
 
 
-def capsule(radius: float, length: float, segments: int = 10, rings: int = 4) -> tuple[np.ndarray, list[tuple[int, ...]]]:
+def capsule(
+    radius: float, length: float, segments: int = 10, rings: int = 4
+) -> tuple[np.ndarray, list[tuple[int, ...]]]:
     """A capsule along +x from its base at the origin to `length`, rounded at both ends."""
     lats = [(-math.pi / 2 + math.pi / 2 * i / rings, 0.0) for i in range(rings + 1)]
     lats += [(math.pi / 2 * i / rings, length) for i in range(rings + 1)]

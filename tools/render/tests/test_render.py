@@ -27,6 +27,7 @@ from asmc_render.jobs import JobError, parse_job, read_jobs  # noqa: E402
 from asmc_render.labels import Box, judge, union_box, yolo_line  # noqa: E402
 
 HOLO_K = [[1010.6, 0, 640], [0, 1010.6, 360], [0, 0, 1]]
+OFF_CENTRE_K = [[1010.6, 0, 400], [0, 1010.6, 250], [0, 0, 1]]
 
 
 def box_corners(sx, sy, sz):
@@ -57,8 +58,17 @@ def write_obj(path: Path, size):
 
 def write_ply(path: Path, size):
     v = box_corners(*size)
-    head = ["ply", "format ascii 1.0", f"element vertex {len(v)}", "property float x", "property float y", "property float z",
-            f"element face {len(BOX_QUADS)}", "property list uchar int vertex_indices", "end_header"]
+    head = [
+        "ply",
+        "format ascii 1.0",
+        f"element vertex {len(v)}",
+        "property float x",
+        "property float y",
+        "property float z",
+        f"element face {len(BOX_QUADS)}",
+        "property list uchar int vertex_indices",
+        "end_header",
+    ]
     body = [f"{x} {y} {z}" for x, y, z in v] + ["4 " + " ".join(map(str, q)) for q in BOX_QUADS]
     path.write_text("\n".join(head + body) + "\n")
 
@@ -71,13 +81,22 @@ def pose(tx=0.0, ty=0.0, tz=0.0, yaw_deg=0.0):
 BASE, TOP, SPARE = (0.12, 0.08, 0.04), (0.06, 0.05, 0.03), (0.03, 0.03, 0.03)
 
 
-def job_line(job, state, cls, split, seed, objects, randomize, min_visible):
-    return json.dumps({
-        "format": "asmc-render-job/1", "job": job, "state": state, "class": cls, "split": split,
-        "seed": seed, "image": {"width": 64, "height": 64},
-        "camera": {"K": HOLO_K, "width": 1280, "height": 720},
-        "objects": objects, "randomize": randomize, "min_visible_px": min_visible,
-    })
+def job_line(job, state, cls, split, seed, objects, randomize, min_visible, K=HOLO_K):
+    return json.dumps(
+        {
+            "format": "asmc-render-job/1",
+            "job": job,
+            "state": state,
+            "class": cls,
+            "split": split,
+            "seed": seed,
+            "image": {"width": 64, "height": 64},
+            "camera": {"K": K, "width": 1280, "height": 720},
+            "objects": objects,
+            "randomize": randomize,
+            "min_visible_px": min_visible,
+        }
+    )
 
 
 def write_build(build: Path) -> None:
@@ -88,12 +107,23 @@ def write_build(build: Path) -> None:
     write_obj(build / "meshes" / "top.obj", TOP)
     write_ply(build / "meshes" / "peg.ply", SPARE)
     base = {"instance": "base", "mesh": "meshes/base.stl", "pose": pose(tz=BASE[2] / 2), "role": "assembly"}
-    top = {"instance": "top", "mesh": "meshes/top.obj", "pose": pose(0.02, 0.0, BASE[2] + TOP[2] / 2, 30), "role": "newest"}
+    top = {
+        "instance": "top",
+        "mesh": "meshes/top.obj",
+        "pose": pose(0.02, 0.0, BASE[2] + TOP[2] / 2, 30),
+        "role": "newest",
+    }
     peg = {"instance": "peg[0]", "mesh": "meshes/peg.ply", "pose": pose(), "role": "spare"}
     plain = {"object_pose": False, "background": None, "light_color": [[1, 1, 1], [1, 1, 1]], "hands": False}
-    busy = {"object_pose": True, "background": "backgrounds/", "light_color": [[0.5, 0.5, 0.5], [1, 1, 1]], "hands": True}
+    busy = {
+        "object_pose": True,
+        "background": "backgrounds/",
+        "light_color": [[0.5, 0.5, 0.5], [1, 1, 1]],
+        "hands": True,
+    }
     lines = [
-        job_line("S1-0000", "S1", 1, "train", 11, [base, top], plain, 20),
+        # The principal point off the centre puts the assembly in the upper left.
+        job_line("S1-0000", "S1", 1, "train", 11, [base, top], plain, 20, K=OFF_CENTRE_K),
         job_line("S0-0001", "S0", 0, "val", 22, [base, dict(top, role="spare"), peg], busy, 20),
         # 64x64 has 4096 pixels: no frame can show more, so this one must be dropped.
         job_line("S1-0002", "S1", 1, "test", 33, [base, top], plain, 64 * 64 + 1),
@@ -101,9 +131,10 @@ def write_build(build: Path) -> None:
     (build / "render" / "jobs.jsonl").write_text("\n".join(lines) + "\n")
 
 
-def run_renderer(build: Path, out: Path) -> subprocess.CompletedProcess:
+def run_renderer(build: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=str(TOOL_DIR) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(build / "render" / "jobs.jsonl"), "--out", str(out), "--samples", "4"]
+    jobs = build / "render" / "jobs.jsonl"
+    cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(jobs), "--out", str(out), "--samples", "4", *extra]
     return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
 
 
@@ -206,7 +237,15 @@ class MissingBlenderTest(unittest.TestCase):
             stub.mkdir(parents=True)
             (stub / "__init__.py").write_text("raise ImportError('no bpy here')\n")
             env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root / "stub"), str(TOOL_DIR)]))
-            cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(root / "build" / "render" / "jobs.jsonl"), "--out", str(root / "out")]
+            cmd = [
+                sys.executable,
+                "-m",
+                "asmc_render",
+                "--jobs",
+                str(root / "build" / "render" / "jobs.jsonl"),
+                "--out",
+                str(root / "out"),
+            ]
             r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60)
             self.assertEqual(r.returncode, 3, r.stderr)
             self.assertIn("setup.sh", r.stderr)
@@ -214,7 +253,19 @@ class MissingBlenderTest(unittest.TestCase):
 
 
 @unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run tools/render/setup.sh)")
-class BlenderCameraTest(unittest.TestCase):
+class BlenderSceneTests(unittest.TestCase):
+    def test_meshes_are_read_as_written(self):
+        """No importer turns y-up into z-up or rescales: STL, OBJ and PLY keep their metres and axes."""
+        from asmc_render.blender import Scene
+
+        with tempfile.TemporaryDirectory() as d:
+            scene = Scene(width=8, height=8, samples=1, seed=0, threads=1, quiet=True)
+            for writer, name in ((write_stl, "a.stl"), (write_obj, "a.obj"), (write_ply, "a.ply")):
+                writer(Path(d) / name, (0.1, 0.2, 0.3))
+                v = scene.mesh_vertices(Path(d) / name)
+                np.testing.assert_allclose(v.min(axis=0), [-0.05, -0.1, -0.15], atol=1e-6, err_msg=name)
+                np.testing.assert_allclose(v.max(axis=0), [0.05, 0.1, 0.15], atol=1e-6, err_msg=name)
+
     def test_blender_camera_reproduces_K(self):
         """Blender's own projection of the camera we set equals K's, shifts and non-square pixels included."""
         from bpy_extras.object_utils import world_to_camera_view
@@ -244,7 +295,7 @@ class RenderTests(unittest.TestCase):
         cls.build = root / "build"
         write_build(cls.build)
         cls.outs = [root / "dataset-a", root / "dataset-b"]
-        cls.runs = [run_renderer(cls.build, out) for out in cls.outs]
+        cls.runs = [run_renderer(cls.build, out, "--masks") for out in cls.outs]
         for r in cls.runs:
             if r.returncode != 0:
                 raise AssertionError(f"renderer failed ({r.returncode}):\n{r.stderr}")
@@ -281,7 +332,11 @@ class RenderTests(unittest.TestCase):
             self.assertGreater(w * h, 0)
             # The centre of the assembly, projected with the camera the report
             # records, lies inside the box of its visible pixels.
-            k = Intrinsics(*(e["camera"]["K"][0][0], e["camera"]["K"][1][1], e["camera"]["K"][0][2], e["camera"]["K"][1][2]), 64, 64)
+            k = Intrinsics(
+                *(e["camera"]["K"][0][0], e["camera"]["K"][1][1], e["camera"]["K"][0][2], e["camera"]["K"][1][2]),
+                64,
+                64,
+            )
             corners = []
             for o in job.by_role("assembly", "newest"):
                 size = BASE if o.instance == "base" else TOP
@@ -290,13 +345,43 @@ class RenderTests(unittest.TestCase):
             corners = np.array(corners)
             center = (corners.min(axis=0) + corners.max(axis=0)) / 2
             u, v = project(k, np.array(e["camera"]["world_from_cam"]), center)[0]
-            self.assertTrue(x0 * 64 <= u <= x1 * 64 and y0 * 64 <= v <= y1 * 64, f"{job.job}: centre ({u:.1f},{v:.1f}) outside {lines[0]}")
+            self.assertTrue(
+                x0 * 64 <= u <= x1 * 64 and y0 * 64 <= v <= y1 * 64,
+                f"{job.job}: centre ({u:.1f},{v:.1f}) outside {lines[0]}",
+            )
             # The box hugs the projected assembly: its corners' projections span at least the box.
             uv = project(k, np.array(e["camera"]["world_from_cam"]), corners)
-            self.assertLessEqual(uv[:, 0].min(), x0 * 64 + 1)
-            self.assertGreaterEqual(uv[:, 0].max(), x1 * 64 - 1)
-            self.assertLessEqual(uv[:, 1].min(), y0 * 64 + 1)
-            self.assertGreaterEqual(uv[:, 1].max(), y1 * 64 - 1)
+            lo, hi = uv.min(axis=0), uv.max(axis=0)
+            self.assertLessEqual(lo[0], x0 * 64 + 1)
+            self.assertGreaterEqual(hi[0], x1 * 64 - 1)
+            self.assertLessEqual(lo[1], y0 * 64 + 1)
+            self.assertGreaterEqual(hi[1], y1 * 64 - 1)
+            if not job.by_role("spare") and not job.randomize.hands:
+                # Nothing can hide a part: the box is the projected silhouette's, up to the pixel filter.
+                np.testing.assert_allclose([x0 * 64, y0 * 64, x1 * 64, y1 * 64], [*lo, *hi], atol=1.5, err_msg=job.job)
+
+    def test_box_covers_the_assembly_mask(self):
+        """The object-index masks, read back by Blender's own PNG reader, agree with label and report."""
+        import bpy
+
+        for e in self.report["rendered"]:
+            job = self.jobs[e["job"]]
+            img = bpy.data.images.load(str(self.outs[0] / e["mask"]))
+            w, h = img.size
+            px = np.empty(w * h * 4, dtype=np.float32)
+            img.pixels.foreach_get(px)
+            bpy.data.images.remove(img)
+            ids = np.rint(px.reshape(h, w, 4)[::-1, :, 0] * 255).astype(int)
+            for name, i in e["pass_index"].items():
+                self.assertEqual(int((ids == i).sum()), e["visible_px"][name], f"{job.job}: pixels of {name}")
+            labelled = [e["pass_index"][o.instance] for o in job.by_role("assembly", "newest")]
+            ys, xs = np.nonzero(np.isin(ids, labelled))
+            self.assertGreater(len(xs), 0)
+            cx, cy, bw, bh = map(float, (self.outs[0] / e["label"]).read_text().split()[1:])
+            self.assertAlmostEqual((cx - bw / 2) * w, xs.min(), delta=1e-3)
+            self.assertAlmostEqual((cx + bw / 2) * w, xs.max() + 1, delta=1e-3)
+            self.assertAlmostEqual((cy - bh / 2) * h, ys.min(), delta=1e-3)
+            self.assertAlmostEqual((cy + bh / 2) * h, ys.max() + 1, delta=1e-3)
 
     def test_dropped_job_is_reported_with_reason(self):
         dropped = {e["job"]: e for e in self.report["dropped"]}
@@ -317,7 +402,7 @@ class RenderTests(unittest.TestCase):
 
     def test_two_runs_give_identical_files(self):
         for e in self.report["rendered"]:
-            for key in ("label", "image"):
+            for key in ("label", "image", "mask"):
                 a, b = (out / e[key] for out in self.outs)
                 self.assertEqual(a.read_bytes(), b.read_bytes(), f"{e[key]} differs between runs")
 
