@@ -297,7 +297,8 @@ fn assemble(
 /// `wrong_location(left)`; where one rule makes several errors of a step,
 /// the shortest of these that is unique: with the site
 /// (`wrong_location(left)@back.r2`), with the state it was made in
-/// (`wrong_location(right) in screw_left`), with both, else numbered.
+/// (`wrong_location(right) in screw_left`), with both, else numbered
+/// (`quarter_turn(insert)#2`).
 fn error_names(lattice: &Lattice, errors: &[ErrorState]) -> Vec<String> {
     let options: Vec<[String; 4]> = errors
         .iter()
@@ -323,7 +324,11 @@ fn error_names(lattice: &Lattice, errors: &[ErrorState]) -> Vec<String> {
         let unique = (0..4).find(|&k| options.iter().filter(|o| o[k] == names[k]).count() == 1);
         let name = match unique {
             Some(k) => names[k].clone(),
-            None => format!("{}#{i}", names[3]),
+            None => {
+                // Same rule, step, site and state: number them in order.
+                let k = options[..=i].iter().filter(|o| o[3] == names[3]).count();
+                format!("{}#{k}", names[0])
+            }
         };
         out.push(name);
     }

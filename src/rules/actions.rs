@@ -33,12 +33,8 @@ pub fn place(
     let turned = first.turned + extra_turn;
     let site_frame = shapes.frame(model, site);
     // The pose the step's own part would take on the site.
-    let own_pose = mate(
-        &site_parent,
-        site_frame,
-        shapes.frame(model, first.moving),
-        turned,
-    ) * flip(shapes.frame(model, first.moving), flipped);
+    let own_frame = turned_over(cx, first.moving, flipped);
+    let own_pose = mate(&site_parent, site_frame, &own_frame, turned);
     let mut config = u.clone();
     config.occupied.insert(site);
     let group = cx.step().added();
@@ -78,8 +74,7 @@ pub fn place(
                 mount,
             };
             config.occupied.insert(own);
-            mate(&site_parent, site_frame, shapes.frame(model, own), turned)
-                * flip(shapes.frame(model, own), flipped)
+            mate(&site_parent, site_frame, &turned_over(cx, own, flipped), turned)
         }
         None => own_pose,
     };
@@ -87,19 +82,24 @@ pub fn place(
     Ok(config)
 }
 
-/// A half turn of the part about one of its own axes through the mount's
-/// origin, so the mount stays on the site: the part upside down.
-fn flip(mount: &Isometry3<f64>, flipped: Option<(i8, usize)>) -> Isometry3<f64> {
+/// The frame of mount `at` on its part turned over: a half turn about one
+/// of the part's own axes through the centre of its bounding box. Mating
+/// through this frame puts the part upside down with the point where its
+/// mount ended up on the site (a pin inserted head first, a board face
+/// down).
+fn turned_over(cx: &EdgeContext, at: MountAt, flipped: Option<(i8, usize)>) -> Isometry3<f64> {
+    let frame = *cx.shapes.frame(cx.model, at);
     let Some((_, axis)) = flipped else {
-        return Isometry3::identity();
+        return frame;
     };
     let mut v = Vector3::zeros();
     v[axis] = 1.0;
-    let origin = mount.translation.vector;
-    let rotation = UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), std::f64::consts::PI);
-    Translation3::from(origin)
-        * Isometry3::from_parts(Translation3::identity(), rotation)
-        * Translation3::from(-origin)
+    let centre = cx.shapes.of(cx.model, at.instance).mesh.bounds().centre().coords;
+    let half_turn = UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), std::f64::consts::PI);
+    Translation3::from(centre)
+        * Isometry3::from_parts(Translation3::identity(), half_turn)
+        * Translation3::from(-centre)
+        * frame
 }
 
 /// `omit`: for each step leaving `v` whose part is not placed in `u` and

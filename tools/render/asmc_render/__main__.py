@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .jobs import JobError, default_build_dir, parse_shard, read_jobs
+from .jobs import JobError, default_build_dir, parse_shard, parse_size, read_jobs, resized
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -33,6 +33,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--shard", help="I/N: render only the jobs whose 0-based index is I modulo N (0 <= I < N)")
     p.add_argument("--limit", type=int, help="render at most K jobs (after sharding)")
+    p.add_argument(
+        "--size",
+        help="WxH: render at this size, not the jobs' image size (smoke tests); min_visible_px scales with the area",
+    )
     p.add_argument("--samples", type=int, default=16, help="Cycles samples per pixel (default 16)")
     p.add_argument("--threads", type=int, default=0, help="Cycles CPU threads (default 0: all cores)")
     p.add_argument(
@@ -61,6 +65,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error("--threads must be >= 0")
     try:
         a.shard = parse_shard(a.shard) if a.shard else None
+        a.size = parse_size(a.size) if a.size else None
     except ValueError as e:
         p.error(str(e))
     return a
@@ -74,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     build_dir = a.build_dir or default_build_dir(a.jobs)
     try:
         jobs = read_jobs(a.jobs, build_dir, a.shard, a.limit)
+        if a.size:
+            jobs = [resized(j, *a.size) for j in jobs]
     except JobError as e:
         print(f"asmc_render: error: {a.jobs}: {e}", file=sys.stderr)
         return 2
@@ -95,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         "build_dir": str(build_dir),
         "shard": f"{a.shard[0]}/{a.shard[1]}" if a.shard else None,
         "limit": a.limit,
+        "size": f"{a.size[0]}x{a.size[1]}" if a.size else None,
     }
     shard = f" (shard {meta['shard']})" if a.shard else ""
     print(f"asmc_render: {len(jobs)} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
@@ -118,6 +126,10 @@ def main(argv: list[str] | None = None) -> int:
         f"in {report['timing']['total_s']:.1f}s; report {report_path}",
         file=sys.stderr,
     )
+    for split, n in sorted(report["splits"].items()):
+        print(f"  {split}: {n['rendered']} rendered, {n['dropped']} dropped", file=sys.stderr)
+    for reason, n in sorted(report["drop_reasons"].items()):
+        print(f"  dropped as {reason}: {n}", file=sys.stderr)
     return 0
 
 

@@ -168,7 +168,7 @@ class Scene:
             if not data.materials:
                 data.materials.append(self.material(look_key, part_colour(look_key), roughness))
 
-    def add_mesh(self, name: str, verts: np.ndarray, faces, colour, pass_index: int, smooth: bool = True) -> None:
+    def add_mesh(self, name: str, verts: np.ndarray, faces, colour, pass_index: int, smooth: bool = True):
         bpy = self.bpy
         me = bpy.data.meshes.new(name)
         me.from_pydata([tuple(v) for v in verts.tolist()], [], [tuple(f) for f in faces])
@@ -179,6 +179,7 @@ class Scene:
         o = bpy.data.objects.new(name, me)
         self.sc.collection.objects.link(o)
         o.pass_index = pass_index
+        return o
 
     def add_hand(self, name: str, spec: HandSpec, pass_index: int) -> None:
         from .shapes import hand_mesh
@@ -198,8 +199,8 @@ class Scene:
                 [c[0] - h, c[1] + h, ground_z],
             ]
         )
-        self.add_mesh("table", verts, [(0, 1, 2, 3)], (0.5, 0.5, 0.5), 0, smooth=False)
-        self.bpy.data.objects["table"].is_shadow_catcher = True
+        table = self.add_mesh("table", verts, [(0, 1, 2, 3)], (0.5, 0.5, 0.5), 0, smooth=False)
+        table.is_shadow_catcher = True
 
     # -- camera and light ------------------------------------------------
 

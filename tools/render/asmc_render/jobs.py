@@ -6,6 +6,7 @@ Blender is even imported.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -220,6 +221,19 @@ def parse_job(text: str, line: int, build_dir: Path) -> Job:
         min_visible_px=min_vis,
         up=tuple(up),
     )
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
+        raise ValueError(f"--size wants WIDTHxHEIGHT (e.g. 64x64), got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def resized(job: Job, width: int, height: int) -> Job:
+    """The job at another output size: K follows by itself; the visibility threshold scales with the area."""
+    area = (width * height) / (job.width * job.height)
+    return dataclasses.replace(job, width=width, height=height, min_visible_px=math.ceil(job.min_visible_px * area))
 
 
 def parse_shard(text: str) -> tuple[int, int]:

@@ -23,8 +23,17 @@ TOOL_DIR = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(TOOL_DIR))
 
 from asmc_render.camera import Intrinsics, blender_intrinsics, look_at, project, scale_intrinsics  # noqa: E402
-from asmc_render.jobs import JobError, parse_job, read_jobs  # noqa: E402
+from asmc_render.jobs import JobError, parse_job, read_jobs, resized  # noqa: E402
 from asmc_render.labels import Box, judge, union_box, yolo_line  # noqa: E402
+from asmc_render.sampling import (  # noqa: E402
+    Sphere,
+    bounding_sphere,
+    hands,
+    place_spares,
+    transform,
+    up_alignment,
+    viewpoint,
+)
 
 HOLO_K = [[1010.6, 0, 640], [0, 1010.6, 360], [0, 0, 1]]
 OFF_CENTRE_K = [[1010.6, 0, 400], [0, 1010.6, 250], [0, 0, 1]]
@@ -179,6 +188,55 @@ class PureTests(unittest.TestCase):
         _, v_up = project(k, m, [0.0, 0.0, 0.1])[0]
         self.assertLess(v_up, v)
 
+    def test_viewpoint_frames_the_assembly(self):
+        """From any seeded viewpoint the whole bounding sphere projects inside the image."""
+        k = scale_intrinsics([[1010.6, 0, 400], [0, 1010.6, 250], [0, 0, 1]], 1280, 720, 64, 48)
+        sphere = Sphere(np.array([0.1, -0.2, 0.05]), 0.08)
+        rng = np.random.default_rng(0)
+        surface = rng.normal(size=(500, 3))
+        surface = sphere.center + sphere.radius * surface / np.linalg.norm(surface, axis=1, keepdims=True)
+        for seed in range(40):
+            for jitter in (False, True):
+                view = viewpoint(seed, sphere, k.half_fov(), jitter)
+                self.assertGreater(view.eye[2], sphere.center[2])  # from above the table
+                uv = project(k, look_at(view.eye, view.target, [0, 0, 1], view.roll), surface)
+                self.assertTrue(np.all((uv >= 0) & (uv <= [k.width, k.height])), f"seed {seed}")
+        a, b = viewpoint(5, sphere, 0.5, True), viewpoint(5, sphere, 0.5, True)
+        np.testing.assert_array_equal(a.eye, b.eye)
+        self.assertFalse(np.allclose(viewpoint(6, sphere, 0.5, True).eye, a.eye))
+
+    def test_spares_rest_on_the_table_outside_the_assembly(self):
+        cube = np.array(box_corners(0.03, 0.03, 0.03))
+        assembly = Sphere(np.array([0.0, 0.0, 0.04]), 0.07)
+        for seed in range(20):
+            poses = place_spares(seed, assembly, 0.0, [(np.eye(4), cube), (np.eye(4), cube)])
+            placed = [transform(m, cube) for m in poses]
+            for pts in placed:
+                self.assertAlmostEqual(pts[:, 2].min(), 0.0)
+                s = bounding_sphere(pts)
+                self.assertGreater(np.linalg.norm((s.center - assembly.center)[:2]), assembly.radius + s.radius)
+            a, b = (bounding_sphere(p) for p in placed)
+            self.assertGreater(np.linalg.norm(a.center - b.center), a.radius + b.radius, f"seed {seed}")
+
+    def test_hands_come_from_outside(self):
+        assembly = Sphere(np.array([0.0, 0.0, 0.04]), 0.07)
+        counts = set()
+        for seed in range(30):
+            hs = hands(seed, assembly, 0.0, True)
+            counts.add(len(hs))
+            for h in hs:
+                palm = h.world_from_hand[:3, 3]
+                self.assertGreater(np.linalg.norm((palm - assembly.center)[:2]), assembly.radius)
+                self.assertGreaterEqual(palm[2], 0.0)
+        self.assertEqual(counts, {0, 1, 2})
+        self.assertEqual(hands(3, assembly, 0.0, False), [])
+
+    def test_up_alignment(self):
+        for up in ([0, 1, 0], [0, 0, -1], [1, 1, 0], [0, 0, 2]):
+            m = up_alignment(up)
+            np.testing.assert_allclose(m[:3, :3] @ (np.array(up) / np.linalg.norm(up)), [0, 0, 1], atol=1e-12)
+            np.testing.assert_allclose(m[:3, :3] @ m[:3, :3].T, np.eye(3), atol=1e-12)
+
     def test_box_and_label(self):
         index = np.zeros((8, 10))
         index[2:5, 3:7] = 1
@@ -216,6 +274,15 @@ class PureTests(unittest.TestCase):
             with self.assertRaisesRegex(JobError, "mesh of top not found"):
                 read_jobs(build / "render" / "jobs.jsonl", build)
 
+    def test_resized_job_keeps_the_visibility_fraction(self):
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d)
+            write_build(build)
+            job = read_jobs(build / "render" / "jobs.jsonl", build)[0]
+            small = resized(job, 32, 16)
+            self.assertEqual((small.width, small.height, small.min_visible_px), (32, 16, 3))  # ceil(20 / 8)
+            self.assertEqual(small.K, job.K)
+
     def test_shards_partition_the_jobs(self):
         with tempfile.TemporaryDirectory() as d:
             build = Path(d)
@@ -228,7 +295,22 @@ class PureTests(unittest.TestCase):
             self.assertEqual([j.job for j in read_jobs(path, build, None, 1)], ["S1-0000"])
 
 
-class MissingBlenderTest(unittest.TestCase):
+class CliErrorTests(unittest.TestCase):
+    def test_bad_jobs_file_names_the_line(self):
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d) / "build"
+            write_build(build)
+            jobs = build / "render" / "jobs.jsonl"
+            lines = jobs.read_text().splitlines()
+            lines[1] = lines[1].replace('"class": 0', '"class": "zero"')
+            jobs.write_text("\n".join(lines) + "\n")
+            r = run_renderer(build, Path(d) / "out")
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn("jobs line 2: class must be an integer", r.stderr)
+            r = run_renderer(build, Path(d) / "out", "--shard", "2/2")
+            self.assertEqual(r.returncode, 2)
+            self.assertIn("0 <= I < N", r.stderr)
+
     def test_clear_message_when_bpy_is_missing(self):
         with tempfile.TemporaryDirectory() as d:
             root = Path(d)

@@ -1,0 +1,142 @@
+//! The built-in preview renderer and its HTML report (`asmc preview`).
+//!
+//! [`raster`] draws posed meshes into an RGB image and an instance-id
+//! buffer (also what `--check-visibility` counts pixels with); [`view`]
+//! holds the cameras; [`report`] writes `index.html` with the state graph
+//! laid out by [`layout`]. Nothing here knows the `.asm` language or the
+//! graph stage: callers pass meshes, poses, colours and plain state data.
+//! Every output is deterministic: the same input gives the same bytes.
+
+pub(crate) mod clip;
+pub mod error;
+pub mod html;
+pub mod layout;
+pub mod raster;
+pub mod report;
+pub mod svg;
+pub mod view;
+
+use std::path::Path;
+
+use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+use image::{ImageEncoder, RgbImage};
+
+pub use error::RenderError;
+pub use layout::{layout_graph, Layout, NodeBox};
+pub use raster::{render, DrawItem, Frame, PixelBox, Style};
+pub use report::{
+    report_html, write_report, EdgeKind, PreviewEdge, PreviewGraph, PreviewState, StateKind,
+};
+pub use view::{look_at, Intrinsics, View};
+
+/// Thumbnails are rendered this many times larger in each direction and
+/// averaged down, which smooths edges without making ids ambiguous (the
+/// id buffer of a thumbnail is not kept).
+pub const THUMBNAIL_SUPERSAMPLE: u32 = 2;
+
+/// The colours a preview uses: the newest or wrong part, its expected
+/// placement, the other parts, the background.
+pub mod palette {
+    pub const WRONG: [u8; 3] = [214, 39, 40];
+    pub const EXPECTED: [u8; 3] = [44, 160, 44];
+    pub const NEWEST: [u8; 3] = [31, 119, 180];
+    pub const PART: [u8; 3] = [190, 190, 190];
+    pub const BACKGROUND: [u8; 3] = [255, 255, 255];
+}
+
+/// An anti-aliased picture of `items` seen by `view`: rendered at
+/// [`THUMBNAIL_SUPERSAMPLE`] times the size and box-filtered down.
+pub fn render_thumbnail(
+    items: &[DrawItem<'_>],
+    view: &View,
+    background: [u8; 3],
+) -> Result<RgbImage, RenderError> {
+    let s = THUMBNAIL_SUPERSAMPLE;
+    let big = raster::render_with_outline(items, &view.scaled(s)?, background, s);
+    Ok(downsample(big.image(), s))
+}
+
+/// Averages each `factor x factor` block, rounding to nearest.
+fn downsample(img: &RgbImage, factor: u32) -> RgbImage {
+    let (w, h) = (img.width() / factor, img.height() / factor);
+    let n = factor * factor;
+    RgbImage::from_fn(w, h, |x, y| {
+        let mut sum = [0u32; 3];
+        for dy in 0..factor {
+            for dx in 0..factor {
+                let p = img.get_pixel(x * factor + dx, y * factor + dy);
+                for (acc, v) in sum.iter_mut().zip(p.0) {
+                    *acc += u32::from(v);
+                }
+            }
+        }
+        image::Rgb(sum.map(|s| ((s + n / 2) / n) as u8))
+    })
+}
+
+/// The PNG encoding of `img`. Fixed compression and filter settings, and
+/// no metadata, so the bytes depend on the pixels only.
+pub fn encode_png(img: &RgbImage) -> Result<Vec<u8>, image::ImageError> {
+    let mut bytes = Vec::new();
+    PngEncoder::new_with_quality(&mut bytes, CompressionType::Default, FilterType::Adaptive)
+        .write_image(
+            img.as_raw(),
+            img.width(),
+            img.height(),
+            image::ExtendedColorType::Rgb8,
+        )?;
+    Ok(bytes)
+}
+
+/// Writes `img` as a PNG file, atomically (temporary file, then rename).
+pub fn write_png(path: &Path, img: &RgbImage) -> Result<(), RenderError> {
+    let bytes = encode_png(img).map_err(|e| RenderError::Encode {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    crate::atomic::write_atomic(path, &bytes).map_err(|source| RenderError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::{box_mesh, world_bounds};
+    use nalgebra::Isometry3;
+
+    #[test]
+    fn thumbnail_is_smooth_and_deterministic() {
+        let m = box_mesh(0.3, 0.2, 0.1).unwrap();
+        let pose = Isometry3::identity();
+        let b = world_bounds([(&m, &pose)]).unwrap();
+        let view = View::three_quarter(&b, 96, 64).unwrap();
+        let items = [DrawItem::solid(&m, pose, palette::PART, 1)];
+        let a = render_thumbnail(&items, &view, palette::BACKGROUND).unwrap();
+        let b2 = render_thumbnail(&items, &view, palette::BACKGROUND).unwrap();
+        assert_eq!((a.width(), a.height()), (96, 64));
+        assert_eq!(encode_png(&a).unwrap(), encode_png(&b2).unwrap());
+        // Edge pixels mix part and background: more shades than faces.
+        let mut shades: Vec<_> = a.pixels().map(|p| p.0).collect();
+        shades.sort();
+        shades.dedup();
+        assert!(shades.len() > 5, "{}", shades.len());
+    }
+
+    #[test]
+    fn png_round_trips_and_is_written_atomically() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = RgbImage::from_fn(5, 3, |x, y| image::Rgb([x as u8 * 40, y as u8 * 80, 7]));
+        let path = dir.path().join("t.png");
+        write_png(&path, &img).unwrap();
+        let back = image::open(&path).unwrap().to_rgb8();
+        assert_eq!(back, img);
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        let missing = dir.path().join("no/such/dir/t.png");
+        assert!(matches!(
+            write_png(&missing, &img),
+            Err(RenderError::Write { .. })
+        ));
+    }
+}
