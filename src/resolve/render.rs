@@ -126,7 +126,9 @@ fn camera(c: &ast::Spanned<ast::Camera>, diags: &mut Diagnostics) -> Option<Came
                         )
                         .label("given again"),
                     );
-                } else if value.node.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) && (key.node == "fx" || key.node == "fy") {
+                } else if value.node.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
+                    && (key.node == "fx" || key.node == "fy")
+                {
                     ok = false;
                     diags.push(
                         Diagnostic::error(

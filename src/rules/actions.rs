@@ -74,7 +74,12 @@ pub fn place(
                 mount,
             };
             config.occupied.insert(own);
-            mate(&site_parent, site_frame, &turned_over(cx, own, flipped), turned)
+            mate(
+                &site_parent,
+                site_frame,
+                &turned_over(cx, own, flipped),
+                turned,
+            )
         }
         None => own_pose,
     };
@@ -94,7 +99,13 @@ fn turned_over(cx: &EdgeContext, at: MountAt, flipped: Option<(i8, usize)>) -> I
     };
     let mut v = Vector3::zeros();
     v[axis] = 1.0;
-    let centre = cx.shapes.of(cx.model, at.instance).mesh.bounds().centre().coords;
+    let centre = cx
+        .shapes
+        .of(cx.model, at.instance)
+        .mesh
+        .bounds()
+        .centre()
+        .coords;
     let half_turn = UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), std::f64::consts::PI);
     Translation3::from(centre)
         * Isometry3::from_parts(Translation3::identity(), half_turn)

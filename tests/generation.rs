@@ -1,0 +1,288 @@
+//! Error-state generation, checked against cases worked out by hand.
+
+mod common;
+
+use asmc::graph::{build, BuildOptions, ExtendedGraph, StateKind};
+use asmc::resolve::{self, Checked};
+use asmc::syntax::Sources;
+use proptest::prelude::*;
+use std::collections::BTreeSet;
+use std::path::Path;
+
+fn compile(path: &str, text: &str) -> (asmc::model::Model, ExtendedGraph) {
+    std::env::set_current_dir(common::root()).unwrap();
+    let mut sources = Sources::new();
+    let mut diags = asmc::diagnostics::Diagnostics::default();
+    let checked = resolve::load_text(Path::new(path), text.to_string(), &mut sources, &mut diags);
+    let Some(Checked::Assembly(model)) = checked else {
+        panic!("{path} does not compile: {:?}", diags.items);
+    };
+    let g = build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds");
+    (*model, g)
+}
+
+/// (rule, step, part, site) of every cause of one error state.
+type Causes = BTreeSet<(String, String, String, String)>;
+
+fn errors_of_step(g: &ExtendedGraph, step: &str) -> Vec<Causes> {
+    g.states()
+        .filter(|s| s.kind == StateKind::Error && s.causes[0].cause.step == step)
+        .map(|s| {
+            s.causes
+                .iter()
+                .map(|c| {
+                    let c = &c.cause;
+                    (
+                        c.rule.clone(),
+                        c.step.clone(),
+                        c.part.clone(),
+                        c.site.clone().unwrap_or_default(),
+                    )
+                })
+                .collect()
+        })
+        .collect()
+}
+
+fn cause(rule: &str, step: &str, part: &str, site: &str) -> (String, String, String, String) {
+    (rule.into(), step.into(), part.into(), site.into())
+}
+
+const DRAWER: &str = "tests/fixtures/language/drawer.asm";
+
+#[test]
+fn drawer_step_left_gives_exactly_three_error_states() {
+    let text = std::fs::read_to_string(common::root().join(DRAWER)).unwrap();
+    let (_, g) = compile(DRAWER, &text);
+    let left = errors_of_step(&g, "left");
+    let expected: Vec<Causes> = vec![
+        // back.l2 is within 20% of the extent of back.l1 and its mirror
+        // across z = 0: two rules, one state.
+        [
+            cause("std.wrong_location", "left", "side[0]", "back.l2"),
+            cause("std.symmetric_location", "left", "side[0]", "back.l2"),
+        ]
+        .into(),
+        [cause("std.wrong_orientation", "left", "side[0]", "back.l1")].into(),
+        // Skipping `left` and doing `right` puts a side on back.r1, which is
+        // also the mirror of back.l1 across x = 0 (the sides are one type).
+        [
+            cause("std.omission", "left", "side[0]", ""),
+            cause("std.symmetric_location", "left", "side[0]", "back.r1"),
+        ]
+        .into(),
+    ];
+    assert_eq!(left, expected);
+}
+
+#[test]
+fn drawer_screws_turned_are_dropped_as_indistinguishable() {
+    let text = std::fs::read_to_string(common::root().join(DRAWER)).unwrap();
+    let (_, g) = compile(DRAWER, &text);
+    for step in ["screw_left", "screw_right"] {
+        assert!(
+            errors_of_step(&g, step).is_empty(),
+            "{step} has error states"
+        );
+        assert!(g.dropped.iter().any(|d| d.step == step
+            && d.rule == "std.wrong_orientation"
+            && d.reason == "indistinguishable"));
+    }
+    // Every error has a repair edge back to the state before its step.
+    for s in g.states().filter(|s| s.kind == StateKind::Error) {
+        let back = g
+            .graph
+            .edges(petgraph::graph::NodeIndex::new(s.index))
+            .any(|e| {
+                matches!(e.weight(), asmc::graph::EdgeKind::Repair { .. })
+                    && petgraph::visit::EdgeRef::target(&e).index() == s.causes[0].from
+            });
+        assert!(back, "{} has no repair edge", s.id);
+    }
+}
+
+const PEG_BOARD: &str = "use std
+assembly pegs {
+  connector peg fits hole
+  part board { shape box(100, 100, 10)
+    mount a: hole at (-10, 0, 5) facing +z
+    mount b: hole at ( 10, 0, 5) facing +z
+    mount far: hole at (45, 45, 5) facing +z }
+  part peg { shape box(4, 4, 20)  mount end: peg at (0, 0, -10) facing -z }
+  part block { shape box(30, 30, 30)  mount base: peg at (0, 0, -15) facing -z }
+  start board
+  step p { mount peg.end on board.a }
+  step k after p { mount block.base on board.far }
+}";
+
+#[test]
+fn square_peg_errors_worked_by_hand() {
+    let (_, g) = compile("pegs.asm", PEG_BOARD);
+    let p = errors_of_step(&g, "p");
+    // Extent 100 mm: b (20 mm away) is within 20%; `far` is not. The
+    // mirror of a across x = 0 is b. A square peg turned 180° about its
+    // axis looks the same: dropped. Skipping p and doing k is an omission.
+    assert_eq!(
+        p,
+        vec![
+            [
+                cause("std.wrong_location", "p", "peg", "board.b"),
+                cause("std.symmetric_location", "p", "peg", "board.b")
+            ]
+            .into(),
+            [cause("std.omission", "p", "peg", "")].into(),
+        ]
+    );
+    assert!(g
+        .dropped
+        .iter()
+        .any(|d| d.step == "p" && d.reason == "indistinguishable"));
+}
+
+#[test]
+fn colliding_placements_are_dropped_unless_the_rule_allows_overlap() {
+    // The block moved from b to c, next to the post, would pass through it.
+    let base = "assembly c {
+  connector peg fits hole
+  part board { shape box(100, 100, 10)
+    mount a: hole at (-30, 0, 5) facing +z
+    mount b: hole at ( 20, 0, 5) facing +z
+    mount c: hole at (-15, 0, 5) facing +z }
+  part post { shape box(10, 10, 60)  mount end: peg at (0, 0, -30) facing -z }
+  part block { shape box(40, 40, 20)  mount base: peg at (0, 0, -10) facing -z }
+  start board
+  step post { mount post.end on board.a }
+  step block after post { mount block.base on board.b }
+  errors { use shift.shift }
+}";
+    let rules = "rule shift { category execution  OVERLAP
+  for site in sites where site != expected and free(site) and compatible(own, site)
+  place part on site }";
+    let dir = tempfile::tempdir().unwrap();
+    for (overlap, kept) in [("", false), ("allow overlap", true)] {
+        std::fs::write(
+            dir.path().join("shift.rules"),
+            rules.replace("OVERLAP", overlap),
+        )
+        .unwrap();
+        let asm = format!("use \"shift.rules\"\n{base}");
+        let path = dir.path().join("c.asm");
+        let (_, g) = compile(path.to_str().unwrap(), &asm);
+        // The post moved to b or c is fine: nothing is there yet.
+        let block = errors_of_step(&g, "block");
+        assert_eq!(!block.is_empty(), kept, "overlap={overlap:?}: {block:?}");
+        let dropped = g
+            .dropped
+            .iter()
+            .any(|d| d.step == "block" && d.reason == "collision");
+        assert_eq!(dropped, !kept);
+        assert_eq!(errors_of_step(&g, "post").len(), 2);
+    }
+}
+
+#[test]
+fn build_output_is_byte_identical_across_runs() {
+    for example in ["examples/drawer/drawer.asm", DRAWER] {
+        let text = std::fs::read_to_string(common::root().join(example)).unwrap();
+        let (m1, g1) = compile(example, &text);
+        let (m2, g2) = compile(example, &text);
+        assert_eq!(
+            asmc::emit::graph_json::emit(&m1, &g1),
+            asmc::emit::graph_json::emit(&m2, &g2)
+        );
+        assert_eq!(
+            asmc::emit::graph_dot::emit(&g1),
+            asmc::emit::graph_dot::emit(&g2)
+        );
+    }
+}
+
+/// The drawer with explicit `after`s, so that its steps can be written in
+/// any order; parts and rules are permuted too.
+fn drawer_permuted(parts: &[usize], steps: &[usize], rules: &[usize]) -> String {
+    let part_text = [
+        "part back { shape box(300, 12, 100)
+    mount l1: hole at (-144, 6, -25) facing +y
+    mount l2: hole at (-144, 6,  25) facing +y
+    mount r1: hole at ( 144, 6, -25) facing +y
+    mount r2: hole at ( 144, 6,  25) facing +y }",
+        "part side[2] { shape box(12, 250, 100) type panel
+    mount p1: peg at (0, -125, -25) facing -y
+    mount p2: peg at (0, -125, 25) facing -y
+    mount s1: hole at (6, 0, 0) facing +x }",
+        "part screw[2] { shape cylinder(r: 2, h: 20) mount tip: tip at (0, 0, -10) facing -z }",
+    ];
+    let step_text = [
+        "step left after start { mount side[0].p1 on back.l1 occupies back.l2 }",
+        "step right after left { mount side[1].p1 on back.r1 occupies back.r2 }",
+        "step screw_left after left { mount screw[0].tip on side[0].s1 }",
+        "step screw_right after right { mount screw[1].tip on side[1].s1 }",
+    ];
+    let rule_text = [
+        "std.wrong_location",
+        "std.wrong_orientation",
+        "std.omission",
+        "std.similar_part",
+        "std.symmetric_location",
+    ];
+    let mut out = String::from("use std\nassembly drawer {\n connector tip fits hole\n connector peg fits hole\n start back\n");
+    for &p in parts {
+        out.push_str(part_text[p]);
+        out.push('\n');
+    }
+    for &s in steps {
+        out.push_str(step_text[s]);
+        out.push('\n');
+    }
+    out.push_str(" errors {\n");
+    for &r in rules {
+        out.push_str(&format!("  use {}\n", rule_text[r]));
+    }
+    out.push_str(" }\n}\n");
+    out
+}
+
+/// Everything generation decided, independent of ids and order.
+fn summary(
+    g: &ExtendedGraph,
+) -> (
+    BTreeSet<Vec<String>>,
+    BTreeSet<Causes>,
+    Vec<(String, String, String)>,
+) {
+    let correct = g
+        .states()
+        .filter(|s| s.kind == StateKind::Correct)
+        .map(|s| {
+            let mut done = s.steps_done.clone();
+            done.sort();
+            done
+        })
+        .collect();
+    let errors = ["left", "right", "screw_left", "screw_right"]
+        .iter()
+        .flat_map(|s| errors_of_step(g, s))
+        .collect();
+    let mut dropped: Vec<(String, String, String)> = g
+        .dropped
+        .iter()
+        .map(|d| (d.rule.clone(), d.step.clone(), d.reason.to_string()))
+        .collect();
+    dropped.sort();
+    (correct, errors, dropped)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(12))]
+
+    #[test]
+    fn generation_is_order_independent(
+        parts in Just(vec![0usize, 1, 2]).prop_shuffle(),
+        steps in Just(vec![0usize, 1, 2, 3]).prop_shuffle(),
+        rules in Just(vec![0usize, 1, 2, 3, 4]).prop_shuffle(),
+    ) {
+        let (_, reference) = compile("drawer.asm", &drawer_permuted(&[0, 1, 2], &[0, 1, 2, 3], &[0, 1, 2, 3, 4]));
+        let (_, permuted) = compile("drawer.asm", &drawer_permuted(&parts, &steps, &rules));
+        prop_assert_eq!(summary(&reference), summary(&permuted));
+    }
+}
