@@ -10,6 +10,8 @@ pub mod geometry;
 pub mod graph;
 pub mod model;
 pub mod packtest;
+pub mod render;
 pub mod resolve;
 pub mod rules;
+pub mod runtime;
 pub mod syntax;

@@ -1,11 +1,15 @@
 //! `asmc build` and `asmc graph`.
 
 use super::{compile, EXIT_OK, EXIT_USAGE};
-use asmc::atomic::write_atomic;
-use asmc::emit::{graph_dot, graph_json, graph_mermaid};
-use asmc::graph::{BuildOptions, StateKind};
+use asmc::atomic::{write_atomic, AtomicFile};
+use asmc::emit::jobs::{self, Shard};
+use asmc::emit::{
+    dataset_yaml, graph_dot, graph_json, graph_mermaid, manifest, meshes, runtime_json,
+};
+use asmc::graph::{BuildOptions, ExtendedGraph, StateKind};
+use asmc::model::Model;
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct BuildArgs {
@@ -17,6 +21,34 @@ pub struct BuildArgs {
     /// Refuse assemblies with more states than this
     #[arg(long, default_value_t = 10_000)]
     max_states: usize,
+    /// Render jobs per state, overriding the `render` block (e.g. a few
+    /// for a quick look at the dataset)
+    #[arg(long, value_name = "N")]
+    samples: Option<u64>,
+    /// Write only shard I of N of the render jobs (jobs I, I+N, I+2N, …),
+    /// for a cluster task that renders one shard
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    shard: Option<Shard>,
+}
+
+fn parse_shard(s: &str) -> Result<Shard, String> {
+    let (i, n) = s
+        .split_once('/')
+        .ok_or("write the shard as I/N, e.g. 0/8")?;
+    let index: usize = i
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{i}` is not a shard number"))?;
+    let count: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{n}` is not a shard count"))?;
+    if count == 0 || index >= count {
+        return Err(format!(
+            "shard {index}/{count} does not exist: I runs from 0 to N-1"
+        ));
+    }
+    Ok(Shard { index, count })
 }
 
 #[derive(Args)]
@@ -42,7 +74,7 @@ pub enum GraphFormat {
 }
 
 pub fn build(args: BuildArgs) -> u8 {
-    let model = match compile::model(&args.file) {
+    let (model, inputs) = match compile::model_and_inputs(&args.file) {
         Ok(m) => m,
         Err(code) => return code,
     };
@@ -55,30 +87,105 @@ pub fn build(args: BuildArgs) -> u8 {
         Ok(g) => g,
         Err(code) => return code,
     };
-    if let Err(e) = std::fs::create_dir_all(&args.out) {
-        eprintln!("error: cannot create `{}`: {e}", args.out.display());
-        return EXIT_USAGE;
-    }
-    let artifacts = [
-        ("graph.json", graph_json::emit(&model, &g)),
-        ("graph.dot", graph_dot::emit(&g)),
-    ];
-    for (name, text) in &artifacts {
-        let path = args.out.join(name);
-        if let Err(e) = write_atomic(&path, text.as_bytes()) {
-            eprintln!("error: cannot write `{}`: {e}", path.display());
-            return EXIT_USAGE;
+    let shard = args.shard.unwrap_or(Shard::ALL);
+    let samples = args.samples.unwrap_or(model.render.samples_per_state);
+    match write_all(&args.out, &args.file, &model, &g, &inputs, samples, shard) {
+        Ok(jobs) => {
+            let errors = g.states().filter(|s| s.kind == StateKind::Error).count();
+            eprintln!(
+                "built {}: {} correct states, {errors} error states, {} candidates dropped, {jobs} render jobs -> {}",
+                model.name,
+                g.correct_count(),
+                g.dropped.len(),
+                args.out.display()
+            );
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!(
+                "error: cannot write the build to `{}`: {e}",
+                args.out.display()
+            );
+            EXIT_USAGE
         }
     }
-    let errors = g.states().filter(|s| s.kind == StateKind::Error).count();
-    eprintln!(
-        "built {}: {} correct states, {errors} error states, {} candidates dropped -> {}",
-        model.name,
-        g.correct_count(),
-        g.dropped.len(),
-        args.out.display()
-    );
-    EXIT_OK
+}
+
+/// Every artifact, each written atomically, the manifest last. Returns the
+/// number of render jobs written.
+fn write_all(
+    out: &Path,
+    asm: &Path,
+    model: &Model,
+    g: &ExtendedGraph,
+    inputs: &[PathBuf],
+    samples: u64,
+    shard: Shard,
+) -> std::io::Result<usize> {
+    std::fs::create_dir_all(out.join("render"))?;
+    std::fs::create_dir_all(out.join("meshes"))?;
+    let mut files: Vec<(String, Vec<u8>)> = vec![
+        ("graph.json".into(), graph_json::emit(model, g).into_bytes()),
+        ("graph.dot".into(), graph_dot::emit(g).into_bytes()),
+        (
+            "runtime.json".into(),
+            runtime_json::emit(model, g).into_bytes(),
+        ),
+        ("dataset.yaml".into(), dataset_yaml::emit(g).into_bytes()),
+    ];
+    files.extend(meshes::emit(model, g));
+    let mut outputs = Vec::new();
+    for (name, bytes) in &files {
+        write_atomic(&out.join(name), bytes)?;
+        outputs.push(manifest::Entry::of(name.clone(), bytes));
+    }
+    let jobs_name = "render/jobs.jsonl";
+    let mut jobs_file = manifest::Hashing::new(AtomicFile::create(&out.join(jobs_name))?);
+    let background = model.render.backgrounds.as_ref().map(|b| {
+        let dir = asm.parent().unwrap_or(Path::new("")).join(b);
+        relative_to(&dir, out)
+    });
+    let count = jobs::write(model, g, samples, background, shard, &mut jobs_file)?;
+    outputs.push(jobs_file.entry(jobs_name.into()));
+    jobs_file.inner.commit()?;
+    let mut input_entries = Vec::new();
+    for path in inputs {
+        // The standard pack is compiled in; hash the text the build used.
+        let bytes = std::fs::read(path).or_else(|e| match path.to_str() {
+            Some(p) if p.starts_with("<std>") => Ok(asmc::resolve::STD_RULES.as_bytes().to_vec()),
+            _ => Err(e),
+        })?;
+        input_entries.push(manifest::Entry::of(path.display().to_string(), &bytes));
+    }
+    let shard_text = (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count));
+    let text = manifest::emit(&model.name, shard_text, &mut input_entries, &mut outputs);
+    write_atomic(&out.join("manifest.json"), text.as_bytes())?;
+    Ok(count)
+}
+
+/// `target` as seen from `base` (`../../examples/drawer/backgrounds`), so
+/// that the jobs stay valid wherever the checkout lies.
+fn relative_to(target: &Path, base: &Path) -> String {
+    let (Ok(t), Ok(b)) = (std::fs::canonicalize(target), std::fs::canonicalize(base)) else {
+        return target.display().to_string();
+    };
+    let common = t
+        .components()
+        .zip(b.components())
+        .take_while(|(x, y)| x == y)
+        .count();
+    let mut rel = PathBuf::new();
+    for _ in b.components().skip(common) {
+        rel.push("..");
+    }
+    for c in t.components().skip(common) {
+        rel.push(c);
+    }
+    let mut s = rel.display().to_string();
+    if !s.ends_with('/') {
+        s.push('/');
+    }
+    s
 }
 
 pub fn graph(args: GraphArgs) -> u8 {

@@ -9,11 +9,16 @@ use asmc::resolve::{self, Checked};
 use asmc::syntax::Sources;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The model of an `.asm` file, or the exit code to stop with. Diagnostics
 /// (warnings too) go to stderr.
 pub fn model(path: &Path) -> Result<Model, u8> {
+    model_and_inputs(path).map(|(m, _)| m)
+}
+
+/// The model and every file it was made from: sources, packs, meshes.
+pub fn model_and_inputs(path: &Path) -> Result<(Model, Vec<PathBuf>), u8> {
     let mut sources = Sources::new();
     let mut diags = Diagnostics::default();
     let checked = match resolve::load(path, &mut sources, &mut diags) {
@@ -31,7 +36,14 @@ pub fn model(path: &Path) -> Result<Model, u8> {
         );
     }
     match checked {
-        Some(Checked::Assembly(model)) => Ok(*model),
+        Some(Checked::Assembly(model)) => {
+            let mut inputs: Vec<PathBuf> = sources.files().map(|f| f.path.clone()).collect();
+            inputs.extend(model.parts.iter().filter_map(|p| match &p.geometry {
+                asmc::model::Geometry::Mesh { path, .. } => Some(path.clone()),
+                _ => None,
+            }));
+            Ok((*model, inputs))
+        }
         Some(Checked::Pack { .. }) => {
             eprintln!(
                 "error: `{}` is a rule pack; give an .asm file with an assembly",

@@ -1,9 +1,14 @@
 //! The emit stage: one module per artifact, each a pure function of the
 //! extended graph (and the model) to bytes.
 
+pub mod dataset_yaml;
 pub mod graph_dot;
 pub mod graph_json;
 pub mod graph_mermaid;
+pub mod jobs;
+pub mod manifest;
+pub mod meshes;
 mod numbers;
+pub mod runtime_json;
 
 pub use numbers::{pose_matrix, round};

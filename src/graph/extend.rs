@@ -229,6 +229,7 @@ fn assemble(
             index: i,
             kind: StateKind::Correct,
             name: s.name.clone(),
+            label: s.label.clone(),
             steps_done: steps_done(&s.done),
             config: s.config.clone(),
             causes: Vec::new(),
@@ -243,6 +244,7 @@ fn assemble(
             index: n + i,
             kind: StateKind::Error,
             name,
+            label: None,
             steps_done: steps_done(&lattice.states[from].done),
             config: e.config,
             causes: e.causes,
@@ -291,6 +293,11 @@ fn assemble(
         extent,
         graph,
         dropped,
+        meshes: shapes
+            .parts
+            .iter()
+            .map(|p| std::sync::Arc::clone(&p.mesh))
+            .collect(),
     }
 }
 

@@ -3,7 +3,7 @@
 
 use super::config::{ConfigKey, Configuration};
 use super::shapes::Shapes;
-use crate::model::Model;
+use crate::model::{Model, StepLabel};
 use std::collections::{BTreeMap, BTreeSet};
 
 #[derive(Debug, Clone)]
@@ -12,6 +12,9 @@ pub struct CorrectState {
     pub done: BTreeSet<usize>,
     pub config: Configuration,
     pub name: String,
+    /// The `label` of the step whose completion (with everything it waits
+    /// for, and nothing else) this state is.
+    pub label: Option<StepLabel>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,6 +48,7 @@ impl Lattice {
             done: BTreeSet::new(),
             config: Configuration::start(model),
             name: "start".into(),
+            label: None,
         };
         let mut lattice = Lattice {
             keys: BTreeMap::from([(start.config.key(model), 0)]),
@@ -73,8 +77,14 @@ impl Lattice {
                         let mut done = state.done.clone();
                         done.insert(si);
                         let name = state_name(model, &done);
+                        let label = state_label(model, &done);
                         lattice.keys.insert(key, lattice.states.len());
-                        lattice.states.push(CorrectState { done, config, name });
+                        lattice.states.push(CorrectState {
+                            done,
+                            config,
+                            name,
+                            label,
+                        });
                         lattice.states.len() - 1
                     }
                 };
@@ -89,24 +99,27 @@ impl Lattice {
     }
 }
 
-/// A state is named after its steps that no other done step waits for
-/// (`right`, `screw_left+screw_right`), or after the labels of those steps
-/// when they have labels (IndustReal's state codes, say).
+/// A state is named after its steps that no other done step waits for:
+/// `right`, `screw_left+screw_right`.
 fn state_name(model: &Model, done: &BTreeSet<usize>) -> String {
     let awaited: BTreeSet<usize> = done.iter().flat_map(|&s| ancestors(model, s)).collect();
-    let latest: Vec<String> = done
+    let latest: Vec<&str> = done
         .iter()
         .filter(|s| !awaited.contains(s))
-        .map(|&s| {
-            let step = &model.steps[s];
-            match step.labels.first() {
-                Some(crate::model::StepLabel::Int(i)) => i.to_string(),
-                Some(crate::model::StepLabel::Text(t)) => t.clone(),
-                None => step.id.clone(),
-            }
-        })
+        .map(|&s| model.steps[s].id.as_str())
         .collect();
     latest.join("+")
+}
+
+/// A step's `label` belongs to the state in which exactly that step and
+/// the steps it waits for are done (IndustReal's state codes, say).
+fn state_label(model: &Model, done: &BTreeSet<usize>) -> Option<StepLabel> {
+    done.iter().find_map(|&s| {
+        let label = model.steps[s].labels.first()?;
+        let mut closure = ancestors(model, s);
+        closure.insert(s);
+        (closure == *done).then(|| label.clone())
+    })
 }
 
 fn ancestors(model: &Model, step: usize) -> BTreeSet<usize> {

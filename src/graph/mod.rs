@@ -45,6 +45,8 @@ pub struct State {
     pub index: usize,
     pub kind: StateKind,
     pub name: String,
+    /// An external label (`label` on a step), for correct states.
+    pub label: Option<crate::model::StepLabel>,
     /// Step ids, in file order. For an error state, those of the state it
     /// was derived from.
     pub steps_done: Vec<String>,
@@ -79,6 +81,9 @@ pub struct ExtendedGraph {
     pub extent: f64,
     pub graph: DiGraph<State, EdgeKind>,
     pub dropped: Vec<Dropped>,
+    /// Each part's mesh in metres (primitives triangulated), indexed like
+    /// `Model::parts`, for the artifacts that need geometry.
+    pub meshes: Vec<std::sync::Arc<crate::geometry::TriMesh>>,
 }
 
 impl ExtendedGraph {
@@ -88,6 +93,34 @@ impl ExtendedGraph {
 
     pub fn state(&self, index: usize) -> &State {
         &self.graph[petgraph::graph::NodeIndex::new(index)]
+    }
+
+    /// The instances the state's newest step placed: for a correct state
+    /// the step of its first incoming edge, for an error state what the
+    /// error placed. Empty for the start.
+    pub fn newest(&self, index: usize) -> Vec<usize> {
+        let s = self.state(index);
+        let before = match s.kind {
+            StateKind::Error => Some(s.causes[0].from),
+            StateKind::Correct => self
+                .graph
+                .edges_directed(
+                    petgraph::graph::NodeIndex::new(index),
+                    petgraph::Direction::Incoming,
+                )
+                .filter(|e| matches!(e.weight(), EdgeKind::Step { .. }))
+                .map(|e| petgraph::visit::EdgeRef::source(&e).index())
+                .min(),
+        };
+        let Some(before) = before else {
+            return Vec::new();
+        };
+        let before = &self.state(before).config;
+        s.config
+            .placed()
+            .map(|(i, _)| i)
+            .filter(|&i| !before.is_placed(i))
+            .collect()
     }
 
     pub fn correct_count(&self) -> usize {

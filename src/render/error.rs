@@ -29,6 +29,16 @@ pub enum RenderError {
         id: String,
     },
 
+    #[error("{images} thumbnails for {states} states; give one image per state, in state order")]
+    ImageCount { images: usize, states: usize },
+
+    #[error("states `{first}` and `{second}` both use thumbnail `{path}`; each state needs its own file")]
+    SharedThumbnail {
+        first: String,
+        second: String,
+        path: String,
+    },
+
     #[error("thumbnail `{path}` of state `{id}` must be a relative path inside the report folder")]
     BadThumbnail { id: String, path: String },
 }

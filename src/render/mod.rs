@@ -16,7 +16,8 @@ pub mod report;
 pub mod svg;
 pub mod view;
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ImageEncoder, RgbImage};
@@ -100,6 +101,45 @@ pub fn write_png(path: &Path, img: &RgbImage) -> Result<(), RenderError> {
     })
 }
 
+/// Writes a whole preview into `dir`: `images[i]` as the thumbnail of
+/// `graph.states[i]` (folders created as needed), then `index.html`. The
+/// page comes last, so a report that exists has all its images. Nothing
+/// is written when the graph or the image count is wrong.
+pub fn write_preview(
+    dir: &Path,
+    graph: &PreviewGraph,
+    images: &[RgbImage],
+) -> Result<PathBuf, RenderError> {
+    graph.index()?;
+    if images.len() != graph.states.len() {
+        return Err(RenderError::ImageCount {
+            images: images.len(),
+            states: graph.states.len(),
+        });
+    }
+    let mut seen: BTreeMap<&str, &str> = BTreeMap::new();
+    for s in &graph.states {
+        if let Some(first) = seen.insert(s.thumbnail.as_str(), s.id.as_str()) {
+            return Err(RenderError::SharedThumbnail {
+                first: first.to_string(),
+                second: s.id.clone(),
+                path: s.thumbnail.clone(),
+            });
+        }
+    }
+    for (s, img) in graph.states.iter().zip(images) {
+        let path = dir.join(&s.thumbnail);
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).map_err(|source| RenderError::Write {
+                path: parent.to_path_buf(),
+                source,
+            })?;
+        }
+        write_png(&path, img)?;
+    }
+    write_report(dir, graph)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -122,6 +162,48 @@ mod tests {
         shades.sort();
         shades.dedup();
         assert!(shades.len() > 5, "{}", shades.len());
+    }
+
+    #[test]
+    fn a_preview_writes_every_thumbnail_then_the_page() {
+        let dir = tempfile::tempdir().unwrap();
+        let state = |id: &str, thumbnail: &str| PreviewState {
+            id: id.into(),
+            name: id.into(),
+            kind: StateKind::Correct,
+            message: None,
+            repair: vec![],
+            thumbnail: thumbnail.into(),
+        };
+        let mut graph = PreviewGraph {
+            assembly: "a".into(),
+            states: vec![state("S0", "t/S0.png"), state("S1", "t/deeper/S1.png")],
+            edges: vec![PreviewEdge {
+                from: "S0".into(),
+                to: "S1".into(),
+                kind: EdgeKind::Step,
+                label: "one".into(),
+            }],
+        };
+        let img = RgbImage::from_pixel(4, 4, image::Rgb([1, 2, 3]));
+        let e = write_preview(dir.path(), &graph, std::slice::from_ref(&img)).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RenderError::ImageCount {
+                    images: 1,
+                    states: 2
+                }
+            ),
+            "{e}"
+        );
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        let page = write_preview(dir.path(), &graph, &[img.clone(), img.clone()]).unwrap();
+        assert!(page.exists());
+        assert!(dir.path().join("t/deeper/S1.png").exists());
+        graph.states[1].thumbnail = "t/S0.png".into();
+        let e = write_preview(dir.path(), &graph, &[img.clone(), img]).unwrap_err();
+        assert!(matches!(e, RenderError::SharedThumbnail { .. }), "{e}");
     }
 
     #[test]

@@ -14,6 +14,7 @@ use std::collections::BTreeMap;
 use image::RgbImage;
 use nalgebra::{Isometry3, Point3, Vector3};
 
+use super::clip::arrayvec_lite::ArrayVec;
 use super::clip::Clipper;
 use super::view::View;
 use crate::geometry::TriMesh;
@@ -165,16 +166,17 @@ pub(crate) fn render_with_outline(
     outline: u32,
 ) -> Frame {
     let mut solid = Layer::new(view.width(), view.height());
-    let mut ghost = Layer::new(view.width(), view.height());
+    // Most frames have no ghost: its layer is only allocated when needed.
+    let mut ghost: Option<Layer> = None;
     let clipper = Clipper::new(view);
     for item in items {
         let layer = match item.style {
             Style::Solid => &mut solid,
-            Style::Ghost => &mut ghost,
+            Style::Ghost => ghost.get_or_insert_with(|| Layer::new(view.width(), view.height())),
         };
         draw_item(layer, item, view, &clipper);
     }
-    compose(&solid, &ghost, background, outline.max(1))
+    compose(solid, ghost.as_ref(), background, outline.max(1))
 }
 
 /// Per-pixel nearest surface: inverse depth (0 = nothing), colour, id.
@@ -238,7 +240,10 @@ fn draw_item(layer: &mut Layer, item: &DrawItem<'_>, view: &View, clipper: &Clip
             id: item.id,
         };
         let poly = clipper.clip(&tri);
-        let screen: Vec<Vertex> = poly.iter().map(|p| Vertex::new(view, p)).collect();
+        let mut screen = ArrayVec::<Vertex, 8>::new();
+        for p in poly.iter() {
+            screen.push(Vertex::new(view, p));
+        }
         for i in 1..screen.len().saturating_sub(1) {
             fill(layer, [screen[0], screen[i], screen[i + 1]], paint);
         }
@@ -246,7 +251,7 @@ fn draw_item(layer: &mut Layer, item: &DrawItem<'_>, view: &View, clipper: &Clip
 }
 
 /// A projected vertex: fixed-point pixel position and inverse depth.
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct Vertex {
     x: i64,
     y: i64,
@@ -376,7 +381,7 @@ fn blend(over: [u8; 3], under: [u8; 3], alpha: u32) -> [u8; 3] {
     })
 }
 
-fn compose(solid: &Layer, ghost: &Layer, background: [u8; 3], outline: u32) -> Frame {
+fn compose(solid: Layer, ghost: Option<&Layer>, background: [u8; 3], outline: u32) -> Frame {
     let (w, h) = (solid.width, solid.height);
     let mut image = RgbImage::new(w as u32, h as u32);
     for (k, px) in image.pixels_mut().enumerate() {
@@ -385,7 +390,7 @@ fn compose(solid: &Layer, ghost: &Layer, background: [u8; 3], outline: u32) -> F
         } else {
             background
         };
-        if ghost.covered(k) {
+        if let Some(ghost) = ghost.filter(|g| g.covered(k)) {
             c = if on_outline(ghost, k, outline as usize) {
                 ghost.base[k]
             } else if ghost.inv_depth[k] >= solid.inv_depth[k] {
@@ -398,7 +403,7 @@ fn compose(solid: &Layer, ghost: &Layer, background: [u8; 3], outline: u32) -> F
     }
     Frame {
         image,
-        ids: solid.ids.clone(),
+        ids: solid.ids,
     }
 }
 

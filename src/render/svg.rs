@@ -109,9 +109,11 @@ fn route(a: &NodeBox, b: &NodeBox, kind: EdgeKind) -> String {
             let (sy, ty) = (a.mid_y() + a.h / 4, b.mid_y() + b.h / 4);
             return format!("M{},{sy} H{lane} V{ty} H{}", a.right(), b.right() + 1);
         }
-        // Down the lane on the left, entering the target from the left.
+        // Down the lane on the left, entering the target from the left;
+        // leaving below the middle, where step edges arrive.
         let lane = a.lane_x();
-        return format!("M{},{} H{lane} V{} H{}", a.x, a.mid_y(), b.mid_y(), b.x - 1);
+        let sy = a.mid_y() + a.h / 4;
+        return format!("M{},{sy} H{lane} V{} H{}", a.x, b.mid_y(), b.x - 1);
     }
     if b.x > a.x {
         let (sx, sy, tx, ty) = (a.right(), a.mid_y(), b.x - 1, b.mid_y());
@@ -144,7 +146,7 @@ mod tests {
         let s = node(40, 48, 0);
         let e = node(40, 200, 0);
         let next = node(240, 48, 1);
-        assert_eq!(route(&s, &e, EdgeKind::Error), "M40,68 H32 V220 H39");
+        assert_eq!(route(&s, &e, EdgeKind::Error), "M40,78 H32 V220 H39");
         assert_eq!(route(&e, &s, EdgeKind::Repair), "M140,230 H154 V78 H141");
         assert!(route(&s, &next, EdgeKind::Step).starts_with("M140,68 C"));
         assert!(route(&next, &s, EdgeKind::Step).starts_with("M290,48 C290,"));

@@ -58,7 +58,7 @@ pub struct View {
 const THREE_QUARTER_EYE: [f64; 3] = [0.7, -1.0, 0.75];
 
 /// Share of the image the scene's projected box fills in a three-quarter view.
-const FILL: f64 = 0.9;
+pub const FILL: f64 = 0.9;
 
 /// Default near plane of a job camera: one millimetre.
 pub const DEFAULT_NEAR: f64 = 1e-3;
@@ -101,26 +101,11 @@ impl View {
     /// overall bounds is seen from the same place.
     pub fn three_quarter(bounds: &Aabb, width: u32, height: u32) -> Result<View, RenderError> {
         check_size(width, height)?;
-        let finite = bounds
-            .min
-            .iter()
-            .chain(bounds.max.iter())
-            .all(|c| c.is_finite());
-        if !finite || (0..3).any(|i| bounds.min[i] > bounds.max[i]) {
-            return Err(invalid(format!(
-                "scene bounds must be finite with min <= max, got {:?} .. {:?}",
-                bounds.min, bounds.max
-            )));
-        }
-        let centre = bounds.centre();
-        // A point-like scene still gets a usable camera.
-        let radius = (bounds.diagonal() / 2.0).max(1e-6);
-        let eye_dir = Vector3::from(THREE_QUARTER_EYE).normalize();
+        let (centre, radius) = check_bounds(bounds)?;
         // Far enough that the bounding sphere lies in front of a camera with
         // a 90° field of view; the focal length below then frames it.
         let distance = radius * 3.0;
-        let eye = centre + eye_dir * distance;
-        let world_to_camera = look_at(&eye, &centre, &Vector3::z());
+        let world_to_camera = three_quarter_pose(&centre, distance);
 
         let corners = box_corners(bounds).map(|p| world_to_camera * p);
         let (mut lo, mut hi) = (
@@ -143,6 +128,55 @@ impl View {
         };
         let mut view = View::from_intrinsics(k, world_to_camera, width, height)?;
         view.near = (distance - radius) / 2.0;
+        Ok(view)
+    }
+
+    /// The three-quarter direction of [`View::three_quarter`] with a given
+    /// camera (a render job's intrinsics and image size): the camera looks
+    /// at the centre of `bounds` from the distance at which the box's
+    /// corners just fit the middle [`FILL`] of the image. What
+    /// `--check-visibility` sees with the configured camera.
+    pub fn three_quarter_with(
+        k: Intrinsics,
+        bounds: &Aabb,
+        width: u32,
+        height: u32,
+    ) -> Result<View, RenderError> {
+        let probe = View::from_intrinsics(k, Isometry3::identity(), width, height)?;
+        let (centre, radius) = check_bounds(bounds)?;
+        let margin = (1.0 - FILL) / 2.0;
+        let (w, h) = (f64::from(width), f64::from(height));
+        let (u0, u1) = (margin * w - 0.5, (1.0 - margin) * w - 0.5);
+        let (v0, v1) = (margin * h - 0.5, (1.0 - margin) * h - 0.5);
+        let corners = box_corners(bounds);
+        let fits = |distance: f64| {
+            let pose = three_quarter_pose(&centre, distance);
+            corners.iter().all(|p| {
+                let c = pose * p;
+                let q = probe.project_camera(&c);
+                c.z > 0.0 && q.x >= u0 && q.x <= u1 && q.y >= v0 && q.y <= v1
+            })
+        };
+        let (mut near, mut far) = (radius * 1.01, radius * 1e6);
+        if !fits(far) {
+            return Err(invalid(format!(
+                "the scene cannot be framed: the principal point ({}, {}) is not in the middle {}% of the {width} x {height} image",
+                k.cx,
+                k.cy,
+                FILL * 100.0
+            )));
+        }
+        // Bisection with a fixed number of steps: the same answer everywhere.
+        for _ in 0..64 {
+            let mid = (near + far) / 2.0;
+            if fits(mid) {
+                far = mid;
+            } else {
+                near = mid;
+            }
+        }
+        let mut view = View::from_intrinsics(k, three_quarter_pose(&centre, far), width, height)?;
+        view.near = (far - radius) / 2.0;
         Ok(view)
     }
 
@@ -235,6 +269,29 @@ pub fn look_at(eye: &Point3<f64>, target: &Point3<f64>, up: &Vector3<f64>) -> Is
     let rotation = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     let translation = -(rotation * eye.coords);
     Isometry3::from_parts(Translation3::from(translation), rotation)
+}
+
+/// The camera of the three-quarter views, `distance` from `centre`.
+fn three_quarter_pose(centre: &Point3<f64>, distance: f64) -> Isometry3<f64> {
+    let eye = centre + Vector3::from(THREE_QUARTER_EYE).normalize() * distance;
+    look_at(&eye, centre, &Vector3::z())
+}
+
+/// The centre and the radius of the bounding sphere of `bounds` (at least
+/// a micrometre, so that a point-like scene still gets a usable camera).
+fn check_bounds(bounds: &Aabb) -> Result<(Point3<f64>, f64), RenderError> {
+    let finite = bounds
+        .min
+        .iter()
+        .chain(bounds.max.iter())
+        .all(|c| c.is_finite());
+    if !finite || (0..3).any(|i| bounds.min[i] > bounds.max[i]) {
+        return Err(invalid(format!(
+            "scene bounds must be finite with min <= max, got {:?} .. {:?}",
+            bounds.min, bounds.max
+        )));
+    }
+    Ok((bounds.centre(), (bounds.diagonal() / 2.0).max(1e-6)))
 }
 
 fn box_corners(b: &Aabb) -> [Point3<f64>; 8] {
@@ -341,6 +398,38 @@ mod tests {
             Intrinsics::from_matrix(&[[1010.6, 0.0, 640.0], [0.0, 1010.6, 360.0], [0.0, 0.0, 1.0]])
                 .unwrap();
         assert_eq!((k.fx, k.fy, k.cx, k.cy), (1010.6, 1010.6, 640.0, 360.0));
+    }
+
+    #[test]
+    fn a_job_camera_frames_the_scene_from_the_same_direction() {
+        let b = Aabb {
+            min: Point3::new(-0.15, -0.006, -0.05),
+            max: Point3::new(0.15, 0.256, 0.05),
+        };
+        let k =
+            Intrinsics::from_matrix(&[[1010.6, 0.0, 640.0], [0.0, 1010.6, 360.0], [0.0, 0.0, 1.0]])
+                .unwrap();
+        let v = View::three_quarter_with(k, &b, 1280, 720).unwrap();
+        assert_eq!(v.intrinsics(), k);
+        let pts: Vec<Point2<f64>> = box_corners(&b)
+            .iter()
+            .map(|c| v.project(c).unwrap())
+            .collect();
+        let top = pts.iter().map(|p| p.y).fold(f64::MAX, f64::min);
+        let bottom = pts.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+        // Tight along the height (the tighter side here): touches the margin.
+        let margin = (1.0 - FILL) / 2.0 * 720.0;
+        assert!((top - (margin - 0.5)).abs() < 0.5 || (bottom - (719.5 - margin)).abs() < 0.5);
+        assert!(pts
+            .iter()
+            .all(|p| p.x > 0.0 && p.x < 1279.0 && p.y > 0.0 && p.y < 719.0));
+        // Same viewing direction as the fixed preview camera.
+        let q = View::three_quarter(&b, 256, 256).unwrap();
+        let axis = |v: &View| v.world_to_camera().rotation.inverse() * Vector3::z();
+        assert!((axis(&v) - axis(&q)).norm() < 1e-9);
+        // A principal point far outside the image cannot frame anything.
+        let off = Intrinsics { cx: -5000.0, ..k };
+        assert!(View::three_quarter_with(off, &b, 1280, 720).is_err());
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// The standard pack, compiled in so that `use std` works wherever the
 /// binary is.
-const STD_RULES: &str = include_str!("../../rules/std.rules");
+pub const STD_RULES: &str = include_str!("../../rules/std.rules");
 const STD_NAME: &str = "<std>/std.rules";
 
 /// A parsed rule pack, named after its file stem (`std` for the shipped

@@ -5,6 +5,7 @@
 mod assembly;
 mod exprs;
 mod imports;
+pub use imports::STD_RULES;
 mod meshes;
 mod parts;
 mod render;

@@ -96,6 +96,10 @@ impl Sources {
             .map(|i| FileId(i as u32))
     }
 
+    pub fn files(&self) -> impl Iterator<Item = &SourceFile> {
+        self.files.iter()
+    }
+
     pub fn text(&self, span: Span) -> &str {
         &self.get(span.file).text[span.start..span.end]
     }

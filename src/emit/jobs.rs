@@ -1,0 +1,220 @@
+//! `render/jobs.jsonl`: one render job per image (FORMATS.md). Splits are
+//! assigned per state by a seeded shuffle, so the shares are exact and the
+//! same on every machine; each job has its own seed.
+
+use super::{meshes, pose_matrix};
+use crate::graph::ExtendedGraph;
+use crate::model::Model;
+use serde::Serialize;
+use std::io::Write;
+
+pub const FORMAT: &str = "asmc-render-job/1";
+const SPLITS: [&str; 3] = ["train", "val", "test"];
+
+/// Which jobs to write: all, or every `count`-th from `index` (a shard a
+/// cluster task renders on its own).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl Shard {
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    pub fn takes(&self, job: usize) -> bool {
+        job % self.count == self.index
+    }
+}
+
+#[derive(Serialize)]
+struct Job<'a> {
+    format: &'static str,
+    job: String,
+    state: &'a str,
+    class: usize,
+    split: &'static str,
+    seed: u64,
+    image: Size,
+    camera: Camera,
+    objects: &'a [Object],
+    randomize: &'a Randomize,
+    min_visible_px: u64,
+}
+
+#[derive(Serialize, Clone, Copy)]
+struct Size {
+    width: u32,
+    height: u32,
+}
+
+#[derive(Serialize, Clone, Copy)]
+#[allow(non_snake_case)]
+struct Camera {
+    K: [[f64; 3]; 3],
+    width: u32,
+    height: u32,
+}
+
+#[derive(Serialize)]
+struct Object {
+    instance: String,
+    mesh: String,
+    pose: [[f64; 4]; 4],
+    role: &'static str,
+}
+
+#[derive(Serialize)]
+struct Randomize {
+    object_pose: bool,
+    background: Option<String>,
+    light_color: [[f64; 3]; 2],
+    hands: bool,
+}
+
+/// Writes the jobs of `shard` as JSON lines; returns how many.
+/// `background` is the backgrounds folder as the renderer should find it,
+/// relative to the build directory.
+pub fn write(
+    model: &Model,
+    g: &ExtendedGraph,
+    samples_per_state: u64,
+    background: Option<String>,
+    shard: Shard,
+    out: &mut impl Write,
+) -> std::io::Result<usize> {
+    let r = &model.render;
+    let camera = Camera {
+        K: [
+            [r.camera.fx, 0.0, r.camera.cx],
+            [0.0, r.camera.fy, r.camera.cy],
+            [0.0, 0.0, 1.0],
+        ],
+        width: r.camera.width,
+        height: r.camera.height,
+    };
+    let randomize = Randomize {
+        object_pose: true,
+        background,
+        light_color: [[0.5, 0.5, 0.5], [1.0, 1.0, 1.0]],
+        hands: true,
+    };
+    let image = Size {
+        width: r.image.0,
+        height: r.image.1,
+    };
+    let mut job_number = 0usize;
+    let mut written = 0;
+    for s in g.states() {
+        let newest = g.newest(s.index);
+        let objects: Vec<Object> = (0..model.instances.len())
+            .map(|i| {
+                let (pose, role) = match s.config.poses[i] {
+                    Some(p) if newest.contains(&i) => (pose_matrix(&p), "newest"),
+                    Some(p) => (pose_matrix(&p), "assembly"),
+                    // The renderer scatters spares; they keep their own frame.
+                    None => (pose_matrix(&nalgebra::Isometry3::identity()), "spare"),
+                };
+                Object {
+                    instance: model.instances[i].name.clone(),
+                    mesh: meshes::path(model, model.instances[i].part),
+                    pose,
+                    role,
+                }
+            })
+            .collect();
+        let splits = split_assignment(samples_per_state, r.split, mix(r.seed, &s.id));
+        for (n, split) in splits.into_iter().enumerate() {
+            let number = job_number;
+            job_number += 1;
+            if !shard.takes(number) {
+                continue;
+            }
+            let job = Job {
+                format: FORMAT,
+                job: format!("{}-{n:04}", s.id),
+                state: &s.id,
+                class: s.index,
+                split,
+                seed: mix(r.seed, &format!("{}-{n}", s.id)),
+                image,
+                camera,
+                objects: &objects,
+                randomize: &randomize,
+                min_visible_px: r.min_visible_px,
+            };
+            serde_json::to_writer(&mut *out, &job)?;
+            out.write_all(b"\n")?;
+            written += 1;
+        }
+    }
+    Ok(written)
+}
+
+/// `n` splits with exact shares (rounded, the rest to test), in an order
+/// shuffled by `seed`.
+fn split_assignment(n: u64, shares: [f64; 3], seed: u64) -> Vec<&'static str> {
+    let train = (n as f64 * shares[0]).round() as u64;
+    let val = ((n as f64 * shares[1]).round() as u64).min(n - train.min(n));
+    let mut out: Vec<&'static str> = (0..n)
+        .map(|i| {
+            if i < train {
+                SPLITS[0]
+            } else if i < train + val {
+                SPLITS[1]
+            } else {
+                SPLITS[2]
+            }
+        })
+        .collect();
+    // Fisher–Yates with splitmix64: the same on every machine.
+    let mut state = seed;
+    for i in (1..out.len()).rev() {
+        state = splitmix(state);
+        let j = (state % (i as u64 + 1)) as usize;
+        out.swap(i, j);
+    }
+    out
+}
+
+/// A seed for `key` under the render block's `seed` (FNV-1a, then mixed).
+fn mix(seed: u64, key: &str) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ seed;
+    for b in key.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    splitmix(h)
+}
+
+fn splitmix(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn splits_have_exact_shares_and_depend_on_the_seed() {
+        let a = split_assignment(1500, [0.7, 0.1, 0.2], 7);
+        let count = |s: &str| a.iter().filter(|x| **x == s).count();
+        assert_eq!(
+            (count("train"), count("val"), count("test")),
+            (1050, 150, 300)
+        );
+        assert_eq!(a, split_assignment(1500, [0.7, 0.1, 0.2], 7));
+        assert_ne!(a, split_assignment(1500, [0.7, 0.1, 0.2], 8));
+    }
+
+    #[test]
+    fn shards_partition_the_jobs() {
+        let shards: Vec<Shard> = (0..3).map(|index| Shard { index, count: 3 }).collect();
+        for job in 0..30 {
+            assert_eq!(shards.iter().filter(|s| s.takes(job)).count(), 1);
+        }
+    }
+}

@@ -1,0 +1,96 @@
+//! `runtime.json`: the tables the runtime loads (FORMATS.md), through the
+//! same structs the runtime reads.
+
+use crate::graph::{EdgeKind, ExtendedGraph, StateKind};
+use crate::model::{Model, StepLabel};
+use crate::runtime::tables::{
+    self, ClassEntry, ClassKind, InputSize, Label, RuntimeTables, VoteConfig,
+};
+use petgraph::graph::NodeIndex;
+use petgraph::visit::EdgeRef;
+
+/// StateYOLO confirms a state after about a second of frames (DESIGN.md).
+pub const DEFAULT_VOTE: VoteConfig = VoteConfig {
+    window: 15,
+    min_agreement: 0.6,
+};
+
+pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
+    let classes = g
+        .states()
+        .map(|s| {
+            let out = g.graph.edges(NodeIndex::new(s.index));
+            let (mut next, mut errors) = (Vec::new(), Vec::new());
+            for e in out {
+                match e.weight() {
+                    EdgeKind::Step { .. } => next.push(e.target().index()),
+                    EdgeKind::Error { .. } => errors.push(e.target().index()),
+                    EdgeKind::Repair { .. } => {}
+                }
+            }
+            next.dedup();
+            errors.sort();
+            errors.dedup();
+            let first = s.causes.first();
+            let repair = (s.kind == StateKind::Error).then(|| {
+                let mut r: Vec<String> = Vec::new();
+                for c in &s.causes {
+                    if !r.contains(&c.cause.repair) {
+                        r.push(c.cause.repair.clone());
+                    }
+                }
+                r
+            });
+            ClassEntry {
+                index: s.index,
+                state: s.id.clone(),
+                kind: match s.kind {
+                    StateKind::Correct => ClassKind::Correct,
+                    StateKind::Error => ClassKind::Error,
+                },
+                name: s.name.clone(),
+                label: s.label.as_ref().map(|l| match l {
+                    StepLabel::Int(i) => Label::Number(*i),
+                    StepLabel::Text(t) => Label::Text(t.clone()),
+                }),
+                present: (0..model.instances.len())
+                    .map(|i| u8::from(s.config.is_placed(i)))
+                    .collect(),
+                next,
+                errors,
+                repair,
+                return_to: first.map(|c| c.from),
+                then: first.map(|c| c.to),
+                cause: first.map(|c| tables::Cause {
+                    rule: c.cause.rule.clone(),
+                    category: c.cause.category.clone(),
+                    step: c.cause.step.clone(),
+                    part: c.cause.part.clone(),
+                    site: c.cause.site.clone(),
+                    expected: c.cause.expected.clone(),
+                    message: Some(c.cause.message.clone()),
+                    repair: Some(c.cause.repair.clone()),
+                }),
+            }
+        })
+        .collect();
+    RuntimeTables {
+        format: tables::FORMAT.to_string(),
+        assembly: model.name.clone(),
+        parts: model.instances.iter().map(|i| i.name.clone()).collect(),
+        classes,
+        start: 0,
+        prev_state_encoding: "one_hot".into(),
+        vote: DEFAULT_VOTE,
+        input: InputSize {
+            width: model.render.image.0,
+            height: model.render.image.1,
+        },
+    }
+}
+
+pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
+    let mut out = serde_json::to_string_pretty(&tables(model, g)).expect("runtime.json serialises");
+    out.push('\n');
+    out
+}

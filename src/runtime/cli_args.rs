@@ -1,0 +1,183 @@
+//! Command-line arguments of `asmc run` and `asmc serve`; the binary only
+//! adds the subcommands and calls [`super::run::run_command`] /
+//! [`super::serve::serve_command`].
+
+use super::backend::BackendKind;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+fn parse_backend(s: &str) -> Result<BackendKind, String> {
+    s.parse()
+}
+
+fn parse_unit(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} is outside 0..1"))
+    }
+}
+
+fn parse_agreement(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    if v > 0.0 && v <= 1.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v} must lie in (0, 1]"))
+    }
+}
+
+fn parse_positive(s: &str) -> Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) | Err(_) => Err(format!("`{s}` is not a positive whole number")),
+        Ok(v) => Ok(v),
+    }
+}
+
+fn parse_fps(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive frame rate")),
+    }
+}
+
+/// Options shared by `run` and `serve`: what to load and how to decide.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DetectorArgs {
+    /// The build's runtime tables (`runtime.json`).
+    #[arg(long, value_name = "T")]
+    pub tables: PathBuf,
+    /// The ONNX state detector (YOLOv8/v9 export, optionally state-aware).
+    #[arg(long, value_name = "M")]
+    pub model: PathBuf,
+    /// Inference backend: `tract` (built in) or `onnxruntime` (needs
+    /// `pip install onnxruntime==1.31.1` or ORT_DYLIB_PATH).
+    #[arg(long, default_value = "tract", value_parser = parse_backend)]
+    pub backend: BackendKind,
+    /// Minimum class score of a detection.
+    #[arg(long, default_value_t = 0.25, value_parser = parse_unit)]
+    pub conf: f32,
+    /// IoU above which NMS suppresses a box of the same class.
+    #[arg(long, default_value_t = 0.45, value_parser = parse_unit)]
+    pub iou: f32,
+    /// Frames in the confirmation vote (default: the tables' `vote.window`).
+    #[arg(long, value_parser = parse_positive)]
+    pub window: Option<usize>,
+    /// Share of the window a state needs (default: the tables' value).
+    #[arg(long, value_parser = parse_agreement)]
+    pub min_agreement: Option<f64>,
+}
+
+/// `asmc run --tables T --model M FRAMES…`
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    /// Frame rate of the frames, for `t_ms` in the events.
+    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
+    pub fps: f64,
+    /// Image files (PNG/JPEG) in the order given, or folders of frames
+    /// (taken in name order).
+    #[arg(required = true, value_name = "FRAMES")]
+    pub frames: Vec<PathBuf>,
+}
+
+/// `asmc serve --tables T --model M [--listen 127.0.0.1:PORT]`
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServeArgs {
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    /// Address to listen on; loopback unless `--allow-remote`.
+    #[arg(long, default_value = "127.0.0.1:8765")]
+    pub listen: SocketAddr,
+    /// Allow a non-loopback `--listen` address (e.g. 0.0.0.0 for a headset
+    /// on the LAN); use it with `--token`.
+    #[arg(long)]
+    pub allow_remote: bool,
+    /// Require `Authorization: Bearer TOKEN` on every request but
+    /// `/health`. Read from ASMC_SERVE_TOKEN when not given, which keeps it
+    /// out of the process list.
+    #[arg(long)]
+    pub token: Option<String>,
+    /// Largest accepted frame in bytes.
+    #[arg(long, default_value_t = 8 * 1024 * 1024, value_parser = parse_positive)]
+    pub max_frame_bytes: usize,
+    /// Frames a session may have waiting; beyond that the oldest is dropped.
+    #[arg(long, default_value_t = 2, value_parser = parse_positive)]
+    pub queue: usize,
+    /// Model sessions running in parallel.
+    #[arg(long, default_value_t = 1, value_parser = parse_positive)]
+    pub workers: usize,
+    /// Most client sessions kept at once.
+    #[arg(long, default_value_t = 64, value_parser = parse_positive)]
+    pub max_sessions: usize,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    enum Cli {
+        Run(RunArgs),
+        Serve(ServeArgs),
+    }
+
+    #[test]
+    fn run_arguments_parse_with_defaults() {
+        let cli = Cli::try_parse_from([
+            "asmc", "run", "--tables", "t.json", "--model", "m.onnx", "a.png", "dir",
+        ])
+        .expect("parses");
+        let Cli::Run(r) = cli else {
+            panic!("run expected")
+        };
+        assert_eq!(r.frames, vec![PathBuf::from("a.png"), PathBuf::from("dir")]);
+        assert_eq!(r.detector.backend, BackendKind::Tract);
+        assert_eq!((r.detector.conf, r.detector.iou), (0.25, 0.45));
+        assert_eq!(r.detector.window, None);
+        assert_eq!(r.fps, 30.0);
+    }
+
+    #[test]
+    fn bad_values_are_usage_errors() {
+        let base = ["asmc", "run", "--tables", "t", "--model", "m", "f.png"];
+        for extra in [
+            &["--backend", "cuda"][..],
+            &["--conf", "1.5"],
+            &["--window", "0"],
+            &["--min-agreement", "0"],
+            &["--fps", "-1"],
+        ] {
+            let args: Vec<&str> = base.iter().copied().chain(extra.iter().copied()).collect();
+            assert!(Cli::try_parse_from(args).is_err(), "{extra:?}");
+        }
+        assert!(Cli::try_parse_from(["asmc", "run", "--tables", "t", "--model", "m"]).is_err());
+    }
+
+    #[test]
+    fn serve_listens_on_loopback_by_default() {
+        let cli = Cli::try_parse_from([
+            "asmc",
+            "serve",
+            "--tables",
+            "t",
+            "--model",
+            "m",
+            "--backend",
+            "onnxruntime",
+            "--queue",
+            "3",
+        ])
+        .expect("parses");
+        let Cli::Serve(s) = cli else {
+            panic!("serve expected")
+        };
+        assert!(s.listen.ip().is_loopback());
+        assert_eq!(s.detector.backend, BackendKind::OnnxRuntime);
+        assert_eq!(s.queue, 3);
+        assert!(!s.allow_remote);
+    }
+}

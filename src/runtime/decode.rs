@@ -1,0 +1,314 @@
+//! Decoding of YOLOv8/v9 detector outputs and class-wise non-maximum
+//! suppression.
+//!
+//! The output holds, per anchor, a box (centre x, y, width, height in
+//! letterboxed input pixels) followed by `nc` class scores that are already
+//! sigmoid-activated; there is no objectness. Exports put either the
+//! channels (`[1, 4+nc, A]`) or the anchors (`[1, A, 4+nc]`) second.
+
+use super::preprocess::BoxXyxy;
+
+/// Which axis of the output holds the `4+nc` channels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OutputLayout {
+    /// `[1, 4+nc, A]`, the usual ultralytics export.
+    ChannelsFirst,
+    /// `[1, A, 4+nc]`, a transposed export.
+    AnchorsFirst,
+}
+
+/// One detection after decoding.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Detection {
+    /// Detector class index.
+    pub class: usize,
+    /// Class score (0..1).
+    pub conf: f32,
+    /// Box in letterboxed input pixels, or frame pixels once mapped back.
+    #[serde(rename = "box")]
+    pub bbox: BoxXyxy,
+}
+
+/// Post-processing thresholds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostprocessConfig {
+    /// Minimum class score to keep a candidate (strictly greater).
+    pub conf_threshold: f32,
+    /// Boxes of one class overlapping more than this are suppressed.
+    pub iou_threshold: f32,
+    /// At most this many detections are returned.
+    pub max_detections: usize,
+}
+
+impl Default for PostprocessConfig {
+    fn default() -> Self {
+        PostprocessConfig {
+            conf_threshold: 0.25,
+            iou_threshold: 0.45,
+            max_detections: 300,
+        }
+    }
+}
+
+/// Why an output tensor cannot be decoded.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    /// The shape fits neither layout for the tables' class count.
+    #[error(
+        "model output has shape {shape:?}, but {nc} classes need [1, {c}, A] or [1, A, {c}]; \
+         was the model trained for these runtime tables?",
+        c = nc + 4
+    )]
+    Shape { shape: Vec<usize>, nc: usize },
+    /// The buffer length disagrees with the shape.
+    #[error("model output has {len} values but shape {shape:?}")]
+    Length { shape: Vec<usize>, len: usize },
+}
+
+/// Tells the layout from the shape, given the class count.
+///
+/// When both axes equal `4+nc` (a model with exactly `4+nc` anchors) the
+/// channels-first layout of the ultralytics export is assumed.
+pub fn detect_layout(shape: &[usize], nc: usize) -> Result<(OutputLayout, usize), DecodeError> {
+    let err = || DecodeError::Shape {
+        shape: shape.to_vec(),
+        nc,
+    };
+    let &[batch, a, b] = shape else {
+        return Err(err());
+    };
+    if batch != 1 {
+        return Err(err());
+    }
+    let c = nc + 4;
+    if a == c {
+        Ok((OutputLayout::ChannelsFirst, b))
+    } else if b == c {
+        Ok((OutputLayout::AnchorsFirst, a))
+    } else {
+        Err(err())
+    }
+}
+
+/// Reusable scratch space so that decoding a stream allocates once.
+#[derive(Debug, Default)]
+pub struct DecodeScratch {
+    best_score: Vec<f32>,
+    best_class: Vec<u32>,
+    candidates: Vec<(usize, Detection)>,
+    suppressed: Vec<bool>,
+}
+
+/// Decodes a raw output into detections in input pixels, strongest first
+/// (ties by anchor index), after the confidence filter and class-wise NMS.
+pub fn decode(
+    data: &[f32],
+    shape: &[usize],
+    nc: usize,
+    cfg: &PostprocessConfig,
+    scratch: &mut DecodeScratch,
+) -> Result<Vec<Detection>, DecodeError> {
+    let (layout, anchors) = detect_layout(shape, nc)?;
+    let c = nc + 4;
+    if data.len() != c * anchors {
+        return Err(DecodeError::Length {
+            shape: shape.to_vec(),
+            len: data.len(),
+        });
+    }
+    let at = |ch: usize, a: usize| match layout {
+        OutputLayout::ChannelsFirst => data[ch * anchors + a],
+        OutputLayout::AnchorsFirst => data[a * c + ch],
+    };
+
+    // Best class per anchor; the channel-major sweep keeps the common
+    // layout's reads sequential.
+    scratch.best_score.clear();
+    scratch.best_score.resize(anchors, f32::NEG_INFINITY);
+    scratch.best_class.clear();
+    scratch.best_class.resize(anchors, 0);
+    match layout {
+        OutputLayout::ChannelsFirst => {
+            for k in 0..nc {
+                let row = &data[(4 + k) * anchors..(5 + k) * anchors];
+                for (a, &s) in row.iter().enumerate() {
+                    if s > scratch.best_score[a] {
+                        scratch.best_score[a] = s;
+                        scratch.best_class[a] = k as u32;
+                    }
+                }
+            }
+        }
+        OutputLayout::AnchorsFirst => {
+            for a in 0..anchors {
+                let row = &data[a * c + 4..(a + 1) * c];
+                for (k, &s) in row.iter().enumerate() {
+                    if s > scratch.best_score[a] {
+                        scratch.best_score[a] = s;
+                        scratch.best_class[a] = k as u32;
+                    }
+                }
+            }
+        }
+    }
+
+    scratch.candidates.clear();
+    for a in 0..anchors {
+        let s = scratch.best_score[a];
+        // NaN scores fail the comparison and are dropped with the weak ones.
+        if s > cfg.conf_threshold {
+            let bbox = BoxXyxy::from_cxcywh(at(0, a), at(1, a), at(2, a), at(3, a));
+            scratch.candidates.push((
+                a,
+                Detection {
+                    class: scratch.best_class[a] as usize,
+                    conf: s,
+                    bbox,
+                },
+            ));
+        }
+    }
+    Ok(nms(scratch, cfg))
+}
+
+fn nms(scratch: &mut DecodeScratch, cfg: &PostprocessConfig) -> Vec<Detection> {
+    let cands = &mut scratch.candidates;
+    cands.sort_by(|(ia, a), (ib, b)| b.conf.total_cmp(&a.conf).then(ia.cmp(ib)));
+    scratch.suppressed.clear();
+    scratch.suppressed.resize(cands.len(), false);
+    let mut kept = Vec::new();
+    for i in 0..cands.len() {
+        if scratch.suppressed[i] {
+            continue;
+        }
+        let (_, di) = cands[i];
+        kept.push(di);
+        if kept.len() == cfg.max_detections {
+            break;
+        }
+        let later = cands[i + 1..].iter();
+        for (gone, (_, dj)) in scratch.suppressed[i + 1..].iter_mut().zip(later) {
+            if !*gone && dj.class == di.class && di.bbox.iou(&dj.bbox) > cfg.iou_threshold {
+                *gone = true;
+            }
+        }
+    }
+    kept
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Builds a channels-first output from (cx, cy, w, h, class scores).
+    fn channels_first(anchors: &[([f32; 4], Vec<f32>)], nc: usize) -> Vec<f32> {
+        let a = anchors.len();
+        let mut out = vec![0.0; (4 + nc) * a];
+        for (i, (b, s)) in anchors.iter().enumerate() {
+            for ch in 0..4 {
+                out[ch * a + i] = b[ch];
+            }
+            for k in 0..nc {
+                out[(4 + k) * a + i] = s[k];
+            }
+        }
+        out
+    }
+
+    fn transpose(data: &[f32], c: usize, a: usize) -> Vec<f32> {
+        let mut t = vec![0.0; data.len()];
+        for ch in 0..c {
+            for i in 0..a {
+                t[i * c + ch] = data[ch * a + i];
+            }
+        }
+        t
+    }
+
+    fn sample() -> Vec<([f32; 4], Vec<f32>)> {
+        vec![
+            ([50.0, 50.0, 20.0, 20.0], vec![0.9, 0.1]),
+            ([52.0, 50.0, 20.0, 20.0], vec![0.8, 0.1]), // overlaps the first: suppressed
+            ([51.0, 50.0, 20.0, 20.0], vec![0.1, 0.7]), // other class: kept
+            ([10.0, 10.0, 8.0, 8.0], vec![0.3, 0.2]),   // separate: kept
+            ([90.0, 90.0, 8.0, 8.0], vec![0.2, 0.1]),   // below threshold
+        ]
+    }
+
+    #[test]
+    fn both_layouts_give_the_same_detections() {
+        let nc = 2;
+        let cf = channels_first(&sample(), nc);
+        let af = transpose(&cf, 4 + nc, 5);
+        let cfg = PostprocessConfig::default();
+        let mut s = DecodeScratch::default();
+        let a = decode(&cf, &[1, 6, 5], nc, &cfg, &mut s).expect("decodes");
+        let b = decode(&af, &[1, 5, 6], nc, &cfg, &mut s).expect("decodes");
+        assert_eq!(a, b);
+        let classes: Vec<_> = a.iter().map(|d| (d.class, d.conf)).collect();
+        assert_eq!(classes, vec![(0, 0.9), (1, 0.7), (0, 0.3)]);
+        assert_eq!(a[0].bbox, BoxXyxy::from_cxcywh(50.0, 50.0, 20.0, 20.0));
+    }
+
+    #[test]
+    fn iou_threshold_is_configurable() {
+        let nc = 2;
+        let cf = channels_first(&sample(), nc);
+        let cfg = PostprocessConfig {
+            iou_threshold: 0.95,
+            ..Default::default()
+        };
+        let d = decode(&cf, &[1, 6, 5], nc, &cfg, &mut DecodeScratch::default()).expect("ok");
+        assert_eq!(d.len(), 4);
+    }
+
+    #[test]
+    fn ties_keep_anchor_order() {
+        let nc = 1;
+        let anchors = vec![
+            ([10.0, 10.0, 4.0, 4.0], vec![0.5]),
+            ([30.0, 10.0, 4.0, 4.0], vec![0.5]),
+        ];
+        let cf = channels_first(&anchors, nc);
+        let cfg = PostprocessConfig::default();
+        let d = decode(&cf, &[1, 5, 2], nc, &cfg, &mut DecodeScratch::default()).expect("ok");
+        assert_eq!(d[0].bbox.x1, 8.0);
+        assert_eq!(d[1].bbox.x1, 28.0);
+    }
+
+    #[test]
+    fn wrong_shapes_are_explained() {
+        let err = decode(
+            &[0.0; 12],
+            &[1, 3, 4],
+            2,
+            &Default::default(),
+            &mut Default::default(),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("[1, 6, A]"), "{err}");
+        let err = decode(
+            &[0.0; 5],
+            &[1, 6, 4],
+            2,
+            &Default::default(),
+            &mut Default::default(),
+        )
+        .unwrap_err();
+        assert!(matches!(err, DecodeError::Length { .. }));
+    }
+
+    #[test]
+    fn nan_scores_are_dropped() {
+        let cf = channels_first(&[([1.0, 1.0, 1.0, 1.0], vec![f32::NAN])], 1);
+        let d = decode(
+            &cf,
+            &[1, 5, 1],
+            1,
+            &Default::default(),
+            &mut Default::default(),
+        )
+        .expect("ok");
+        assert!(d.is_empty());
+    }
+}

@@ -1,0 +1,22 @@
+//! The detector runtime: frames in, confirmed assembly states and events
+//! out (DESIGN.md "Inference backends", FORMATS.md `runtime.json` and run
+//! events).
+//!
+//! Stages, each its own module: [`frames`] reads images, [`preprocess`]
+//! letterboxes them, [`backend`] runs the ONNX model on tract or ONNX
+//! Runtime, [`decode`] turns the output into detections, [`vote`] confirms
+//! states over time and [`tracker`] classifies the changes into
+//! [`events`]. [`run`] and [`serve`] are the two front ends.
+
+pub mod backend;
+pub mod cli_args;
+pub mod decode;
+pub mod events;
+pub mod frames;
+pub mod pipeline;
+pub mod preprocess;
+pub mod run;
+pub mod serve;
+pub mod tables;
+pub mod tracker;
+pub mod vote;

@@ -1,0 +1,308 @@
+//! The state machine over the extended graph: per frame it takes the
+//! strongest detection, confirms a state by majority vote, and classifies
+//! each change of confirmed state (FORMATS.md events).
+//!
+//! Classification of a change `from → to`:
+//! * `to` is an error state → `error`, with its cause and repair;
+//! * `from` is an error and `to` is its `return_to` or `then` → `repaired`;
+//!   any other correct `to` is judged as if leaving `return_to`;
+//! * `to` is a valid successor → `progress`; reachable further ahead → `skip`;
+//!   `from` reachable from `to` → `back`; on a parallel branch (neither),
+//!   more parts mounted counts as `skip`, fewer or as many as `back`;
+//! * a full window without a confident detection → `unknown` once; the
+//!   confirmed state stays, because the assembly has not changed when the
+//!   camera merely looks away.
+
+use super::events::{Detected, Event, EventKind, FrameRecord};
+use super::tables::RuntimeTables;
+use super::vote::{SlidingVote, VoteOutcome};
+use std::sync::Arc;
+
+/// The tracker of one stream.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    tables: Arc<RuntimeTables>,
+    /// `reach[a][b]`: correct class `b` is reachable from `a` along `next`.
+    reach: Arc<Vec<Vec<bool>>>,
+    vote: SlidingVote,
+    confirmed: usize,
+    lost: bool,
+    frame: u64,
+}
+
+/// The transitive closure of `next` over all classes (error classes have
+/// no successors, so their rows stay empty).
+fn reachability(tables: &RuntimeTables) -> Vec<Vec<bool>> {
+    let n = tables.num_classes();
+    let mut reach = vec![vec![false; n]; n];
+    for (start, row) in reach.iter_mut().enumerate() {
+        let mut stack: Vec<usize> = tables.classes[start].next.clone();
+        while let Some(c) = stack.pop() {
+            if !row[c] {
+                row[c] = true;
+                stack.extend(tables.classes[c].next.iter().copied());
+            }
+        }
+    }
+    reach
+}
+
+impl Tracker {
+    /// A tracker at the tables' start state with the tables' vote settings,
+    /// optionally overridden.
+    pub fn new(
+        tables: Arc<RuntimeTables>,
+        window: Option<usize>,
+        min_agreement: Option<f64>,
+    ) -> Self {
+        let vote = SlidingVote::new(
+            window.unwrap_or(tables.vote.window),
+            min_agreement.unwrap_or(tables.vote.min_agreement),
+            tables.num_classes(),
+        );
+        Tracker {
+            reach: Arc::new(reachability(&tables)),
+            confirmed: tables.start,
+            tables,
+            vote,
+            lost: false,
+            frame: 0,
+        }
+    }
+
+    /// The tables this tracker follows.
+    pub fn tables(&self) -> &RuntimeTables {
+        &self.tables
+    }
+
+    /// The confirmed class index.
+    pub fn confirmed(&self) -> usize {
+        self.confirmed
+    }
+
+    /// True after an `unknown` event until a state is confirmed again.
+    pub fn is_lost(&self) -> bool {
+        self.lost
+    }
+
+    /// Frames seen so far.
+    pub fn frames_seen(&self) -> u64 {
+        self.frame
+    }
+
+    /// The confirmed state one-hot over the classes: the previous-state
+    /// input of a state-aware model.
+    pub fn prev_state_one_hot(&self) -> Vec<f32> {
+        let mut v = vec![0.0; self.tables.num_classes()];
+        v[self.confirmed] = 1.0;
+        v
+    }
+
+    /// Feeds the strongest detection of the next frame (class, score) and
+    /// returns that frame's record.
+    pub fn step(&mut self, detection: Option<(usize, f32)>, t_ms: f64) -> FrameRecord {
+        let detection = detection.filter(|&(c, _)| c < self.tables.num_classes());
+        let frame = self.frame;
+        self.frame += 1;
+        let event = match self.vote.push(detection.map(|(c, _)| c)) {
+            VoteOutcome::Winner(c) if c != self.confirmed => {
+                let from = self.confirmed;
+                self.confirmed = c;
+                self.lost = false;
+                Some(self.classify(from, c))
+            }
+            VoteOutcome::Winner(_) => {
+                self.lost = false;
+                None
+            }
+            VoteOutcome::NoState if !self.lost => {
+                self.lost = true;
+                Some(Event {
+                    event: EventKind::Unknown,
+                    from: Some(self.state_id(self.confirmed)),
+                    ..blank_event(EventKind::Unknown)
+                })
+            }
+            VoteOutcome::NoState | VoteOutcome::Undecided => None,
+        };
+        FrameRecord {
+            frame,
+            t_ms,
+            detected: detection.map(|(class, conf)| Detected {
+                class,
+                state: self.state_id(class),
+                conf,
+            }),
+            confirmed: self.state_id(self.confirmed),
+            event,
+        }
+    }
+
+    fn state_id(&self, class: usize) -> String {
+        self.tables.classes[class].state.clone()
+    }
+
+    fn classify(&self, from: usize, to: usize) -> Event {
+        let classes = &self.tables.classes;
+        let target = &classes[to];
+        let base = Event {
+            from: Some(self.state_id(from)),
+            to: Some(self.state_id(to)),
+            ..blank_event(EventKind::Progress)
+        };
+        if target.is_error() {
+            let cause = target.cause.as_ref();
+            return Event {
+                event: EventKind::Error,
+                state: Some(target.state.clone()),
+                rule: cause.map(|c| c.rule.clone()),
+                category: cause.map(|c| c.category.clone()),
+                message: Some(target.error_message()),
+                repair: Some(target.repair_steps()),
+                ..base
+            };
+        }
+        let source = &classes[from];
+        let from = if source.is_error() {
+            if source.return_to == Some(to) || source.then == Some(to) {
+                return Event {
+                    event: EventKind::Repaired,
+                    ..base
+                };
+            }
+            source.return_to.unwrap_or(from)
+        } else {
+            from
+        };
+        let kind = if classes[from].next.contains(&to) {
+            EventKind::Progress
+        } else if self.reach[from][to] {
+            EventKind::Skip
+        } else if self.reach[to][from] || to == from {
+            EventKind::Back
+        } else {
+            let mounted = |c: usize| classes[c].present.iter().filter(|&&p| p != 0).count();
+            if mounted(to) > mounted(from) {
+                EventKind::Skip
+            } else {
+                EventKind::Back
+            }
+        };
+        Event {
+            event: kind,
+            ..base
+        }
+    }
+}
+
+fn blank_event(kind: EventKind) -> Event {
+    Event {
+        event: kind,
+        from: None,
+        to: None,
+        state: None,
+        rule: None,
+        category: None,
+        message: None,
+        repair: None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// S0 → S1 → S2 → S3 with S0 → S4 → S3 as a parallel branch; E0 is an
+    /// error of the step S0 → S1.
+    fn tables() -> Arc<RuntimeTables> {
+        let text = r#"{
+          "format": "asmc-runtime/1", "assembly": "t", "parts": ["a", "b", "c"],
+          "classes": [
+            { "index": 0, "state": "S0", "kind": "correct", "name": "start", "present": [1,0,0], "next": [1, 4], "errors": [5], "repair": null },
+            { "index": 1, "state": "S1", "kind": "correct", "name": "b", "present": [1,1,0], "next": [2], "errors": [], "repair": null },
+            { "index": 2, "state": "S2", "kind": "correct", "name": "c", "present": [1,1,1], "next": [3], "errors": [], "repair": null },
+            { "index": 3, "state": "S3", "kind": "correct", "name": "done", "present": [1,1,1], "next": [], "errors": [], "repair": null },
+            { "index": 4, "state": "S4", "kind": "correct", "name": "c first", "present": [1,0,1], "next": [3], "errors": [], "repair": null },
+            { "index": 5, "state": "E0", "kind": "error", "name": "wrong(b)", "present": [1,1,0],
+              "return_to": 0, "then": 1,
+              "cause": { "rule": "std.wrong_location", "category": "execution", "step": "b", "part": "b",
+                         "site": "a.x", "expected": "a.y", "message": "b on a.x instead of a.y" },
+              "repair": ["take b off a.x", "mount b on a.y"] }
+          ],
+          "start": 0, "prev_state_encoding": "one_hot",
+          "vote": { "window": 1, "min_agreement": 1.0 }, "input": { "width": 8, "height": 8 }
+        }"#;
+        Arc::new(RuntimeTables::from_json(text).expect("valid"))
+    }
+
+    fn walk(path: &[Option<usize>]) -> Vec<Option<EventKind>> {
+        let mut t = Tracker::new(tables(), None, None);
+        path.iter()
+            .map(|&c| t.step(c.map(|c| (c, 0.9)), 0.0).event.map(|e| e.event))
+            .collect()
+    }
+
+    #[test]
+    fn classifies_changes() {
+        use EventKind::*;
+        assert_eq!(
+            walk(&[Some(0), Some(1), Some(2), Some(1), Some(3)]),
+            vec![None, Some(Progress), Some(Progress), Some(Back), Some(Skip)]
+        );
+        assert_eq!(
+            walk(&[Some(5), Some(0), Some(5), Some(1), Some(5), Some(2)]),
+            vec![
+                Some(Error),
+                Some(Repaired),
+                Some(Error),
+                Some(Repaired),
+                Some(Error),
+                Some(Skip)
+            ]
+        );
+        // S1 and S4 are parallel: S1 → S4 has as many parts mounted → back.
+        assert_eq!(walk(&[Some(1), Some(4)]), vec![Some(Progress), Some(Back)]);
+        assert_eq!(walk(&[Some(4), Some(2)]), vec![Some(Progress), Some(Skip)]);
+    }
+
+    #[test]
+    fn unknown_is_reported_once_and_keeps_the_state() {
+        let mut t = Tracker::new(tables(), None, None);
+        t.step(Some((1, 0.9)), 0.0);
+        let r = t.step(None, 1.0);
+        assert_eq!(r.event.as_ref().map(|e| e.event), Some(EventKind::Unknown));
+        assert_eq!(r.confirmed, "S1");
+        assert!(t.is_lost());
+        assert!(t.step(None, 2.0).event.is_none());
+        assert!(t.step(Some((1, 0.8)), 3.0).event.is_none());
+        assert!(!t.is_lost());
+    }
+
+    #[test]
+    fn error_events_carry_cause_and_repair() {
+        let mut t = Tracker::new(tables(), None, None);
+        let r = t.step(Some((5, 0.7)), 0.0);
+        let e = r.event.expect("error event");
+        assert_eq!(e.state.as_deref(), Some("E0"));
+        assert_eq!(e.category.as_deref(), Some("execution"));
+        assert_eq!(e.message.as_deref(), Some("b on a.x instead of a.y"));
+        assert_eq!(
+            e.repair,
+            Some(vec![
+                "take b off a.x".to_string(),
+                "mount b on a.y".to_string()
+            ])
+        );
+        assert_eq!(t.prev_state_one_hot(), vec![0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn the_vote_delays_confirmation() {
+        let mut t = Tracker::new(tables(), Some(3), Some(0.6));
+        assert!(t.step(Some((1, 0.9)), 0.0).event.is_none());
+        assert_eq!(t.confirmed(), 0);
+        let r = t.step(Some((1, 0.9)), 0.0);
+        assert_eq!(r.event.map(|e| e.event), Some(EventKind::Progress));
+        assert_eq!(t.confirmed(), 1);
+    }
+}

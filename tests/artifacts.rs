@@ -1,0 +1,188 @@
+//! `asmc build` artifacts are consistent with each other and with
+//! FORMATS.md, for every example.
+
+mod common;
+
+use asmc::runtime::tables::{ClassKind, RuntimeTables};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+fn build(example: &str, out: &Path, extra: &[&str]) {
+    let status = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .current_dir(common::root())
+        .args([
+            "build",
+            example,
+            "-o",
+            out.to_str().unwrap(),
+            "--samples",
+            "3",
+        ])
+        .args(extra)
+        .status()
+        .unwrap();
+    assert!(status.success(), "build of {example} failed");
+}
+
+fn read_json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn jobs(dir: &Path) -> Vec<Value> {
+    std::fs::read_to_string(dir.join("render/jobs.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+#[test]
+fn artifacts_agree_for_every_example() {
+    for example in common::files("examples", &["asm"]) {
+        let dir = tempfile::tempdir().unwrap();
+        build(&example, dir.path(), &[]);
+        let graph = read_json(&dir.path().join("graph.json"));
+        assert_eq!(graph["format"], "asmc-graph/1");
+        let states = graph["states"].as_array().unwrap();
+        let text = std::fs::read_to_string(dir.path().join("runtime.json")).unwrap();
+        let tables: RuntimeTables = serde_json::from_str(&text).unwrap();
+        assert_eq!(tables.format, "asmc-runtime/1");
+        // One class per state, in graph order, correct states first.
+        assert_eq!(tables.classes.len(), states.len(), "{example}");
+        let mut seen_error = false;
+        for (c, s) in tables.classes.iter().zip(states) {
+            assert_eq!(c.state, s["id"].as_str().unwrap());
+            assert_eq!(c.index, s["index"].as_u64().unwrap() as usize);
+            assert_eq!(c.present.len(), tables.parts.len());
+            seen_error |= c.kind == ClassKind::Error;
+            assert!(
+                !(seen_error && c.kind == ClassKind::Correct),
+                "{example}: correct after error"
+            );
+            if c.kind == ClassKind::Error {
+                let repair = c.repair.as_ref().expect("errors have repairs");
+                assert!(
+                    !repair.is_empty() && c.cause.is_some(),
+                    "{example} {}",
+                    c.state
+                );
+                let back = c.return_to.expect("return class");
+                assert_eq!(tables.classes[back].kind, ClassKind::Correct);
+                assert_eq!(tables.classes[c.then.unwrap()].kind, ClassKind::Correct);
+            }
+            for &n in &c.next {
+                assert_eq!(tables.classes[n].kind, ClassKind::Correct);
+            }
+        }
+        // Every state has its jobs; each job names its class and a split.
+        let jobs = jobs(dir.path());
+        let mut per_state: BTreeMap<String, usize> = BTreeMap::new();
+        for j in &jobs {
+            assert_eq!(j["format"], "asmc-render-job/1");
+            let state = j["state"].as_str().unwrap().to_string();
+            let class = j["class"].as_u64().unwrap() as usize;
+            assert_eq!(tables.classes[class].state, state);
+            assert!(["train", "val", "test"].contains(&j["split"].as_str().unwrap()));
+            for o in j["objects"].as_array().unwrap() {
+                let mesh = o["mesh"].as_str().unwrap();
+                assert!(dir.path().join(mesh).is_file(), "{mesh} missing");
+            }
+            *per_state.entry(state).or_default() += 1;
+        }
+        assert_eq!(per_state.len(), states.len());
+        assert!(per_state.values().all(|&n| n == 3));
+        // dataset.yaml: nc and one name per class.
+        let yaml: serde_yaml::Value = serde_yaml::from_str(
+            &std::fs::read_to_string(dir.path().join("dataset.yaml")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(yaml["nc"].as_u64().unwrap() as usize, states.len());
+        assert_eq!(yaml["names"].as_mapping().unwrap().len(), states.len());
+        for key in ["path", "train", "val", "test"] {
+            assert!(yaml[key].is_string(), "{key}");
+        }
+    }
+}
+
+#[test]
+fn builds_are_byte_identical_and_shards_partition_the_jobs() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let example = "examples/drawer/drawer.asm";
+    build(example, a.path(), &[]);
+    build(example, b.path(), &[]);
+    for f in [
+        "graph.json",
+        "graph.dot",
+        "runtime.json",
+        "dataset.yaml",
+        "render/jobs.jsonl",
+        "manifest.json",
+    ] {
+        assert_eq!(
+            std::fs::read(a.path().join(f)).unwrap(),
+            std::fs::read(b.path().join(f)).unwrap(),
+            "{f} differs between two builds"
+        );
+    }
+    let all: Vec<String> = jobs(a.path())
+        .iter()
+        .map(|j| j["job"].as_str().unwrap().to_string())
+        .collect();
+    let mut sharded = Vec::new();
+    for i in 0..3 {
+        let dir = tempfile::tempdir().unwrap();
+        build(example, dir.path(), &["--shard", &format!("{i}/3")]);
+        sharded.extend(
+            jobs(dir.path())
+                .iter()
+                .map(|j| j["job"].as_str().unwrap().to_string()),
+        );
+        assert_eq!(
+            read_json(&dir.path().join("manifest.json"))["shard"],
+            format!("{i}/3")
+        );
+    }
+    sharded.sort();
+    let mut all_sorted = all.clone();
+    all_sorted.sort();
+    assert_eq!(sharded, all_sorted);
+}
+
+#[test]
+fn toy_car_has_the_industreal_state_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    build("examples/toy_car/toy_car.asm", dir.path(), &[]);
+    let tables: RuntimeTables =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("runtime.json")).unwrap())
+            .unwrap();
+    assert_eq!(tables.parts.len(), 11);
+    let codes: Vec<String> = tables
+        .classes
+        .iter()
+        .filter(|c| c.kind == ClassKind::Correct)
+        .map(|c| c.present.iter().map(|p| p.to_string()).collect())
+        .collect();
+    // IndustReal class id: code (issue 4).
+    for code in [
+        "10000000000",
+        "10010010000",
+        "10010100000",
+        "10010110000",
+        "11100000000",
+        "11110010000",
+        "11110100000",
+        "11110110000",
+        "11110111100",
+        "11110111110",
+        "11110110001",
+        "11110111101",
+        "11110111111",
+    ] {
+        assert!(
+            codes.iter().any(|c| c == code),
+            "code {code} is not a correct state"
+        );
+    }
+}

@@ -1,0 +1,472 @@
+//! `asmc serve` over real sockets on 127.0.0.1: sessions, bad frames,
+//! overload, tokens. HTTP is spoken by a small raw HTTP/1.1 helper, the
+//! WebSocket by tungstenite's blocking client.
+
+use asmc::runtime::backend::{Backend, BackendKind, DetectorPool};
+use asmc::runtime::serve::{serve_on, ServeConfig, ServerState};
+use asmc::runtime::tables::RuntimeTables;
+use serde_json::Value;
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/runtime")
+}
+
+fn frame(i: usize) -> Vec<u8> {
+    std::fs::read(fixtures().join(format!("frames/{i:03}.png"))).expect("fixture frame")
+}
+
+// Fixture frames by state: 0 S0, 3 E0, 6 S1, 9 S3, 12 S2.
+const S0: usize = 0;
+const E0: usize = 3;
+const S1: usize = 6;
+
+struct Server {
+    addr: SocketAddr,
+    state: Arc<ServerState>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn start(config: ServeConfig, workers: usize) -> Server {
+    let backend = Backend::init(BackendKind::Tract).expect("tract");
+    let tables = Arc::new(RuntimeTables::load(&fixtures().join("runtime.json")).expect("tables"));
+    let pool = DetectorPool::load(
+        backend,
+        &fixtures().join("colour_stateyolo.onnx"),
+        &tables,
+        workers,
+    )
+    .expect("pool");
+    let state = ServerState::new(tables, Arc::new(pool), config, "tract");
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let (addr_tx, addr_rx) = std::sync::mpsc::channel();
+    let st = state.clone();
+    let thread = std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .expect("runtime");
+        rt.block_on(async move {
+            let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+                .await
+                .expect("bind");
+            addr_tx
+                .send(listener.local_addr().expect("addr"))
+                .expect("send addr");
+            serve_on(listener, st, async {
+                let _ = stop_rx.await;
+            })
+            .await
+            .expect("serve");
+        });
+        // Session workers wait forever; don't wait for them on shutdown.
+        rt.shutdown_background();
+    });
+    let addr = addr_rx
+        .recv_timeout(Duration::from_secs(30))
+        .expect("server starts");
+    Server {
+        addr,
+        state,
+        stop: Some(stop_tx),
+        thread: Some(thread),
+    }
+}
+
+struct Reply {
+    status: u16,
+    body: Value,
+}
+
+/// One HTTP/1.1 request on a fresh connection; `declared_len` overrides
+/// Content-Length to send a truncated body.
+fn request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: &[u8],
+    declared_len: Option<usize>,
+) -> Reply {
+    let mut s = TcpStream::connect(addr).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(30)))
+        .expect("timeout");
+    let mut head = format!(
+        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        declared_len.unwrap_or(body.len())
+    );
+    for (k, v) in headers {
+        head.push_str(&format!("{k}: {v}\r\n"));
+    }
+    head.push_str("\r\n");
+    // One write, so that the server has the whole request before it can
+    // answer early (413) and close: unread data would reset the connection.
+    let mut bytes = head.into_bytes();
+    bytes.extend_from_slice(body);
+    let _ = s.write_all(&bytes);
+    if declared_len.is_some() {
+        let _ = s.shutdown(std::net::Shutdown::Write);
+    }
+    let mut raw = Vec::new();
+    let _ = s.read_to_end(&mut raw);
+    parse_response(&raw)
+}
+
+fn parse_response(raw: &[u8]) -> Reply {
+    let text = String::from_utf8_lossy(raw);
+    let (head, body) = text
+        .split_once("\r\n\r\n")
+        .unwrap_or_else(|| panic!("no response: {text:?}"));
+    let status: u16 = head
+        .split_whitespace()
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("bad status line: {head}"));
+    let chunked = head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked");
+    let body = if chunked {
+        dechunk(body)
+    } else {
+        body.to_string()
+    };
+    let body = if body.is_empty() {
+        Value::Null
+    } else {
+        serde_json::from_str(&body).unwrap_or(Value::String(body))
+    };
+    Reply { status, body }
+}
+
+fn dechunk(mut s: &str) -> String {
+    let mut out = String::new();
+    while let Some((size, rest)) = s.split_once("\r\n") {
+        let n = usize::from_str_radix(size.trim(), 16).unwrap_or(0);
+        if n == 0 || rest.len() < n {
+            break;
+        }
+        out.push_str(&rest[..n]);
+        s = rest[n..].trim_start_matches("\r\n");
+    }
+    out
+}
+
+fn post_frame(addr: SocketAddr, session: &str, bytes: &[u8]) -> Reply {
+    request(
+        addr,
+        "POST",
+        "/frame",
+        &[("X-Asmc-Session", session)],
+        bytes,
+        None,
+    )
+}
+
+#[test]
+fn concurrent_clients_own_their_state() {
+    let server = start(ServeConfig::default(), 2);
+    let addr = server.addr;
+    // Client a makes the error, client b progresses, at the same time.
+    let a = std::thread::spawn(move || {
+        for i in [S0, S0, E0, E0] {
+            let r = post_frame(addr, "a", &frame(i));
+            assert_eq!(r.status, 200, "{:?}", r.body);
+        }
+    });
+    let b = std::thread::spawn(move || {
+        let mut last = Value::Null;
+        for i in [S0, S1, S1, S1] {
+            let r = post_frame(addr, "b", &frame(i));
+            assert_eq!(r.status, 200, "{:?}", r.body);
+            last = r.body;
+        }
+        last
+    });
+    a.join().expect("client a");
+    let last_b = b.join().expect("client b");
+    assert_eq!(last_b["session"], "b");
+    assert_eq!(last_b["confirmed"], "S1");
+    assert_eq!(last_b["detections"].as_array().map(Vec::len), Some(4));
+
+    let sa = request(addr, "GET", "/state?session=a", &[], b"", None);
+    assert_eq!(sa.status, 200);
+    assert_eq!(sa.body["confirmed"], "E0");
+    assert_eq!(sa.body["frames"], 4);
+    let sb = request(addr, "GET", "/state", &[("X-Asmc-Session", "b")], b"", None);
+    assert_eq!(sb.body["confirmed"], "S1");
+    let missing = request(addr, "GET", "/state?session=zzz", &[], b"", None);
+    assert_eq!(missing.status, 404);
+
+    let health = request(addr, "GET", "/health", &[], b"", None);
+    assert_eq!(health.status, 200);
+    assert_eq!(health.body["sessions"], 2);
+    assert_eq!(health.body["backend"], "tract");
+    let graph = request(addr, "GET", "/graph", &[], b"", None);
+    assert_eq!(graph.body["classes"].as_array().map(Vec::len), Some(5));
+}
+
+#[test]
+fn an_error_event_reaches_the_client_with_its_repair() {
+    let server = start(ServeConfig::default(), 1);
+    let mut events = Vec::new();
+    for i in [S0, S0, E0, E0, S1, S1] {
+        let r = post_frame(server.addr, "x", &frame(i));
+        assert_eq!(r.status, 200);
+        if let Some(e) = r.body.get("event") {
+            events.push((e.clone(), r.body.clone()));
+        }
+    }
+    assert_eq!(events.len(), 2);
+    assert_eq!(events[0].0, "error");
+    assert_eq!(
+        events[0].1["repair"][0],
+        "take red off base.b and mount it on base.a"
+    );
+    assert_eq!(events[1].0, "repaired");
+}
+
+#[test]
+fn bad_frames_get_4xx_and_the_server_keeps_serving() {
+    let config = ServeConfig {
+        max_frame_bytes: 4096,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+
+    let r = post_frame(addr, "s", b"this is not an image");
+    assert_eq!(r.status, 400);
+    assert!(
+        r.body["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("not a PNG or JPEG"),
+        "{:?}",
+        r.body
+    );
+
+    let good = frame(S0);
+    let r = post_frame(addr, "s", &good[..good.len() / 2]);
+    assert_eq!(r.status, 400);
+    assert!(
+        r.body["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("cannot decode the PNG"),
+        "{:?}",
+        r.body
+    );
+
+    let mut big = good.clone();
+    big.resize(4096 + 200, 0);
+    let r = post_frame(addr, "s", &big);
+    assert_eq!(r.status, 413);
+    assert!(
+        r.body["error"].as_str().unwrap_or("").contains("4096"),
+        "{:?}",
+        r.body
+    );
+
+    // The connection ends before the declared length.
+    let r = request(addr, "POST", "/frame", &[], &good[..20], Some(good.len()));
+    assert!((400..500).contains(&r.status), "{}", r.status);
+
+    let r = post_frame(addr, "bad id!", &good);
+    assert_eq!(r.status, 400);
+
+    let r = post_frame(addr, "s", b"");
+    assert_eq!(r.status, 400);
+
+    let r = post_frame(addr, "s", &good);
+    assert_eq!(r.status, 200, "{:?}", r.body);
+    assert_eq!(r.body["frame"], 0, "bad frames do not count as frames");
+    assert_eq!(request(addr, "GET", "/health", &[], b"", None).status, 200);
+}
+
+#[test]
+fn the_token_guards_everything_but_health() {
+    let config = ServeConfig {
+        token: Some("s3cret".into()),
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    let r = post_frame(addr, "t", &frame(S0));
+    assert_eq!(r.status, 401);
+    assert!(r.body["error"].as_str().unwrap_or("").contains("Bearer"));
+    let r = request(
+        addr,
+        "GET",
+        "/graph",
+        &[("Authorization", "Bearer nope")],
+        b"",
+        None,
+    );
+    assert_eq!(r.status, 401);
+    let r = request(
+        addr,
+        "POST",
+        "/frame",
+        &[("Authorization", "Bearer s3cret")],
+        &frame(S0),
+        None,
+    );
+    assert_eq!(r.status, 200, "{:?}", r.body);
+    assert_eq!(r.body["session"], "default");
+    assert_eq!(request(addr, "GET", "/health", &[], b"", None).status, 200);
+    let r = request(addr, "GET", "/state?access_token=s3cret", &[], b"", None);
+    assert_eq!(r.status, 200);
+}
+
+type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>;
+
+fn connect_ws(addr: SocketAddr, session: &str) -> Ws {
+    let stream = TcpStream::connect(addr).expect("connect");
+    stream
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .expect("timeout");
+    let url = format!("ws://{addr}/ws?session={session}");
+    let (ws, _) =
+        tungstenite::client::client(url, tungstenite::stream::MaybeTlsStream::Plain(stream))
+            .expect("websocket handshake");
+    ws
+}
+
+fn read_json(ws: &mut Ws) -> Value {
+    loop {
+        match ws.read().expect("message") {
+            tungstenite::Message::Text(t) => return serde_json::from_str(&t).expect("json"),
+            tungstenite::Message::Close(_) => panic!("closed"),
+            _ => continue,
+        }
+    }
+}
+
+#[test]
+fn websocket_streams_events_and_overload_drops_the_oldest_frames() {
+    let config = ServeConfig {
+        queue: 2,
+        max_frame_bytes: 4096,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let mut ws = connect_ws(server.addr, "w");
+
+    // Normal streaming: every frame answered in order.
+    for (n, i) in [S0, S0, E0, E0].into_iter().enumerate() {
+        ws.send(tungstenite::Message::Binary(frame(i).into()))
+            .expect("send");
+        let r = read_json(&mut ws);
+        assert_eq!(r["frame"], n as u64, "{r}");
+        if n == 3 {
+            assert_eq!(r["event"], "error");
+        }
+    }
+    ws.send(tungstenite::Message::Text("hello".into()))
+        .expect("send");
+    assert!(read_json(&mut ws)["error"]
+        .as_str()
+        .unwrap_or("")
+        .contains("binary"));
+    let mut big = frame(S0);
+    big.resize(5000, 0);
+    ws.send(tungstenite::Message::Binary(big.into()))
+        .expect("send");
+    assert!(read_json(&mut ws)["error"]
+        .as_str()
+        .unwrap_or("")
+        .contains("exceeds"));
+
+    // Overload: the only model session is busy, so frames pile up.
+    let held = server.state.pool().checkout();
+    let sent = 10;
+    for _ in 0..sent {
+        ws.send(tungstenite::Message::Binary(frame(S1).into()))
+            .expect("send");
+    }
+    let mut drops = 0;
+    // At most `queue` frames wait and one is in the worker: the rest drop.
+    while drops < sent - 3 {
+        let m = read_json(&mut ws);
+        assert!(m.get("dropped").is_some(), "{m}");
+        drops += 1;
+    }
+    let st = request(server.addr, "GET", "/state?session=w", &[], b"", None);
+    assert!(
+        st.body["queued"].as_u64().unwrap_or(99) <= 2,
+        "{:?}",
+        st.body
+    );
+    drop(held);
+    let mut answered = 0;
+    while drops + answered < sent {
+        let m = read_json(&mut ws);
+        if m.get("dropped").is_some() {
+            drops += 1;
+        } else {
+            assert_eq!(m["session"], "w", "{m}");
+            answered += 1;
+        }
+    }
+    assert!(
+        (2..=3).contains(&answered),
+        "answered {answered}, dropped {drops}"
+    );
+    let st = request(server.addr, "GET", "/state?session=w", &[], b"", None);
+    assert_eq!(st.body["dropped"], drops as u64);
+    assert_eq!(st.body["confirmed"], "S1");
+    // Still serving after the overload.
+    ws.send(tungstenite::Message::Binary(frame(S1).into()))
+        .expect("send");
+    assert_eq!(read_json(&mut ws)["confirmed"], "S1");
+}
+
+#[test]
+fn http_overload_answers_429() {
+    let config = ServeConfig {
+        queue: 1,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    let held = server.state.pool().checkout();
+    let clients: Vec<_> = (0..5)
+        .map(|_| std::thread::spawn(move || post_frame(addr, "h", &frame(S0)).status))
+        .collect();
+    // Wait until the session exists and the queue is full, then release.
+    let mut dropped = 0;
+    for _ in 0..300 {
+        let st = request(addr, "GET", "/state?session=h", &[], b"", None);
+        dropped = st.body["dropped"].as_u64().unwrap_or(0);
+        if dropped >= 3 {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(held);
+    let statuses: Vec<u16> = clients
+        .into_iter()
+        .map(|c| c.join().expect("client"))
+        .collect();
+    let ok = statuses.iter().filter(|&&s| s == 200).count();
+    let too_many = statuses.iter().filter(|&&s| s == 429).count();
+    assert_eq!(ok + too_many, 5, "{statuses:?}");
+    assert!(too_many >= 3, "{statuses:?} dropped={dropped}");
+}
