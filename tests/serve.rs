@@ -470,3 +470,29 @@ fn http_overload_answers_429() {
     assert_eq!(ok + too_many, 5, "{statuses:?}");
     assert!(too_many >= 3, "{statuses:?} dropped={dropped}");
 }
+
+#[test]
+fn idle_sessions_make_room_and_busy_ones_do_not() {
+    let config = ServeConfig {
+        max_sessions: 1,
+        session_idle: Duration::ZERO,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    assert_eq!(post_frame(addr, "one", &frame(S0)).status, 200);
+    // "one" is idle: "two" takes its place.
+    assert_eq!(post_frame(addr, "two", &frame(S0)).status, 200);
+    assert_eq!(
+        request(addr, "GET", "/state?session=one", &[], b"", None).status,
+        404
+    );
+    // An open WebSocket keeps "two" alive, so "three" is refused.
+    let _ws = connect_ws(addr, "two");
+    let r = post_frame(addr, "three", &frame(S0));
+    assert_eq!(r.status, 503);
+    assert!(r.body["error"]
+        .as_str()
+        .unwrap_or("")
+        .contains("too many sessions"));
+}

@@ -1,9 +1,21 @@
 #!/usr/bin/env bash
-# The whole test suite. Installs what the tests need that cargo does not
-# (nothing downloads at build or run time: only here, from the registries).
+# The whole test suite. Installs what the tests need that cargo does not;
+# nothing downloads at build or run time, only here, from the registries.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# ONNX Runtime 1.31 for the runtime tests on the second backend.
+python3 -m venv .venv-test
+.venv-test/bin/python -m pip install --disable-pip-version-check --quiet onnxruntime==1.31.1
+ORT_DYLIB_PATH="$(.venv-test/bin/python -c 'import onnxruntime, os; print(os.path.join(os.path.dirname(onnxruntime.__file__), "capi", "libonnxruntime.so.1.31.1"))')"
+export ORT_DYLIB_PATH ASMC_REQUIRE_ONNXRUNTIME=1
+
 cargo test --all-targets
+
 # The rule-pack snapshot tests, as users run them.
 cargo run --quiet -- test rules/tests
+
+# The Blender renderer: its own tests, then a small real dataset of the drawer.
+bash tools/render/setup.sh .venv-render
+.venv-render/bin/python -m unittest discover -s tools/render/tests
+bash tools/ci_render_drawer.sh target/debug/asmc .venv-render

@@ -4,6 +4,7 @@
 mod build;
 mod check;
 mod compile;
+mod eval;
 mod explain;
 mod files;
 mod format;
@@ -48,6 +49,8 @@ enum Command {
     Graph(build::GraphArgs),
     /// Run rule-pack snapshot tests
     Test(test::TestArgs),
+    /// mAP50 and mAP50-95 of YOLO predictions (COCO or YOLO convention)
+    Eval(eval::EvalArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -66,6 +69,7 @@ pub fn main() -> ExitCode {
         Command::Build(args) => build::build(args),
         Command::Graph(args) => build::graph(args),
         Command::Test(args) => test::run(args),
+        Command::Eval(args) => eval::run(args),
     };
     ExitCode::from(code)
 }

@@ -112,6 +112,10 @@ pub struct ServeArgs {
     /// Most client sessions kept at once.
     #[arg(long, default_value_t = 64, value_parser = parse_positive)]
     pub max_sessions: usize,
+    /// Seconds a session must be idle before a new client may take its
+    /// place when all sessions are in use.
+    #[arg(long, default_value_t = 300)]
+    pub session_idle_secs: u64,
 }
 
 #[cfg(test)]

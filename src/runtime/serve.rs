@@ -36,9 +36,9 @@ use axum::{Json, Router};
 use serde::Serialize;
 use std::collections::{BTreeMap, VecDeque};
 use std::future::Future;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 use tokio::sync::{mpsc, oneshot, Notify};
 
 /// The header naming the client's session.
@@ -55,6 +55,9 @@ pub struct ServeConfig {
     pub queue: usize,
     /// Most sessions kept at once.
     pub max_sessions: usize,
+    /// When all sessions are taken, one idle for this long (no frames
+    /// waiting or in the model, no open WebSocket) makes room for a new one.
+    pub session_idle: Duration,
     /// Bearer token required on everything but `/health`.
     pub token: Option<String>,
     /// Detection thresholds.
@@ -71,6 +74,7 @@ impl Default for ServeConfig {
             max_frame_bytes: 8 * 1024 * 1024,
             queue: 2,
             max_sessions: 64,
+            session_idle: Duration::from_secs(300),
             token: None,
             post: PostprocessConfig::default(),
             window: None,
@@ -151,6 +155,35 @@ struct ClientSession {
     wake: Notify,
     dropped: AtomicU64,
     processed: AtomicU64,
+    last_active: Mutex<Instant>,
+    busy: AtomicBool,
+    sockets: AtomicUsize,
+    closed: AtomicBool,
+}
+
+impl ClientSession {
+    fn touch(&self) {
+        *self.last_active.lock().unwrap_or_else(|p| p.into_inner()) = Instant::now();
+    }
+
+    /// Idle for at least `after`, or `None` while it has work or a socket.
+    fn idle_for(&self, after: Duration) -> Option<Duration> {
+        let waiting = !self
+            .queue
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .is_empty();
+        if waiting || self.busy.load(Ordering::Acquire) || self.sockets.load(Ordering::Acquire) > 0
+        {
+            return None;
+        }
+        let idle = self
+            .last_active
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .elapsed();
+        (idle >= after).then_some(idle)
+    }
 }
 
 /// Shared state of the server.
@@ -199,6 +232,18 @@ impl ServerState {
             return Ok(s.clone());
         }
         if sessions.len() >= self.config.max_sessions {
+            let idlest = sessions
+                .iter()
+                .filter_map(|(k, s)| s.idle_for(self.config.session_idle).map(|d| (d, k.clone())))
+                .max();
+            if let Some((_, old)) = idlest {
+                if let Some(s) = sessions.remove(&old) {
+                    s.closed.store(true, Ordering::Release);
+                    s.wake.notify_one();
+                }
+            }
+        }
+        if sessions.len() >= self.config.max_sessions {
             return Err(ApiError::new(
                 StatusCode::SERVICE_UNAVAILABLE,
                 format!(
@@ -227,6 +272,10 @@ impl ServerState {
             wake: Notify::new(),
             dropped: AtomicU64::new(0),
             processed: AtomicU64::new(0),
+            last_active: Mutex::new(Instant::now()),
+            busy: AtomicBool::new(false),
+            sockets: AtomicUsize::new(0),
+            closed: AtomicBool::new(false),
         });
         sessions.insert(id.to_string(), session.clone());
         tokio::spawn(session_worker(self.clone(), session.clone()));
@@ -246,6 +295,7 @@ impl ServerState {
             q.push_back(job);
             dropped
         };
+        session.touch();
         session.wake.notify_one();
         if let Some((old, waiting)) = dropped {
             let total = session.dropped.fetch_add(1, Ordering::Relaxed) + 1;
@@ -299,10 +349,14 @@ async fn deliver(reply: ReplyTo, outcome: Outcome, dropped_total: u64) {
 
 /// Processes a session's frames in arrival order, one at a time.
 async fn session_worker(state: Arc<ServerState>, session: Arc<ClientSession>) {
-    loop {
+    while !session.closed.load(Ordering::Acquire) {
         let job = {
             let mut q = session.queue.lock().unwrap_or_else(|p| p.into_inner());
-            q.pop_front()
+            let job = q.pop_front();
+            // Set under the queue lock so eviction never sees an empty
+            // queue and an idle worker while a frame changes hands.
+            session.busy.store(job.is_some(), Ordering::Release);
+            job
         };
         let Some(job) = job else {
             session.wake.notified().await;
@@ -316,6 +370,8 @@ async fn session_worker(state: Arc<ServerState>, session: Arc<ClientSession>) {
             .await
             .unwrap_or_else(|e| Outcome::Failed(format!("frame processing panicked: {e}")));
         let total = session.dropped.load(Ordering::Relaxed);
+        session.touch();
+        session.busy.store(false, Ordering::Release);
         deliver(job.reply, outcome, total).await;
     }
 }
@@ -533,16 +589,39 @@ async fn ws_handler(
 ) -> Result<Response, ApiError> {
     authorize(&state, &headers, &params)?;
     let id = session_id(&headers, &params)?;
-    let session = state.session(&id)?;
+    let guard = SocketGuard::new(state.session(&id)?);
     // Messages up to twice the limit are read so that an oversized frame
     // gets an explanation instead of a dropped connection.
     let limit = state.config.max_frame_bytes;
     Ok(ws
         .max_message_size(limit.saturating_mul(2))
-        .on_upgrade(move |socket| ws_session(state, session, socket)))
+        .on_upgrade(move |socket| ws_session(state, guard, socket)))
 }
 
-async fn ws_session(state: Arc<ServerState>, session: Arc<ClientSession>, mut socket: WebSocket) {
+/// Counts an open WebSocket on its session from the request on, so that
+/// the session is never evicted between handshake and first frame; the
+/// count drops with the guard, also when the upgrade never happens.
+struct SocketGuard(Arc<ClientSession>);
+
+impl SocketGuard {
+    fn new(session: Arc<ClientSession>) -> Self {
+        session.sockets.fetch_add(1, Ordering::AcqRel);
+        SocketGuard(session)
+    }
+}
+
+impl Drop for SocketGuard {
+    fn drop(&mut self) {
+        self.0.touch();
+        self.0.sockets.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+async fn ws_session(state: Arc<ServerState>, guard: SocketGuard, socket: WebSocket) {
+    ws_loop(&state, &guard.0, socket).await;
+}
+
+async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSocket) {
     // Bounded: a client that stops reading stalls its own worker, its queue
     // fills, and its frames are dropped — memory stays bounded.
     let (tx, mut rx) = mpsc::channel::<String>(16);
@@ -555,7 +634,7 @@ async fn ws_session(state: Arc<ServerState>, session: Arc<ClientSession>, mut so
                     Message::Binary(bytes) => match precheck(&bytes, limit) {
                         Ok(()) => {
                             let job = Job { bytes, received: Instant::now(), reply: ReplyTo::Ws(tx.clone()) };
-                            state.enqueue(&session, job);
+                            state.enqueue(session, job);
                         }
                         Err(e) => {
                             let text = serde_json::json!({ "error": e.reason }).to_string();
@@ -722,6 +801,7 @@ fn serve_main(args: &ServeArgs) -> Result<(), (u8, String)> {
         max_frame_bytes: args.max_frame_bytes,
         queue: args.queue,
         max_sessions: args.max_sessions,
+        session_idle: Duration::from_secs(args.session_idle_secs),
         token,
         post: PostprocessConfig {
             conf_threshold: d.conf,
@@ -831,6 +911,7 @@ mod tests {
             queue: 2,
             workers: 1,
             max_sessions: 4,
+            session_idle_secs: 300,
         };
         let err = serve_main(&args).unwrap_err();
         assert_eq!(err.0, 2);
