@@ -16,7 +16,10 @@ use std::path::Path;
 pub fn generated_assembly() -> String {
     let mut s = String::from("use std\nassembly rail {\n  connector peg fits hole\n  part rail {\n    shape box(2010, 20, 10)\n");
     for i in 0..201 {
-        s.push_str(&format!("    mount h{i}: hole at ({}, 0, 5) facing +z\n", -1000 + i * 10));
+        s.push_str(&format!(
+            "    mount h{i}: hole at ({}, 0, 5) facing +z\n",
+            -1000 + i * 10
+        ));
     }
     s.push_str("  }\n");
     for (kind, length) in [("a", 20), ("b", 24), ("c", 40)] {
@@ -28,7 +31,10 @@ pub fn generated_assembly() -> String {
     s.push_str("  start rail\n");
     for i in 0..199 {
         let kind = ["a", "b", "c"][i % 3];
-        s.push_str(&format!("  step s{i} {{ mount peg_{kind}[{}].end on rail.h{i} }}\n", i / 3));
+        s.push_str(&format!(
+            "  step s{i} {{ mount peg_{kind}[{}].end on rail.h{i} }}\n",
+            i / 3
+        ));
     }
     s.push_str("  errors {\n    use std.wrong_location with radius = 12mm\n    use std.wrong_orientation, std.omission, std.similar_part\n  }\n}\n");
     s
@@ -51,7 +57,9 @@ fn benches(c: &mut Criterion) {
     for example in ["examples/drawer/drawer.asm", "examples/toy_car/toy_car.asm"] {
         let text = std::fs::read_to_string(example).expect("example");
         let model = model_of(example, text.clone());
-        group.bench_function(format!("check {example}"), |b| b.iter(|| model_of(example, text.clone())));
+        group.bench_function(format!("check {example}"), |b| {
+            b.iter(|| model_of(example, text.clone()))
+        });
         group.bench_function(format!("build {example}"), |b| {
             b.iter(|| build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds"))
         });

@@ -19,3 +19,11 @@ cargo run --quiet -- test rules/tests
 bash tools/render/setup.sh .venv-render
 .venv-render/bin/python -m unittest discover -s tools/render/tests
 bash tools/ci_render_drawer.sh target/debug/asmc .venv-render
+
+# The preview report opens in a real browser (Debian's headless Chromium).
+if ! command -v chromium >/dev/null 2>&1; then
+  sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  $sudo apt-get update -qq && $sudo apt-get install -y -qq chromium >/dev/null
+fi
+target/debug/asmc preview examples/drawer/drawer.asm -o target/preview-drawer
+bash tools/check_report_in_chromium.sh target/preview-drawer target/preview-drawer/screenshot.png

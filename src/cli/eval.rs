@@ -61,7 +61,12 @@ pub fn run(args: EvalArgs) -> u8 {
         ConventionArg::Coco => Convention::Coco,
         ConventionArg::Yolo => Convention::Yolo,
     };
-    match evaluate(&args.labels, &args.predictions, convention, names.as_deref()) {
+    match evaluate(
+        &args.labels,
+        &args.predictions,
+        convention,
+        names.as_deref(),
+    ) {
         Ok(report) => {
             match args.format {
                 EvalFormat::Human => print!("{}", report.to_table()),

@@ -8,6 +8,7 @@ mod eval;
 mod explain;
 mod files;
 mod format;
+mod preview;
 mod test;
 
 use clap::{Parser, Subcommand};
@@ -47,10 +48,16 @@ enum Command {
     Build(build::BuildArgs),
     /// Print the extended graph (DOT, Mermaid or JSON)
     Graph(build::GraphArgs),
+    /// Thumbnails of every state and an HTML report of the graph
+    Preview(preview::PreviewArgs),
     /// Run rule-pack snapshot tests
     Test(test::TestArgs),
     /// mAP50 and mAP50-95 of YOLO predictions (COCO or YOLO convention)
     Eval(eval::EvalArgs),
+    /// Run the detector and tracker over frames; JSON-lines events
+    Run(asmc::runtime::cli_args::RunArgs),
+    /// Serve the detector and tracker to an AR client (HTTP + WebSocket)
+    Serve(asmc::runtime::cli_args::ServeArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -68,8 +75,11 @@ pub fn main() -> ExitCode {
         Command::Explain(args) => explain::run(args),
         Command::Build(args) => build::build(args),
         Command::Graph(args) => build::graph(args),
+        Command::Preview(args) => preview::run(args),
         Command::Test(args) => test::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Run(args) => asmc::runtime::run::run_command(&args),
+        Command::Serve(args) => asmc::runtime::serve::serve_command(&args),
     };
     ExitCode::from(code)
 }

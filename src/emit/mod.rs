@@ -9,6 +9,7 @@ pub mod jobs;
 pub mod manifest;
 pub mod meshes;
 mod numbers;
+pub mod preview;
 pub mod runtime_json;
 
 pub use numbers::{pose_matrix, round};

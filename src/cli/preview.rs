@@ -1,0 +1,52 @@
+//! `asmc preview`.
+
+use super::{compile, EXIT_OK, EXIT_USAGE};
+use asmc::emit::preview;
+use asmc::graph::BuildOptions;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct PreviewArgs {
+    /// The assembly (.asm)
+    file: PathBuf,
+    /// Output directory for index.html and thumbs/
+    #[arg(short, long, value_name = "DIR", default_value = "preview")]
+    out: PathBuf,
+    /// Refuse assemblies with more states than this
+    #[arg(long, default_value_t = 10_000)]
+    max_states: usize,
+}
+
+pub fn run(args: PreviewArgs) -> u8 {
+    let model = match compile::model(&args.file) {
+        Ok(m) => m,
+        Err(code) => return code,
+    };
+    let g = match compile::graph(
+        &model,
+        &BuildOptions {
+            max_states: args.max_states,
+        },
+    ) {
+        Ok(g) => g,
+        Err(code) => return code,
+    };
+    let written = preview::scene(&model, &g)
+        .and_then(|(graph, images)| asmc::render::write_preview(&args.out, &graph, &images));
+    match written {
+        Ok(index) => {
+            eprintln!(
+                "preview of {}: {} states -> {}",
+                model.name,
+                g.graph.node_count(),
+                index.display()
+            );
+            EXIT_OK
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            EXIT_USAGE
+        }
+    }
+}

@@ -1,0 +1,124 @@
+//! The preview (`asmc preview`): a thumbnail of every state drawn by the
+//! built-in renderer — the newest part blue, an error's wrong part red with
+//! a green ghost where it belongs — and the graph for the HTML report.
+
+use crate::graph::{EdgeKind, ExtendedGraph, StateKind};
+use crate::model::Model;
+use crate::render::{
+    self, palette, DrawItem, PreviewEdge, PreviewGraph, PreviewState, RenderError, View,
+};
+use image::RgbImage;
+use petgraph::visit::EdgeRef;
+
+pub const THUMBNAIL_SIZE: u32 = 256;
+
+/// The report's graph and one thumbnail per state, in state order.
+pub fn scene(
+    model: &Model,
+    g: &ExtendedGraph,
+) -> Result<(PreviewGraph, Vec<RgbImage>), RenderError> {
+    // One view for every state, framing even misplaced parts, so the
+    // thumbnails compare at a glance.
+    let bounds = g
+        .states()
+        .filter_map(|s| {
+            crate::geometry::world_bounds(
+                s.config
+                    .placed()
+                    .map(|(i, p)| (&*g.meshes[model.instances[i].part], p)),
+            )
+        })
+        .reduce(|a, b| a.merged(&b))
+        .unwrap_or_else(|| crate::geometry::Aabb::from_point(nalgebra::Point3::origin()));
+    let view = View::three_quarter(&bounds, THUMBNAIL_SIZE, THUMBNAIL_SIZE)?;
+    let mut images = Vec::new();
+    let mut states = Vec::new();
+    for s in g.states() {
+        let newest = g.newest(s.index);
+        let colour = if s.kind == StateKind::Error {
+            palette::WRONG
+        } else {
+            palette::NEWEST
+        };
+        let mut items: Vec<DrawItem> = s
+            .config
+            .placed()
+            .map(|(i, pose)| {
+                let c = if newest.contains(&i) {
+                    colour
+                } else {
+                    palette::PART
+                };
+                DrawItem::solid(&g.meshes[model.instances[i].part], *pose, c, i as u32 + 1)
+            })
+            .collect();
+        if let Some(cause) = s.causes.first() {
+            // Where the parts should be: placed in the intended state but
+            // missing or elsewhere here.
+            let intended = &g.state(cause.to).config;
+            for (i, pose) in intended.placed() {
+                if s.config.poses[i].as_ref() != Some(pose) {
+                    items.push(DrawItem::ghost(
+                        &g.meshes[model.instances[i].part],
+                        *pose,
+                        palette::EXPECTED,
+                    ));
+                }
+            }
+        }
+        images.push(render::render_thumbnail(
+            &items,
+            &view,
+            palette::BACKGROUND,
+        )?);
+        let mut repair: Vec<String> = Vec::new();
+        for c in &s.causes {
+            if !repair.contains(&c.cause.repair) {
+                repair.push(c.cause.repair.clone());
+            }
+        }
+        let message = (!s.causes.is_empty()).then(|| {
+            s.causes
+                .iter()
+                .map(|c| c.cause.message.as_str())
+                .collect::<Vec<_>>()
+                .join("; ")
+        });
+        states.push(PreviewState {
+            id: s.id.clone(),
+            name: s.name.clone(),
+            kind: match s.kind {
+                StateKind::Correct => render::StateKind::Correct,
+                StateKind::Error => render::StateKind::Error,
+            },
+            message,
+            repair,
+            thumbnail: format!("thumbs/{}.png", s.id),
+        });
+    }
+    let edges = g
+        .graph
+        .edge_references()
+        .map(|e| {
+            let (kind, label) = match e.weight() {
+                EdgeKind::Step { step } => (render::EdgeKind::Step, step.clone()),
+                EdgeKind::Error { rule, .. } => (render::EdgeKind::Error, rule.clone()),
+                EdgeKind::Repair { instruction } => (render::EdgeKind::Repair, instruction.clone()),
+            };
+            PreviewEdge {
+                from: g.graph[e.source()].id.clone(),
+                to: g.graph[e.target()].id.clone(),
+                kind,
+                label,
+            }
+        })
+        .collect();
+    Ok((
+        PreviewGraph {
+            assembly: g.assembly.clone(),
+            states,
+            edges,
+        },
+        images,
+    ))
+}
