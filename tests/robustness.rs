@@ -764,6 +764,101 @@ fn a_bare_number_where_a_percentage_belongs_is_a_diagnostic() {
     }
 }
 
+/// Checks `main` after writing `files` (name, bytes) into a fresh folder.
+fn check_files(main: &str, files: &[(&str, Vec<u8>)]) -> Outcome {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    for (name, bytes) in files {
+        std::fs::write(dir.path().join(name), bytes).expect("write input");
+    }
+    std::fs::create_dir(dir.path().join("folder.stl")).expect("create folder");
+    let path = dir.path().join(main);
+    let bytes = std::fs::read(&path).expect("read the main file");
+    let mut out = check_within(&path, bytes);
+    out.json = out.json.replace(&dir.path().display().to_string(), "<tmp>");
+    out
+}
+
+fn with_mesh(mesh: &str) -> Vec<u8> {
+    format!(
+        "assembly a {{\n  part base {{\n    mesh \"{mesh}\"\n    mount h: hole at (0, 0, 5) facing +z\n  }}\n  start base\n}}\n"
+    )
+    .into_bytes()
+}
+
+#[test]
+fn broken_meshes_are_diagnosed() {
+    let mut huge_stl = vec![0u8; 80];
+    huge_stl.extend_from_slice(&u32::MAX.to_le_bytes());
+    let ply = |vertices: &str, body: &str| {
+        format!(
+            "ply\nformat ascii 1.0\nelement vertex {vertices}\nproperty float x\nproperty float y\nproperty float z\n\
+             element face 1\nproperty list uchar int vertex_indices\nend_header\n{body}"
+        )
+        .into_bytes()
+    };
+    let meshes: Vec<(&str, Vec<u8>)> = vec![
+        ("empty.stl", Vec::new()),
+        // A binary STL that claims four billion triangles and holds none.
+        ("huge.stl", huge_stl),
+        ("nan.stl", b"solid x\n facet normal 0 0 1\n  outer loop\n   vertex nan 0 0\n   vertex 0 1 0\n   vertex 0 0 1\n  endloop\n endfacet\nendsolid x\n".to_vec()),
+        ("garbage.stl", garbage(3000, 5)),
+        ("index.obj", b"v 0 0 0\nv 1 0 0\nf 1 2 99999999\n".to_vec()),
+        ("negative.obj", b"v 0 0 0\nf -5 -6 -7\n".to_vec()),
+        ("garbage.obj", garbage(3000, 6)),
+        ("index.ply", ply("3", "0 0 0\n1 0 0\n0 1 0\n3 0 1 77\n")),
+        ("huge.ply", ply("4000000000", "0 0 0\n")),
+        ("garbage.ply", garbage(3000, 7)),
+        ("folder.stl", Vec::new()),
+    ];
+    for (mesh, bytes) in &meshes {
+        let mut files = vec![("main.asm", with_mesh(mesh))];
+        if *mesh != "folder.stl" {
+            files.push((mesh, bytes.clone()));
+        }
+        let out = check_files("main.asm", &files);
+        assert!(
+            out.error_codes.iter().any(|c| c.starts_with("asm::mesh-")),
+            "{mesh}: expected a mesh error, got {:?}",
+            out.codes()
+        );
+    }
+    let out = check_files("main.asm", &[("main.asm", with_mesh("nowhere/none.stl"))]);
+    assert_error(&out, "asm::mesh-missing");
+}
+
+#[test]
+fn broken_imports_are_diagnosed() {
+    let assembly = |pack: &str| {
+        format!("use \"{pack}\"\nassembly a {{\n  part p {{ shape sphere(r: 1) }}\n  start p\n}}\n")
+            .into_bytes()
+    };
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("binary.rules", garbage(2000, 11)),
+        (
+            "latin1.rules",
+            b"rule caf\xe9 { category execution omit }\n".to_vec(),
+        ),
+        (
+            "truncated.rules",
+            b"rule r {\n  category execution\n  for s in sites where".to_vec(),
+        ),
+        ("assembly.rules", b"assembly x {}\n".to_vec()),
+        (
+            "self.rules",
+            b"use \"self.rules\"\nrule r { category execution omit }\n".to_vec(),
+        ),
+    ];
+    for (pack, bytes) in &cases {
+        let files = [("main.asm", assembly(pack)), (pack, bytes.clone())];
+        let out = check_files("main.asm", &files);
+        assert!(!out.error_codes.is_empty(), "use \"{pack}\": no error");
+    }
+    let out = check_files("main.asm", &[("main.asm", assembly("missing.rules"))]);
+    assert_error(&out, "asm::use-missing");
+    let out = check_files("main.asm", &[("main.asm", assembly("folder.stl"))]);
+    assert!(!out.error_codes.is_empty(), "use of a folder: no error");
+}
+
 /// Every clean file of the corpus stays clean with CRLF line ends, with a
 /// byte-order mark, and with both.
 #[test]

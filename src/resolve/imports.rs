@@ -21,6 +21,9 @@ pub struct Pack {
     pub used_at: Span,
 }
 
+/// Source files larger than this are refused rather than read.
+const MAX_SOURCE_BYTES: u64 = 64 << 20;
+
 /// Reads a file into `sources`. Text that is not UTF-8 is kept (lossily)
 /// so the diagnostic can point at the first bad byte.
 pub fn read_source(
@@ -29,7 +32,27 @@ pub fn read_source(
     name: String,
     diags: &mut Diagnostics,
 ) -> std::io::Result<FileId> {
-    let bytes = std::fs::read(path)?;
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    if meta.len() > MAX_SOURCE_BYTES {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "larger than {} MiB; no source file is this big",
+                MAX_SOURCE_BYTES >> 20
+            ),
+        ));
+    }
+    let mut bytes = Vec::new();
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(std::fs::File::open(path)?, MAX_SOURCE_BYTES + 1),
+        &mut bytes,
+    )?;
     Ok(add_source(sources, path, name, bytes, diags))
 }
 
@@ -49,7 +72,7 @@ fn add_source(
             diags.push(
                 Diagnostic::error(
                     codes::NOT_UTF8,
-                    Span::new(id, bad, bad + 1),
+                    Span::new(id, bad, bad + '\u{FFFD}'.len_utf8()),
                     "this file is not UTF-8 text",
                 )
                 .label("invalid byte here")

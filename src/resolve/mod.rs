@@ -38,8 +38,9 @@ pub fn load(
     sources: &mut Sources,
     diags: &mut Diagnostics,
 ) -> std::io::Result<Option<Checked>> {
+    let errors_before = diags.count(crate::diagnostics::Severity::Error);
     let id = imports::read_source(sources, path, path.display().to_string(), diags)?;
-    if diags.has_errors() {
+    if diags.count(crate::diagnostics::Severity::Error) > errors_before {
         return Ok(None);
     }
     Ok(resolve_file(id, path, sources, diags))

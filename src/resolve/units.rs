@@ -40,7 +40,14 @@ pub fn angle(q: &Quantity) -> Result<f64, Diagnostic> {
 pub fn fraction(q: &Quantity) -> Result<f64, Diagnostic> {
     match q.unit.as_ref().map(|u| u.node) {
         Some(Unit::Percent) => Ok(q.value / 100.0),
-        _ => Err(wrong_unit(q, "a percentage", "%")),
+        Some(_) => Err(wrong_unit(q, "a percentage", "%")),
+        None => Err(Diagnostic::error(
+            codes::WRONG_UNIT,
+            q.span,
+            "expected a percentage, found a bare number",
+        )
+        .label("no unit")
+        .help(format!("write `{}%`", q.value))),
     }
 }
 

@@ -94,7 +94,6 @@ pub fn detect_layout(shape: &[usize], nc: usize) -> Result<(OutputLayout, usize)
 #[derive(Debug, Default)]
 pub struct DecodeScratch {
     best_score: Vec<f32>,
-    best_class: Vec<u32>,
     candidates: Vec<(usize, Detection)>,
     suppressed: Vec<bool>,
 }
@@ -121,47 +120,41 @@ pub fn decode(
         OutputLayout::AnchorsFirst => data[a * c + ch],
     };
 
-    // Best class per anchor; the channel-major sweep keeps the common
-    // layout's reads sequential.
+    // Best score per anchor first; the class is looked up only for the few
+    // anchors that pass the threshold. The channel-major max sweep reads the
+    // common layout sequentially and vectorises.
     scratch.best_score.clear();
     scratch.best_score.resize(anchors, f32::NEG_INFINITY);
-    scratch.best_class.clear();
-    scratch.best_class.resize(anchors, 0);
     match layout {
         OutputLayout::ChannelsFirst => {
             for k in 0..nc {
                 let row = &data[(4 + k) * anchors..(5 + k) * anchors];
-                for (a, &s) in row.iter().enumerate() {
-                    if s > scratch.best_score[a] {
-                        scratch.best_score[a] = s;
-                        scratch.best_class[a] = k as u32;
-                    }
+                for (best, &s) in scratch.best_score.iter_mut().zip(row) {
+                    // NaN never wins: `max` ignores it.
+                    *best = best.max(s);
                 }
             }
         }
         OutputLayout::AnchorsFirst => {
-            for a in 0..anchors {
-                let row = &data[a * c + 4..(a + 1) * c];
-                for (k, &s) in row.iter().enumerate() {
-                    if s > scratch.best_score[a] {
-                        scratch.best_score[a] = s;
-                        scratch.best_class[a] = k as u32;
-                    }
-                }
+            for (a, best) in scratch.best_score.iter_mut().enumerate() {
+                *best = data[a * c + 4..(a + 1) * c]
+                    .iter()
+                    .fold(f32::NEG_INFINITY, |m, &s| m.max(s));
             }
         }
     }
 
     scratch.candidates.clear();
-    for a in 0..anchors {
-        let s = scratch.best_score[a];
-        // NaN scores fail the comparison and are dropped with the weak ones.
+    for (a, &s) in scratch.best_score.iter().enumerate() {
         if s > cfg.conf_threshold {
+            // The first class holding the maximum, as a strict `>` scan
+            // in class order would pick.
+            let class = (0..nc).find(|&k| at(4 + k, a) == s).unwrap_or(0);
             let bbox = BoxXyxy::from_cxcywh(at(0, a), at(1, a), at(2, a), at(3, a));
             scratch.candidates.push((
                 a,
                 Detection {
-                    class: scratch.best_class[a] as usize,
+                    class,
                     conf: s,
                     bbox,
                 },
@@ -296,6 +289,82 @@ mod tests {
         )
         .unwrap_err();
         assert!(matches!(err, DecodeError::Length { .. }));
+    }
+
+    /// The obvious per-anchor argmax and O(n²) NMS, to check the fast path.
+    fn naive(data: &[f32], a: usize, nc: usize, cfg: &PostprocessConfig) -> Vec<Detection> {
+        let mut cands: Vec<(usize, Detection)> = (0..a)
+            .filter_map(|i| {
+                let mut best = (0, f32::NEG_INFINITY);
+                for k in 0..nc {
+                    let s = data[(4 + k) * a + i];
+                    if s > best.1 {
+                        best = (k, s);
+                    }
+                }
+                let b = |ch: usize| data[ch * a + i];
+                (best.1 > cfg.conf_threshold).then(|| {
+                    let bbox = BoxXyxy::from_cxcywh(b(0), b(1), b(2), b(3));
+                    (
+                        i,
+                        Detection {
+                            class: best.0,
+                            conf: best.1,
+                            bbox,
+                        },
+                    )
+                })
+            })
+            .collect();
+        cands.sort_by(|(ia, x), (ib, y)| y.conf.total_cmp(&x.conf).then(ia.cmp(ib)));
+        let mut kept: Vec<Detection> = Vec::new();
+        for (_, d) in cands {
+            if kept
+                .iter()
+                .all(|k| k.class != d.class || k.bbox.iou(&d.bbox) <= cfg.iou_threshold)
+            {
+                kept.push(d);
+            }
+        }
+        kept.truncate(cfg.max_detections);
+        kept
+    }
+
+    #[test]
+    fn matches_the_naive_decoder_on_random_outputs() {
+        let mut seed = 7u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 40) as f32) / (1u64 << 24) as f32
+        };
+        let (a, nc) = (300, 6);
+        for round in 0..20 {
+            let mut data = vec![0.0; (4 + nc) * a];
+            for i in 0..a {
+                data[i] = rnd() * 100.0;
+                data[a + i] = rnd() * 100.0;
+                data[2 * a + i] = 5.0 + rnd() * 30.0;
+                data[3 * a + i] = 5.0 + rnd() * 30.0;
+                for k in 0..nc {
+                    // Quantised scores make exact ties between classes common.
+                    data[(4 + k) * a + i] = (rnd() * 8.0).floor() / 8.0;
+                }
+            }
+            let cfg = PostprocessConfig {
+                conf_threshold: 0.3,
+                iou_threshold: 0.2 + round as f32 * 0.03,
+                max_detections: 50,
+            };
+            let want = naive(&data, a, nc, &cfg);
+            let mut s = DecodeScratch::default();
+            let got = decode(&data, &[1, 4 + nc, a], nc, &cfg, &mut s).expect("decodes");
+            assert_eq!(got, want, "round {round}");
+            let t = transpose(&data, 4 + nc, a);
+            let got = decode(&t, &[1, a, 4 + nc], nc, &cfg, &mut s).expect("decodes");
+            assert_eq!(got, want, "round {round}, anchors first");
+        }
     }
 
     #[test]

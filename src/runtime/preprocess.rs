@@ -141,9 +141,14 @@ impl Letterbox {
     }
 }
 
+/// Fixed-point precision of the interpolation weights: 11 bits, as
+/// OpenCV's `INTER_LINEAR` on 8-bit images uses.
+const WEIGHT_BITS: u32 = 11;
+const WEIGHT_ONE: u32 = 1 << WEIGHT_BITS;
+
 /// Source sample positions for one output axis: for each output pixel the
-/// two source indices and the weight of the second.
-fn axis_taps(src_len: u32, dst_len: u32) -> Vec<(usize, usize, f32)> {
+/// two source indices and the fixed-point weight of the second.
+fn axis_taps(src_len: u32, dst_len: u32) -> Vec<(usize, usize, u32)> {
     let ratio = src_len as f64 / dst_len as f64;
     let last = src_len.saturating_sub(1) as usize;
     (0..dst_len)
@@ -151,7 +156,8 @@ fn axis_taps(src_len: u32, dst_len: u32) -> Vec<(usize, usize, f32)> {
             let s = ((d as f64 + 0.5) * ratio - 0.5).max(0.0);
             let i0 = (s.floor() as usize).min(last);
             let i1 = (i0 + 1).min(last);
-            (i0, i1, (s - i0 as f64) as f32)
+            let w = ((s - i0 as f64) * WEIGHT_ONE as f64).round() as u32;
+            (i0, i1, w.min(WEIGHT_ONE))
         })
         .collect()
 }
@@ -167,36 +173,65 @@ pub fn letterbox_into(
 ) -> Letterbox {
     let lb = Letterbox::new(frame.width(), frame.height(), dst_width, dst_height);
     let plane = dst_width as usize * dst_height as usize;
-    out.clear();
-    out.resize(3 * plane, PAD_VALUE as f32 / 255.0);
+    let pad = PAD_VALUE as f32 / 255.0;
     if frame.width() == 0 || frame.height() == 0 {
+        out.clear();
+        out.resize(3 * plane, pad);
         return lb;
     }
-    let xs = axis_taps(frame.width(), lb.resized_width);
+    // Only the padding is filled: the resized area is overwritten below,
+    // and a 512x512 input is 3 MB that need not be written twice.
+    out.resize(3 * plane, pad);
+    let (w, rw, rh) = (
+        dst_width as usize,
+        lb.resized_width as usize,
+        lb.resized_height as usize,
+    );
+    let (px0, py0) = (lb.pad_x as usize, lb.pad_y as usize);
+    for p in out.chunks_exact_mut(plane) {
+        p[..py0 * w].fill(pad);
+        p[(py0 + rh) * w..].fill(pad);
+        for row in p[py0 * w..(py0 + rh) * w].chunks_exact_mut(w) {
+            row[..px0].fill(pad);
+            row[px0 + rw..].fill(pad);
+        }
+    }
+    // Byte offsets of the two source pixels of each output column.
+    let xs: Vec<(usize, usize, u32)> = axis_taps(frame.width(), lb.resized_width)
+        .into_iter()
+        .map(|(x0, x1, w)| (x0 * 3, x1 * 3, w))
+        .collect();
     let ys = axis_taps(frame.height(), lb.resized_height);
+    // Like the training pipeline, the resized image is 8-bit before it is
+    // scaled to 0..1; the table makes that last step a lookup.
+    let to_unit: [f32; 256] = std::array::from_fn(|v| v as f32 / 255.0);
     let src = frame.as_raw();
     let stride = frame.width() as usize * 3;
     let (r_plane, rest) = out.split_at_mut(plane);
     let (g_plane, b_plane) = rest.split_at_mut(plane);
+    let round = 1u32 << (2 * WEIGHT_BITS - 1);
     for (oy, &(y0, y1, wy)) in ys.iter().enumerate() {
         let row0 = &src[y0 * stride..(y0 + 1) * stride];
         let row1 = &src[y1 * stride..(y1 + 1) * stride];
-        let base = (oy + lb.pad_y as usize) * dst_width as usize + lb.pad_x as usize;
-        for (ox, &(x0, x1, wx)) in xs.iter().enumerate() {
+        let base = (oy + py0) * w + px0;
+        let r_out = &mut r_plane[base..base + rw];
+        let g_out = &mut g_plane[base..base + rw];
+        let b_out = &mut b_plane[base..base + rw];
+        let outs = r_out.iter_mut().zip(g_out.iter_mut()).zip(b_out.iter_mut());
+        for (((r, g), b), &(o0, o1, wx)) in outs.zip(&xs) {
+            // One slice each: three bounds checks become one.
+            let (p00, p01) = (&row0[o0..o0 + 3], &row0[o1..o1 + 3]);
+            let (p10, p11) = (&row1[o0..o0 + 3], &row1[o1..o1 + 3]);
             let mut px = [0f32; 3];
             for (c, v) in px.iter_mut().enumerate() {
-                let a = row0[x0 * 3 + c] as f32;
-                let b = row0[x1 * 3 + c] as f32;
-                let cc = row1[x0 * 3 + c] as f32;
-                let d = row1[x1 * 3 + c] as f32;
-                let top = a + (b - a) * wx;
-                let bottom = cc + (d - cc) * wx;
-                *v = (top + (bottom - top) * wy) * (1.0 / 255.0);
+                let top = p00[c] as u32 * (WEIGHT_ONE - wx) + p01[c] as u32 * wx;
+                let bottom = p10[c] as u32 * (WEIGHT_ONE - wx) + p11[c] as u32 * wx;
+                let mixed = (top * (WEIGHT_ONE - wy) + bottom * wy + round) >> (2 * WEIGHT_BITS);
+                *v = to_unit[mixed.min(255) as usize];
             }
-            let i = base + ox;
-            r_plane[i] = px[0];
-            g_plane[i] = px[1];
-            b_plane[i] = px[2];
+            *r = px[0];
+            *g = px[1];
+            *b = px[2];
         }
     }
     lb
@@ -276,7 +311,7 @@ mod tests {
 
     #[test]
     fn bilinear_downscale_averages_neighbours() {
-        // 2x1 → 1x1 with half-pixel centres samples exactly between them.
+        // 2x2 → 1x1 with half-pixel centres samples exactly between them.
         let mut frame = RgbImage::new(2, 2);
         frame.put_pixel(0, 0, Rgb([0, 0, 0]));
         frame.put_pixel(1, 0, Rgb([255, 255, 255]));
@@ -284,6 +319,7 @@ mod tests {
         frame.put_pixel(1, 1, Rgb([255, 255, 255]));
         let mut out = Vec::new();
         letterbox_into(&frame, 1, 1, &mut out);
-        assert!((out[0] - 0.5).abs() < 1e-6);
+        // 127.5 rounds up to 128, as in an 8-bit resize.
+        assert_eq!(out[0], 128.0 / 255.0);
     }
 }

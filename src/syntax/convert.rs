@@ -16,6 +16,10 @@ use std::sync::OnceLock;
 /// and the converter recurse, and no real file nests this deep.
 const MAX_NESTING: usize = 64;
 
+/// Operators and operands in one expression: expressions are converted and
+/// evaluated recursively, so chains like `not not … x` are bounded too.
+const MAX_EXPR_TERMS: usize = 512;
+
 /// Parses one file. On a syntax error the result is `Err` with one
 /// diagnostic; value errors (bad escapes, numbers out of range) come back
 /// beside a usable AST.
@@ -99,9 +103,14 @@ struct Convert {
 }
 
 impl Convert {
+    /// The pair's span without the whitespace pest skipped at its end
+    /// (a rule ending in an optional part takes the blanks before it).
     fn span(&self, pair: &Pair<Rule>) -> Span {
         let s = pair.as_span();
-        Span::new(self.file, s.start(), s.end())
+        let trimmed = s
+            .as_str()
+            .trim_end_matches([' ', '\t', '\r', '\n', '\u{FEFF}']);
+        Span::new(self.file, s.start(), s.start() + trimmed.len())
     }
 
     fn ident(&self, pair: Pair<Rule>) -> Ident {
@@ -657,6 +666,25 @@ impl Convert {
     }
 
     fn expr(&mut self, pair: Pair<Rule>) -> Expr {
+        let span = self.span(&pair);
+        let terms = pair.clone().into_inner().count();
+        if terms > MAX_EXPR_TERMS {
+            self.diagnostics.push(
+                Diagnostic::error(
+                    codes::NESTING_TOO_DEEP,
+                    span,
+                    format!("this expression has {terms} operators and operands; at most {MAX_EXPR_TERMS} are allowed"),
+                )
+                .label("too long")
+                .help("split the condition into several `for … where` clauses"),
+            );
+            // The diagnostic keeps the model from being built; the value
+            // only lets conversion go on.
+            return Expr {
+                kind: ExprKind::Str(String::new()),
+                span,
+            };
+        }
         let pairs = pair.into_inner();
         // pratt calls one closure at a time, but several need `self`.
         let cell = std::cell::RefCell::new(self);
