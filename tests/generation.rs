@@ -242,14 +242,16 @@ fn drawer_permuted(parts: &[usize], steps: &[usize], rules: &[usize]) -> String 
     out
 }
 
-/// Everything generation decided, independent of ids and order.
-fn summary(
-    g: &ExtendedGraph,
-) -> (
+/// Everything generation decided, independent of ids and order: the
+/// correct states' done steps, the error states' causes, the dropped
+/// candidates.
+type Summary = (
     BTreeSet<Vec<String>>,
     BTreeSet<Causes>,
     Vec<(String, String, String)>,
-) {
+);
+
+fn summary(g: &ExtendedGraph) -> Summary {
     let correct = g
         .states()
         .filter(|s| s.kind == StateKind::Correct)
