@@ -9,6 +9,7 @@ use crate::render::{
 };
 use image::RgbImage;
 use petgraph::visit::EdgeRef;
+use rayon::prelude::*;
 
 pub const THUMBNAIL_SIZE: u32 = 256;
 
@@ -31,71 +32,14 @@ pub fn scene(
         .reduce(|a, b| a.merged(&b))
         .unwrap_or_else(|| crate::geometry::Aabb::from_point(nalgebra::Point3::origin()));
     let view = View::three_quarter(&bounds, THUMBNAIL_SIZE, THUMBNAIL_SIZE)?;
-    let mut images = Vec::new();
-    let mut states = Vec::new();
-    for s in g.states() {
-        let newest = g.newest(s.index);
-        let colour = if s.kind == StateKind::Error {
-            palette::WRONG
-        } else {
-            palette::NEWEST
-        };
-        let mut items: Vec<DrawItem> = s
-            .config
-            .placed()
-            .map(|(i, pose)| {
-                let c = if newest.contains(&i) {
-                    colour
-                } else {
-                    palette::PART
-                };
-                DrawItem::solid(&g.meshes[model.instances[i].part], *pose, c, i as u32 + 1)
-            })
-            .collect();
-        if let Some(cause) = s.causes.first() {
-            // Where the parts should be: placed in the intended state but
-            // missing or elsewhere here.
-            let intended = &g.state(cause.to).config;
-            for (i, pose) in intended.placed() {
-                if s.config.poses[i].as_ref() != Some(pose) {
-                    items.push(DrawItem::ghost(
-                        &g.meshes[model.instances[i].part],
-                        *pose,
-                        palette::EXPECTED,
-                    ));
-                }
-            }
-        }
-        images.push(render::render_thumbnail(
-            &items,
-            &view,
-            palette::BACKGROUND,
-        )?);
-        let mut repair: Vec<String> = Vec::new();
-        for c in &s.causes {
-            if !repair.contains(&c.cause.repair) {
-                repair.push(c.cause.repair.clone());
-            }
-        }
-        let message = (!s.causes.is_empty()).then(|| {
-            s.causes
-                .iter()
-                .map(|c| c.cause.message.as_str())
-                .collect::<Vec<_>>()
-                .join("; ")
-        });
-        states.push(PreviewState {
-            id: s.id.clone(),
-            name: s.name.clone(),
-            kind: match s.kind {
-                StateKind::Correct => render::StateKind::Correct,
-                StateKind::Error => render::StateKind::Error,
-            },
-            message,
-            repair,
-            thumbnail: format!("thumbs/{}.png", s.id),
-        });
-    }
+    // Thumbnails are independent: render them in parallel; `collect` keeps
+    // state order, so the output does not depend on the thread count.
+    let all: Vec<&crate::graph::State> = g.states().collect();
+    let images = all
+        .par_iter()
+        .map(|s| render::render_thumbnail(&draw_items(model, g, s), &view, palette::BACKGROUND))
+        .collect::<Result<Vec<RgbImage>, RenderError>>()?;
+    let states = all.iter().map(|s| preview_state(s)).collect();
     let edges = g
         .graph
         .edge_references()
@@ -121,4 +65,71 @@ pub fn scene(
         },
         images,
     ))
+}
+
+/// The newest part blue; in an error state the wrong part red and a green
+/// ghost where the intended state has it.
+fn draw_items<'a>(
+    model: &Model,
+    g: &'a ExtendedGraph,
+    s: &'a crate::graph::State,
+) -> Vec<DrawItem<'a>> {
+    let newest = g.newest(s.index);
+    let colour = if s.kind == StateKind::Error {
+        palette::WRONG
+    } else {
+        palette::NEWEST
+    };
+    let mut items: Vec<DrawItem> = s
+        .config
+        .placed()
+        .map(|(i, pose)| {
+            let c = if newest.contains(&i) {
+                colour
+            } else {
+                palette::PART
+            };
+            DrawItem::solid(&g.meshes[model.instances[i].part], *pose, c, i as u32 + 1)
+        })
+        .collect();
+    if let Some(cause) = s.causes.first() {
+        let intended = &g.state(cause.to).config;
+        for (i, pose) in intended.placed() {
+            if s.config.poses[i].as_ref() != Some(pose) {
+                items.push(DrawItem::ghost(
+                    &g.meshes[model.instances[i].part],
+                    *pose,
+                    palette::EXPECTED,
+                ));
+            }
+        }
+    }
+    items
+}
+
+fn preview_state(s: &crate::graph::State) -> PreviewState {
+    let mut repair: Vec<String> = Vec::new();
+    for c in &s.causes {
+        if !repair.contains(&c.cause.repair) {
+            repair.push(c.cause.repair.clone());
+        }
+    }
+    let message = (!s.causes.is_empty()).then(|| {
+        s.causes
+            .iter()
+            .map(|c| c.cause.message.as_str())
+            .collect::<Vec<_>>()
+            .join("; ")
+    });
+    PreviewState {
+        id: s.id.clone(),
+        name: s.name.clone(),
+        kind: match s.kind {
+            StateKind::Correct => render::StateKind::Correct,
+            StateKind::Error => render::StateKind::Error,
+        },
+        message,
+        repair,
+        thumbnail: format!("thumbs/{}.png", s.id),
+    }
 }
