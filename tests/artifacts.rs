@@ -186,3 +186,42 @@ fn toy_car_has_the_industreal_state_codes() {
         );
     }
 }
+
+#[test]
+fn check_visibility_warns_about_a_hidden_newest_part() {
+    // A small cube mounted inside a hollow-looking stack of big blocks is
+    // hidden; the big block itself is not.
+    let dir = tempfile::tempdir().unwrap();
+    let asm = dir.path().join("hidden.asm");
+    std::fs::write(
+        &asm,
+        "assembly hidden {
+  connector peg fits hole
+  part base { shape box(100, 100, 10)  mount a: hole at (0, 0, 5) facing +z  mount b: hole at (0, 0, -5) facing -z }
+  part tiny { shape box(2, 2, 2)  mount m: peg at (0, 0, 1) facing +z }
+  part big { shape box(60, 60, 60)  mount m: peg at (0, 0, -30) facing -z }
+  start base
+  step big { mount big.m on base.a }
+  step tiny { mount tiny.m on base.b }
+  render { image 128 x 128  min_visible 50 px }
+}
+",
+    )
+    .unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .args([
+            "build",
+            asm.to_str().unwrap(),
+            "-o",
+            dir.path().join("b").to_str().unwrap(),
+            "--samples",
+            "1",
+            "--check-visibility",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("the newest part tiny shows"), "{stderr}");
+    assert!(!stderr.contains("newest part big shows"), "{stderr}");
+}

@@ -29,6 +29,10 @@ pub struct BuildArgs {
     /// for a cluster task that renders one shard
     #[arg(long, value_name = "I/N", value_parser = parse_shard)]
     shard: Option<Shard>,
+    /// Warn about states whose newest part the configured camera barely
+    /// sees (fewer pixels than `min_visible`), drawn by the built-in renderer
+    #[arg(long)]
+    check_visibility: bool,
 }
 
 fn parse_shard(s: &str) -> Result<Shard, String> {
@@ -87,6 +91,27 @@ pub fn build(args: BuildArgs) -> u8 {
         Ok(g) => g,
         Err(code) => return code,
     };
+    if args.check_visibility {
+        match asmc::emit::visibility::hidden_newest(&model, &g) {
+            Ok(hidden) => {
+                for h in &hidden {
+                    eprintln!(
+                        "warning: in state {} ({}) the newest part {} shows {} px to the camera, fewer than min_visible {} px",
+                        h.state, h.name, h.part, h.pixels, h.min_visible
+                    );
+                }
+                eprintln!(
+                    "visibility: {} of {} states have a hidden newest part",
+                    hidden.len(),
+                    g.graph.node_count()
+                );
+            }
+            Err(e) => {
+                eprintln!("error: visibility check failed: {e}");
+                return EXIT_USAGE;
+            }
+        }
+    }
     let shard = args.shard.unwrap_or(Shard::ALL);
     let samples = args.samples.unwrap_or(model.render.samples_per_state);
     match write_all(&args.out, &args.file, &model, &g, &inputs, samples, shard) {

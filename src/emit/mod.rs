@@ -11,5 +11,6 @@ pub mod meshes;
 mod numbers;
 pub mod preview;
 pub mod runtime_json;
+pub mod visibility;
 
 pub use numbers::{pose_matrix, round};
