@@ -65,9 +65,7 @@ use crate::syntax::parser::{AsmParser, Rule};
 use pest::iterators::Pair;
 use pest::Parser;
 
-/// Deeper bracket nesting than this is refused before pest sees it, since
-/// pest recurses once per level (the same limit as the checker's).
-pub const MAX_NESTING: usize = 64;
+pub use crate::syntax::MAX_NESTING;
 
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
@@ -101,44 +99,12 @@ fn parse(text: &str) -> Result<Pair<'_, Rule>, FormatError> {
         .ok_or_else(|| FormatError::Internal("the parser returned no `file`".into()))
 }
 
-/// Refuses bracket nesting deeper than [`MAX_NESTING`], skipping strings
-/// and comments, whose brackets do not nest.
+/// Refuses bracket nesting deeper than the checker does.
 fn check_nesting(text: &str) -> Result<(), FormatError> {
-    let bytes = text.as_bytes();
-    let mut depth = 0usize;
-    let mut i = 0;
-    while i < bytes.len() {
-        match bytes[i] {
-            b'"' => {
-                i += 1;
-                while i < bytes.len() && bytes[i] != b'"' && bytes[i] != b'\n' {
-                    i += if bytes[i] == b'\\' { 2 } else { 1 };
-                }
-            }
-            b'/' if bytes.get(i + 1) == Some(&b'/') => {
-                while i < bytes.len() && bytes[i] != b'\n' {
-                    i += 1;
-                }
-            }
-            b'/' if bytes.get(i + 1) == Some(&b'*') => {
-                i += 2;
-                while i + 1 < bytes.len() && !(bytes[i] == b'*' && bytes[i + 1] == b'/') {
-                    i += 1;
-                }
-                i += 1;
-            }
-            b'(' | b'[' | b'{' => {
-                depth += 1;
-                if depth > MAX_NESTING {
-                    return Err(FormatError::TooDeep { offset: i });
-                }
-            }
-            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
-            _ => {}
-        }
-        i += 1;
+    match crate::syntax::too_deep(text) {
+        Some(offset) => Err(FormatError::TooDeep { offset }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Checks that `formatted` has the tokens and comments of `text`.

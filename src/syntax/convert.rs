@@ -14,7 +14,7 @@ use std::sync::OnceLock;
 
 /// Deeper bracket nesting than this is refused before pest sees it: pest
 /// and the converter recurse, and no real file nests this deep.
-const MAX_NESTING: usize = 64;
+pub const MAX_NESTING: usize = 64;
 
 /// Operators and operands in one expression: expressions are converted and
 /// evaluated recursively, so chains like `not not … x` are bounded too.
@@ -37,6 +37,22 @@ pub fn parse_file(file: FileId, text: &str) -> Result<(File, Vec<Diagnostic>), D
 }
 
 fn check_nesting(file: FileId, text: &str) -> Result<(), Diagnostic> {
+    match too_deep(text) {
+        None => Ok(()),
+        Some(i) => Err(Diagnostic::error(
+            codes::NESTING_TOO_DEEP,
+            Span::new(file, i, i + 1),
+            format!("brackets nest deeper than {MAX_NESTING} levels"),
+        )
+        .label("too deep here")
+        .help("split the expression or close the brackets opened before")),
+    }
+}
+
+/// The offset of the first bracket nested deeper than [`MAX_NESTING`],
+/// skipping strings and comments, whose brackets do not nest. pest and the
+/// formatter recurse per level, so deeper files are refused before them.
+pub fn too_deep(text: &str) -> Option<usize> {
     let bytes = text.as_bytes();
     let mut depth = 0usize;
     let mut i = 0;
@@ -63,13 +79,7 @@ fn check_nesting(file: FileId, text: &str) -> Result<(), Diagnostic> {
             b'(' | b'[' | b'{' => {
                 depth += 1;
                 if depth > MAX_NESTING {
-                    return Err(Diagnostic::error(
-                        codes::NESTING_TOO_DEEP,
-                        Span::new(file, i, i + 1),
-                        format!("brackets nest deeper than {MAX_NESTING} levels"),
-                    )
-                    .label("too deep here")
-                    .help("split the expression or close the brackets opened before"));
+                    return Some(i);
                 }
             }
             b')' | b']' | b'}' => depth = depth.saturating_sub(1),
@@ -77,7 +87,7 @@ fn check_nesting(file: FileId, text: &str) -> Result<(), Diagnostic> {
         }
         i += 1;
     }
-    Ok(())
+    None
 }
 
 fn pratt() -> &'static PrattParser<Rule> {

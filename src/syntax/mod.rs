@@ -7,5 +7,5 @@ mod errors;
 pub mod parser;
 pub mod source;
 
-pub use convert::parse_file;
+pub use convert::{parse_file, too_deep, MAX_NESTING};
 pub use source::{FileId, SourceFile, Sources, Span};
