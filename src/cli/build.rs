@@ -6,7 +6,7 @@ use asmc::emit::jobs::{self, Shard};
 use asmc::emit::{
     dataset_yaml, graph_dot, graph_json, graph_mermaid, manifest, meshes, runtime_json,
 };
-use asmc::graph::{BuildOptions, ExtendedGraph, StateKind};
+use asmc::graph::{ExtendedGraph, StateKind};
 use asmc::model::Model;
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
@@ -78,17 +78,8 @@ pub enum GraphFormat {
 }
 
 pub fn build(args: BuildArgs) -> u8 {
-    let (model, inputs) = match compile::model_and_inputs(&args.file) {
-        Ok(m) => m,
-        Err(code) => return code,
-    };
-    let g = match compile::graph(
-        &model,
-        &BuildOptions {
-            max_states: args.max_states,
-        },
-    ) {
-        Ok(g) => g,
+    let (model, inputs, g) = match compile::built(&args.file, args.max_states) {
+        Ok(b) => b,
         Err(code) => return code,
     };
     if args.check_visibility {
@@ -214,17 +205,8 @@ fn relative_to(target: &Path, base: &Path) -> String {
 }
 
 pub fn graph(args: GraphArgs) -> u8 {
-    let model = match compile::model(&args.file) {
-        Ok(m) => m,
-        Err(code) => return code,
-    };
-    let g = match compile::graph(
-        &model,
-        &BuildOptions {
-            max_states: args.max_states,
-        },
-    ) {
-        Ok(g) => g,
+    let (model, _, g) = match compile::built(&args.file, args.max_states) {
+        Ok(b) => b,
         Err(code) => return code,
     };
     let text = match args.format {

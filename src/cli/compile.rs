@@ -61,6 +61,13 @@ pub fn model_and_inputs(path: &Path) -> Result<(Model, Vec<PathBuf>), u8> {
     }
 }
 
+/// The model of `path`, the files it was made from, and its extended graph.
+pub fn built(path: &Path, max_states: usize) -> Result<(Model, Vec<PathBuf>, ExtendedGraph), u8> {
+    let (model, inputs) = model_and_inputs(path)?;
+    let g = graph(&model, &BuildOptions { max_states })?;
+    Ok((model, inputs, g))
+}
+
 /// The extended graph, with a progress bar on a terminal.
 pub fn graph(model: &Model, options: &BuildOptions) -> Result<ExtendedGraph, u8> {
     let bar = if std::io::stderr().is_terminal() {

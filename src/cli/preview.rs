@@ -2,7 +2,6 @@
 
 use super::{compile, EXIT_OK, EXIT_USAGE};
 use asmc::emit::preview;
-use asmc::graph::BuildOptions;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -19,17 +18,8 @@ pub struct PreviewArgs {
 }
 
 pub fn run(args: PreviewArgs) -> u8 {
-    let model = match compile::model(&args.file) {
-        Ok(m) => m,
-        Err(code) => return code,
-    };
-    let g = match compile::graph(
-        &model,
-        &BuildOptions {
-            max_states: args.max_states,
-        },
-    ) {
-        Ok(g) => g,
+    let (model, _, g) = match compile::built(&args.file, args.max_states) {
+        Ok(b) => b,
         Err(code) => return code,
     };
     let written = preview::scene(&model, &g)
