@@ -11,13 +11,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
-/// The model of an `.asm` file, or the exit code to stop with. Diagnostics
-/// (warnings too) go to stderr.
-pub fn model(path: &Path) -> Result<Model, u8> {
-    model_and_inputs(path).map(|(m, _)| m)
-}
-
-/// The model and every file it was made from: sources, packs, meshes.
+/// The model of an `.asm` file and every file it was made from (sources,
+/// packs, meshes), or the exit code to stop with. Diagnostics (warnings
+/// too) go to stderr.
 pub fn model_and_inputs(path: &Path) -> Result<(Model, Vec<PathBuf>), u8> {
     let mut sources = Sources::new();
     let mut diags = Diagnostics::default();
