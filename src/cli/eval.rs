@@ -2,8 +2,12 @@
 
 use super::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::eval::{evaluate, Convention, EvalError};
+use asmc::runtime::decode::PostprocessConfig;
+use asmc::runtime::predict::{predict, PredictOptions};
 use asmc::runtime::tables::RuntimeTables;
 use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -11,9 +15,26 @@ pub struct EvalArgs {
     /// YOLO label files `cls cx cy w h`, one STEM.txt per image
     #[arg(long, value_name = "DIR")]
     labels: PathBuf,
-    /// YOLO prediction files `cls cx cy w h conf`, matched by stem
+    /// YOLO prediction files `cls cx cy w h conf`, matched by stem; with
+    /// `--model`, where the model's predictions are written (default: a
+    /// temporary folder)
+    #[arg(long, value_name = "DIR", required_unless_present = "model")]
+    predictions: Option<PathBuf>,
+    /// Run this ONNX detector over `--images` first (needs `--tables`)
+    #[arg(long, value_name = "M", requires_all = ["images", "tables"])]
+    model: Option<PathBuf>,
+    /// The labelled images (PNG/JPEG, same stems as the labels)
     #[arg(long, value_name = "DIR")]
-    predictions: PathBuf,
+    images: Option<PathBuf>,
+    /// Inference backend for `--model`: tract or onnxruntime
+    #[arg(long, default_value = "tract")]
+    backend: asmc::runtime::backend::BackendKind,
+    /// Confidence threshold for `--model` (the method's protocol: 0.001)
+    #[arg(long, default_value_t = 0.001)]
+    conf: f32,
+    /// NMS IoU threshold for `--model`
+    #[arg(long, default_value_t = 0.45)]
+    iou: f32,
     /// Which convention to compute: pycocotools' (coco) or the YOLO
     /// validators' ap_per_class (yolo)
     #[arg(long, value_enum, default_value_t = ConventionArg::Coco)]
@@ -41,11 +62,11 @@ enum EvalFormat {
 }
 
 pub fn run(args: EvalArgs) -> u8 {
-    let names: Option<Vec<String>> = match &args.tables {
+    let tables: Option<RuntimeTables> = match &args.tables {
         None => None,
         Some(path) => match std::fs::read_to_string(path) {
             Ok(text) => match serde_json::from_str::<RuntimeTables>(&text) {
-                Ok(t) => Some(t.classes.into_iter().map(|c| c.name).collect()),
+                Ok(t) => Some(t),
                 Err(e) => {
                     eprintln!("error: `{}` is not a runtime.json: {e}", path.display());
                     return EXIT_FAILED;
@@ -57,16 +78,57 @@ pub fn run(args: EvalArgs) -> u8 {
             }
         },
     };
+    let names: Option<Vec<String>> = tables
+        .as_ref()
+        .map(|t| t.classes.iter().map(|c| c.name.clone()).collect());
+    let scratch = tempfile_dir();
+    let predictions = match (&args.model, &args.predictions) {
+        (Some(model), out) => {
+            let out = out.clone().unwrap_or_else(|| scratch.clone());
+            let opts = PredictOptions {
+                backend: args.backend,
+                model,
+                tables: tables
+                    .as_ref()
+                    .expect("clap requires --tables with --model"),
+                images: args
+                    .images
+                    .as_deref()
+                    .expect("clap requires --images with --model"),
+                labels: &args.labels,
+                post: PostprocessConfig {
+                    conf_threshold: args.conf,
+                    iou_threshold: args.iou,
+                    max_detections: 300,
+                },
+                out: &out,
+            };
+            let bar = progress_bar();
+            let done = predict(&opts, &mut |n, total| {
+                bar.set_length(total as u64);
+                bar.set_position(n as u64);
+            });
+            bar.finish_and_clear();
+            if let Err(e) = done {
+                eprintln!("error: {e}");
+                return EXIT_FAILED;
+            }
+            out
+        }
+        (None, Some(p)) => p.clone(),
+        (None, None) => unreachable!("clap requires --predictions without --model"),
+    };
+    let result = evaluate_with(&args, &predictions, names.as_deref());
+    let _ = std::fs::remove_dir_all(&scratch);
+    result
+}
+
+fn evaluate_with(args: &EvalArgs, predictions: &std::path::Path, names: Option<&[String]>) -> u8 {
     let convention = match args.convention {
         ConventionArg::Coco => Convention::Coco,
         ConventionArg::Yolo => Convention::Yolo,
     };
-    match evaluate(
-        &args.labels,
-        &args.predictions,
-        convention,
-        names.as_deref(),
-    ) {
+    match evaluate(&args.labels, predictions, convention, names) {
         Ok(report) => {
             match args.format {
                 EvalFormat::Human => print!("{}", report.to_table()),
@@ -81,5 +143,23 @@ pub fn run(args: EvalArgs) -> u8 {
                 _ => EXIT_FAILED,
             }
         }
+    }
+}
+
+/// A fresh folder for predictions nobody asked to keep.
+fn tempfile_dir() -> PathBuf {
+    std::env::temp_dir().join(format!("asmc-eval-{}", std::process::id()))
+}
+
+fn progress_bar() -> ProgressBar {
+    if std::io::stderr().is_terminal() {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("running the detector [{bar:30}] {pos}/{len} images")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        ProgressBar::hidden()
     }
 }

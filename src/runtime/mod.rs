@@ -14,6 +14,7 @@ pub mod decode;
 pub mod events;
 pub mod frames;
 pub mod pipeline;
+pub mod predict;
 pub mod preprocess;
 pub mod run;
 pub mod serve;
