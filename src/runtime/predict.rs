@@ -10,7 +10,7 @@ use super::frames::{expand_frames, load_frame};
 use super::pipeline::FramePipeline;
 use super::tables::RuntimeTables;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub struct PredictOptions<'a> {
     pub backend: BackendKind,
@@ -78,7 +78,7 @@ pub fn predict(
     Ok(images.len())
 }
 
-fn stem_of(path: &PathBuf) -> String {
+fn stem_of(path: &Path) -> String {
     path.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_default()
