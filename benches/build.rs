@@ -1,5 +1,6 @@
-//! Benchmarks of the compile: check and build of the bundled examples,
-//! and of a generated assembly with 200 parts and 400 mounts.
+//! Benchmarks of the compile: check, build and preview of the bundled
+//! examples, and build of a generated assembly with 200 parts and 400
+//! mounts.
 //!
 //! `cargo bench --bench build`; the figures are in BENCHMARKS.md.
 
@@ -62,6 +63,10 @@ fn benches(c: &mut Criterion) {
         });
         group.bench_function(format!("build {example}"), |b| {
             b.iter(|| build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds"))
+        });
+        let graph = build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds");
+        group.bench_function(format!("preview thumbnails {example}"), |b| {
+            b.iter(|| asmc::emit::preview::scene(&model, &graph).expect("renders"))
         });
     }
     let rail = generated_assembly();
