@@ -108,12 +108,7 @@ fn draw_items<'a>(
 }
 
 fn preview_state(s: &crate::graph::State) -> PreviewState {
-    let mut repair: Vec<String> = Vec::new();
-    for c in &s.causes {
-        if !repair.contains(&c.cause.repair) {
-            repair.push(c.cause.repair.clone());
-        }
-    }
+    let repair = s.repairs();
     let message = (!s.causes.is_empty()).then(|| {
         s.causes
             .iter()

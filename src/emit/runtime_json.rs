@@ -32,15 +32,7 @@ pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
             errors.sort();
             errors.dedup();
             let first = s.causes.first();
-            let repair = (s.kind == StateKind::Error).then(|| {
-                let mut r: Vec<String> = Vec::new();
-                for c in &s.causes {
-                    if !r.contains(&c.cause.repair) {
-                        r.push(c.cause.repair.clone());
-                    }
-                }
-                r
-            });
+            let repair = (s.kind == StateKind::Error).then(|| s.repairs());
             ClassEntry {
                 index: s.index,
                 state: s.id.clone(),

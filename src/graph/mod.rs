@@ -54,6 +54,20 @@ pub struct State {
     pub causes: Vec<StateCause>,
 }
 
+impl State {
+    /// The repair instructions of the state's causes, each once, in cause
+    /// order (empty for a correct state).
+    pub fn repairs(&self) -> Vec<String> {
+        let mut out: Vec<String> = Vec::new();
+        for c in &self.causes {
+            if !out.contains(&c.cause.repair) {
+                out.push(c.cause.repair.clone());
+            }
+        }
+        out
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub enum EdgeKind {
     Step { step: String },
