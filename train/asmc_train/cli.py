@@ -1,0 +1,212 @@
+"""`asmc-train`: from an `asmc build` (and its rendered dataset) to an ONNX model `asmc run` consumes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+DESCRIPTION = """\
+Train the method's state detector on a build's rendered dataset and export it for `asmc run`.
+
+  asmc build examples/drawer/drawer.asm -o build
+  python -m asmc_render --jobs build/render/jobs.jsonl --out build/dataset      # render the images
+  asmc-train --build build --model yolov9c.yaml --state-aware --supcon --epochs 150 --out runs/drawer
+  asmc run --tables runs/drawer/runtime.json --model runs/drawer/model.onnx frames/
+
+The detector is an ultralytics YOLO built from its YAML (no pretrained weights are downloaded) with two
+optional additions of the method (paper section 5):
+
+  --state-aware [FUSION]  StateVec: the previous state (one-hot over runtime.json's classes) is projected by
+                          a learned matrix and fused with the neck features at every scale before the head;
+                          mlp (default, the paper's), add or mul; skipped for half the training samples.
+  --supcon [W]            supervised contrastive loss on neck layer 15, weight W (default 0.01), temperature 0.1.
+
+The ablations of the paper's table 2 are flag combinations:
+
+  baseline         asmc-train --build B --model yolov9c.yaml
+  State only       asmc-train --build B --model yolov9c.yaml --state-aware
+  SupCon only      asmc-train --build B --model yolov9c.yaml --supcon
+  State + SupCon   asmc-train --build B --model yolov9c.yaml --state-aware --supcon
+
+Each training image is fed with a previous state drawn from its state's predecessors in runtime.json (the
+states whose `next`/`errors` list it, the error states repaired into it, for an error state the state it was
+made from) and the state itself, which is what `asmc run` feeds while a state lasts (--no-self-prev: not).
+
+OUT gets: weights/last.pt and best.pt (ultralytics checkpoints), results.csv (per-epoch losses and val
+metrics), model.onnx (inputs `images` and, state-aware, `prev_state`; output `output0` [1, 4+nc, A]) and
+runtime.json (the build's tables with `input` set to --imgsz, for `asmc run`/`asmc eval --tables`).
+`asmc-train export CKPT` re-exports a checkpoint; `asmc-train --resume --out OUT` continues a run.
+"""
+
+EPILOG = """\
+settings of the paper (section 6.3): --model yolov9c.yaml --imgsz 512 --batch 32 --lr 0.01 (SGD) --epochs 150,
+SupCon weight 0.01 and temperature 0.1. On a CPU a yolov8n.yaml at --imgsz 128 is what fits in minutes.
+Exit status: 0 done, 1 training or export failed, 2 bad arguments or inputs.
+"""
+
+
+def _fusion(value: str) -> str:
+    from .statevec import FUSIONS
+
+    if value not in FUSIONS:
+        raise argparse.ArgumentTypeError(f"expected one of {', '.join(FUSIONS)}")
+    return value
+
+
+def _key_value(text: str) -> tuple[str, object]:
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError("expected KEY=VALUE, e.g. hsv_h=0.0")
+    return key, yaml.safe_load(value)
+
+
+def train_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="asmc-train", description=DESCRIPTION, epilog=EPILOG,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    io = p.add_argument_group("inputs and outputs")
+    io.add_argument("--build", type=Path, metavar="DIR", help="the `asmc build` output (dataset.yaml, runtime.json)")
+    io.add_argument("--data", type=Path, metavar="DIR", help="the rendered dataset (default: BUILD/dataset)")
+    io.add_argument("--out", type=Path, metavar="DIR", default=Path("runs/asmc-train"),
+                    help="run folder: checkpoints, results.csv, model.onnx, runtime.json (default: %(default)s)")
+    io.add_argument("--resume", action="store_true", help="continue the run in --out from weights/last.pt")
+    io.add_argument("--no-export", action="store_true", help="do not write model.onnx at the end")
+    m = p.add_argument_group("model")
+    m.add_argument("--model", default="yolov9c.yaml", metavar="YAML",
+                   help="ultralytics detection model YAML: yolov9c.yaml (the paper's GELAN-C), yolov8n.yaml, "
+                        "or a path (default: %(default)s)")
+    m.add_argument("--state-aware", nargs="?", const="mlp", type=_fusion, metavar="FUSION",
+                   help="add StateVec with fusion mlp (default when given bare), add or mul")
+    m.add_argument("--supcon", nargs="?", const=0.01, default=0.0, type=float, metavar="W",
+                   help="add the SupCon loss with weight W (0.01 when given bare; 0 = off)")
+    m.add_argument("--skip-prob", type=float, default=0.5, metavar="P",
+                   help="probability that a training sample skips StateVec (default: %(default)s)")
+    m.add_argument("--temperature", type=float, default=0.1, metavar="T", help="SupCon temperature (default: 0.1)")
+    m.add_argument("--no-self-prev", action="store_true",
+                   help="previous states are the graph's predecessors only, never the state itself")
+    t = p.add_argument_group("training")
+    t.add_argument("--epochs", type=int, default=150, metavar="N", help="default: %(default)s")
+    t.add_argument("--imgsz", type=int, default=512, metavar="PX", help="square input size (default: %(default)s)")
+    t.add_argument("--batch", type=int, default=32, metavar="N", help="default: %(default)s")
+    t.add_argument("--lr", type=float, default=0.01, metavar="LR", help="SGD initial learning rate (default: 0.01)")
+    t.add_argument("--seed", type=int, default=0, help="seed of every random choice (default: 0)")
+    t.add_argument("--device", default="cpu", help="cpu, or a CUDA device such as 0 (default: cpu)")
+    t.add_argument("--workers", type=int, default=2, help="dataloader workers on a GPU (CPU runs use 0)")
+    t.add_argument("--patience", type=int, default=100, metavar="N",
+                   help="stop after N epochs without a better val mAP (default: %(default)s)")
+    t.add_argument("--set", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
+                   help="any other ultralytics training argument, e.g. --set hsv_h=0.0 (repeatable)")
+    return p
+
+
+def export_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="asmc-train export",
+        description="Export an asmc-train checkpoint to ONNX for `asmc run`, with runtime.json at its input size.",
+    )
+    p.add_argument("checkpoint", type=Path, metavar="CKPT", help="e.g. OUT/weights/best.pt")
+    p.add_argument("--build", type=Path, metavar="DIR",
+                   help="the build (for runtime.json; default: the one the run recorded)")
+    p.add_argument("--imgsz", type=int, metavar="PX", help="input size (default: the training size)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="where model.onnx and runtime.json go (default: the run)")
+    return p
+
+
+def _fail(message: str, code: int = 2) -> int:
+    print(f"asmc-train: error: {message}", file=sys.stderr)
+    return code
+
+
+def run_export(argv: list[str]) -> int:
+    from .export import export_run
+    from .trainer import TrainConfig
+
+    a = export_parser().parse_args(argv)
+    if not a.checkpoint.is_file():
+        return _fail(f"{a.checkpoint}: no such checkpoint")
+    run_dir = a.checkpoint.resolve().parent.parent  # OUT/weights/x.pt
+    recorded = None
+    try:
+        recorded = TrainConfig.load(run_dir)
+    except FileNotFoundError:
+        pass
+    build = a.build or (recorded.build_dir if recorded else None)
+    imgsz = a.imgsz or (recorded.imgsz if recorded else None)
+    if build is None or imgsz is None:
+        return _fail(f"{run_dir} has no asmc-train.json; pass --build and --imgsz")
+    onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz)
+    print(f"asmc-train: wrote {onnx_path} and {tables_path}", file=sys.stderr)
+    return 0
+
+
+def run_train(argv: list[str]) -> int:
+    from .offline import quiet_settings
+    from .trainer import TrainConfig
+
+    a = train_parser().parse_args(argv)
+    if a.resume:
+        try:
+            config = TrainConfig.load(a.out)
+        except FileNotFoundError as e:
+            return _fail(str(e))
+        last = a.out / "weights" / "last.pt"
+        if not last.is_file():
+            return _fail(f"{last}: no checkpoint to resume from")
+    else:
+        if a.build is None:
+            return _fail("--build DIR is required (the folder `asmc build -o` wrote)")
+        for what, value, low in (("--epochs", a.epochs, 1), ("--imgsz", a.imgsz, 32), ("--batch", a.batch, 2)):
+            if value < low:
+                return _fail(f"{what} must be at least {low}")
+        if not 0.0 <= a.skip_prob <= 1.0:
+            return _fail("--skip-prob must be between 0 and 1")
+        if a.supcon < 0:
+            return _fail("--supcon must not be negative")
+        config = TrainConfig(
+            build=str(a.build), data=str(a.data or a.build / "dataset"), model=a.model, state_aware=a.state_aware,
+            supcon=a.supcon, epochs=a.epochs, imgsz=a.imgsz, batch=a.batch, lr=a.lr, seed=a.seed, out=str(a.out),
+            device=str(a.device), workers=a.workers, skip_prob=a.skip_prob, temperature=a.temperature,
+            self_prev=not a.no_self_prev, patience=a.patience, ultralytics=dict(a.set),
+        )
+    quiet_settings()
+    from .data import DatasetError
+    from .export import export_run
+    from .graph import TablesError
+    from .trainer import StateTrainer
+
+    overrides = config.overrides()
+    if a.resume:
+        overrides["resume"] = str(a.out / "weights" / "last.pt")
+    started = time.time()
+    try:
+        trainer = StateTrainer(config, overrides)
+        config.save()
+        trainer.train()
+    except (TablesError, DatasetError) as e:
+        return _fail(str(e))
+    seconds = time.time() - started
+    summary = {"seconds": round(seconds, 1), "config": json.loads((config.out_dir / "asmc-train.json").read_text())}
+    if not a.no_export:
+        ckpt = trainer.best if trainer.best.exists() else trainer.last
+        onnx_path, tables_path = export_run(config.out_dir, ckpt, config.build_dir, config.imgsz)
+        summary.update(checkpoint=str(ckpt), onnx=str(onnx_path), tables=str(tables_path))
+        print(f"asmc-train: wrote {onnx_path} (from {ckpt.name}) and {tables_path}\n"
+              f"  run it:  asmc run --tables {tables_path} --model {onnx_path} FRAMES...", file=sys.stderr)
+    (config.out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    print(f"asmc-train: done in {seconds:.0f} s", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["export"]:
+        return run_export(argv[1:])
+    return run_train(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,82 @@
+"""ONNX export in the layout `asmc run` and `asmc eval --model` read (DESIGN.md, "Facts the runtime must match").
+
+Inputs: `images` [1, 3, H, W] float RGB/255 (letterboxed by the runtime) and, for a state-aware model,
+`prev_state` [1, num_states] float one-hot. Output: `output0` [1, 4 + nc, A]: box centre x, y, width,
+height in input pixels, then the nc class scores after a sigmoid. torch.onnx is called directly because
+ultralytics' exporter knows one input only. The TorchScript-based exporter (`dynamo=False`) needs no
+extra package.
+"""
+
+from __future__ import annotations
+
+import json
+from copy import deepcopy
+from pathlib import Path
+
+import torch
+from torch import nn
+from ultralytics.nn.tasks import load_checkpoint
+
+from .graph import load_tables, tables_for_model
+from .model import StateDetectionModel
+
+OPSET = 17
+
+
+class _OnnxGraph(nn.Module):
+    def __init__(self, model: StateDetectionModel):
+        super().__init__()
+        self.model = model
+
+    def forward(self, images, prev_state=None):
+        return self.model.predict(images, prev_state=prev_state)
+
+
+def load_model(checkpoint: Path) -> StateDetectionModel:
+    model, _ = load_checkpoint(str(checkpoint))
+    if not isinstance(model, StateDetectionModel):
+        raise TypeError(f"{checkpoint} holds a {type(model).__name__}, not a model trained by asmc-train")
+    return model
+
+
+def export_onnx(model: StateDetectionModel, imgsz: int, path: Path) -> Path:
+    """Writes `path` and returns it; `model` is not changed."""
+    m = deepcopy(model).float().cpu().eval()
+    m.supcon_head = None  # training only
+    m.criterion = None
+    head = m.model[-1]
+    head.export, head.format, head.dynamic = True, "onnx", False
+    graph = _OnnxGraph(m).eval()
+    images = torch.zeros(1, 3, imgsz, imgsz)
+    names = ["images"]
+    args: tuple = (images,)
+    if m.state_aware:
+        prev = torch.zeros(1, m.num_states)
+        prev[0, 0] = 1.0
+        args = (images, prev)
+        names.append("prev_state")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    with torch.no_grad():
+        out = graph(*args)
+        expected = (1, 4 + int(head.nc), out.shape[-1])
+        if tuple(out.shape) != expected:
+            raise RuntimeError(f"the detector's output is {tuple(out.shape)}, expected {expected}")
+        torch.onnx.export(graph, args, str(tmp), input_names=names, output_names=["output0"],
+                          opset_version=OPSET, dynamo=False, do_constant_folding=True)
+    tmp.replace(path)  # an interrupted export leaves no half-written model
+    return path
+
+
+def export_run(out_dir: Path, checkpoint: Path, build_dir: Path, imgsz: int) -> tuple[Path, Path]:
+    """model.onnx and runtime.json (the build's tables at the model's input size) in `out_dir`."""
+    model = load_model(checkpoint)
+    onnx_path = export_onnx(model, imgsz, out_dir / "model.onnx")
+    tables = load_tables(build_dir / "runtime.json")
+    if model.state_aware and model.num_states != tables.num_states:
+        raise ValueError(f"{checkpoint} knows {model.num_states} states, {tables.path} has {tables.num_states}")
+    tables_path = out_dir / "runtime.json"
+    tmp = tables_path.with_name("runtime.json.partial")
+    tmp.write_text(json.dumps(tables_for_model(tables, imgsz), indent=2) + "\n", encoding="utf-8")
+    tmp.replace(tables_path)
+    return onnx_path, tables_path

@@ -1,0 +1,151 @@
+"""A tiny real training run on CPU: offline, resumable, exported in the layout `asmc run` reads."""
+
+import contextlib
+import io
+import socket
+import tempfile
+import unittest
+from pathlib import Path
+from unittest import mock
+
+import numpy as np
+import torch
+
+import asmc_train  # noqa: F401
+from asmc_train import cli
+from asmc_train.export import export_onnx, load_model
+from asmc_train.model import StateDetectionModel
+from asmc_train.trainer import StateTrainer, TrainConfig
+
+from .synthetic import write_build
+
+
+class _Stop(Exception):
+    pass
+
+
+@contextlib.contextmanager
+def no_network(attempts):
+    def refuse(*args, **kwargs):
+        attempts.append(args[:2])
+        raise OSError("network access is not allowed in this test")
+
+    with mock.patch.object(socket, "getaddrinfo", refuse), mock.patch.object(socket, "create_connection", refuse), \
+            mock.patch.object(socket.socket, "connect", refuse):
+        yield
+
+
+class TrainingTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.build = write_build(Path(cls.tmp.name) / "build", {"train": 4, "val": 1, "test": 1})
+        cls.out = Path(cls.tmp.name) / "run"
+        cls.attempts = []
+        args = ["--build", str(cls.build), "--model", "yolov8n.yaml", "--state-aware", "--supcon",
+                "--epochs", "2", "--imgsz", "64", "--batch", "8", "--out", str(cls.out), "--seed", "3"]
+        with no_network(cls.attempts):
+            # First run: stopped right after epoch 1 is saved, like a killed job.
+            config = TrainConfig(build=str(cls.build), data=str(cls.build / "dataset"), model="yolov8n.yaml",
+                                 state_aware="mlp", supcon=0.01, epochs=2, imgsz=64, batch=8, out=str(cls.out),
+                                 seed=3)
+            trainer = StateTrainer(config, config.overrides())
+            config.save()
+
+            def stop(t):
+                if t.epoch == 0:
+                    raise _Stop
+
+            trainer.add_callback("on_model_save", stop)
+            with contextlib.suppress(_Stop):
+                trainer.train()
+            cls.rows_before_resume = len((cls.out / "results.csv").read_text().splitlines()) - 1
+            cls.stderr = io.StringIO()
+            with contextlib.redirect_stderr(cls.stderr):
+                cls.resume_rc = cli.main(["--resume", "--out", str(cls.out)])
+            cls.fresh_help = args  # kept for the help test
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def test_nothing_touched_the_network(self):
+        self.assertEqual(self.attempts, [])
+
+    def test_resumed_to_the_end(self):
+        self.assertEqual(self.resume_rc, 0, self.stderr.getvalue())
+        self.assertEqual(self.rows_before_resume, 1)
+        rows = (self.out / "results.csv").read_text().splitlines()
+        self.assertEqual(len(rows) - 1, 2)
+        self.assertIn("train/supcon", rows[0])
+        self.assertIn("epoch 2/2", self.stderr.getvalue())
+        for name in ("model.onnx", "runtime.json", "summary.json", "weights/last.pt", "asmc-train.json"):
+            self.assertTrue((self.out / name).is_file(), name)
+
+    def test_checkpoint_keeps_the_additions(self):
+        model = load_model(self.out / "weights" / "last.pt")
+        self.assertTrue(model.state_aware)
+        self.assertEqual(model.num_states, 4)
+        self.assertEqual(model.statevec.fusion, "mlp")
+        self.assertIsNotNone(model.supcon_head)
+        self.assertEqual(model.supcon_head.linear.in_features, 64)  # yolov8n's layer 15
+
+    def test_onnx_layout_and_values(self):
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            self.skipTest("onnxruntime is not installed")
+        session = ort.InferenceSession(str(self.out / "model.onnx"))
+        inputs = {i.name: i.shape for i in session.get_inputs()}
+        self.assertEqual(inputs, {"images": [1, 3, 64, 64], "prev_state": [1, 4]})
+        self.assertEqual([o.name for o in session.get_outputs()], ["output0"])
+        rng = np.random.default_rng(0)
+        images = rng.random((1, 3, 64, 64), dtype=np.float32)
+        prev = np.eye(4, dtype=np.float32)[[2]]
+        (out,) = session.run(None, {"images": images, "prev_state": prev})
+        self.assertEqual(out.shape, (1, 4 + 4, 8 * 8 + 4 * 4 + 2 * 2))  # strides 8, 16, 32 at 64 px
+        model = load_model(self.out / "weights" / "best.pt").eval()
+        with torch.no_grad():
+            expected = model.predict(torch.from_numpy(images), prev_state=torch.from_numpy(prev))[0].numpy()
+        np.testing.assert_allclose(out, expected, atol=1e-4, rtol=1e-3)
+        scores = out[0, 4:]
+        self.assertTrue(((scores >= 0) & (scores <= 1)).all())
+        other = session.run(None, {"images": images, "prev_state": np.eye(4, dtype=np.float32)[[0]]})[0]
+        self.assertFalse(np.allclose(out, other))  # the previous state reaches the output
+
+    def test_runtime_tables_at_the_model_size(self):
+        import json
+
+        tables = json.loads((self.out / "runtime.json").read_text())
+        self.assertEqual(tables["input"], {"width": 64, "height": 64})
+        self.assertEqual(len(tables["classes"]), 4)
+
+    def test_export_subcommand(self):
+        other = Path(self.tmp.name) / "again"
+        with contextlib.redirect_stderr(io.StringIO()):
+            rc = cli.main(["export", str(self.out / "weights" / "last.pt"), "--out", str(other)])
+        self.assertEqual(rc, 0)
+        self.assertTrue((other / "model.onnx").is_file() and (other / "runtime.json").is_file())
+
+    def test_plain_model_exports_one_input(self):
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            self.skipTest("onnxruntime is not installed")
+        path = export_onnx(StateDetectionModel("yolov8n.yaml", nc=4, verbose=False), 64,
+                           Path(self.tmp.name) / "plain.onnx")
+        session = ort.InferenceSession(str(path))
+        self.assertEqual([i.name for i in session.get_inputs()], ["images"])
+        self.assertEqual(session.get_outputs()[0].shape, [1, 8, 84])
+
+    def test_usage_errors(self):
+        with contextlib.redirect_stderr(io.StringIO()) as err:
+            self.assertEqual(cli.main(["--model", "yolov8n.yaml"]), 2)
+            self.assertEqual(cli.main(["--resume", "--out", str(Path(self.tmp.name) / "none")]), 2)
+            self.assertEqual(cli.main(["--build", str(self.build), "--epochs", "0"]), 2)
+        self.assertIn("--build DIR is required", err.getvalue())
+        self.assertIn("asmc-train.json", err.getvalue())
+
+
+if __name__ == "__main__":
+    unittest.main()
