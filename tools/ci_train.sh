@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# build -> render -> asmc-train -> asmc run / asmc eval, at tiny scale on the CPU (issue 10's CI check):
+# 80 64x64 drawer frames of 8 states (10 each, so SupCon has positives in a batch), a yolov8n-sized state-aware + SupCon model for 2 epochs, its ONNX export
+# run by `asmc run` (events must come out) and evaluated by `asmc eval --model` on the test split.
+# Usage: tools/ci_train.sh ASMC_BINARY RENDER_VENV [TRAIN_VENV]
+# TRAIN_VENV (default .venv-train) is created with `pip install -e train/` if it has no asmc-train;
+# ASMC_TRAIN_PIP_ARGS adds pip arguments (e.g. a CPU-only torch index) to that install.
+set -euo pipefail
+asmc="$(realpath "$1")"
+render_venv="$2"
+train_venv="${3:-.venv-train}"
+cd "$(dirname "$0")/.."
+out="$(mktemp -d)"
+trap 'rm -rf "$out"' EXIT
+
+if [ ! -x "$train_venv/bin/asmc-train" ]; then
+  python3 -m venv "$train_venv"
+  # shellcheck disable=SC2086  # ASMC_TRAIN_PIP_ARGS is a list of words
+  "$train_venv/bin/python" -m pip install --disable-pip-version-check --quiet ${ASMC_TRAIN_PIP_ARGS:-} -e train/
+fi
+start=$SECONDS
+
+"$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 10 >/dev/null
+# The start, the first steps and errors made in them: the dataset keeps all 88 classes, 8 have images.
+"$render_venv/bin/python" - "$out/build/render" <<'PY'
+import json, pathlib, sys
+render = pathlib.Path(sys.argv[1])
+keep = {0, 1, 2, 3, 4, 42, 44, 46}
+lines = [l for l in (render / "jobs.jsonl").read_text().splitlines() if l and json.loads(l)["class"] in keep]
+(render / "ci-jobs.jsonl").write_text("\n".join(lines) + "\n")
+PY
+PYTHONPATH="$PWD/tools/render${PYTHONPATH:+:$PYTHONPATH}" "$render_venv/bin/python" -m asmc_render \
+  --jobs "$out/build/render/ci-jobs.jsonl" --build-dir "$out/build" \
+  --out "$out/build/dataset" --size 64x64 --samples 4 --no-shadows 2>"$out/render.log" \
+  || { tail -n 20 "$out/render.log"; exit 1; }
+echo "rendered in $((SECONDS - start)) s: $(ls "$out/build/dataset/images/train" | wc -l) train," \
+  "$(ls "$out/build/dataset/images/test" | wc -l) test frames"
+
+"$train_venv/bin/asmc-train" --build "$out/build" --model yolov8n.yaml --state-aware --supcon \
+  --epochs 2 --imgsz 64 --batch 16 --seed 1 --out "$out/run" >"$out/train.log" 2>&1 \
+  || { tail -n 40 "$out/train.log"; exit 1; }
+grep '^asmc-train:' "$out/train.log"
+echo "trained and exported in $((SECONDS - start)) s"
+
+# The frames in state order; a window of 1 confirms every change of the detected state, so events follow.
+# Two epochs leave the class scores near their initial bias (about 1e-5 for 88 classes): a tiny --conf.
+"$asmc" run --tables "$out/run/runtime.json" --model "$out/run/model.onnx" --conf 0.000001 --window 1 \
+  --min-agreement 0.5 "$out/build/dataset/images/test" >"$out/events.jsonl"
+"$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" \
+  --images "$out/build/dataset/images/test" --labels "$out/build/dataset/labels/test" --format json >"$out/eval.json"
+
+"$train_venv/bin/python" - "$out" <<'PY'
+import json, pathlib, sys
+out = pathlib.Path(sys.argv[1])
+frames = sorted((out / "build/dataset/images/test").glob("*.png"))
+lines = [json.loads(l) for l in (out / "events.jsonl").read_text().splitlines()]
+assert len(lines) == len(frames), (len(lines), len(frames))
+nc = len(json.loads((out / "run/runtime.json").read_text())["classes"])
+assert all(l["detected"] is not None and 0 <= l["detected"]["class"] < nc for l in lines), "a frame had no detection"
+events = [l for l in lines if "event" in l]
+assert events, "asmc run printed no event"
+metrics = json.loads((out / "eval.json").read_text())
+text = json.dumps(metrics)
+assert "map50" in text.lower(), text[:300]
+print(f"asmc run: {len(lines)} frames, {len(events)} events ({', '.join(sorted({e['event'] for e in events}))})")
+print(f"asmc eval --model: {text[:200]}")
+PY
+echo "ci_train: done in $((SECONDS - start)) s (without the install)"
