@@ -156,6 +156,10 @@ def run_train(argv: list[str]) -> int:
         last = a.out / "weights" / "last.pt"
         if not last.is_file():
             return _fail(f"{last}: no checkpoint to resume from")
+        results = a.out / "results.csv"
+        done = len(results.read_text().splitlines()) - 1 if results.is_file() else 0
+        if done >= config.epochs:
+            return _fail(f"the run in {a.out} has finished its {config.epochs} epochs; nothing to resume")
     else:
         if a.build is None:
             return _fail("--build DIR is required (the folder `asmc build -o` wrote)")

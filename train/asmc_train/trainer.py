@@ -169,7 +169,7 @@ class StateTrainer(DetectionTrainer):
             header, rows = [h.strip() for h in rows[0]], rows[1:]
             if "metrics/mAP50-95(B)" in header and rows:
                 col = header.index("metrics/mAP50-95(B)")
-                best = max(rows, key=lambda r: float(r[col]))
+                best = max(reversed(rows), key=lambda r: float(r[col]))  # best.pt: the last of equals
                 best = dict(zip(header, (v.strip() for v in best)))
         if best:
             print(f"asmc-train: best epoch {best['epoch']}: val mAP50 {float(best['metrics/mAP50(B)']):.4f}, "

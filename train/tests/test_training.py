@@ -42,8 +42,6 @@ class TrainingTest(unittest.TestCase):
         cls.build = write_build(Path(cls.tmp.name) / "build", {"train": 4, "val": 1, "test": 1})
         cls.out = Path(cls.tmp.name) / "run"
         cls.attempts = []
-        args = ["--build", str(cls.build), "--model", "yolov8n.yaml", "--state-aware", "--supcon",
-                "--epochs", "2", "--imgsz", "64", "--batch", "8", "--out", str(cls.out), "--seed", "3"]
         with no_network(cls.attempts):
             # First run: stopped right after epoch 1 is saved, like a killed job.
             config = TrainConfig(build=str(cls.build), data=str(cls.build / "dataset"), model="yolov8n.yaml",
@@ -63,7 +61,6 @@ class TrainingTest(unittest.TestCase):
             cls.stderr = io.StringIO()
             with contextlib.redirect_stderr(cls.stderr):
                 cls.resume_rc = cli.main(["--resume", "--out", str(cls.out)])
-            cls.fresh_help = args  # kept for the help test
 
     @classmethod
     def tearDownClass(cls):
@@ -138,12 +135,19 @@ class TrainingTest(unittest.TestCase):
         self.assertEqual([i.name for i in session.get_inputs()], ["images"])
         self.assertEqual(session.get_outputs()[0].shape, [1, 8, 84])
 
+    def test_help_teaches_the_ablations(self):
+        text = cli.train_parser().format_help()
+        for words in ("State + SupCon", "--state-aware --supcon", "asmc run", "prev_state", "--resume"):
+            self.assertIn(words, text)
+
     def test_usage_errors(self):
         with contextlib.redirect_stderr(io.StringIO()) as err:
             self.assertEqual(cli.main(["--model", "yolov8n.yaml"]), 2)
             self.assertEqual(cli.main(["--resume", "--out", str(Path(self.tmp.name) / "none")]), 2)
             self.assertEqual(cli.main(["--build", str(self.build), "--epochs", "0"]), 2)
+            self.assertEqual(cli.main(["--resume", "--out", str(self.out)]), 2)
         self.assertIn("--build DIR is required", err.getvalue())
+        self.assertIn("finished its 2 epochs", err.getvalue())
         self.assertIn("asmc-train.json", err.getvalue())
 
 
