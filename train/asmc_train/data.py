@@ -15,7 +15,7 @@ import torch
 import yaml
 from ultralytics.data.dataset import YOLODataset
 
-from .graph import RuntimeTables
+from .graph import RuntimeTables, read_build_file
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".webp"}
 
@@ -34,12 +34,7 @@ def load_data_dict(dataset_yaml: Path, data_dir: Path, tables: RuntimeTables) ->
     A missing or empty `val` split (a tiny render) falls back to `train`, with the reason in
     `data["val_note"]`: the checkpoint chosen as best is then chosen on training images.
     """
-    try:
-        spec = yaml.safe_load(dataset_yaml.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DatasetError(f"{dataset_yaml}: no such file; `asmc build` writes dataset.yaml into the build") from None
-    except yaml.YAMLError as e:
-        raise DatasetError(f"{dataset_yaml}: not valid YAML ({e})") from None
+    spec = read_build_file(dataset_yaml, yaml.safe_load, yaml.YAMLError, "YAML", DatasetError)
     if not isinstance(spec, dict) or not isinstance(spec.get("names"), dict):
         raise DatasetError(f"{dataset_yaml}: expected a mapping with `names` (index -> state name)")
     names = {int(k): str(v) for k, v in spec["names"].items()}

@@ -88,15 +88,20 @@ def _opt_index(value, what: str, n: int, path: Path) -> int | None:
     return value
 
 
+def read_build_file(path: Path, parse, syntax_error: type[Exception], language: str, error: type[Exception]):
+    """`parse(text of path)`, with a missing file or bad syntax turned into `error` with a message."""
+    try:
+        return parse(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise error(f"{path}: no such file; `asmc build` writes {path.name} into the build folder") from None
+    except syntax_error as e:
+        raise error(f"{path}: not valid {language} ({e})") from None
+
+
 def load_tables(path: str | Path) -> RuntimeTables:
     """Reads and checks `runtime.json` (format `asmc-runtime/1`)."""
     path = Path(path)
-    try:
-        raw = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise TablesError(f"{path}: no such file; `asmc build` writes runtime.json into the build folder") from None
-    except json.JSONDecodeError as e:
-        raise TablesError(f"{path}: not valid JSON ({e})") from None
+    raw = read_build_file(path, json.loads, json.JSONDecodeError, "JSON", TablesError)
     fmt = raw.get("format") if isinstance(raw, dict) else None
     if not isinstance(fmt, str) or not fmt.startswith("asmc-runtime/1"):
         raise TablesError(f"{path}: format is {fmt!r}, expected asmc-runtime/1")
