@@ -66,28 +66,59 @@ def _key_value(text: str) -> tuple[str, object]:
 
 
 def train_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="asmc-train", description=DESCRIPTION, epilog=EPILOG,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="asmc-train", description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     io = p.add_argument_group("inputs and outputs")
     io.add_argument("--build", type=Path, metavar="DIR", help="the `asmc build` output (dataset.yaml, runtime.json)")
     io.add_argument("--data", type=Path, metavar="DIR", help="the rendered dataset (default: BUILD/dataset)")
-    io.add_argument("--out", type=Path, metavar="DIR", default=Path("runs/asmc-train"),
-                    help="run folder: checkpoints, results.csv, model.onnx, runtime.json (default: %(default)s)")
+    io.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        default=Path("runs/asmc-train"),
+        help="run folder: checkpoints, results.csv, model.onnx, runtime.json (default: %(default)s)",
+    )
     io.add_argument("--resume", action="store_true", help="continue the run in --out from weights/last.pt")
     io.add_argument("--no-export", action="store_true", help="do not write model.onnx at the end")
     m = p.add_argument_group("model")
-    m.add_argument("--model", default="yolov9c.yaml", metavar="YAML",
-                   help="ultralytics detection model YAML: yolov9c.yaml (the paper's GELAN-C), yolov8n.yaml, "
-                        "or a path (default: %(default)s)")
-    m.add_argument("--state-aware", nargs="?", const="mlp", type=_fusion, metavar="FUSION",
-                   help="add StateVec with fusion mlp (default when given bare), add or mul")
-    m.add_argument("--supcon", nargs="?", const=0.01, default=0.0, type=float, metavar="W",
-                   help="add the SupCon loss with weight W (0.01 when given bare; 0 = off)")
-    m.add_argument("--skip-prob", type=float, default=0.5, metavar="P",
-                   help="probability that a training sample skips StateVec (default: %(default)s)")
+    m.add_argument(
+        "--model",
+        default="yolov9c.yaml",
+        metavar="YAML",
+        help="ultralytics detection model YAML: yolov9c.yaml (the paper's GELAN-C), yolov8n.yaml, "
+        "or a path (default: %(default)s)",
+    )
+    m.add_argument(
+        "--state-aware",
+        nargs="?",
+        const="mlp",
+        type=_fusion,
+        metavar="FUSION",
+        help="add StateVec with fusion mlp (default when given bare), add or mul",
+    )
+    m.add_argument(
+        "--supcon",
+        nargs="?",
+        const=0.01,
+        default=0.0,
+        type=float,
+        metavar="W",
+        help="add the SupCon loss with weight W (0.01 when given bare; 0 = off)",
+    )
+    m.add_argument(
+        "--skip-prob",
+        type=float,
+        default=0.5,
+        metavar="P",
+        help="probability that a training sample skips StateVec (default: %(default)s)",
+    )
     m.add_argument("--temperature", type=float, default=0.1, metavar="T", help="SupCon temperature (default: 0.1)")
-    m.add_argument("--no-self-prev", action="store_true",
-                   help="previous states are the graph's predecessors only, never the state itself")
+    m.add_argument(
+        "--no-self-prev",
+        action="store_true",
+        help="previous states are the graph's predecessors only, never the state itself",
+    )
     t = p.add_argument_group("training")
     t.add_argument("--epochs", type=int, default=150, metavar="N", help="default: %(default)s")
     t.add_argument("--imgsz", type=int, default=512, metavar="PX", help="square input size (default: %(default)s)")
@@ -96,10 +127,21 @@ def train_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0, help="seed of every random choice (default: 0)")
     t.add_argument("--device", default="cpu", help="cpu, or a CUDA device such as 0 (default: cpu)")
     t.add_argument("--workers", type=int, default=2, help="dataloader workers on a GPU (CPU runs use 0)")
-    t.add_argument("--patience", type=int, default=100, metavar="N",
-                   help="stop after N epochs without a better val mAP (default: %(default)s)")
-    t.add_argument("--set", type=_key_value, action="append", default=[], metavar="KEY=VALUE",
-                   help="any other ultralytics training argument, e.g. --set hsv_h=0.0 (repeatable)")
+    t.add_argument(
+        "--patience",
+        type=int,
+        default=100,
+        metavar="N",
+        help="stop after N epochs without a better val mAP (default: %(default)s)",
+    )
+    t.add_argument(
+        "--set",
+        type=_key_value,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any other ultralytics training argument, e.g. --set hsv_h=0.0 (repeatable)",
+    )
     return p
 
 
@@ -109,8 +151,9 @@ def export_parser() -> argparse.ArgumentParser:
         description="Export an asmc-train checkpoint to ONNX for `asmc run`, with runtime.json at its input size.",
     )
     p.add_argument("checkpoint", type=Path, metavar="CKPT", help="e.g. OUT/weights/best.pt")
-    p.add_argument("--build", type=Path, metavar="DIR",
-                   help="the build (for runtime.json; default: the one the run recorded)")
+    p.add_argument(
+        "--build", type=Path, metavar="DIR", help="the build (for runtime.json; default: the one the run recorded)"
+    )
     p.add_argument("--imgsz", type=int, metavar="PX", help="input size (default: the training size)")
     p.add_argument("--out", type=Path, metavar="DIR", help="where model.onnx and runtime.json go (default: the run)")
     return p
@@ -171,10 +214,24 @@ def run_train(argv: list[str]) -> int:
         if a.supcon < 0:
             return _fail("--supcon must not be negative")
         config = TrainConfig(
-            build=str(a.build), data=str(a.data or a.build / "dataset"), model=a.model, state_aware=a.state_aware,
-            supcon=a.supcon, epochs=a.epochs, imgsz=a.imgsz, batch=a.batch, lr=a.lr, seed=a.seed, out=str(a.out),
-            device=str(a.device), workers=a.workers, skip_prob=a.skip_prob, temperature=a.temperature,
-            self_prev=not a.no_self_prev, patience=a.patience, ultralytics=dict(a.set),
+            build=str(a.build),
+            data=str(a.data or a.build / "dataset"),
+            model=a.model,
+            state_aware=a.state_aware,
+            supcon=a.supcon,
+            epochs=a.epochs,
+            imgsz=a.imgsz,
+            batch=a.batch,
+            lr=a.lr,
+            seed=a.seed,
+            out=str(a.out),
+            device=str(a.device),
+            workers=a.workers,
+            skip_prob=a.skip_prob,
+            temperature=a.temperature,
+            self_prev=not a.no_self_prev,
+            patience=a.patience,
+            ultralytics=dict(a.set),
         )
     quiet_settings()
     from .data import DatasetError
@@ -198,8 +255,11 @@ def run_train(argv: list[str]) -> int:
         ckpt = trainer.best if trainer.best.exists() else trainer.last
         onnx_path, tables_path = export_run(config.out_dir, ckpt, config.build_dir, config.imgsz)
         summary.update(checkpoint=str(ckpt), onnx=str(onnx_path), tables=str(tables_path))
-        print(f"asmc-train: wrote {onnx_path} (from {ckpt.name}) and {tables_path}\n"
-              f"  run it:  asmc run --tables {tables_path} --model {onnx_path} FRAMES...", file=sys.stderr)
+        print(
+            f"asmc-train: wrote {onnx_path} (from {ckpt.name}) and {tables_path}\n"
+            f"  run it:  asmc run --tables {tables_path} --model {onnx_path} FRAMES...",
+            file=sys.stderr,
+        )
     (config.out_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     print(f"asmc-train: done in {seconds:.0f} s", file=sys.stderr)
     return 0

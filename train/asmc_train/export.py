@@ -62,8 +62,16 @@ def export_onnx(model: StateDetectionModel, imgsz: int, path: Path) -> Path:
         expected = (1, 4 + int(head.nc), out.shape[-1])
         if tuple(out.shape) != expected:
             raise RuntimeError(f"the detector's output is {tuple(out.shape)}, expected {expected}")
-        torch.onnx.export(graph, args, str(tmp), input_names=names, output_names=["output0"],
-                          opset_version=OPSET, dynamo=False, do_constant_folding=True)
+        torch.onnx.export(
+            graph,
+            args,
+            str(tmp),
+            input_names=names,
+            output_names=["output0"],
+            opset_version=OPSET,
+            dynamo=False,
+            do_constant_folding=True,
+        )
     tmp.replace(path)  # an interrupted export leaves no half-written model
     return path
 

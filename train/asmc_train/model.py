@@ -25,9 +25,20 @@ class StateDetectionModel(DetectionModel):
     ordinary YOLO). `supcon_weight` > 0 adds the projection head on layer `supcon_layer` and the SupCon term.
     """
 
-    def __init__(self, cfg, ch=3, nc=None, verbose=True, *, num_states: int = 0, fusion: str | None = None,
-                 skip_prob: float = 0.5, supcon_weight: float = 0.0, supcon_layer: int = SUPCON_LAYER,
-                 temperature: float = 0.1):
+    def __init__(
+        self,
+        cfg,
+        ch=3,
+        nc=None,
+        verbose=True,
+        *,
+        num_states: int = 0,
+        fusion: str | None = None,
+        skip_prob: float = 0.5,
+        supcon_weight: float = 0.0,
+        supcon_layer: int = SUPCON_LAYER,
+        temperature: float = 0.1,
+    ):
         super().__init__(cfg, ch=ch, nc=nc, verbose=verbose)
         head = self.model[-1]
         self.fusion = fusion
@@ -69,8 +80,9 @@ class StateDetectionModel(DetectionModel):
             return super()._predict_once(x, profile, embed)  # embeddings of the plain network, as ultralytics'
         # getattr: DetectionModel.__init__ runs the network (to measure strides) before our attributes exist
         supcon = getattr(self, "supcon_head", None) is not None
-        out, feature = self._run(x, prev_state=prev_state, profile=profile,
-                                 capture=self.supcon_layer if supcon else None)
+        out, feature = self._run(
+            x, prev_state=prev_state, profile=profile, capture=self.supcon_layer if supcon else None
+        )
         if feature is not None:
             preds = out[1] if isinstance(out, tuple) else out
             if isinstance(preds, dict):

@@ -36,7 +36,21 @@ def prepare_environment() -> None:
 def quiet_settings() -> None:
     from ultralytics.utils import SETTINGS
 
-    off = {key: False for key in ("sync", "clearml", "comet", "dvc", "mlflow", "raytune", "tensorboard", "wandb",
-                                  "vscode_msg", "openvino_msg") if key in SETTINGS}
+    off = {
+        key: False
+        for key in (
+            "sync",
+            "clearml",
+            "comet",
+            "dvc",
+            "mlflow",
+            "raytune",
+            "tensorboard",
+            "wandb",
+            "vscode_msg",
+            "openvino_msg",
+        )
+        if key in SETTINGS
+    }
     if any(SETTINGS.get(k) != v for k, v in off.items()) or SETTINGS.get("api_key"):
         SETTINGS.update({**off, "api_key": ""})

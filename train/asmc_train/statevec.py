@@ -59,8 +59,9 @@ class StateFusion(nn.Module):
 class StateVec(nn.Module):
     """The fusion at every scale the head reads, with per-sample skipping while training."""
 
-    def __init__(self, num_states: int, channels: list[int] | tuple[int, ...], fusion: str = "mlp",
-                 skip_prob: float = 0.5):
+    def __init__(
+        self, num_states: int, channels: list[int] | tuple[int, ...], fusion: str = "mlp", skip_prob: float = 0.5
+    ):
         super().__init__()
         if not 0.0 <= skip_prob <= 1.0:
             raise ValueError(f"skip probability must be in [0, 1], got {skip_prob}")
@@ -77,7 +78,7 @@ class StateVec(nn.Module):
             raise ValueError(f"prev_state must be (batch, {self.num_states}), got {tuple(prev_state.shape)}")
         keep = None
         if self.training and self.skip_prob > 0:
-            keep = (torch.rand(prev_state.shape[0], device=prev_state.device) >= self.skip_prob)
+            keep = torch.rand(prev_state.shape[0], device=prev_state.device) >= self.skip_prob
             keep = keep[:, None, None, None]
         out = []
         for f, fuse in zip(feats, self.scales):

@@ -2,7 +2,7 @@
 
 For a batch of L2-normalised projections z_1..z_N with labels y_1..y_N and temperature tau:
 
-    L = 1/|I+| * sum_{i in I+}  -1/|P(i)| * sum_{p in P(i)} log( exp(z_i.z_p / tau) / sum_{a in A(i)} exp(z_i.z_a / tau) )
+    L = 1/|I+| sum_{i in I+} -1/|P(i)| sum_{p in P(i)} log( exp(z_i.z_p/tau) / sum_{a in A(i)} exp(z_i.z_a/tau) )
 
 with A(i) = every sample but i, P(i) = the samples of A(i) with y_i's label, and I+ the anchors with at
 least one positive. An anchor whose class has no other sample in the batch has no term in the formula

@@ -73,12 +73,33 @@ class TrainConfig:
         Validation uses the method's protocol (conf 0.001, NMS IoU 0.45).
         """
         args = dict(
-            task="detect", mode="train", model=self.model, data=str(self.build_dir / "dataset.yaml"),
-            epochs=self.epochs, imgsz=self.imgsz, batch=self.batch, optimizer="SGD", lr0=self.lr,
-            seed=self.seed, deterministic=True, device=self.device, workers=self.workers,
-            save_dir=str(self.out_dir), exist_ok=True, pretrained=False, amp=False, plots=False,
-            mosaic=0.0, close_mosaic=0, mixup=0.0, cutmix=0.0, fliplr=0.0, conf=0.001, iou=0.45,
-            patience=self.patience, verbose=True,
+            task="detect",
+            mode="train",
+            model=self.model,
+            data=str(self.build_dir / "dataset.yaml"),
+            epochs=self.epochs,
+            imgsz=self.imgsz,
+            batch=self.batch,
+            optimizer="SGD",
+            lr0=self.lr,
+            seed=self.seed,
+            deterministic=True,
+            device=self.device,
+            workers=self.workers,
+            save_dir=str(self.out_dir),
+            exist_ok=True,
+            pretrained=False,
+            amp=False,
+            plots=False,
+            mosaic=0.0,
+            close_mosaic=0,
+            mixup=0.0,
+            cutmix=0.0,
+            fliplr=0.0,
+            conf=0.001,
+            iou=0.45,
+            patience=self.patience,
+            verbose=True,
         )
         args.update(self.ultralytics)
         return args
@@ -97,8 +118,9 @@ class _PrevStateFeed(nn.Module):
         self.prev_state = None
 
     def forward(self, img, augment=False):
-        return self.module.predict(img, augment=augment,
-                                   prev_state=self.prev_state if self.module.state_aware else None)
+        return self.module.predict(
+            img, augment=augment, prev_state=self.prev_state if self.module.state_aware else None
+        )
 
     def loss(self, batch, preds=None):
         return self.module.loss(batch, preds)
@@ -133,8 +155,15 @@ class StateTrainer(DetectionTrainer):
     def get_model(self, cfg=None, weights=None, verbose=True):
         c = self.config
         model = StateDetectionModel(
-            cfg, nc=self.data["nc"], ch=3, verbose=verbose, num_states=self.tables.num_states,
-            fusion=c.state_aware, skip_prob=c.skip_prob, supcon_weight=c.supcon, supcon_layer=c.supcon_layer,
+            cfg,
+            nc=self.data["nc"],
+            ch=3,
+            verbose=verbose,
+            num_states=self.tables.num_states,
+            fusion=c.state_aware,
+            skip_prob=c.skip_prob,
+            supcon_weight=c.supcon,
+            supcon_layer=c.supcon_layer,
             temperature=c.temperature,
         )
         model = self.set_model_names_for_load(model)
@@ -146,16 +175,27 @@ class StateTrainer(DetectionTrainer):
         gs = max(int(unwrap_model(self.model).stride.max()), 32)
         train = mode == "train"
         return StateDataset(
-            img_path=img_path, imgsz=self.args.imgsz, batch_size=batch, augment=train, hyp=self.args,
-            rect=self.args.rect or not train, cache=self.args.cache or None, single_cls=False, stride=gs,
-            pad=0.0 if train else 0.5, prefix=colorstr(f"{mode}: "), task="detect", classes=self.args.classes,
-            data=self.data, fraction=self.args.fraction if train else 1.0,
-            predecessors=self.predecessors, num_states=self.tables.num_states,
+            img_path=img_path,
+            imgsz=self.args.imgsz,
+            batch_size=batch,
+            augment=train,
+            hyp=self.args,
+            rect=self.args.rect or not train,
+            cache=self.args.cache or None,
+            single_cls=False,
+            stride=gs,
+            pad=0.0 if train else 0.5,
+            prefix=colorstr(f"{mode}: "),
+            task="detect",
+            classes=self.args.classes,
+            data=self.data,
+            fraction=self.args.fraction if train else 1.0,
+            predecessors=self.predecessors,
+            num_states=self.tables.num_states,
         )
 
     def get_validator(self):
-        return StateValidator(self.test_loader, save_dir=self.save_dir, args=copy(self.args),
-                              _callbacks=self.callbacks)
+        return StateValidator(self.test_loader, save_dir=self.save_dir, args=copy(self.args), _callbacks=self.callbacks)
 
     def final_eval(self):
         """Reports the best epoch instead of re-validating best.pt.
@@ -172,8 +212,11 @@ class StateTrainer(DetectionTrainer):
                 best = max(reversed(rows), key=lambda r: float(r[col]))  # best.pt: the last of equals
                 best = dict(zip(header, (v.strip() for v in best)))
         if best:
-            print(f"asmc-train: best epoch {best['epoch']}: val mAP50 {float(best['metrics/mAP50(B)']):.4f}, "
-                  f"mAP50-95 {float(best['metrics/mAP50-95(B)']):.4f} -> {self.best}", file=sys.stderr)
+            print(
+                f"asmc-train: best epoch {best['epoch']}: val mAP50 {float(best['metrics/mAP50(B)']):.4f}, "
+                f"mAP50-95 {float(best['metrics/mAP50-95(B)']):.4f} -> {self.best}",
+                file=sys.stderr,
+            )
 
 
 def _print_epoch(trainer: StateTrainer) -> None:
@@ -185,5 +228,6 @@ def _print_epoch(trainer: StateTrainer) -> None:
         f"asmc-train: epoch {trainer.epoch + 1}/{trainer.epochs}  train {losses}  "
         f"val mAP50 {m.get('metrics/mAP50(B)', 0.0):.4f} mAP50-95 {m.get('metrics/mAP50-95(B)', 0.0):.4f}  "
         f"{now - trainer.train_time_start:.0f} s",
-        file=sys.stderr, flush=True,
+        file=sys.stderr,
+        flush=True,
     )

@@ -11,6 +11,9 @@
 #   SIZE      render and input size in pixels [128]        RENDER_SAMPLES  Cycles samples [8]
 #   MODEL     [yolov8n.yaml]  EPOCHS [20]  BATCH [32]  SEED [0]  DEVICE [cpu]
 #   VARIANTS  any of baseline state supcon state_supcon [baseline state_supcon]
+#   TRAIN_ARGS more asmc-train arguments for every variant, e.g. "--set nbs=16" (ultralytics accumulates
+#             gradients up to a nominal batch of 64: with a few hundred images that is a handful of steps
+#             per epoch, so small CPU runs want nbs = batch) []
 # The paper's own run would be MODEL=yolov9c.yaml SIZE=512 EPOCHS=150 SAMPLES=1500 on a GPU (DEVICE=0).
 #
 # A state-aware model is evaluated twice: as `asmc eval` feeds it (the previous image's labelled state, in
@@ -31,6 +34,7 @@ BATCH="${BATCH:-32}"
 SEED="${SEED:-0}"
 DEVICE="${DEVICE:-cpu}"
 VARIANTS="${VARIANTS:-baseline state_supcon}"
+TRAIN_ARGS="${TRAIN_ARGS:-}"
 repo="$(cd "$(dirname "$0")/../.." && pwd)"
 mkdir -p "$out"
 out="$(realpath "$out")"
@@ -93,7 +97,8 @@ for v in $VARIANTS; do
   run="$out/$v"
   if [ ! -f "$run/model.onnx" ]; then
     # shellcheck disable=SC2046  # the flags are words
-    "$train_venv/bin/asmc-train" --build "$build" --data "$data" --model "$MODEL" $(flags_of "$v") \
+    # shellcheck disable=SC2086
+    "$train_venv/bin/asmc-train" --build "$build" --data "$data" --model "$MODEL" $(flags_of "$v") $TRAIN_ARGS \
       --epochs "$EPOCHS" --imgsz "$SIZE" --batch "$BATCH" --seed "$SEED" --device "$DEVICE" --out "$run" \
       >"$run.log" 2>&1 || { tail -n 30 "$run.log"; exit 1; }
   fi
@@ -115,7 +120,7 @@ done
   echo
   echo "States ${CLASSES}; ${SAMPLES} jobs per state rendered at ${SIZE}x${SIZE} (${RENDER_SAMPLES} Cycles samples, no"
   echo "shadows): $(count train) train, $(count val) val, $(count test) test images, render ${render_s} s wall."
-  echo "${MODEL}, ${EPOCHS} epochs, batch ${BATCH}, SGD lr 0.01, seed ${SEED}, device ${DEVICE}."
+  echo "${MODEL}, ${EPOCHS} epochs, batch ${BATCH}, SGD lr 0.01, seed ${SEED}, device ${DEVICE}, extra: ${TRAIN_ARGS:-none}."
   echo "Evaluated with \`asmc eval --model\` on the test split (conf 0.001, NMS IoU 0.45); the previous state is"
   echo "the previous image's label in file order (mostly the same state) or in a shuffled order."
   echo

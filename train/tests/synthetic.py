@@ -13,8 +13,17 @@ CLASSES = [
     {"index": 0, "state": "S0", "kind": "correct", "name": "start", "next": [1], "errors": [3], "repair": None},
     {"index": 1, "state": "S1", "kind": "correct", "name": "one", "next": [2], "errors": [], "repair": None},
     {"index": 2, "state": "S2", "kind": "correct", "name": "two", "next": [], "errors": [], "repair": None},
-    {"index": 3, "state": "E0", "kind": "error", "name": "wrong", "next": [], "errors": [], "return_to": 0,
-     "then": 1, "repair": ["undo it"]},
+    {
+        "index": 3,
+        "state": "E0",
+        "kind": "error",
+        "name": "wrong",
+        "next": [],
+        "errors": [],
+        "return_to": 0,
+        "then": 1,
+        "repair": ["undo it"],
+    },
 ]
 COLOURS = [(220, 40, 40), (40, 200, 40), (40, 40, 220), (220, 200, 40)]
 
@@ -23,9 +32,14 @@ def write_build(root: Path, per_class: dict[str, int], size: int = 64, seed: int
     """`per_class`: images per class in each split, e.g. {"train": 4, "val": 1, "test": 1}."""
     rng = np.random.default_rng(seed)
     runtime = {
-        "format": "asmc-runtime/1", "assembly": "toy", "parts": ["a"],
-        "classes": [{**c, "present": [1]} for c in CLASSES], "start": 0, "prev_state_encoding": "one_hot",
-        "vote": {"window": 3, "min_agreement": 0.6}, "input": {"width": 640, "height": 640},
+        "format": "asmc-runtime/1",
+        "assembly": "toy",
+        "parts": ["a"],
+        "classes": [{**c, "present": [1]} for c in CLASSES],
+        "start": 0,
+        "prev_state_encoding": "one_hot",
+        "vote": {"window": 3, "min_agreement": 0.6},
+        "input": {"width": 640, "height": 640},
     }
     root.mkdir(parents=True, exist_ok=True)
     (root / "runtime.json").write_text(json.dumps(runtime))
@@ -41,7 +55,7 @@ def write_build(root: Path, per_class: dict[str, int], size: int = 64, seed: int
                 img = np.full((size, size, 3), rng.integers(60, 200), dtype=np.uint8)
                 w, h = rng.integers(size // 4, size // 2, size=2)
                 x0, y0 = rng.integers(0, size - w), rng.integers(0, size - h)
-                img[y0:y0 + h, x0:x0 + w] = COLOURS[c["index"]]
+                img[y0 : y0 + h, x0 : x0 + w] = COLOURS[c["index"]]
                 stem = f"{c['state']}-{split}-{k:03d}"
                 Image.fromarray(img).save(root / "dataset" / "images" / split / f"{stem}.png")
                 cx, cy = (x0 + w / 2) / size, (y0 + h / 2) / size

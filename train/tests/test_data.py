@@ -56,8 +56,9 @@ class DataTest(unittest.TestCase):
         data = self.load()
         hyp = get_cfg(overrides={"mosaic": 0.0, "fliplr": 0.0, "imgsz": 64})
         preds = self.tables.predecessors()
-        common = dict(imgsz=64, batch_size=4, hyp=hyp, stride=32, task="detect", data=data,
-                      predecessors=preds, num_states=4)
+        common = dict(
+            imgsz=64, batch_size=4, hyp=hyp, stride=32, task="detect", data=data, predecessors=preds, num_states=4
+        )
         train = StateDataset(img_path=data["train"], augment=True, pad=0.0, **common)
         for i in range(len(train)):
             item = train[i]

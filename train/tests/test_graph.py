@@ -31,8 +31,9 @@ class GraphTest(unittest.TestCase):
         t = load_tables(self.root / "runtime.json")
         raw = tables_for_model(t, 128)
         self.assertEqual(raw["input"], {"width": 128, "height": 128})
-        self.assertEqual({k: v for k, v in raw.items() if k != "input"},
-                         {k: v for k, v in t.raw.items() if k != "input"})
+        self.assertEqual(
+            {k: v for k, v in raw.items() if k != "input"}, {k: v for k, v in t.raw.items() if k != "input"}
+        )
 
     def test_bad_tables_are_explained(self):
         path = self.root / "runtime.json"

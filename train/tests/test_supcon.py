@@ -19,8 +19,9 @@ def reference(z, labels, tau):
         if not positives:
             continue  # 1/|P(i)| is undefined: the anchor has no term
         denominator = sum(math.exp(float(z[i] @ z[a]) / tau) for a in range(n) if a != i)
-        terms.append(-sum(math.log(math.exp(float(z[i] @ z[p]) / tau) / denominator) for p in positives)
-                     / len(positives))
+        terms.append(
+            -sum(math.log(math.exp(float(z[i] @ z[p]) / tau) / denominator) for p in positives) / len(positives)
+        )
     return sum(terms) / len(terms) if terms else 0.0
 
 

@@ -30,8 +30,11 @@ def no_network(attempts):
         attempts.append(args[:2])
         raise OSError("network access is not allowed in this test")
 
-    with mock.patch.object(socket, "getaddrinfo", refuse), mock.patch.object(socket, "create_connection", refuse), \
-            mock.patch.object(socket.socket, "connect", refuse):
+    with (
+        mock.patch.object(socket, "getaddrinfo", refuse),
+        mock.patch.object(socket, "create_connection", refuse),
+        mock.patch.object(socket.socket, "connect", refuse),
+    ):
         yield
 
 
@@ -44,9 +47,18 @@ class TrainingTest(unittest.TestCase):
         cls.attempts = []
         with no_network(cls.attempts):
             # First run: stopped right after epoch 1 is saved, like a killed job.
-            config = TrainConfig(build=str(cls.build), data=str(cls.build / "dataset"), model="yolov8n.yaml",
-                                 state_aware="mlp", supcon=0.01, epochs=2, imgsz=64, batch=8, out=str(cls.out),
-                                 seed=3)
+            config = TrainConfig(
+                build=str(cls.build),
+                data=str(cls.build / "dataset"),
+                model="yolov8n.yaml",
+                state_aware="mlp",
+                supcon=0.01,
+                epochs=2,
+                imgsz=64,
+                batch=8,
+                out=str(cls.out),
+                seed=3,
+            )
             trainer = StateTrainer(config, config.overrides())
             config.save()
 
@@ -129,8 +141,9 @@ class TrainingTest(unittest.TestCase):
             import onnxruntime as ort
         except ImportError:
             self.skipTest("onnxruntime is not installed")
-        path = export_onnx(StateDetectionModel("yolov8n.yaml", nc=4, verbose=False), 64,
-                           Path(self.tmp.name) / "plain.onnx")
+        path = export_onnx(
+            StateDetectionModel("yolov8n.yaml", nc=4, verbose=False), 64, Path(self.tmp.name) / "plain.onnx"
+        )
         session = ort.InferenceSession(str(path))
         self.assertEqual([i.name for i in session.get_inputs()], ["images"])
         self.assertEqual(session.get_outputs()[0].shape, [1, 8, 84])
