@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
+# The training package's unit tests, then
 # build -> render -> asmc-train -> asmc run / asmc eval, at tiny scale on the CPU (issue 10's CI check):
 # 80 64x64 drawer frames of 8 states (10 each, so SupCon has positives in a batch), a yolov8n-sized state-aware + SupCon model for 2 epochs, its ONNX export
 # run by `asmc run` (events must come out) and evaluated by `asmc eval --model` on the test split.
 # Usage: tools/ci_train.sh ASMC_BINARY RENDER_VENV [TRAIN_VENV]
-# TRAIN_VENV (default .venv-train) is created with `pip install -e train/` if it has no asmc-train;
+# TRAIN_VENV (default .venv-train) is created with `pip install -e 'train/[test]'` if it has no asmc-train;
 # ASMC_TRAIN_PIP_ARGS adds pip arguments (e.g. a CPU-only torch index) to that install.
 set -euo pipefail
 asmc="$(realpath "$1")"
@@ -16,9 +17,13 @@ trap 'rm -rf "$out"' EXIT
 if [ ! -x "$train_venv/bin/asmc-train" ]; then
   python3 -m venv "$train_venv"
   # shellcheck disable=SC2086  # ASMC_TRAIN_PIP_ARGS is a list of words
-  "$train_venv/bin/python" -m pip install --disable-pip-version-check --quiet ${ASMC_TRAIN_PIP_ARGS:-} -e train/
+  "$train_venv/bin/python" -m pip install --disable-pip-version-check --quiet ${ASMC_TRAIN_PIP_ARGS:-} -e 'train/[test]'
 fi
 start=$SECONDS
+CI="${CI:-1}" "$train_venv/bin/python" -m unittest discover -s train/tests -t train 2>"$out/unittest.log" \
+  || { tail -n 40 "$out/unittest.log"; exit 1; }
+tail -n 3 "$out/unittest.log"
+echo "unit tests in $((SECONDS - start)) s"
 
 "$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 10 >/dev/null
 # The start, the first steps and errors made in them: the dataset keeps all 88 classes, 8 have images.
@@ -33,14 +38,14 @@ PYTHONPATH="$PWD/tools/render${PYTHONPATH:+:$PYTHONPATH}" "$render_venv/bin/pyth
   --jobs "$out/build/render/ci-jobs.jsonl" --build-dir "$out/build" \
   --out "$out/build/dataset" --size 64x64 --samples 4 --no-shadows 2>"$out/render.log" \
   || { tail -n 20 "$out/render.log"; exit 1; }
-echo "rendered in $((SECONDS - start)) s: $(ls "$out/build/dataset/images/train" | wc -l) train," \
+echo "built and rendered after $((SECONDS - start)) s: $(ls "$out/build/dataset/images/train" | wc -l) train," \
   "$(ls "$out/build/dataset/images/test" | wc -l) test frames"
 
 "$train_venv/bin/asmc-train" --build "$out/build" --model yolov8n.yaml --state-aware --supcon \
   --epochs 2 --imgsz 64 --batch 16 --seed 1 --out "$out/run" >"$out/train.log" 2>&1 \
   || { tail -n 40 "$out/train.log"; exit 1; }
 grep '^asmc-train:' "$out/train.log"
-echo "trained and exported in $((SECONDS - start)) s"
+echo "trained and exported after $((SECONDS - start)) s"
 
 # The frames in state order; a window of 1 confirms every change of the detected state, so events follow.
 # Two epochs leave the class scores near their initial bias (about 1e-5 for 88 classes): a tiny --conf.

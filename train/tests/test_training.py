@@ -2,6 +2,7 @@
 
 import contextlib
 import io
+import os
 import socket
 import tempfile
 import unittest
@@ -18,6 +19,17 @@ from asmc_train.model import StateDetectionModel
 from asmc_train.trainer import StateTrainer, TrainConfig
 
 from .synthetic import write_build
+
+
+def onnxruntime_or_skip(test):
+    """ONNX Runtime, or a skip (a failure with CI set: tools/ci_train.sh installs it)."""
+    try:
+        import onnxruntime
+    except ImportError:
+        if os.environ.get("CI"):
+            raise
+        test.skipTest("onnxruntime is not installed (pip install -e 'train/[test]')")
+    return onnxruntime
 
 
 class _Stop(Exception):
@@ -100,10 +112,7 @@ class TrainingTest(unittest.TestCase):
         self.assertEqual(model.supcon_head.linear.in_features, 64)  # yolov8n's layer 15
 
     def test_onnx_layout_and_values(self):
-        try:
-            import onnxruntime as ort
-        except ImportError:
-            self.skipTest("onnxruntime is not installed")
+        ort = onnxruntime_or_skip(self)
         session = ort.InferenceSession(str(self.out / "model.onnx"))
         inputs = {i.name: i.shape for i in session.get_inputs()}
         self.assertEqual(inputs, {"images": [1, 3, 64, 64], "prev_state": [1, 4]})
@@ -137,10 +146,7 @@ class TrainingTest(unittest.TestCase):
         self.assertTrue((other / "model.onnx").is_file() and (other / "runtime.json").is_file())
 
     def test_plain_model_exports_one_input(self):
-        try:
-            import onnxruntime as ort
-        except ImportError:
-            self.skipTest("onnxruntime is not installed")
+        ort = onnxruntime_or_skip(self)
         path = export_onnx(
             StateDetectionModel("yolov8n.yaml", nc=4, verbose=False), 64, Path(self.tmp.name) / "plain.onnx"
         )
