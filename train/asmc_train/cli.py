@@ -234,6 +234,12 @@ def run_train(argv: list[str]) -> int:
             ultralytics=dict(a.set),
         )
     quiet_settings()
+    from ultralytics.nn.tasks import yaml_model_load
+
+    try:
+        yaml_model_load(config.model)  # the lookup the model build does: a path or a YAML shipped with ultralytics
+    except FileNotFoundError:
+        return _fail(f"no model YAML {config.model!r}: use e.g. yolov9c.yaml or yolov8n.yaml, or a path to a YAML")
     from .data import DatasetError
     from .export import export_run
     from .graph import TablesError

@@ -165,8 +165,10 @@ class TrainingTest(unittest.TestCase):
             self.assertEqual(cli.main(["--resume", "--out", str(Path(self.tmp.name) / "none")]), 2)
             self.assertEqual(cli.main(["--build", str(self.build), "--epochs", "0"]), 2)
             self.assertEqual(cli.main(["--resume", "--out", str(self.out)]), 2)
+            self.assertEqual(cli.main(["--build", str(self.build), "--model", "yolov99z.yaml"]), 2)
         self.assertIn("--build DIR is required", err.getvalue())
         self.assertIn("finished its 2 epochs", err.getvalue())
+        self.assertIn("no model YAML 'yolov99z.yaml'", err.getvalue())
         self.assertIn("asmc-train.json", err.getvalue())
 
 
