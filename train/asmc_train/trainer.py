@@ -174,13 +174,15 @@ class StateTrainer(DetectionTrainer):
     def build_dataset(self, img_path, mode="train", batch=None):
         gs = max(int(unwrap_model(self.model).stride.max()), 32)
         train = mode == "train"
+        # Validation letterboxes to the square input like `asmc run` does, not to ultralytics' rectangular
+        # shapes with half a stride of padding (which turn a 96 px input into 128 px).
         return StateDataset(
             img_path=img_path,
             imgsz=self.args.imgsz,
             batch_size=batch,
             augment=train,
             hyp=self.args,
-            rect=self.args.rect or not train,
+            rect=self.args.rect and train,
             cache=self.args.cache or None,
             single_cls=False,
             stride=gs,
