@@ -181,7 +181,12 @@ def run_export(argv: list[str]) -> int:
     imgsz = a.imgsz or (recorded.imgsz if recorded else None)
     if build is None or imgsz is None:
         return _fail(f"{run_dir} has no asmc-train.json; pass --build and --imgsz")
-    onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz)
+    from .graph import TablesError
+
+    try:
+        onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz)
+    except (TypeError, ValueError, TablesError) as e:  # not our checkpoint, or tables of another build
+        return _fail(str(e))
     print(f"asmc-train: wrote {onnx_path} and {tables_path}", file=sys.stderr)
     return 0
 

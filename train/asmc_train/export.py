@@ -79,10 +79,10 @@ def export_onnx(model: StateDetectionModel, imgsz: int, path: Path) -> Path:
 def export_run(out_dir: Path, checkpoint: Path, build_dir: Path, imgsz: int) -> tuple[Path, Path]:
     """model.onnx and runtime.json (the build's tables at the model's input size) in `out_dir`."""
     model = load_model(checkpoint)
-    onnx_path = export_onnx(model, imgsz, out_dir / "model.onnx")
     tables = load_tables(build_dir / "runtime.json")
     if model.state_aware and model.num_states != tables.num_states:
         raise ValueError(f"{checkpoint} knows {model.num_states} states, {tables.path} has {tables.num_states}")
+    onnx_path = export_onnx(model, imgsz, out_dir / "model.onnx")
     tables_path = out_dir / "runtime.json"
     tmp = tables_path.with_name("runtime.json.partial")
     tmp.write_text(json.dumps(tables_for_model(tables, imgsz), indent=2) + "\n", encoding="utf-8")

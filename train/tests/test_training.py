@@ -144,6 +144,12 @@ class TrainingTest(unittest.TestCase):
             rc = cli.main(["export", str(self.out / "weights" / "last.pt"), "--out", str(other)])
         self.assertEqual(rc, 0)
         self.assertTrue((other / "model.onnx").is_file() and (other / "runtime.json").is_file())
+        with contextlib.redirect_stderr(io.StringIO()) as err:
+            rc = cli.main(
+                ["export", str(self.out / "weights" / "last.pt"), "--build", self.tmp.name, "--out", str(other)]
+            )
+        self.assertEqual(rc, 2)
+        self.assertIn("runtime.json: no such file", err.getvalue())
 
     def test_plain_model_exports_one_input(self):
         ort = onnxruntime_or_skip(self)
