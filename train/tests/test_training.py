@@ -4,6 +4,8 @@ import contextlib
 import io
 import os
 import socket
+import subprocess
+import sys
 import tempfile
 import unittest
 from pathlib import Path
@@ -92,6 +94,23 @@ class TrainingTest(unittest.TestCase):
 
     def test_nothing_touched_the_network(self):
         self.assertEqual(self.attempts, [])
+
+    def test_importing_ultralytics_touches_no_network(self):
+        # In a fresh interpreter: the other tests import ultralytics before any guard is in place.
+        code = (
+            "import socket\n"
+            "tried = []\n"
+            "def refuse(*a, **k):\n"
+            "    tried.append(a[:2]); raise OSError('no network')\n"
+            "socket.getaddrinfo = socket.create_connection = socket.socket.connect = refuse\n"
+            "import asmc_train.trainer, asmc_train.export\n"
+            "from asmc_train.offline import quiet_settings\n"
+            "quiet_settings()\n"
+            "print(tried)\n"
+        )
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+        self.assertEqual(done.returncode, 0, done.stderr)
+        self.assertEqual(done.stdout.strip().splitlines()[-1], "[]")
 
     def test_resumed_to_the_end(self):
         self.assertEqual(self.resume_rc, 0, self.stderr.getvalue())
