@@ -20,6 +20,9 @@ bash tools/render/setup.sh .venv-render
 .venv-render/bin/python -m unittest discover -s tools/render/tests
 bash tools/ci_render_drawer.sh target/debug/asmc .venv-render
 
+# Training: build -> render -> asmc-train -> asmc run / eval, tiny, on the CPU.
+bash tools/ci_train.sh target/debug/asmc .venv-render .venv-train
+
 # The preview report opens in a real browser (Debian's headless Chromium).
 if ! command -v chromium >/dev/null 2>&1; then
   sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
