@@ -21,6 +21,8 @@ pub struct BuildArgs {
     /// Refuse assemblies with more states than this
     #[arg(long, default_value_t = 10_000)]
     max_states: usize,
+    #[command(flatten)]
+    sources: compile::SourceArgs,
     /// Render jobs per state, overriding the `render` block (e.g. a few
     /// for a quick look at the dataset)
     #[arg(long, value_name = "N")]
@@ -65,6 +67,8 @@ pub struct GraphArgs {
     /// Refuse assemblies with more states than this
     #[arg(long, default_value_t = 10_000)]
     max_states: usize,
+    #[command(flatten)]
+    sources: compile::SourceArgs,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -78,7 +82,7 @@ pub enum GraphFormat {
 }
 
 pub fn build(args: BuildArgs) -> u8 {
-    let (model, inputs, g) = match compile::built(&args.file, args.max_states) {
+    let (model, inputs, g) = match compile::built(&args.file, args.max_states, args.sources) {
         Ok(b) => b,
         Err(code) => return code,
     };
@@ -205,7 +209,7 @@ fn relative_to(target: &Path, base: &Path) -> String {
 }
 
 pub fn graph(args: GraphArgs) -> u8 {
-    let (model, _, g) = match compile::built(&args.file, args.max_states) {
+    let (model, _, g) = match compile::built(&args.file, args.max_states, args.sources) {
         Ok(b) => b,
         Err(code) => return code,
     };

@@ -1,6 +1,6 @@
 //! `asmc check`.
 
-use super::{files, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::{compile, files, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::diagnostics::{render_github, render_human, render_json, Diagnostics, Severity};
 use asmc::resolve;
 use asmc::syntax::Sources;
@@ -18,6 +18,8 @@ pub struct CheckArgs {
     /// Treat warnings as errors (`--deny warnings`)
     #[arg(long, value_name = "LEVEL")]
     deny: Option<DenyLevel>,
+    #[command(flatten)]
+    sources: compile::SourceArgs,
 }
 
 #[derive(Clone, Copy, ValueEnum, PartialEq)]
@@ -46,7 +48,8 @@ pub fn run(args: CheckArgs) -> u8 {
     let mut sources = Sources::new();
     let mut diags = Diagnostics::default();
     for path in &paths {
-        if let Err(e) = resolve::load(path, &mut sources, &mut diags) {
+        if let Err(e) = resolve::load_with(path, &args.sources.options(), &mut sources, &mut diags)
+        {
             eprintln!("error: cannot read `{}`: {e}", path.display());
             return EXIT_USAGE;
         }

@@ -5,19 +5,38 @@ use super::{EXIT_FAILED, EXIT_USAGE};
 use asmc::diagnostics::{render_human, Diagnostics};
 use asmc::graph::{self, BuildOptions, ExtendedGraph};
 use asmc::model::Model;
-use asmc::resolve::{self, Checked};
+use asmc::resolve::{self, Checked, LoadOptions};
 use asmc::syntax::Sources;
+use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
+/// How the commands that read sources find the files those name.
+#[derive(Args, Clone, Copy)]
+pub struct SourceArgs {
+    /// Let `use`, `mesh` and `backgrounds` paths lead out of the project
+    /// directory (the root file's folder, or the nearest folder above it
+    /// with an `asmc.project` file)
+    #[arg(long)]
+    allow_outside: bool,
+}
+
+impl SourceArgs {
+    pub fn options(self) -> LoadOptions {
+        LoadOptions {
+            allow_outside: self.allow_outside,
+        }
+    }
+}
+
 /// The model of an `.asm` file and every file it was made from (sources,
 /// packs, meshes), or the exit code to stop with. Diagnostics (warnings
 /// too) go to stderr.
-pub fn model_and_inputs(path: &Path) -> Result<(Model, Vec<PathBuf>), u8> {
+pub fn model_and_inputs(path: &Path, src: SourceArgs) -> Result<(Model, Vec<PathBuf>), u8> {
     let mut sources = Sources::new();
     let mut diags = Diagnostics::default();
-    let checked = match resolve::load(path, &mut sources, &mut diags) {
+    let checked = match resolve::load_with(path, &src.options(), &mut sources, &mut diags) {
         Ok(c) => c,
         Err(e) => {
             eprintln!("error: cannot read `{}`: {e}", path.display());
@@ -58,8 +77,12 @@ pub fn model_and_inputs(path: &Path) -> Result<(Model, Vec<PathBuf>), u8> {
 }
 
 /// The model of `path`, the files it was made from, and its extended graph.
-pub fn built(path: &Path, max_states: usize) -> Result<(Model, Vec<PathBuf>, ExtendedGraph), u8> {
-    let (model, inputs) = model_and_inputs(path)?;
+pub fn built(
+    path: &Path,
+    max_states: usize,
+    src: SourceArgs,
+) -> Result<(Model, Vec<PathBuf>, ExtendedGraph), u8> {
+    let (model, inputs) = model_and_inputs(path, src)?;
     let g = graph(&model, &BuildOptions { max_states })?;
     Ok((model, inputs, g))
 }

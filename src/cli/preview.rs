@@ -15,10 +15,12 @@ pub struct PreviewArgs {
     /// Refuse assemblies with more states than this
     #[arg(long, default_value_t = 10_000)]
     max_states: usize,
+    #[command(flatten)]
+    sources: compile::SourceArgs,
 }
 
 pub fn run(args: PreviewArgs) -> u8 {
-    let (model, _, g) = match compile::built(&args.file, args.max_states) {
+    let (model, _, g) = match compile::built(&args.file, args.max_states, args.sources) {
         Ok(b) => b,
         Err(code) => return code,
     };

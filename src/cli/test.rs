@@ -1,6 +1,6 @@
 //! `asmc test`: rule-pack snapshot tests.
 
-use super::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::{compile, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::packtest::{self, Outcome};
 use clap::Args;
 use std::path::PathBuf;
@@ -16,6 +16,8 @@ pub struct TestArgs {
     /// Accept every pending snapshot (`.snap.new` → `.snap`)
     #[arg(long)]
     accept: bool,
+    #[command(flatten)]
+    sources: compile::SourceArgs,
 }
 
 pub fn run(args: TestArgs) -> u8 {
@@ -35,7 +37,7 @@ pub fn run(args: TestArgs) -> u8 {
     };
     let (mut passed, mut failed) = (0, 0);
     for fixture in &fixtures {
-        let result = match packtest::run(fixture) {
+        let result = match packtest::run(fixture, &args.sources.options()) {
             Ok(r) => r,
             Err(e) => {
                 eprintln!("error: {}: {e}", fixture.display());

@@ -35,6 +35,7 @@ codes! {
     // imports
     USE_MISSING = "use-missing";
     USE_CYCLE = "use-cycle";
+    OUTSIDE_PROJECT = "outside-project";
     // names
     DUPLICATE_NAME = "duplicate-name";
     DUPLICATE_SETTING = "duplicate-setting";

@@ -10,7 +10,7 @@ pub use snapshot::render;
 
 use crate::diagnostics::{render_human, Diagnostics};
 use crate::graph::{build, BuildOptions};
-use crate::resolve::{self, Checked};
+use crate::resolve::{self, Checked, LoadOptions};
 use crate::syntax::Sources;
 use std::path::{Path, PathBuf};
 
@@ -59,10 +59,11 @@ pub fn fixtures(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
 }
 
 /// Compiles one fixture to its snapshot text.
-pub fn actual(fixture: &Path) -> Result<String, String> {
+pub fn actual(fixture: &Path, options: &LoadOptions) -> Result<String, String> {
     let mut sources = Sources::new();
     let mut diags = Diagnostics::default();
-    let checked = resolve::load(fixture, &mut sources, &mut diags).map_err(|e| e.to_string())?;
+    let checked = resolve::load_with(fixture, options, &mut sources, &mut diags)
+        .map_err(|e| e.to_string())?;
     let Some(Checked::Assembly(model)) = checked else {
         let sorted = diags.sorted(&sources);
         return Err(render_human(&sorted, &sources, false));
@@ -77,9 +78,9 @@ pub fn actual(fixture: &Path) -> Result<String, String> {
 }
 
 /// Runs one test; writes or removes its `.snap.new`.
-pub fn run(fixture: &Path) -> std::io::Result<TestResult> {
+pub fn run(fixture: &Path, options: &LoadOptions) -> std::io::Result<TestResult> {
     let pending = pending_path(fixture);
-    let outcome = match actual(fixture) {
+    let outcome = match actual(fixture, options) {
         Err(message) => Outcome::Broken { message },
         Ok(actual) => match std::fs::read_to_string(snapshot_path(fixture)) {
             Ok(expected) if expected == actual => Outcome::Passed,

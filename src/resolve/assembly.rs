@@ -1,6 +1,7 @@
 //! One assembly → `Model`: settings, parts, start, partitions, steps,
 //! render settings and the rules that will run.
 
+use super::confine::Reach;
 use super::imports::{Importer, Pack};
 use super::parts::{self, axis_vector};
 use super::rules::{resolve_pack, select, ResolvedPack};
@@ -18,11 +19,12 @@ pub fn resolve_assembly(
     file: &ast::File,
     a: &ast::Assembly,
     path: &Path,
+    reach: &Reach,
     sources: &mut Sources,
     diags: &mut Diagnostics,
 ) -> Option<Model> {
     let errors_before = diags.count(Severity::Error);
-    let packs = import_packs(file, path, sources, diags);
+    let packs = import_packs(file, path, reach, sources, diags);
     let dir = path.parent().unwrap_or(Path::new(""));
 
     let mut title: Option<&ast::Spanned<String>> = None;
@@ -59,7 +61,7 @@ pub fn resolve_assembly(
         .and_then(|u| units::length_scale(&u.node))
         .unwrap_or(0.001);
 
-    let parts = parts::resolve_parts(&part_items, scale, dir, diags);
+    let parts = parts::resolve_parts(&part_items, scale, dir, reach, diags);
     warn_unknown_kinds(&parts.parts, &connectors, diags);
     let mut model = Model {
         name: a.name.node.clone(),
@@ -75,7 +77,7 @@ pub fn resolve_assembly(
         },
         steps: Vec::new(),
         rules: Vec::new(),
-        render: render::resolve_render(&renders, diags),
+        render: render::resolve_render(&renders, dir, reach, diags),
         symmetry_planes: Vec::new(),
         span: a.span,
     };
@@ -114,11 +116,12 @@ fn once(diags: &mut Diagnostics, what: &str, span: Span, first: Option<Span>) {
 fn import_packs(
     file: &ast::File,
     path: &Path,
+    reach: &Reach,
     sources: &mut Sources,
     diags: &mut Diagnostics,
 ) -> Vec<ResolvedPack> {
     let packs: Vec<Pack> = {
-        let mut importer = Importer::new(sources, diags, path);
+        let mut importer = Importer::new(sources, diags, reach, path);
         importer.import_all(&file.uses, path);
         importer.packs
     };

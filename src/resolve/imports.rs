@@ -1,5 +1,6 @@
 //! Reading source files and following `use` lines to rule packs.
 
+use super::confine::Reach;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::syntax::ast::{self, Body, UseTarget};
 use crate::syntax::{parse_file, FileId, Sources, Span};
@@ -103,17 +104,24 @@ pub struct Importer<'a> {
     pub sources: &'a mut Sources,
     pub diags: &'a mut Diagnostics,
     pub packs: Vec<Pack>,
+    reach: &'a Reach,
     /// The files being imported, outermost first: identity, and the name
     /// shown to users.
     stack: Vec<(PathBuf, String)>,
 }
 
 impl<'a> Importer<'a> {
-    pub fn new(sources: &'a mut Sources, diags: &'a mut Diagnostics, root: &Path) -> Self {
+    pub fn new(
+        sources: &'a mut Sources,
+        diags: &'a mut Diagnostics,
+        reach: &'a Reach,
+        root: &Path,
+    ) -> Self {
         Importer {
             sources,
             diags,
             packs: Vec::new(),
+            reach,
             stack: vec![(identity(root), root.display().to_string())],
         }
     }
@@ -129,8 +137,14 @@ impl<'a> Importer<'a> {
             UseTarget::Std => (PathBuf::from(STD_NAME), STD_NAME.to_string()),
             UseTarget::Path(p) => {
                 let dir = from.parent().unwrap_or(Path::new(""));
-                let joined = dir.join(p);
-                (joined.clone(), joined.display().to_string())
+                match self.reach.resolve(dir, p) {
+                    Ok(joined) => (joined.clone(), joined.display().to_string()),
+                    Err(why) => {
+                        self.diags
+                            .push(why.diagnostic("rule pack", p, u.target.span));
+                        return;
+                    }
+                }
             }
         };
         let key = identity(&path);

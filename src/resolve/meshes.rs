@@ -1,6 +1,7 @@
 //! Mesh files named by parts: opened and validated while checking, so a
 //! broken file is a diagnostic on the `mesh` line, not a build failure.
 
+use super::confine::Reach;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::geometry::{load_mesh, MeshError};
 use crate::model::Geometry;
@@ -11,10 +12,17 @@ use std::sync::Arc;
 pub fn mesh(
     m: &Spanned<String>,
     dir: &Path,
+    reach: &Reach,
     scale: f64,
     diags: &mut Diagnostics,
 ) -> Option<Geometry> {
-    let path = dir.join(&m.node);
+    let path = match reach.resolve(dir, &m.node) {
+        Ok(p) => p,
+        Err(why) => {
+            diags.push(why.diagnostic("mesh", &m.node, m.span));
+            return None;
+        }
+    };
     match load_mesh(&path, scale) {
         Ok(mesh) => Some(Geometry::Mesh {
             path,

@@ -3,6 +3,8 @@
 //! it finds in one run.
 
 mod assembly;
+mod confine;
+pub use confine::{project_dir, LoadOptions, PROJECT_MARKER};
 mod exprs;
 mod imports;
 pub use imports::STD_RULES;
@@ -31,10 +33,21 @@ pub enum Checked {
 }
 
 /// Reads, parses and resolves the file at `path` and everything it
-/// imports. I/O failure on the file itself is the only `Err`; everything
-/// else is a diagnostic. `None` when errors prevent a model.
+/// imports, with paths confined to the project directory. I/O failure on
+/// the file itself is the only `Err`; everything else is a diagnostic.
+/// `None` when errors prevent a model.
 pub fn load(
     path: &Path,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> std::io::Result<Option<Checked>> {
+    load_with(path, &LoadOptions::default(), sources, diags)
+}
+
+/// As `load`, with `options`.
+pub fn load_with(
+    path: &Path,
+    options: &LoadOptions,
     sources: &mut Sources,
     diags: &mut Diagnostics,
 ) -> std::io::Result<Option<Checked>> {
@@ -43,7 +56,7 @@ pub fn load(
     if diags.count(crate::diagnostics::Severity::Error) > errors_before {
         return Ok(None);
     }
-    Ok(resolve_file(id, path, sources, diags))
+    Ok(resolve_file(id, path, options, sources, diags))
 }
 
 /// As `load`, for text already in memory; `path` places it for relative
@@ -55,32 +68,37 @@ pub fn load_text(
     diags: &mut Diagnostics,
 ) -> Option<Checked> {
     let id = sources.add(path.display().to_string(), path, text);
-    resolve_file(id, path, sources, diags)
+    resolve_file(id, path, &LoadOptions::default(), sources, diags)
 }
 
 /// `None` when the file, or anything it imports, has an error.
 fn resolve_file(
     id: crate::syntax::FileId,
     path: &Path,
+    options: &LoadOptions,
     sources: &mut Sources,
     diags: &mut Diagnostics,
 ) -> Option<Checked> {
     let errors_before = diags.count(crate::diagnostics::Severity::Error);
-    let checked = resolve_parsed(id, path, sources, diags)?;
+    let reach = confine::Reach::for_root(path, options);
+    let checked = resolve_parsed(id, path, &reach, sources, diags)?;
     (diags.count(crate::diagnostics::Severity::Error) == errors_before).then_some(checked)
 }
 
 fn resolve_parsed(
     id: crate::syntax::FileId,
     path: &Path,
+    reach: &confine::Reach,
     sources: &mut Sources,
     diags: &mut Diagnostics,
 ) -> Option<Checked> {
     let file = imports::parse(sources, id, diags)?;
     let is_pack = path.extension().is_some_and(|e| e == "rules");
     match (&file.body, is_pack) {
-        (Body::Assembly(a), false) => assembly::resolve_assembly(&file, a, path, sources, diags)
-            .map(|m| Checked::Assembly(Box::new(m))),
+        (Body::Assembly(a), false) => {
+            assembly::resolve_assembly(&file, a, path, reach, sources, diags)
+                .map(|m| Checked::Assembly(Box::new(m)))
+        }
         (Body::Rules(rules), true) => {
             let name = path
                 .file_stem()
@@ -92,7 +110,7 @@ fn resolve_parsed(
                 rules: rules.clone(),
                 used_at: file.span,
             };
-            let mut importer = imports::Importer::new(sources, diags, path);
+            let mut importer = imports::Importer::new(sources, diags, reach, path);
             importer.import_all(&file.uses, path);
             let resolved = rules::resolve_pack(&pack, sources, diags);
             Some(Checked::Pack {

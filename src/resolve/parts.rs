@@ -1,5 +1,6 @@
 //! Parts, their geometry and mounts, and the expansion into instances.
 
+use super::confine::Reach;
 use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
@@ -22,6 +23,7 @@ pub fn resolve_parts(
     items: &[&ast::Part],
     scale: f64,
     dir: &Path,
+    reach: &Reach,
     diags: &mut Diagnostics,
 ) -> Parts {
     let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
@@ -33,7 +35,7 @@ pub fn resolve_parts(
             continue;
         }
         seen.insert(&part.name.node, part.name.span);
-        let Some(def) = resolve_part(part, scale, dir, diags) else {
+        let Some(def) = resolve_part(part, scale, dir, reach, diags) else {
             continue;
         };
         let index = parts.len();
@@ -56,6 +58,7 @@ fn resolve_part(
     part: &ast::Part,
     scale: f64,
     dir: &Path,
+    reach: &Reach,
     diags: &mut Diagnostics,
 ) -> Option<PartDef> {
     let count = match &part.count {
@@ -86,7 +89,7 @@ fn resolve_part(
                 ok &= set_geometry(&mut geometry, g, s.span, diags);
             }
             PartItem::Mesh(m) => {
-                let g = super::meshes::mesh(m, dir, scale, diags);
+                let g = super::meshes::mesh(m, dir, reach, scale, diags);
                 ok &= set_geometry(&mut geometry, g, m.span, diags);
             }
             PartItem::Type(t) => {

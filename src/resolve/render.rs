@@ -1,18 +1,26 @@
 //! The `render` block → render settings, the method's defaults elsewhere.
 
+use super::confine::Reach;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
 use crate::model::{Camera, RenderSettings};
 use crate::syntax::ast::{self, RenderItem};
 use crate::syntax::Span;
 use std::collections::BTreeMap;
+use std::path::Path;
 
 const CAMERA_PRESETS: [&str; 1] = ["hololens2_pv"];
 const SPLITS: [&str; 3] = ["train", "val", "test"];
 /// Larger images than this are a typo; no detector takes them.
 const MAX_IMAGE_SIDE: u64 = 16384;
 
-pub fn resolve_render(blocks: &[&ast::Render], diags: &mut Diagnostics) -> RenderSettings {
+/// `dir` is the assembly's folder, which the backgrounds path is relative to.
+pub fn resolve_render(
+    blocks: &[&ast::Render],
+    dir: &Path,
+    reach: &Reach,
+    diags: &mut Diagnostics,
+) -> RenderSettings {
     let mut settings = RenderSettings::default();
     let mut seen: BTreeMap<&'static str, Span> = BTreeMap::new();
     for item in blocks.iter().flat_map(|b| &b.items) {
@@ -57,7 +65,11 @@ pub fn resolve_render(blocks: &[&ast::Render], diags: &mut Diagnostics) -> Rende
                     settings.split = split;
                 }
             }
-            RenderItem::Backgrounds(b) => settings.backgrounds = Some(b.node.clone()),
+            // The renderer reads this folder, so it is confined like a mesh.
+            RenderItem::Backgrounds(b) => match reach.resolve(dir, &b.node) {
+                Ok(_) => settings.backgrounds = Some(b.node.clone()),
+                Err(why) => diags.push(why.diagnostic("backgrounds folder", &b.node, b.span)),
+            },
             RenderItem::MinVisible(q) => match units::pixels(q) {
                 Ok(px) => settings.min_visible_px = px,
                 Err(d) => diags.push(d),
