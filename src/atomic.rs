@@ -1,6 +1,10 @@
-//! Atomic file writes: write a temporary file beside the target, then
-//! rename it over the target, so an interrupted run never leaves a
-//! half-written file.
+//! Atomic writes: a file is written to a temporary file beside the
+//! target and renamed over it, so an interrupted run never leaves a
+//! half-written file; a whole output directory is staged and swapped in
+//! ([`StagedDir`]), so it never holds a mix of two runs.
+
+mod staged;
+pub use staged::{Committed, Owned, StagedDir};
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

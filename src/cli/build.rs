@@ -1,7 +1,7 @@
 //! `asmc build` and `asmc graph`.
 
 use super::{compile, EXIT_OK, EXIT_USAGE};
-use asmc::atomic::{write_atomic, AtomicFile};
+use asmc::atomic::StagedDir;
 use asmc::emit::jobs::{self, Shard};
 use asmc::emit::{
     dataset_yaml, graph_dot, graph_json, graph_mermaid, manifest, meshes, runtime_json,
@@ -131,8 +131,8 @@ pub fn build(args: BuildArgs) -> u8 {
     }
 }
 
-/// Every artifact, each written atomically, the manifest last. Returns the
-/// number of render jobs written.
+/// Every artifact, staged beside `out` and swapped in whole with the
+/// manifest (see [`StagedDir`]). Returns the number of render jobs written.
 fn write_all(
     out: &Path,
     asm: &Path,
@@ -142,8 +142,19 @@ fn write_all(
     samples: u64,
     shard: Shard,
 ) -> std::io::Result<usize> {
-    std::fs::create_dir_all(out.join("render"))?;
-    std::fs::create_dir_all(out.join("meshes"))?;
+    let mut dir = StagedDir::create(out, manifest::OWNED)?;
+    if let Some(inside) = inputs
+        .iter()
+        .find(|p| std::fs::canonicalize(p).is_ok_and(|p| p.starts_with(dir.target())))
+    {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!(
+                "the input `{}` lies in the output directory, which a build replaces",
+                inside.display()
+            ),
+        ));
+    }
     let mut files: Vec<(String, Vec<u8>)> = vec![
         ("graph.json".into(), graph_json::emit(model, g).into_bytes()),
         ("graph.dot".into(), graph_dot::emit(g).into_bytes()),
@@ -156,18 +167,23 @@ fn write_all(
     files.extend(meshes::emit(model, g));
     let mut outputs = Vec::new();
     for (name, bytes) in &files {
-        write_atomic(&out.join(name), bytes)?;
+        dir.write(name, bytes)?;
         outputs.push(manifest::Entry::of(name.clone(), bytes));
     }
     let jobs_name = "render/jobs.jsonl";
-    let mut jobs_file = manifest::Hashing::new(AtomicFile::create(&out.join(jobs_name))?);
+    let mut jobs_file =
+        manifest::Hashing::new(std::io::BufWriter::new(dir.create_file(jobs_name)?));
     let background = model.render.backgrounds.as_ref().map(|b| {
-        let dir = asm.parent().unwrap_or(Path::new("")).join(b);
-        relative_to(&dir, out)
+        let bg = asm.parent().unwrap_or(Path::new("")).join(b);
+        relative_to(&bg, dir.target())
     });
     let count = jobs::write(model, g, samples, background, shard, &mut jobs_file)?;
     outputs.push(jobs_file.entry(jobs_name.into()));
-    jobs_file.inner.commit()?;
+    jobs_file
+        .inner
+        .into_inner()
+        .map_err(|e| e.into_error())?
+        .sync_all()?;
     let mut input_entries = Vec::new();
     for path in inputs {
         // The standard pack is compiled in; hash the text the build used.
@@ -177,9 +193,19 @@ fn write_all(
         })?;
         input_entries.push(manifest::Entry::of(path.display().to_string(), &bytes));
     }
-    let shard_text = (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count));
-    let text = manifest::emit(&model.name, shard_text, &mut input_entries, &mut outputs);
-    write_atomic(&out.join("manifest.json"), text.as_bytes())?;
+    let options = manifest::Options {
+        samples,
+        shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count)),
+    };
+    let text = manifest::emit(&model.name, &options, &mut input_entries, &mut outputs);
+    dir.write(manifest::NAME, text.as_bytes())?;
+    if let Some(kept) = dir.commit()?.kept {
+        eprintln!(
+            "warning: files that appeared in `{}` during the build clash with its outputs; they are kept in `{}`",
+            out.display(),
+            kept.display()
+        );
+    }
     Ok(count)
 }
 

@@ -1,8 +1,14 @@
 //! `manifest.json`: what a build read and wrote, with SHA-256 content
-//! hashes, so a cluster or a cache can tell whether anything changed.
+//! hashes, so a cluster or a cache can tell whether anything changed, and
+//! the id of the build that wrote the directory.
 
 use serde::Serialize;
 use sha2::{Digest, Sha256};
+use std::collections::BTreeSet;
+use std::path::Path;
+
+/// The manifest's own name in the build directory.
+pub const NAME: &str = "manifest.json";
 
 pub const FORMAT: &str = "asmc-manifest/1";
 
@@ -61,37 +67,84 @@ impl<W: std::io::Write> std::io::Write for Hashing<W> {
     }
 }
 
+/// The options of `asmc build` that change what it writes.
+#[derive(Serialize)]
+pub struct Options {
+    /// Render jobs per state.
+    pub samples: u64,
+    /// `I/N` when only one shard of the render jobs was written.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub shard: Option<String>,
+}
+
 #[derive(Serialize)]
 struct Manifest<'a> {
     format: &'static str,
+    /// SHA-256 of the version, the options and the inputs: equal ids, equal
+    /// outputs. A reader checks that the directory it reads is the build it
+    /// expects, and each output's hash.
+    build_id: String,
     assembly: &'a str,
     asmc_version: &'static str,
-    /// `I/N` when only one shard of the render jobs was written.
+    /// Kept beside `options` for readers of the first manifests.
     #[serde(skip_serializing_if = "Option::is_none")]
-    shard: Option<String>,
+    shard: &'a Option<String>,
+    options: &'a Options,
     inputs: &'a [Entry],
     outputs: &'a [Entry],
 }
 
 pub fn emit(
     assembly: &str,
-    shard: Option<String>,
+    options: &Options,
     inputs: &mut Vec<Entry>,
     outputs: &mut Vec<Entry>,
 ) -> String {
     inputs.sort_by(|a, b| a.path.cmp(&b.path));
     outputs.sort_by(|a, b| a.path.cmp(&b.path));
+    let identity = serde_json::json!({
+        "asmc_version": env!("CARGO_PKG_VERSION"),
+        "assembly": assembly,
+        "options": options,
+        "inputs": inputs,
+    });
     let m = Manifest {
         format: FORMAT,
+        build_id: hex(&Sha256::digest(identity.to_string().as_bytes())),
         assembly,
         asmc_version: env!("CARGO_PKG_VERSION"),
-        shard,
+        shard: &options.shard,
+        options,
         inputs,
         outputs,
     };
     let mut out = serde_json::to_string_pretty(&m).expect("manifest serialises");
     out.push('\n');
     out
+}
+
+/// The files a build wrote, read from its manifest.
+pub const OWNED: crate::atomic::Owned = crate::atomic::Owned {
+    list: owned,
+    record: Some(NAME),
+};
+
+/// The files of the build in `dir` (its manifest and the outputs it
+/// lists); empty without a readable manifest.
+fn owned(dir: &Path) -> BTreeSet<String> {
+    let Ok(text) = std::fs::read_to_string(dir.join(NAME)) else {
+        return BTreeSet::new();
+    };
+    let Ok(doc) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return BTreeSet::new();
+    };
+    let listed = doc["outputs"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|o| o["path"].as_str())
+        .map(str::to_string);
+    listed.chain([NAME.to_string()]).collect()
 }
 
 fn hex(bytes: &[u8]) -> String {

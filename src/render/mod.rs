@@ -102,15 +102,15 @@ pub fn write_png(path: &Path, img: &RgbImage) -> Result<(), RenderError> {
 }
 
 /// Writes a whole preview into `dir`: `images[i]` as the thumbnail of
-/// `graph.states[i]` (folders created as needed), then `index.html`. The
-/// page comes last, so a report that exists has all its images. Nothing
-/// is written when the graph or the image count is wrong.
+/// `graph.states[i]`, and `index.html`, staged and swapped in whole (see
+/// [`crate::atomic::StagedDir`]), so the folder always holds one complete
+/// preview. Nothing is written when the graph or the image count is wrong.
 pub fn write_preview(
     dir: &Path,
     graph: &PreviewGraph,
     images: &[RgbImage],
 ) -> Result<PathBuf, RenderError> {
-    graph.index()?;
+    let html = report_html(graph)?;
     if images.len() != graph.states.len() {
         return Err(RenderError::ImageCount {
             images: images.len(),
@@ -127,17 +127,40 @@ pub fn write_preview(
             });
         }
     }
+    let failed = |path: PathBuf| move |source| RenderError::Write { path, source };
+    let mut staged = crate::atomic::StagedDir::create(
+        dir,
+        crate::atomic::Owned {
+            list: preview_outputs,
+            record: None,
+        },
+    )
+    .map_err(failed(dir.into()))?;
     for (s, img) in graph.states.iter().zip(images) {
         let path = dir.join(&s.thumbnail);
-        if let Some(parent) = path.parent() {
-            std::fs::create_dir_all(parent).map_err(|source| RenderError::Write {
-                path: parent.to_path_buf(),
-                source,
-            })?;
-        }
-        write_png(&path, img)?;
+        let bytes = encode_png(img).map_err(|e| RenderError::Encode {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        staged.write(&s.thumbnail, &bytes).map_err(failed(path))?;
     }
-    write_report(dir, graph)
+    let index = dir.join("index.html");
+    staged
+        .write("index.html", html.as_bytes())
+        .map_err(failed(index.clone()))?;
+    staged.commit().map_err(failed(dir.into()))?;
+    Ok(index)
+}
+
+/// What a previous preview in `dir` wrote: its page and its thumbnails.
+fn preview_outputs(dir: &Path) -> std::collections::BTreeSet<String> {
+    let thumbs = std::fs::read_dir(dir.join("thumbs"))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
+        .map(|e| format!("thumbs/{}", e.file_name().to_string_lossy()));
+    thumbs.chain(["index.html".to_string()]).collect()
 }
 
 #[cfg(test)]

@@ -69,7 +69,9 @@ pub fn predict(
             );
         }
         let stem = stem_of(path);
-        std::fs::write(opts.out.join(format!("{stem}.txt")), text).map_err(|e| e.to_string())?;
+        let path = opts.out.join(format!("{stem}.txt"));
+        crate::atomic::write_atomic(&path, text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
         if let Some(c) = labelled_state(&opts.labels.join(format!("{stem}.txt"))) {
             prev_class = c;
         }
