@@ -496,3 +496,65 @@ fn idle_sessions_make_room_and_busy_ones_do_not() {
         .unwrap_or("")
         .contains("too many sessions"));
 }
+
+/// Slowloris: headers or a body that trickle in are cut off after the
+/// request timeout, a silent WebSocket after its idle time, and a normal
+/// client is served meanwhile.
+#[test]
+fn slow_clients_are_cut_off_and_others_are_served() {
+    let config = ServeConfig {
+        request_timeout: Duration::from_secs(1),
+        ws_idle: Duration::from_secs(1),
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    let trickle = |first: &[u8]| {
+        let mut s = TcpStream::connect(addr).expect("connect");
+        s.set_read_timeout(Some(Duration::from_millis(200)))
+            .expect("timeout");
+        s.write_all(first).expect("write");
+        let started = std::time::Instant::now();
+        let mut answer = Vec::new();
+        while started.elapsed() < Duration::from_secs(10) {
+            let mut buf = [0u8; 1024];
+            match s.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => answer.extend_from_slice(&buf[..n]),
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {}
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+                Err(_) => break,
+            }
+            // One more byte now and then, as a slowloris client does.
+            if s.write_all(b"a").is_err() {
+                break;
+            }
+        }
+        (
+            started.elapsed(),
+            String::from_utf8_lossy(&answer).into_owned(),
+        )
+    };
+    let (took, _) = trickle(b"POST /frame HTTP/1.1\r\nHost: x\r\nX-Slow: ");
+    assert!(took < Duration::from_secs(4), "headers: open for {took:?}");
+    let (took, answer) =
+        trickle(b"POST /frame HTTP/1.1\r\nHost: x\r\nContent-Length: 100000\r\n\r\n");
+    assert!(took < Duration::from_secs(4), "body: open for {took:?}");
+    assert!(answer.starts_with("HTTP/1.1 408"), "{answer}");
+    // Meanwhile and after, frames are served.
+    assert_eq!(post_frame(addr, "ok", &frame(S0)).status, 200);
+
+    let mut ws = connect_ws(addr, "quiet");
+    let started = std::time::Instant::now();
+    loop {
+        match ws.read() {
+            Ok(tungstenite::Message::Close(Some(c))) => {
+                assert!(c.reason.contains("no complete message"), "{c:?}");
+                break;
+            }
+            Ok(_) => continue,
+            Err(e) => panic!("expected a close frame, got {e}"),
+        }
+    }
+    assert!(started.elapsed() < Duration::from_secs(4));
+}

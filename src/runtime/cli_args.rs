@@ -116,6 +116,17 @@ pub struct ServeArgs {
     /// place when all sessions are in use.
     #[arg(long, default_value_t = 300)]
     pub session_idle_secs: u64,
+    /// Seconds a client may take to send a request's headers, and again
+    /// its body; slower connections are closed (slowloris).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    pub request_timeout_secs: u64,
+    /// Seconds a WebSocket may go without a complete message (frames or
+    /// pings) before it is closed.
+    #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..))]
+    pub ws_idle_secs: u64,
+    /// HTTP connections served at once; more wait to be accepted.
+    #[arg(long, default_value_t = 256, value_parser = parse_positive)]
+    pub max_connections: usize,
 }
 
 #[cfg(test)]

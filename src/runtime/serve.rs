@@ -26,7 +26,6 @@ use super::preprocess::BoxXyxy;
 use super::tables::RuntimeTables;
 use super::tracker::Tracker;
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{DefaultBodyLimit, Query, State};
 use axum::http::{HeaderMap, StatusCode};
@@ -66,6 +65,12 @@ pub struct ServeConfig {
     pub window: Option<usize>,
     /// Vote agreement override.
     pub min_agreement: Option<f64>,
+    /// Time a client has to send a request's headers, and again its body.
+    pub request_timeout: Duration,
+    /// A WebSocket without a complete message for this long is closed.
+    pub ws_idle: Duration,
+    /// HTTP connections served at once.
+    pub max_connections: usize,
 }
 
 impl Default for ServeConfig {
@@ -79,6 +84,9 @@ impl Default for ServeConfig {
             post: PostprocessConfig::default(),
             window: None,
             min_agreement: None,
+            request_timeout: Duration::from_secs(10),
+            ws_idle: Duration::from_secs(60),
+            max_connections: 256,
         }
     }
 }
@@ -510,6 +518,64 @@ fn session_id(headers: &HeaderMap, params: &Params) -> Result<String, ApiError> 
     }
 }
 
+/// The request body, refused when it is declared or turns out larger than
+/// a frame may be, and cut off when it arrives too slowly (a slow upload
+/// must not hold a connection for ever).
+async fn read_body(
+    config: &ServeConfig,
+    headers: &HeaderMap,
+    body: axum::body::Body,
+) -> Result<Bytes, ApiError> {
+    let limit = config.max_frame_bytes;
+    let too_large = || {
+        ApiError::new(
+            StatusCode::PAYLOAD_TOO_LARGE,
+            format!("frame exceeds the limit of {limit} bytes"),
+        )
+    };
+    let declared = headers
+        .get(axum::http::header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit as u64) {
+        return Err(too_large());
+    }
+    let read = async {
+        let mut body = body;
+        let mut buf: Vec<u8> = Vec::with_capacity(declared.map_or(0, |n| n as usize));
+        while let Some(frame) = std::future::poll_fn(|cx| {
+            axum::body::HttpBody::poll_frame(std::pin::Pin::new(&mut body), cx)
+        })
+        .await
+        {
+            let frame = frame.map_err(|e| {
+                ApiError::new(
+                    StatusCode::BAD_REQUEST,
+                    format!("cannot read the frame: {e}"),
+                )
+            })?;
+            if let Ok(data) = frame.into_data() {
+                if buf.len() + data.len() > limit {
+                    return Err(too_large());
+                }
+                buf.extend_from_slice(&data);
+            }
+        }
+        Ok(Bytes::from(buf))
+    };
+    tokio::time::timeout(config.request_timeout, read)
+        .await
+        .unwrap_or_else(|_| {
+            Err(ApiError::new(
+                StatusCode::REQUEST_TIMEOUT,
+                format!(
+                    "the frame did not arrive within {} s",
+                    config.request_timeout.as_secs_f64()
+                ),
+            ))
+        })
+}
+
 /// A quick check before a frame takes a queue slot; the full decode runs
 /// in the worker.
 fn precheck(bytes: &[u8], limit: usize) -> Result<(), ApiError> {
@@ -540,21 +606,11 @@ async fn post_frame(
     State(state): State<Arc<ServerState>>,
     headers: HeaderMap,
     params: Params,
-    body: Result<Bytes, BytesRejection>,
+    body: axum::body::Body,
 ) -> Result<Json<FrameReply>, ApiError> {
     authorize(&state, &headers, &params)?;
     let id = session_id(&headers, &params)?;
-    let bytes = body.map_err(|r| {
-        let reason = if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
-            format!(
-                "frame exceeds the limit of {} bytes",
-                state.config.max_frame_bytes
-            )
-        } else {
-            format!("cannot read the frame: {}", r.body_text())
-        };
-        ApiError::new(r.status(), reason)
-    })?;
+    let bytes = read_body(&state.config, &headers, body).await?;
     precheck(&bytes, state.config.max_frame_bytes)?;
     let session = state.session(&id)?;
     let (tx, rx) = oneshot::channel();
@@ -626,10 +682,27 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
     // fills, and its frames are dropped — memory stays bounded.
     let (tx, mut rx) = mpsc::channel::<String>(16);
     let limit = state.config.max_frame_bytes;
+    let idle = tokio::time::sleep(state.config.ws_idle);
+    tokio::pin!(idle);
     loop {
         tokio::select! {
+            () = &mut idle => {
+                // Also ends a message that trickles in too slowly.
+                let reason = format!(
+                    "no complete message for {} s; send frames or pings",
+                    state.config.ws_idle.as_secs()
+                );
+                let _ = socket
+                    .send(Message::Close(Some(axum::extract::ws::CloseFrame {
+                        code: axum::extract::ws::close_code::POLICY,
+                        reason: reason.into(),
+                    })))
+                    .await;
+                break;
+            }
             incoming = socket.recv() => {
                 let Some(Ok(msg)) = incoming else { break };
+                idle.as_mut().reset(tokio::time::Instant::now() + state.config.ws_idle);
                 match msg {
                     Message::Binary(bytes) => match precheck(&bytes, limit) {
                         Ok(()) => {
@@ -748,15 +821,70 @@ pub fn router(state: Arc<ServerState>) -> Router {
         .with_state(state)
 }
 
-/// Serves `state` on `listener` until `shutdown` completes.
+/// Serves `state` on `listener` until `shutdown` completes. Each
+/// connection has `request_timeout` to send its request headers (hyper's
+/// header timer) and the body reader has it again for the body; at most
+/// `max_connections` are served at once, the rest wait in the backlog.
 pub async fn serve_on(
     listener: tokio::net::TcpListener,
     state: Arc<ServerState>,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
-    axum::serve(listener, router(state))
-        .with_graceful_shutdown(shutdown)
-        .await
+    use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
+    use hyper_util::server::conn::auto::Builder;
+    use hyper_util::service::TowerToHyperService;
+
+    let header_timeout = state.config.request_timeout;
+    let permits = Arc::new(tokio::sync::Semaphore::new(state.config.max_connections));
+    let app = router(state);
+    let (closing_tx, closing_rx) = tokio::sync::watch::channel(false);
+    let mut connections = tokio::task::JoinSet::new();
+    tokio::pin!(shutdown);
+    loop {
+        let permit = tokio::select! {
+            p = permits.clone().acquire_owned() => match p {
+                Ok(p) => p,
+                Err(_) => break,
+            },
+            () = &mut shutdown => break,
+        };
+        let stream = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _)) => stream,
+                // Out of descriptors and the like: wait instead of spinning.
+                Err(_) => {
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+            () = &mut shutdown => break,
+        };
+        let _ = stream.set_nodelay(true);
+        let service = TowerToHyperService::new(app.clone());
+        let mut closing = closing_rx.clone();
+        connections.spawn(async move {
+            let _permit = permit;
+            let mut builder = Builder::new(TokioExecutor::new());
+            builder
+                .http1()
+                .timer(TokioTimer::new())
+                .header_read_timeout(header_timeout);
+            builder.http2().timer(TokioTimer::new());
+            let conn = builder.serve_connection_with_upgrades(TokioIo::new(stream), service);
+            tokio::pin!(conn);
+            tokio::select! {
+                _ = conn.as_mut() => {}
+                _ = closing.changed() => {
+                    conn.as_mut().graceful_shutdown();
+                    let _ = conn.await;
+                }
+            }
+        });
+        while connections.try_join_next().is_some() {}
+    }
+    let _ = closing_tx.send(true);
+    while connections.join_next().await.is_some() {}
+    Ok(())
 }
 
 /// `asmc serve`: exit 0 after Ctrl-C, 1 when the model does not fit the
@@ -810,6 +938,9 @@ fn serve_main(args: &ServeArgs) -> Result<(), (u8, String)> {
         },
         window: d.window,
         min_agreement: d.min_agreement,
+        request_timeout: Duration::from_secs(args.request_timeout_secs),
+        ws_idle: Duration::from_secs(args.ws_idle_secs),
+        max_connections: args.max_connections,
     };
     let state = ServerState::new(tables, Arc::new(pool), config, backend.kind().as_str());
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -912,6 +1043,9 @@ mod tests {
             workers: 1,
             max_sessions: 4,
             session_idle_secs: 300,
+            request_timeout_secs: 10,
+            ws_idle_secs: 60,
+            max_connections: 16,
         };
         let err = serve_main(&args).unwrap_err();
         assert_eq!(err.0, 2);

@@ -1,0 +1,9 @@
+#!/usr/bin/env bash
+# CI-sized load test of `asmc serve` (about 15 s): 8 WebSocket clients at
+# 30 fps for 10 s with every attack of tools/loadtest.py in the middle.
+# Exits non-zero when the server crashes, an attack is not rejected, memory
+# passes the bound or frames go missing.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build -j1 --quiet --bin asmc
+python3 tools/loadtest.py --seconds 10 --json target/loadtest-ci.json
