@@ -10,7 +10,8 @@ WebSocket message that never completes. Reports the streamers' latency
 (p50/p99, quiet and under attack), frames sent/answered/dropped (and whether
 every drop reached its client), how each attack was answered, and the
 server's peak RSS. Exits 1 when the server crashed, an attack was not
-rejected, memory passed --max-rss-mb, or frames went missing.
+rejected, memory passed --max-rss-mb, frames went missing, or the p99
+latency under attack exceeded four times the quiet p99 plus 100 ms.
 
     python3 tools/loadtest.py --seconds 60            # the README figures
     python3 tools/loadtest.py --seconds 10            # CI size (tools/loadtest-ci.sh)
@@ -499,6 +500,10 @@ def main():
             failures.append("no frame was answered")
         if answered + dropped != sent:
             failures.append(f"{sent} frames sent, {answered} answered + {dropped} dropped: frames went missing")
+        q, a = percentile(lat_quiet, 99), percentile(lat_attack, 99)
+        # Loose on purpose (shared CI machines): only a real hold-up fails.
+        if q is not None and a is not None and a > 4 * q + 0.1:
+            failures.append(f"p99 under attack {a * 1000:.1f} ms against {q * 1000:.1f} ms quiet")
         if errors:
             failures.append(f"{len(errors)} client errors, first: {errors[0]}")
         if peak_kb / 1024 > args.max_rss_mb:
