@@ -12,6 +12,9 @@ export ORT_DYLIB_PATH ASMC_REQUIRE_ONNXRUNTIME=1
 
 cargo test --all-targets
 
+# The service under load: 8 streaming clients, slow and hostile ones beside them.
+bash tools/loadtest-ci.sh
+
 # The rule-pack snapshot tests, as users run them.
 cargo run --quiet -- test rules/tests
 
