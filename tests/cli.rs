@@ -854,3 +854,29 @@ fn check_help_names_its_options() {
     explain.expect_code(0);
     assert!(explain.stdout.contains("--list"), "{}", explain.stdout);
 }
+
+/// `asmc graph | head -c 10`: the reader hangs up after a few bytes; asmc
+/// must end without a panic message.
+#[test]
+fn a_closed_stdout_ends_the_command_quietly() {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .args(["graph", "--format", "json"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/toy_car/toy_car.asm"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("asmc starts");
+    let mut first = [0u8; 10];
+    child
+        .stdout
+        .take()
+        .expect("stdout is piped")
+        .read_exact(&mut first)
+        .expect("asmc writes the graph");
+    let output = child.wait_with_output().expect("asmc ends");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("panicked"), "stderr: {stderr}");
+    assert_ne!(output.status.code(), Some(101), "a panic's exit code");
+}

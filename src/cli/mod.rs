@@ -69,6 +69,9 @@ pub fn main() -> ExitCode {
             return ExitCode::from(code);
         }
     };
+    if !matches!(cli.command, Command::Serve(_)) {
+        end_quietly_on_closed_stdout();
+    }
     let code = match cli.command {
         Command::Check(args) => check::run(args),
         Command::Fmt(args) => format::run(args),
@@ -83,3 +86,18 @@ pub fn main() -> ExitCode {
     };
     ExitCode::from(code)
 }
+
+/// `asmc graph … | head` must end quietly when the reader goes away, as other
+/// command-line tools do, instead of panicking in `println!` on EPIPE: Rust's
+/// runtime ignores SIGPIPE, so restore its default action. The server keeps
+/// the runtime's choice: a client that hangs up must not end it.
+#[cfg(target_os = "linux")]
+fn end_quietly_on_closed_stdout() {
+    // SAFETY: called once, before any thread is spawned; SIG_DFL is a valid action.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn end_quietly_on_closed_stdout() {}
