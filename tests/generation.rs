@@ -256,7 +256,7 @@ fn summary(g: &ExtendedGraph) -> Summary {
         .states()
         .filter(|s| s.kind == StateKind::Correct)
         .map(|s| {
-            let mut done = s.steps_done.clone();
+            let mut done = s.steps_done.to_vec();
             done.sort();
             done
         })

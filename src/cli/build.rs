@@ -140,8 +140,17 @@ fn write_all(
 ) -> std::io::Result<usize> {
     std::fs::create_dir_all(out.join("render"))?;
     std::fs::create_dir_all(out.join("meshes"))?;
+    let mut outputs = Vec::new();
+    // The largest artifact, streamed: it grows with states times parts.
+    let graph_name = "graph.json";
+    let mut graph_file = std::io::BufWriter::new(manifest::Hashing::new(AtomicFile::create(
+        &out.join(graph_name),
+    )?));
+    graph_json::write(model, g, &mut graph_file)?;
+    let graph_file = graph_file.into_inner().map_err(|e| e.into_error())?;
+    outputs.push(graph_file.entry(graph_name.into()));
+    graph_file.inner.commit()?;
     let mut files: Vec<(String, Vec<u8>)> = vec![
-        ("graph.json".into(), graph_json::emit(model, g).into_bytes()),
         ("graph.dot".into(), graph_dot::emit(g).into_bytes()),
         (
             "runtime.json".into(),
@@ -150,18 +159,20 @@ fn write_all(
         ("dataset.yaml".into(), dataset_yaml::emit(g).into_bytes()),
     ];
     files.extend(meshes::emit(model, g));
-    let mut outputs = Vec::new();
     for (name, bytes) in &files {
         write_atomic(&out.join(name), bytes)?;
         outputs.push(manifest::Entry::of(name.clone(), bytes));
     }
     let jobs_name = "render/jobs.jsonl";
-    let mut jobs_file = manifest::Hashing::new(AtomicFile::create(&out.join(jobs_name))?);
+    let mut jobs_file = std::io::BufWriter::new(manifest::Hashing::new(AtomicFile::create(
+        &out.join(jobs_name),
+    )?));
     let background = model.render.backgrounds.as_ref().map(|b| {
         let dir = asm.parent().unwrap_or(Path::new("")).join(b);
         relative_to(&dir, out)
     });
     let count = jobs::write(model, g, samples, background, shard, &mut jobs_file)?;
+    let jobs_file = jobs_file.into_inner().map_err(|e| e.into_error())?;
     outputs.push(jobs_file.entry(jobs_name.into()));
     jobs_file.inner.commit()?;
     let mut input_entries = Vec::new();

@@ -5,7 +5,8 @@ use super::{pose_matrix, round};
 use crate::graph::{EdgeKind, ExtendedGraph, State, StateKind};
 use crate::model::Model;
 use petgraph::visit::EdgeRef;
-use serde::Serialize;
+use crate::graph::config::Configuration;
+use serde::{Serialize, Serializer};
 
 pub const FORMAT: &str = "asmc-graph/1";
 
@@ -14,7 +15,7 @@ struct Doc<'a> {
     format: &'static str,
     assembly: &'a str,
     extent_m: f64,
-    states: Vec<JsonState<'a>>,
+    states: States<'a>,
     edges: Vec<JsonEdge<'a>>,
     dropped: Vec<JsonDropped<'a>>,
 }
@@ -26,7 +27,7 @@ struct JsonState<'a> {
     kind: &'static str,
     name: &'a str,
     steps_done: &'a [String],
-    parts: Vec<JsonPart<'a>>,
+    parts: Parts<'a>,
     occupied: Vec<String>,
     #[serde(skip_serializing_if = "Vec::is_empty")]
     causes: Vec<JsonCause<'a>>,
@@ -100,45 +101,79 @@ pub fn causes_of<'a>(g: &'a ExtendedGraph, s: &'a State) -> Vec<JsonCause<'a>> {
         .collect()
 }
 
-pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
-    let states = g
-        .states()
-        .map(|s| JsonState {
-            id: &s.id,
-            index: s.index,
-            kind: s.kind.as_str(),
-            name: &s.name,
-            steps_done: &s.steps_done,
-            parts: s
+/// Every state, serialised one at a time: at hundreds of parts the
+/// document is hundreds of megabytes, and is written without being held.
+struct States<'a> {
+    model: &'a Model,
+    g: &'a ExtendedGraph,
+}
+
+impl Serialize for States<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_seq(self.g.states().map(|s| json_state(self.model, self.g, s)))
+    }
+}
+
+/// The placed parts of a state with their poses, serialised as they come.
+struct Parts<'a> {
+    model: &'a Model,
+    config: &'a Configuration,
+}
+
+impl Serialize for Parts<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let model = self.model;
+        serializer.collect_seq(self.config.placed().map(|(i, pose)| {
+            let part = model.part_of(i);
+            JsonPart {
+                instance: &model.instances[i].name,
+                part: &part.name,
+                type_name: &part.type_name,
+                pose: pose_matrix(pose),
+            }
+        }))
+    }
+}
+
+fn json_state<'a>(model: &'a Model, g: &'a ExtendedGraph, s: &'a State) -> JsonState<'a> {
+    JsonState {
+        id: &s.id,
+        index: s.index,
+        kind: s.kind.as_str(),
+        name: &s.name,
+        steps_done: &s.steps_done,
+        parts: Parts {
+            model,
+            config: &s.config,
+        },
+        occupied: {
+            let mut o: Vec<String> = s
                 .config
-                .placed()
-                .map(|(i, pose)| {
-                    let part = model.part_of(i);
-                    JsonPart {
-                        instance: &model.instances[i].name,
-                        part: &part.name,
-                        type_name: &part.type_name,
-                        pose: pose_matrix(pose),
-                    }
-                })
-                .collect(),
-            occupied: {
-                let mut o: Vec<String> = s
-                    .config
-                    .occupied
-                    .iter()
-                    .map(|&m| model.mount_name(m))
-                    .collect();
-                o.sort();
-                o
-            },
-            causes: if s.kind == StateKind::Error {
-                causes_of(g, s)
-            } else {
-                Vec::new()
-            },
-        })
-        .collect();
+                .occupied
+                .iter()
+                .map(|&m| model.mount_name(m))
+                .collect();
+            o.sort();
+            o
+        },
+        causes: if s.kind == StateKind::Error {
+            causes_of(g, s)
+        } else {
+            Vec::new()
+        },
+    }
+}
+
+/// `graph.json` as a string (for `asmc graph --format json` and tests).
+pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
+    let mut out = Vec::new();
+    write(model, g, &mut out).expect("writing to memory cannot fail");
+    String::from_utf8(out).expect("serde_json writes UTF-8")
+}
+
+/// `graph.json`, streamed to `out`.
+pub fn write(model: &Model, g: &ExtendedGraph, out: &mut impl std::io::Write) -> std::io::Result<()> {
+    let states = States { model, g };
     let edges = g
         .graph
         .edge_references()
@@ -183,7 +218,6 @@ pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
         edges,
         dropped,
     };
-    let mut out = serde_json::to_string_pretty(&doc).expect("graph.json serialises");
-    out.push('\n');
-    out
+    serde_json::to_writer_pretty(&mut *out, &doc)?;
+    out.write_all(b"\n")
 }

@@ -53,6 +53,22 @@ pub fn pose_difference(
 /// the largest member's diagonal. For one member it is [`pose_difference`].
 /// Two identical members that swap places score 0.
 pub fn group_pose_difference(members: &[Placement<'_>]) -> f64 {
+    measure(members, &|_| false).unwrap_or(f64::INFINITY)
+}
+
+/// [`group_pose_difference`] when it is below `threshold`, else `None`.
+/// Distances are never negative and every step of the measure grows with
+/// them, also in floating point, so the measure of the samples seen so far
+/// is a lower bound of the whole: once it reaches `threshold` the rest is
+/// not computed. Placements that differ at all (most candidates) are told
+/// apart after a few dozen closest-point queries instead of thousands.
+pub fn group_pose_difference_below(members: &[Placement<'_>], threshold: f64) -> Option<f64> {
+    let difference = measure(members, &|lower_bound| lower_bound >= threshold)?;
+    (difference < threshold).then_some(difference)
+}
+
+/// The measure, or `None` once `too_large` holds for a lower bound of it.
+fn measure(members: &[Placement<'_>], too_large: &dyn Fn(f64) -> bool) -> Option<f64> {
     let scale = members
         .iter()
         .map(|m| m.model.bounds().diagonal())
@@ -61,20 +77,25 @@ pub fn group_pose_difference(members: &[Placement<'_>]) -> f64 {
     if scale.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
         || total_area.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)
     {
-        return 0.0;
+        return Some(0.0);
     }
-    let forward = one_way(members, total_area, |m| (m.pose1, m.pose2));
-    let backward = one_way(members, total_area, |m| (m.pose2, m.pose1));
-    0.5 * (forward + backward) / scale
+    let bound = |partial: f64| too_large(0.5 * partial / scale);
+    let forward = one_way(members, total_area, 0.0, &bound, |m| (m.pose1, m.pose2))?;
+    let backward = one_way(members, total_area, forward, &bound, |m| (m.pose2, m.pose1))?;
+    Some(0.5 * (forward + backward) / scale)
 }
 
 /// Area-weighted mean distance from the members' samples in the first pose
-/// that `poses` picks to the nearest member surface in the second.
+/// that `poses` picks to the nearest member surface in the second; `None`
+/// as soon as `reached(before + the sum so far)` says the measure is too
+/// large.
 fn one_way(
     members: &[Placement<'_>],
     total_area: f64,
+    before: f64,
+    reached: &dyn Fn(f64) -> bool,
     poses: impl Fn(&Placement<'_>) -> (Isometry3<f64>, Isometry3<f64>),
-) -> f64 {
+) -> Option<f64> {
     let inverse_second: Vec<Isometry3<f64>> =
         members.iter().map(|m| poses(m).1.inverse()).collect();
     let mut sum = 0.0;
@@ -84,21 +105,25 @@ fn one_way(
             continue;
         }
         let from = poses(member).0;
-        let mean: f64 = samples
-            .iter()
-            .map(|s| {
-                let world = from * s;
-                members
-                    .iter()
-                    .zip(&inverse_second)
-                    .map(|(other, inv)| other.model.distance_to_surface(&(inv * world)))
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .sum::<f64>()
-            / samples.len() as f64;
-        sum += mean * member.model.area() / total_area;
+        let n = samples.len() as f64;
+        let weight = |total: f64| total / n * member.model.area() / total_area;
+        let mut total = 0.0;
+        for (k, s) in samples.iter().enumerate() {
+            let world = from * s;
+            total += members
+                .iter()
+                .zip(&inverse_second)
+                .map(|(other, inv)| other.model.distance_to_surface(&(inv * world)))
+                .fold(f64::INFINITY, f64::min);
+            // Checked every few samples: the bound costs little, but not
+            // nothing.
+            if k % 8 == 7 && reached(before + (sum + weight(total))) {
+                return None;
+            }
+        }
+        sum += weight(total);
     }
-    sum
+    Some(sum)
 }
 
 /// Whether `mesh` looks the same in `pose1` and `pose2`: the measure of the
@@ -177,6 +202,31 @@ mod tests {
         let tip = mount_frame(Point3::new(0.0, 0.0, -0.01), -Vector3::z(), 0.0).unwrap();
         let (right, wrong) = (mate(&right, &s1, &tip, 0.0), mate(&right, &s1, &tip, PI));
         assert!(indistinguishable(&screw, &right, &wrong, DEFAULT_THRESHOLD).unwrap());
+    }
+
+    /// The early exit gives the full measure below the threshold and
+    /// nothing at or above it, for near and far placements alike.
+    #[test]
+    fn below_threshold_matches_the_full_measure() {
+        let panel = SurfaceModel::new(&box_mesh(0.3, 0.012, 0.1).unwrap()).unwrap();
+        let id = Isometry3::identity();
+        for dx in [0.0, 1e-4, 1e-3, 3e-3, 0.01, 0.1] {
+            let moved = Isometry3::translation(dx, 0.0, 0.0);
+            let full = pose_difference(&panel, &id, &moved);
+            let one = [Placement {
+                model: &panel,
+                pose1: id,
+                pose2: moved,
+            }];
+            for threshold in [1e-3, DEFAULT_THRESHOLD, 0.1] {
+                let below = group_pose_difference_below(&one, threshold);
+                if full < threshold {
+                    assert_eq!(below, Some(full), "dx {dx}, threshold {threshold}");
+                } else {
+                    assert_eq!(below, None, "dx {dx}, threshold {threshold}");
+                }
+            }
+        }
     }
 
     #[test]

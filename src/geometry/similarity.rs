@@ -27,7 +27,7 @@ use std::collections::BTreeMap;
 use nalgebra::{Matrix3, Point3, Rotation3, SymmetricEigen, Vector3};
 
 use super::error::MeshError;
-use super::mesh::TriMesh;
+use super::mesh::{Aabb, TriMesh};
 use super::spatial::PointIndex;
 use super::surface::{SurfaceModel, DEFAULT_SAMPLES, DEFAULT_SEED};
 
@@ -64,7 +64,11 @@ impl Default for SimilarityParams {
 
 /// Relative difference of the longest bounding-box sides, in [0, 1].
 pub fn size_difference(a: &TriMesh, b: &TriMesh) -> f64 {
-    let (la, lb) = (a.bounds().extent(), b.bounds().extent());
+    extent_difference(&a.bounds(), &b.bounds())
+}
+
+fn extent_difference(a: &Aabb, b: &Aabb) -> f64 {
+    let (la, lb) = (a.extent(), b.extent());
     let larger = la.max(lb);
     if larger > 0.0 {
         (la - lb).abs() / larger
@@ -360,11 +364,17 @@ impl SimilarityCache {
     /// [`SimilarityCache::distance`].
     pub fn prepare(&mut self, mesh: &TriMesh) -> Result<String, MeshError> {
         let hash = mesh.content_hash();
-        if !self.prepared.contains_key(&hash) {
-            let p = Prepared::new(mesh, &self.params)?;
-            self.prepared.insert(hash.clone(), p);
-        }
+        self.prepare_hashed(mesh, &hash)?;
         Ok(hash)
+    }
+
+    /// [`SimilarityCache::prepare`] for a mesh whose content hash is known.
+    fn prepare_hashed(&mut self, mesh: &TriMesh, hash: &str) -> Result<(), MeshError> {
+        if !self.prepared.contains_key(hash) {
+            let p = Prepared::new(mesh, &self.params)?;
+            self.prepared.insert(hash.to_string(), p);
+        }
+        Ok(())
     }
 
     /// The surface distance of two prepared meshes, by content hash; `None`
@@ -403,6 +413,24 @@ impl SimilarityCache {
             return Ok(false);
         }
         Ok(self.surface_distance(a, b)? <= surface)
+    }
+
+    /// [`SimilarityCache::similar`] of two prepared parts, which know their
+    /// bounds and content hashes: a lookup does not walk or hash the meshes.
+    pub fn similar_surfaces(
+        &mut self,
+        a: &SurfaceModel,
+        b: &SurfaceModel,
+        size: f64,
+        surface: f64,
+    ) -> Result<bool, MeshError> {
+        if extent_difference(a.bounds(), b.bounds()) > size {
+            return Ok(false);
+        }
+        self.prepare_hashed(a.mesh(), a.hash())?;
+        self.prepare_hashed(b.mesh(), b.hash())?;
+        // Both are prepared, so the distance exists.
+        Ok(self.distance(a.hash(), b.hash()).unwrap_or(f64::INFINITY) <= surface)
     }
 }
 

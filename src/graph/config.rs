@@ -21,8 +21,29 @@ pub struct Configuration {
 const KEY_RESOLUTION: f64 = 1e-6;
 
 /// Sorted (type, rounded pose) of every placed part: instances of one type
-/// are interchangeable, so which instance sits where does not matter.
-pub type ConfigKey = Vec<(String, [i64; 12])>;
+/// are interchangeable, so which instance sits where does not matter. The
+/// type is its rank among the model's type names (see [`TypeRanks`]).
+pub type ConfigKey = Vec<(u32, [i64; 12])>;
+
+/// Each instance's type as its rank among the sorted type names: keys
+/// compare and sort as they would with the names, without copying a name
+/// per part into every key.
+#[derive(Debug, Clone)]
+pub struct TypeRanks(Vec<u32>);
+
+impl TypeRanks {
+    pub fn new(model: &Model) -> TypeRanks {
+        let names: std::collections::BTreeSet<&str> =
+            model.parts.iter().map(|p| p.type_name.as_str()).collect();
+        let rank: std::collections::BTreeMap<&str, u32> =
+            names.into_iter().zip(0u32..).collect();
+        TypeRanks(
+            (0..model.instances.len())
+                .map(|i| rank[model.part_of(i).type_name.as_str()])
+                .collect(),
+        )
+    }
+}
 
 impl Configuration {
     pub fn start(model: &Model) -> Configuration {
@@ -45,10 +66,10 @@ impl Configuration {
             .filter_map(|(i, p)| p.as_ref().map(|p| (i, p)))
     }
 
-    pub fn key(&self, model: &Model) -> ConfigKey {
+    pub fn key(&self, types: &TypeRanks) -> ConfigKey {
         let mut key: ConfigKey = self
             .placed()
-            .map(|(i, pose)| (model.part_of(i).type_name.clone(), quantize(pose)))
+            .map(|(i, pose)| (types.0[i], quantize(pose)))
             .collect();
         key.sort();
         key

@@ -8,13 +8,14 @@ use super::lattice::{Lattice, TooManyStates};
 use super::shapes::Shapes;
 use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
-use crate::geometry::distinguish::{group_pose_difference, Placement, DEFAULT_THRESHOLD};
+use crate::geometry::distinguish::{group_pose_difference_below, Placement, DEFAULT_THRESHOLD};
 use crate::geometry::{MeshError, SimilarityCache};
 use crate::model::Model;
 use crate::rules::{run_rule, Cause, EdgeContext, Generated};
 use petgraph::graph::{DiGraph, NodeIndex};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 #[derive(Debug, Clone)]
 pub struct BuildOptions {
@@ -81,7 +82,7 @@ pub fn build(
                         continue;
                     }
                 };
-                let key = config.key(model);
+                let key = config.key(&lattice.types);
                 if let Some(&s) = lattice.keys.get(&key) {
                     let detail = format!(
                         "same configuration as correct state {}",
@@ -169,8 +170,7 @@ fn indistinguishable(
     if moved.is_empty() {
         return Some("the same placement as the correct state".into());
     }
-    let difference = group_pose_difference(&moved);
-    (difference < DEFAULT_THRESHOLD).then(|| {
+    group_pose_difference_below(&moved, DEFAULT_THRESHOLD).map(|difference| {
         format!(
             "differs from the correct placement by {:.2}% of the part's size (threshold {}%)",
             difference * 100.0,
@@ -216,27 +216,32 @@ fn assemble(
     let extent = lattice
         .states
         .iter()
-        .filter_map(|s| s.config.bounds(model, shapes))
+        .filter_map(|s| s.bounds)
         .map(|b| b.extent())
         .fold(0.0, f64::max);
-    let steps_done = |done: &std::collections::BTreeSet<usize>| -> Vec<String> {
-        done.iter().map(|&s| model.steps[s].id.clone()).collect()
-    };
+    // One list per correct state, shared with the error states made from it.
+    let done: Vec<Arc<[String]>> = lattice
+        .states
+        .iter()
+        .map(|s| s.done.iter().map(|&s| model.steps[s].id.clone()).collect())
+        .collect();
+    let names = error_names(&lattice, &errors);
+    let n = lattice.states.len();
     let mut graph: DiGraph<State, EdgeKind> = DiGraph::new();
-    for (i, s) in lattice.states.iter().enumerate() {
+    // The lattice's configurations move into the graph: at hundreds of
+    // parts, a copy of them is a good part of the build's memory.
+    for (i, s) in lattice.states.into_iter().enumerate() {
         graph.add_node(State {
             id: format!("S{i}"),
             index: i,
             kind: StateKind::Correct,
-            name: s.name.clone(),
-            label: s.label.clone(),
-            steps_done: steps_done(&s.done),
-            config: s.config.clone(),
+            name: s.name,
+            label: s.label,
+            steps_done: Arc::clone(&done[i]),
+            config: s.config,
             causes: Vec::new(),
         });
     }
-    let names = error_names(&lattice, &errors);
-    let n = lattice.states.len();
     for (i, (e, name)) in errors.into_iter().zip(names).enumerate() {
         let from = e.causes[0].from;
         graph.add_node(State {
@@ -245,7 +250,7 @@ fn assemble(
             kind: StateKind::Error,
             name,
             label: None,
-            steps_done: steps_done(&lattice.states[from].done),
+            steps_done: Arc::clone(&done[from]),
             config: e.config,
             causes: e.causes,
         });
@@ -275,10 +280,10 @@ fn assemble(
         );
     }
     let mut repairs: Vec<(usize, usize, String)> = Vec::new();
+    let mut seen: std::collections::BTreeSet<(usize, usize, &str)> = Default::default();
     for (index, c) in &error_edges {
-        let repair = (*index, c.from, c.cause.repair.clone());
-        if !repairs.contains(&repair) {
-            repairs.push(repair);
+        if seen.insert((*index, c.from, &c.cause.repair)) {
+            repairs.push((*index, c.from, c.cause.repair.clone()));
         }
     }
     for (index, to, instruction) in repairs {
@@ -326,14 +331,23 @@ fn error_names(lattice: &Lattice, errors: &[ErrorState]) -> Vec<String> {
             ]
         })
         .collect();
+    // How often each form of name occurs, per form.
+    let mut uses: [BTreeMap<&str, usize>; 4] = Default::default();
+    for names in &options {
+        for (k, name) in names.iter().enumerate() {
+            *uses[k].entry(name).or_default() += 1;
+        }
+    }
+    let mut numbered: BTreeMap<&str, usize> = BTreeMap::new();
     let mut out: Vec<String> = Vec::with_capacity(errors.len());
-    for (i, names) in options.iter().enumerate() {
-        let unique = (0..4).find(|&k| options.iter().filter(|o| o[k] == names[k]).count() == 1);
+    for names in &options {
+        let unique = (0..4).find(|&k| uses[k][names[k].as_str()] == 1);
         let name = match unique {
             Some(k) => names[k].clone(),
             None => {
                 // Same rule, step, site and state: number them in order.
-                let k = options[..=i].iter().filter(|o| o[3] == names[3]).count();
+                let k = numbered.entry(&names[3]).or_default();
+                *k += 1;
                 format!("{}#{k}", names[0])
             }
         };

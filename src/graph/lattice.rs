@@ -1,8 +1,9 @@
 //! The correct states: every set of done steps closed under `after`,
 //! reached one step at a time from `start`, merged by configuration.
 
-use super::config::{ConfigKey, Configuration};
+use super::config::{ConfigKey, Configuration, TypeRanks};
 use super::shapes::Shapes;
+use crate::geometry::{bounds::posed_bounds, Aabb};
 use crate::model::{Model, StepLabel};
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -15,6 +16,11 @@ pub struct CorrectState {
     /// The `label` of the step whose completion (with everything it waits
     /// for, and nothing else) this state is.
     pub label: Option<StepLabel>,
+    /// World box of the placed parts (`Configuration::bounds`), kept here
+    /// because every edge from the state needs it: built from the parent's
+    /// box and the new parts' alone, which gives the same box, since
+    /// merging boxes is exact and in any order.
+    pub bounds: Option<Aabb>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,6 +35,10 @@ pub struct Lattice {
     pub states: Vec<CorrectState>,
     pub edges: Vec<CorrectEdge>,
     pub keys: BTreeMap<ConfigKey, usize>,
+    /// The types that the keys are made of.
+    pub types: TypeRanks,
+    /// Indices into `edges` of the edges leaving each state, in order.
+    out: Vec<Vec<usize>>,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -44,17 +54,23 @@ impl Lattice {
         shapes: &Shapes,
         max_states: usize,
     ) -> Result<Lattice, TooManyStates> {
+        let config = Configuration::start(model);
         let start = CorrectState {
             done: BTreeSet::new(),
-            config: Configuration::start(model),
+            bounds: config.bounds(model, shapes),
+            config,
             name: "start".into(),
             label: None,
         };
+        let types = TypeRanks::new(model);
         let mut lattice = Lattice {
-            keys: BTreeMap::from([(start.config.key(model), 0)]),
+            keys: BTreeMap::from([(start.config.key(&types), 0)]),
+            types,
             states: vec![start],
             edges: Vec::new(),
+            out: vec![Vec::new()],
         };
+        let closures = closure_sizes(model);
         let mut next = 0;
         while next < lattice.states.len() {
             let from = next;
@@ -67,7 +83,7 @@ impl Lattice {
                 let Some(config) = state.config.apply(model, shapes, step) else {
                     continue;
                 };
-                let key = config.key(model);
+                let key = config.key(&lattice.types);
                 let to = match lattice.keys.get(&key) {
                     Some(&to) => to,
                     None => {
@@ -77,17 +93,27 @@ impl Lattice {
                         let mut done = state.done.clone();
                         done.insert(si);
                         let name = state_name(model, &done);
-                        let label = state_label(model, &done);
+                        let label = state_label(model, &closures, &done);
+                        let bounds = config
+                            .placed()
+                            .filter(|&(i, _)| !state.config.is_placed(i))
+                            .map(|(i, pose)| posed_bounds(&shapes.of(model, i).mesh, pose))
+                            .fold(state.bounds, |b, new| {
+                                Some(b.map_or(new, |b: Aabb| b.merged(&new)))
+                            });
                         lattice.keys.insert(key, lattice.states.len());
                         lattice.states.push(CorrectState {
                             done,
                             config,
                             name,
                             label,
+                            bounds,
                         });
+                        lattice.out.push(Vec::new());
                         lattice.states.len() - 1
                     }
                 };
+                lattice.out[from].push(lattice.edges.len());
                 lattice.edges.push(CorrectEdge { from, to, step: si });
             }
         }
@@ -95,14 +121,19 @@ impl Lattice {
     }
 
     pub fn edges_from(&self, state: usize) -> impl Iterator<Item = &CorrectEdge> {
-        self.edges.iter().filter(move |e| e.from == state)
+        self.out[state].iter().map(|&e| &self.edges[e])
     }
 }
 
 /// A state is named after its steps that no other done step waits for:
-/// `right`, `screw_left+screw_right`.
+/// `right`, `screw_left+screw_right`. The done steps are closed under
+/// `after`, so a step that some done step waits for at all is one that a
+/// done step names in its own `after`.
 fn state_name(model: &Model, done: &BTreeSet<usize>) -> String {
-    let awaited: BTreeSet<usize> = done.iter().flat_map(|&s| ancestors(model, s)).collect();
+    let awaited: BTreeSet<usize> = done
+        .iter()
+        .flat_map(|&s| model.steps[s].after.iter().copied())
+        .collect();
     let latest: Vec<&str> = done
         .iter()
         .filter(|s| !awaited.contains(s))
@@ -112,14 +143,27 @@ fn state_name(model: &Model, done: &BTreeSet<usize>) -> String {
 }
 
 /// A step's `label` belongs to the state in which exactly that step and
-/// the steps it waits for are done (IndustReal's state codes, say).
-fn state_label(model: &Model, done: &BTreeSet<usize>) -> Option<StepLabel> {
+/// the steps it waits for are done (IndustReal's state codes, say). The
+/// done steps are closed under `after`, so that step's closure lies within
+/// them and is all of them when it is as large.
+fn state_label(
+    model: &Model,
+    closures: &BTreeMap<usize, usize>,
+    done: &BTreeSet<usize>,
+) -> Option<StepLabel> {
     done.iter().find_map(|&s| {
         let label = model.steps[s].labels.first()?;
-        let mut closure = ancestors(model, s);
-        closure.insert(s);
-        (closure == *done).then(|| label.clone())
+        (closures.get(&s) == Some(&done.len())).then(|| label.clone())
     })
+}
+
+/// For each labelled step, how many steps its closure holds (itself and
+/// every step it waits for).
+fn closure_sizes(model: &Model) -> BTreeMap<usize, usize> {
+    (0..model.steps.len())
+        .filter(|&s| !model.steps[s].labels.is_empty())
+        .map(|s| (s, ancestors(model, s).len() + 1))
+        .collect()
 }
 
 fn ancestors(model: &Model, step: usize) -> BTreeSet<usize> {

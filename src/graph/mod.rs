@@ -49,7 +49,7 @@ pub struct State {
     pub label: Option<crate::model::StepLabel>,
     /// Step ids, in file order. For an error state, those of the state it
     /// was derived from.
-    pub steps_done: Vec<String>,
+    pub steps_done: std::sync::Arc<[String]>,
     pub config: Configuration,
     pub causes: Vec<StateCause>,
 }

@@ -34,8 +34,10 @@ pub struct Model {
 
 impl Model {
     pub fn fits(&self, moving_kind: &str, target_kind: &str) -> bool {
+        // A handful of connectors: a scan beats building two keys.
         self.connectors
-            .contains(&(moving_kind.to_string(), target_kind.to_string()))
+            .iter()
+            .any(|(m, t)| m == moving_kind && t == target_kind)
     }
 
     pub fn part_of(&self, instance: InstanceId) -> &PartDef {

@@ -81,7 +81,7 @@ pub fn resolve_assembly(
     };
     let start = resolve_start(&starts, &model, a, scale, diags);
     model.start = start?;
-    model.partitions = steps::resolve_partitions(&partition_items, &Names { model: &model }, diags);
+    model.partitions = steps::resolve_partitions(&partition_items, &Names::new(&model), diags);
     model.steps = steps::resolve_steps(&step_items, &model, diags);
     for s in symmetries {
         match units::length(&s.at, scale) {
@@ -208,7 +208,7 @@ fn resolve_start(
     for again in &starts[1..] {
         once(diags, "start", again.span, Some(first.span));
     }
-    let instance = Names { model }
+    let instance = Names::new(model)
         .instance(&first.part)
         .map_err(|d| diags.push(d))
         .ok()?;

@@ -2,6 +2,7 @@
 //! name, normalises units, opens meshes, and reports every semantic error
 //! it finds in one run.
 
+mod ancestry;
 mod assembly;
 mod exprs;
 mod imports;

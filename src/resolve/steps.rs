@@ -1,6 +1,7 @@
 //! Steps: mount references, connector fits, the `after` order, and the
 //! placement rules that make every path through the steps buildable.
 
+use super::ancestry::Ancestry;
 use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
@@ -12,13 +13,34 @@ use std::collections::{BTreeMap, BTreeSet};
 /// Finds part instances and mounts by the names users write.
 pub struct Names<'a> {
     pub model: &'a Model,
+    /// Each part name's first declaration, and the first instance of each
+    /// part: a file of thousands of parts looks each name up thousands of
+    /// times.
+    parts: BTreeMap<&'a str, usize>,
+    first_instance: Vec<Option<InstanceId>>,
 }
 
-impl Names<'_> {
+impl<'a> Names<'a> {
+    pub fn new(model: &'a Model) -> Names<'a> {
+        let mut parts = BTreeMap::new();
+        for (i, p) in model.parts.iter().enumerate() {
+            parts.entry(p.name.as_str()).or_insert(i);
+        }
+        let mut first_instance = vec![None; model.parts.len()];
+        for (i, inst) in model.instances.iter().enumerate() {
+            first_instance[inst.part].get_or_insert(i);
+        }
+        Names {
+            model,
+            parts,
+            first_instance,
+        }
+    }
+
     /// `side[1]`, `back`: the instance, or a diagnostic.
     pub fn instance(&self, r: &ast::InstRef) -> Result<InstanceId, Diagnostic> {
         let m = self.model;
-        let Some(part_index) = m.parts.iter().position(|p| p.name == r.name.node) else {
+        let Some(&part_index) = self.parts.get(r.name.node.as_str()) else {
             let names: Vec<&str> = m.parts.iter().map(|p| p.name.as_str()).collect();
             return Err(Diagnostic::error(
                 codes::UNKNOWN_PART,
@@ -29,11 +51,7 @@ impl Names<'_> {
             .maybe_help(suggest(&r.name.node, names.iter().copied())));
         };
         let part = &m.parts[part_index];
-        let first = m
-            .instances
-            .iter()
-            .position(|i| i.part == part_index)
-            .expect("every part has an instance");
+        let first = self.first_instance[part_index].expect("every part has an instance");
         let counted = m.instances[first].name != part.name;
         match (&r.index, counted) {
             (None, false) => Ok(first),
@@ -188,7 +206,7 @@ pub fn resolve_partitions(
 /// Resolves every step; the model must already have its parts, start and
 /// partitions.
 pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostics) -> Vec<StepDef> {
-    let names = Names { model };
+    let names = Names::new(model);
     let mut ids: BTreeMap<&str, usize> = BTreeMap::new();
     let mut kept: Vec<&ast::Step> = Vec::new();
     for s in items {
@@ -296,8 +314,8 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
         .iter()
         .zip(&kept)
         .all(|(s, k)| s.matings.len() == k.matings.len());
-    if let Some(ancestors) = check_order(&steps, &kept, diags) {
-        check_placement(model, &steps, &ancestors, all_resolved, diags);
+    if let Some(ancestry) = check_order(&steps, &kept, diags) {
+        check_placement(model, &steps, &ancestry, all_resolved, diags);
     }
     steps
 }
@@ -352,15 +370,16 @@ fn check_fit(
     );
 }
 
-/// Detects cycles in `after`; returns each step's transitive prerequisites.
+/// Detects cycles in `after`; returns which steps wait for which.
 fn check_order(
     steps: &[StepDef],
     spans: &[&ast::Step],
     diags: &mut Diagnostics,
-) -> Option<Vec<BTreeSet<usize>>> {
+) -> Option<Ancestry> {
     // 0 = unvisited, 1 = on the stack, 2 = done.
     let mut state = vec![0u8; steps.len()];
-    let mut ancestors: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); steps.len()];
+    // Steps as they are done: each after everything it waits for.
+    let mut order: Vec<usize> = Vec::with_capacity(steps.len());
     let mut ok = true;
     for root in 0..steps.len() {
         if state[root] != 0 {
@@ -409,16 +428,11 @@ fn check_order(
             } else {
                 state[s] = 2;
                 stack.pop();
-                let mut all = BTreeSet::new();
-                for &p in &steps[s].after {
-                    all.insert(p);
-                    all.extend(ancestors[p].iter().copied());
-                }
-                ancestors[s] = all;
+                order.push(s);
             }
         }
     }
-    ok.then_some(ancestors)
+    ok.then(|| Ancestry::new(steps.iter().map(|s| s.after.clone()).collect(), &order))
 }
 
 /// `all_resolved` is false when some mating had an error: then "never
@@ -426,7 +440,7 @@ fn check_order(
 fn check_placement(
     model: &Model,
     steps: &[StepDef],
-    ancestors: &[BTreeSet<usize>],
+    ancestry: &Ancestry,
     all_resolved: bool,
     diags: &mut Diagnostics,
 ) {
@@ -434,20 +448,21 @@ fn check_placement(
         .iter()
         .map(|s| s.occupied().into_iter().collect())
         .collect();
-    let ordered =
-        |a: usize, b: usize| a == b || ancestors[a].contains(&b) || ancestors[b].contains(&a);
     // Two steps exclude each other when they, or steps they wait for, use
     // one mount without an order between them: no path takes both.
     let exclusive = |a: usize, b: usize| {
-        let with = |s: usize| {
-            std::iter::once(s)
-                .chain(ancestors[s].iter().copied())
-                .collect::<Vec<_>>()
-        };
-        with(a).iter().any(|&p| {
-            with(b)
-                .iter()
-                .any(|&q| !ordered(p, q) && !uses[p].is_disjoint(&uses[q]))
+        let mut users: BTreeMap<MountAt, Vec<usize>> = BTreeMap::new();
+        for p in ancestry.with_ancestors(a) {
+            for &at in &uses[p] {
+                users.entry(at).or_default().push(p);
+            }
+        }
+        ancestry.with_ancestors(b).into_iter().any(|q| {
+            uses[q].iter().any(|at| {
+                users
+                    .get(at)
+                    .is_some_and(|ps| ps.iter().any(|&p| !ancestry.ordered(p, q)))
+            })
         })
     };
     // Which steps (and matings) move each instance: several only when
@@ -498,7 +513,7 @@ fn check_placement(
             }
             let name = &model.instances[inst].name;
             let by = movers.get(&inst).map(Vec::as_slice).unwrap_or_default();
-            if by.iter().any(|(b, _)| ancestors[si].contains(b)) {
+            if by.iter().any(|&(b, _)| ancestry.waits_for(si, b)) {
                 continue;
             }
             match by.iter().find(|(b, _)| *b != si) {
@@ -529,7 +544,7 @@ fn check_placement(
             }
         }
     }
-    check_occupancy(model, steps, ancestors, &remounted, diags);
+    check_occupancy(model, steps, ancestry, &remounted, diags);
     for (inst, i) in model.instances.iter().enumerate() {
         if all_resolved && inst != model.start.instance && !movers.contains_key(&inst) {
             let part = model.part_of(inst);
@@ -548,7 +563,7 @@ fn check_placement(
 fn check_occupancy(
     model: &Model,
     steps: &[StepDef],
-    ancestors: &[BTreeSet<usize>],
+    ancestry: &Ancestry,
     remounted: &BTreeSet<usize>,
     diags: &mut Diagnostics,
 ) {
@@ -563,9 +578,9 @@ fn check_occupancy(
             here.extend(m.occupies.iter().copied());
             for at in here {
                 let entry = users.entry(at).or_default();
-                if let Some((first_step, first)) = entry.iter().find(|(o, _)| {
-                    *o == si || ancestors[si].contains(o) || ancestors[*o].contains(&si)
-                }) {
+                if let Some((first_step, first)) =
+                    entry.iter().find(|&&(o, _)| ancestry.ordered(si, o))
+                {
                     diags.push(
                         Diagnostic::error(
                             codes::OCCUPIED_TWICE,

@@ -1,13 +1,13 @@
 //! What a rule can see of one correct edge `u -> v`.
 
 use super::value::PartVal;
-use crate::geometry::{Aabb, SimilarityCache};
+use crate::geometry::{Aabb, PointIndex, SimilarityCache};
 use crate::graph::config::Configuration;
 use crate::graph::lattice::{CorrectEdge, Lattice};
 use crate::graph::shapes::Shapes;
 use crate::model::{InstanceId, Model, MountAt, StepDef};
 use nalgebra::Point3;
-use std::cell::RefCell;
+use std::cell::{OnceCell, RefCell};
 use std::collections::BTreeSet;
 
 pub struct EdgeContext<'a> {
@@ -19,6 +19,15 @@ pub struct EdgeContext<'a> {
     /// Bounding box of `u` and its longest side.
     pub bounds: Aabb,
     pub extent: f64,
+    sites: OnceCell<SiteIndex>,
+}
+
+/// The sites of `u` (`EdgeContext::sites`) and a k-d tree over their world
+/// positions, for the radius and mirror queries of the rules.
+pub struct SiteIndex {
+    pub sites: Vec<MountAt>,
+    /// Point `k` is the position of `sites[k]`.
+    pub index: PointIndex,
 }
 
 impl<'a> EdgeContext<'a> {
@@ -29,9 +38,8 @@ impl<'a> EdgeContext<'a> {
         edge: CorrectEdge,
         similarity: &'a RefCell<SimilarityCache>,
     ) -> Self {
-        let u = &lattice.states[edge.from].config;
-        let bounds = u
-            .bounds(model, shapes)
+        let bounds = lattice.states[edge.from]
+            .bounds
             .unwrap_or_else(|| Aabb::from_point(Point3::origin()));
         let extent = bounds.extent();
         EdgeContext {
@@ -42,7 +50,20 @@ impl<'a> EdgeContext<'a> {
             similarity,
             bounds,
             extent,
+            sites: OnceCell::new(),
         }
+    }
+
+    /// The site index of the edge, built on first use.
+    pub fn site_index(&self) -> &SiteIndex {
+        self.sites.get_or_init(|| {
+            let sites = self.sites();
+            let points = sites.iter().map(|&s| self.mount_position(s)).collect();
+            SiteIndex {
+                sites,
+                index: PointIndex::new(points),
+            }
+        })
     }
 
     pub fn u(&self) -> &Configuration {

@@ -2,7 +2,7 @@
 
 use super::context::EdgeContext;
 use super::value::{number, PartVal, Value};
-use crate::geometry::{mirrored_sites, Axis, Plane, PointIndex};
+use crate::geometry::{mirrored_sites, Axis, Plane};
 use crate::model::{Binding, CmpOp, Expr, ExprKind, Func, Member, ParamValue, RuleDef, Var};
 
 /// What the names of one rule are bound to while it runs on one edge.
@@ -125,18 +125,16 @@ impl Env<'_> {
     /// assembly's declared symmetry planes.
     fn mirrored(&self, m: crate::model::MountAt) -> Vec<crate::model::MountAt> {
         let cx = self.cx;
-        let sites = cx.sites();
-        let points: Vec<_> = sites.iter().map(|&s| cx.mount_position(s)).collect();
-        let index = PointIndex::new(points);
+        let sites = cx.site_index();
         let mut planes: Vec<Plane> = Plane::through_centre(&cx.bounds).to_vec();
         planes.extend(cx.model.symmetry_planes.iter().map(|p| Plane {
             axis: Axis::ALL[p.axis],
             coord: p.at,
         }));
         let tolerance = self.length_param("tolerance", 0.02);
-        mirrored_sites(&index, &cx.mount_position(m), &planes, tolerance)
+        mirrored_sites(&sites.index, &cx.mount_position(m), &planes, tolerance)
             .into_iter()
-            .map(|i| sites[i])
+            .map(|i| sites.sites[i])
             .filter(|&s| s != m)
             .collect()
     }
@@ -148,14 +146,14 @@ impl Env<'_> {
         };
         let cx = self.cx;
         let (ma, mb) = (
-            &cx.shapes.of(cx.model, *a).mesh,
-            &cx.shapes.of(cx.model, *b).mesh,
+            &cx.shapes.of(cx.model, *a).surface,
+            &cx.shapes.of(cx.model, *b).surface,
         );
         let size = self.fraction_param("size", 0.30);
         let surface = self.fraction_param("surface", 0.05);
         cx.similarity
             .borrow_mut()
-            .similar(ma, mb, size, surface)
+            .similar_surfaces(ma, mb, size, surface)
             .map_err(|e| e.to_string())
     }
 
@@ -177,16 +175,17 @@ impl Env<'_> {
         }
     }
 
+    /// A value as the number comparisons use: a fraction is of the extent.
+    pub fn number(&self, v: &Value) -> Option<f64> {
+        match v {
+            Value::Number(x) | Value::Length(x) | Value::Angle(x) => Some(*x),
+            Value::Fraction(f) => Some(f * self.cx.extent),
+            _ => None,
+        }
+    }
+
     fn compare(&self, op: CmpOp, a: &Value, b: &Value) -> Result<bool, String> {
-        let extent = self.cx.extent;
-        let num = |v: &Value| -> Option<f64> {
-            match v {
-                Value::Number(x) | Value::Length(x) | Value::Angle(x) => Some(*x),
-                Value::Fraction(f) => Some(f * extent),
-                _ => None,
-            }
-        };
-        if let (Some(x), Some(y)) = (num(a), num(b)) {
+        if let (Some(x), Some(y)) = (self.number(a), self.number(b)) {
             // Lengths and angles come out of float arithmetic: compare with
             // a tolerance far below any real difference.
             let eps = 1e-9;

@@ -6,6 +6,7 @@
 mod actions;
 pub mod context;
 mod eval;
+mod plan;
 pub mod value;
 
 pub use context::EdgeContext;
@@ -61,8 +62,12 @@ fn bind(env: &mut Env, depth: usize, out: &mut Vec<Generated>) -> Result<(), Str
     let Some(clause) = env.rule.fors.get(depth) else {
         return act(env, out);
     };
-    let Value::List(items) = env.eval(&clause.source)? else {
-        return Err(format!("`for {}` does not range over a list", clause.var));
+    let items = match plan::near_sites(env, clause, depth) {
+        Some(items) => items,
+        None => match env.eval(&clause.source)? {
+            Value::List(items) => items,
+            _ => return Err(format!("`for {}` does not range over a list", clause.var)),
+        },
     };
     for item in items {
         env.fors.push(item);
