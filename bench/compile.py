@@ -19,6 +19,7 @@ import argparse
 import os
 import re
 import shlex
+import shutil
 import statistics
 import subprocess
 import sys
@@ -103,32 +104,42 @@ def compile_tables(args, work):
     for n in args.sizes:
         asm = generate(n, work)
         check_cmd = [args.asmc, "check", rel(asm)]
+        graph_cmd = [args.asmc, "graph", rel(asm), "--format", "dot",
+                     "--max-states", str(args.max_states)]
         out = work / f"out_{n}"
         build_cmd = [args.asmc, "build", rel(asm), "-o", rel(out), "--samples", "1",
                      "--max-states", str(args.max_states)]
         check = measure(check_cmd, args.runs, args.timeout)
+        graph = measure(graph_cmd, args.runs, args.timeout)
         build = measure(build_cmd, args.runs, args.timeout)
         states = None
         if build:
             m = re.search(r"(\d+) correct states, (\d+) error states, (\d+) candidates dropped", build["stderr"])
             states = tuple(map(int, m.groups())) if m else None
-        rows.append((n, check_cmd, check, build_cmd, build, states))
-        print(f"{n} parts: check {check and secs(check['wall'])}, build {build and secs(build['wall'])}, "
-              f"states {states}", file=sys.stderr)
+            build["bytes"] = sum(f.stat().st_size for f in out.rglob("*") if f.is_file())
+            if not args.keep:
+                shutil.rmtree(out)
+        rows.append((n, [("check", check_cmd, check), ("graph", graph_cmd, graph),
+                         ("build", build_cmd, build)], states))
+        print(f"{n} parts: check {check and secs(check['wall'])}, graph {graph and secs(graph['wall'])}, "
+              f"build {build and secs(build['wall'])}, states {states}", file=sys.stderr)
     lines = [
         f"Assemblies from `python3 bench/gen_assembly.py N {rel(work)}`; "
         f"median of {args.runs} runs; CPU = user + sys; RSS = peak resident memory; "
-        "x2 = time over the time at half the parts.",
+        "x2 = time over the time at half the parts. `asmc graph --format dot` "
+        "generates the extended graph and prints only its DOT (linear in the states); "
+        "`asmc build` also writes every artifact (graph.json and the render jobs list "
+        "every placed part of every state, so they grow with states x parts).",
         "",
-        "| parts | command | wall | CPU | x2 (wall) | x2 (CPU) | peak RSS | states (correct + error) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| parts | command | wall | CPU | x2 (wall) | x2 (CPU) | peak RSS | states (correct + error) | written |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     previous = {}
-    for n, check_cmd, check, build_cmd, build, states in rows:
-        for what, cmd, r in (("check", check_cmd, check), ("build", build_cmd, build)):
+    for n, runs, states in rows:
+        for what, cmd, r in runs:
             cmd_text = "`" + shlex.join(["asmc", *map(str, cmd[1:])]) + "`"
             if r is None:
-                lines.append(f"| {n} | {cmd_text} | > {args.timeout} s | | | | | |")
+                lines.append(f"| {n} | {cmd_text} | > {args.timeout:.0f} s | | | | | | |")
                 previous.pop(what, None)
                 continue
             half = previous.get(what)
@@ -136,10 +147,12 @@ def compile_tables(args, work):
             if half and half[0] * 2 == n:
                 x2w = f"{r['wall'] / half[1]['wall']:.2f}"
                 x2c = f"{r['cpu'] / half[1]['cpu']:.2f}"
-            st = ""
-            if what == "build" and states:
-                st = f"{states[0]} + {states[1]} ({states[2]} dropped)"
-            lines.append(f"| {n} | {cmd_text} | {secs(r['wall'])} | {secs(r['cpu'])} | {x2w} | {x2c} | {mib(r['rss'])} | {st} |")
+            st = written = ""
+            if what == "build":
+                if states:
+                    st = f"{states[0]} + {states[1]} ({states[2]} dropped)"
+                written = f"{r['bytes'] / 1e6:.0f} MB"
+            lines.append(f"| {n} | {cmd_text} | {secs(r['wall'])} | {secs(r['cpu'])} | {x2w} | {x2c} | {mib(r['rss'])} | {st} | {written} |")
             previous[what] = (n, r)
     return "\n".join(lines)
 
@@ -191,6 +204,7 @@ def main():
     ap.add_argument("--skip-compile", action="store_true")
     ap.add_argument("--work", type=Path, default=ROOT / "target/bench-compile")
     ap.add_argument("--markdown", type=Path, help="also write the tables here")
+    ap.add_argument("--keep", action="store_true", help="keep the build directories")
     args = ap.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     parts = []

@@ -2,10 +2,10 @@
 //! edge, and every dropped candidate.
 
 use super::{pose_matrix, round};
+use crate::graph::config::Configuration;
 use crate::graph::{EdgeKind, ExtendedGraph, State, StateKind};
 use crate::model::Model;
 use petgraph::visit::EdgeRef;
-use crate::graph::config::Configuration;
 use serde::{Serialize, Serializer};
 
 pub const FORMAT: &str = "asmc-graph/1";
@@ -172,7 +172,11 @@ pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
 }
 
 /// `graph.json`, streamed to `out`.
-pub fn write(model: &Model, g: &ExtendedGraph, out: &mut impl std::io::Write) -> std::io::Result<()> {
+pub fn write(
+    model: &Model,
+    g: &ExtendedGraph,
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
     let states = States { model, g };
     let edges = g
         .graph

@@ -6,7 +6,7 @@ use super::shapes::Shapes;
 use crate::geometry::{mate, Aabb};
 use crate::model::{InstanceId, Model, MountAt, StepDef};
 use nalgebra::Isometry3;
-use std::collections::BTreeSet;
+use std::collections::{BTreeMap, BTreeSet};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Configuration {
@@ -35,14 +35,46 @@ impl TypeRanks {
     pub fn new(model: &Model) -> TypeRanks {
         let names: std::collections::BTreeSet<&str> =
             model.parts.iter().map(|p| p.type_name.as_str()).collect();
-        let rank: std::collections::BTreeMap<&str, u32> =
-            names.into_iter().zip(0u32..).collect();
+        let rank: std::collections::BTreeMap<&str, u32> = names.into_iter().zip(0u32..).collect();
         TypeRanks(
             (0..model.instances.len())
                 .map(|i| rank[model.part_of(i).type_name.as_str()])
                 .collect(),
         )
     }
+}
+
+/// States by the key of their configuration, holding a 64-bit digest of
+/// each key instead of the key: a key has an entry per placed part, and at
+/// hundreds of parts and thousands of states the keys alone took hundreds
+/// of megabytes. A digest that matches is confirmed against the key of the
+/// state it points to, so colliding digests never merge two states.
+#[derive(Debug, Clone, Default)]
+pub struct KeyIndex {
+    by_digest: BTreeMap<u64, Vec<usize>>,
+}
+
+impl KeyIndex {
+    /// The state whose key equals `key`; `key_of` gives a state's key.
+    pub fn find(&self, key: &ConfigKey, key_of: impl Fn(usize) -> ConfigKey) -> Option<usize> {
+        self.by_digest
+            .get(&digest(key))?
+            .iter()
+            .copied()
+            .find(|&s| key_of(s) == *key)
+    }
+
+    pub fn insert(&mut self, key: &ConfigKey, state: usize) {
+        self.by_digest.entry(digest(key)).or_default().push(state);
+    }
+}
+
+fn digest(key: &ConfigKey) -> u64 {
+    use std::hash::{Hash, Hasher};
+    // Fixed keys: the same digest in every run (not that it shows).
+    let mut h = std::hash::DefaultHasher::new();
+    key.hash(&mut h);
+    h.finish()
 }
 
 impl Configuration {

@@ -3,7 +3,7 @@
 //! indistinguishable from the intended one, or colliding are dropped with a
 //! reason; equal candidates merge and keep every cause.
 
-use super::config::{ConfigKey, Configuration};
+use super::config::{Configuration, KeyIndex};
 use super::lattice::{Lattice, TooManyStates};
 use super::shapes::Shapes;
 use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
@@ -60,7 +60,7 @@ pub fn build(
     let lattice = Lattice::build(model, &shapes, options.max_states)?;
     let similarity = RefCell::new(SimilarityCache::new());
     let mut errors: Vec<ErrorState> = Vec::new();
-    let mut error_keys: BTreeMap<ConfigKey, usize> = BTreeMap::new();
+    let mut error_keys = KeyIndex::default();
     let mut dropped = Vec::new();
     for (n, edge) in lattice.edges.iter().enumerate() {
         let cx = EdgeContext::new(model, &shapes, &lattice, *edge, &similarity);
@@ -83,7 +83,10 @@ pub fn build(
                     }
                 };
                 let key = config.key(&lattice.types);
-                if let Some(&s) = lattice.keys.get(&key) {
+                let correct = lattice
+                    .keys
+                    .find(&key, |s| lattice.states[s].config.key(&lattice.types));
+                if let Some(s) = correct {
                     let detail = format!(
                         "same configuration as correct state {}",
                         lattice.states[s].name
@@ -96,7 +99,7 @@ pub fn build(
                     from: edge.from,
                     to: edge.to,
                 };
-                if let Some(&e) = error_keys.get(&key) {
+                if let Some(e) = error_keys.find(&key, |e| errors[e].config.key(&lattice.types)) {
                     if !errors[e].causes.contains(&state_cause) {
                         errors[e].causes.push(state_cause);
                     }
@@ -117,7 +120,7 @@ pub fn build(
                         limit: options.max_states,
                     });
                 }
-                error_keys.insert(key, errors.len());
+                error_keys.insert(&key, errors.len());
                 errors.push(ErrorState {
                     config,
                     causes: vec![state_cause],

@@ -1,7 +1,7 @@
 //! The correct states: every set of done steps closed under `after`,
 //! reached one step at a time from `start`, merged by configuration.
 
-use super::config::{ConfigKey, Configuration, TypeRanks};
+use super::config::{Configuration, KeyIndex, TypeRanks};
 use super::shapes::Shapes;
 use crate::geometry::{bounds::posed_bounds, Aabb};
 use crate::model::{Model, StepLabel};
@@ -34,7 +34,7 @@ pub struct CorrectEdge {
 pub struct Lattice {
     pub states: Vec<CorrectState>,
     pub edges: Vec<CorrectEdge>,
-    pub keys: BTreeMap<ConfigKey, usize>,
+    pub keys: KeyIndex,
     /// The types that the keys are made of.
     pub types: TypeRanks,
     /// Indices into `edges` of the edges leaving each state, in order.
@@ -63,8 +63,10 @@ impl Lattice {
             label: None,
         };
         let types = TypeRanks::new(model);
+        let mut keys = KeyIndex::default();
+        keys.insert(&start.config.key(&types), 0);
         let mut lattice = Lattice {
-            keys: BTreeMap::from([(start.config.key(&types), 0)]),
+            keys,
             types,
             states: vec![start],
             edges: Vec::new(),
@@ -84,8 +86,11 @@ impl Lattice {
                     continue;
                 };
                 let key = config.key(&lattice.types);
-                let to = match lattice.keys.get(&key) {
-                    Some(&to) => to,
+                let found = lattice
+                    .keys
+                    .find(&key, |s| lattice.states[s].config.key(&lattice.types));
+                let to = match found {
+                    Some(to) => to,
                     None => {
                         if lattice.states.len() >= max_states {
                             return Err(TooManyStates { limit: max_states });
@@ -101,7 +106,7 @@ impl Lattice {
                             .fold(state.bounds, |b, new| {
                                 Some(b.map_or(new, |b: Aabb| b.merged(&new)))
                             });
-                        lattice.keys.insert(key, lattice.states.len());
+                        lattice.keys.insert(&key, lattice.states.len());
                         lattice.states.push(CorrectState {
                             done,
                             config,

@@ -57,9 +57,7 @@ impl Ancestry {
                         }
                     }
                     // The first chain whose last step this one waits for.
-                    let extends = merged
-                        .iter()
-                        .position(|&(c, pos)| tails[c as usize] == pos);
+                    let extends = merged.iter().position(|&(c, pos)| tails[c as usize] == pos);
                     let (chain, pos) = match extends {
                         Some(k) => {
                             let (c, tail) = merged.remove(k);
@@ -150,7 +148,11 @@ mod tests {
         let a = Ancestry::new(after, &order);
         for s in 0..want.len() {
             for o in 0..want.len() {
-                assert_eq!(a.waits_for(s, o), want[s].contains(&o), "{s} waits for {o}?");
+                assert_eq!(
+                    a.waits_for(s, o),
+                    want[s].contains(&o),
+                    "{s} waits for {o}?"
+                );
             }
             let mut with: Vec<usize> = want[s].iter().copied().collect();
             with.push(s);
@@ -182,9 +184,19 @@ mod tests {
 
     #[test]
     fn chains_diamonds_and_parallel_steps() {
-        let path: Vec<Vec<usize>> = (0..50).map(|s| (s > 0).then(|| s - 1).into_iter().collect()).collect();
+        let path: Vec<Vec<usize>> = (0..50)
+            .map(|s| (s > 0).then(|| s - 1).into_iter().collect())
+            .collect();
         check(path);
-        check(vec![vec![], vec![0], vec![0], vec![1, 2], vec![3], vec![3], vec![4, 5]]);
+        check(vec![
+            vec![],
+            vec![0],
+            vec![0],
+            vec![1, 2],
+            vec![3],
+            vec![3],
+            vec![4, 5],
+        ]);
         check(vec![vec![]; 10]);
         // A wide layer, then a long chain after all of it.
         let mut wide: Vec<Vec<usize>> = vec![vec![]; 20];
@@ -198,7 +210,9 @@ mod tests {
     #[test]
     fn a_long_chain_shares_one_table() {
         let n = 10_000;
-        let after: Vec<Vec<usize>> = (0..n).map(|s| (s > 0).then(|| s - 1).into_iter().collect()).collect();
+        let after: Vec<Vec<usize>> = (0..n)
+            .map(|s| (s > 0).then(|| s - 1).into_iter().collect())
+            .collect();
         let order: Vec<usize> = (0..n).collect();
         let a = Ancestry::new(after, &order);
         assert_eq!(a.tables.len(), 1);
