@@ -7,13 +7,14 @@ use super::config::{Configuration, KeyIndex};
 use super::lattice::{Lattice, TooManyStates};
 use super::shapes::Shapes;
 use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
+use crate::geometry::bounds::transform_aabb;
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
 use crate::geometry::distinguish::{group_pose_difference_below, Placement, DEFAULT_THRESHOLD};
-use crate::geometry::{MeshError, SimilarityCache};
+use crate::geometry::{Aabb, MeshError, SimilarityCache};
 use crate::model::Model;
 use crate::rules::{run_rule, Cause, EdgeContext, Generated};
 use petgraph::graph::{DiGraph, NodeIndex};
-use std::cell::RefCell;
+use std::cell::{OnceCell, RefCell};
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -64,6 +65,7 @@ pub fn build(
     let mut dropped = Vec::new();
     for (n, edge) in lattice.edges.iter().enumerate() {
         let cx = EdgeContext::new(model, &shapes, &lattice, *edge, &similarity);
+        let u_boxes = OnceCell::new();
         for rule in &model.rules {
             let generated = run_rule(rule, &cx).map_err(|message| BuildError::Rule {
                 rule: rule.qualified(),
@@ -110,7 +112,7 @@ pub fn build(
                     continue;
                 }
                 if !allow_overlap {
-                    if let Some(detail) = collision(model, &shapes, cx.u(), &config) {
+                    if let Some(detail) = collision(model, &shapes, cx.u(), &u_boxes, &config) {
                         dropped.push(drop_of(&state_cause.cause, "collision", detail));
                         continue;
                     }
@@ -183,19 +185,39 @@ fn indistinguishable(
 }
 
 /// A part the candidate places that passes through a part already placed.
+/// `u_boxes` holds the world boxes of `u`'s parts, made on first use and
+/// shared by the candidates of one edge.
 fn collision(
     model: &Model,
     shapes: &Shapes,
     u: &Configuration,
+    u_boxes: &OnceCell<Vec<(usize, Aabb)>>,
     candidate: &Configuration,
 ) -> Option<String> {
     let new: Vec<usize> = (0..candidate.poses.len())
         .filter(|&i| candidate.poses[i].is_some() && u.poses[i].is_none())
         .collect();
+    let boxes = u_boxes.get_or_init(|| {
+        u.placed()
+            .map(|(b, pose)| {
+                (
+                    b,
+                    transform_aabb(shapes.of(model, b).surface.bounds(), pose),
+                )
+            })
+            .collect()
+    });
     for &a in &new {
         let pose_a = candidate.poses[a]?;
-        for (b, pose_b) in u.placed() {
-            let (sa, sb) = (&shapes.of(model, a).surface, &shapes.of(model, b).surface);
+        let sa = &shapes.of(model, a).surface;
+        let wa = transform_aabb(sa.bounds(), &pose_a);
+        for &(b, wb) in boxes {
+            // The first test of models_interpenetrate, on boxes made once:
+            // most placed parts are far from the new one.
+            if !wa.overlaps(&wb, 0.0) {
+                continue;
+            }
+            let (sb, pose_b) = (&shapes.of(model, b).surface, u.poses[b].as_ref()?);
             if models_interpenetrate(sa, &pose_a, sb, pose_b, DEFAULT_TOLERANCE) {
                 return Some(format!(
                     "{} would pass through {}",
