@@ -288,3 +288,68 @@ proptest! {
         prop_assert_eq!(summary(&reference), summary(&permuted));
     }
 }
+
+/// (step, site) of the error states one rule made, in graph order.
+fn sites_by(g: &ExtendedGraph, rule: &str) -> Vec<(String, String)> {
+    g.states()
+        .flat_map(|s| &s.causes)
+        .filter(|c| c.cause.rule == rule)
+        .map(|c| {
+            (
+                c.cause.step.clone(),
+                c.cause.site.clone().unwrap_or_default(),
+            )
+        })
+        .collect()
+}
+
+/// `for site in sites where … distance(site, expected) <= radius` takes
+/// its sites from a k-d tree; a filter the planner does not recognise (the
+/// same bound behind a `not`) tests every site. Both find the same sites,
+/// also those exactly at the radius (the hole grid's pitch).
+#[test]
+fn radius_query_finds_what_the_full_scan_finds() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("scan.rules"),
+        "rule scan_location {\n  category execution\n  param radius = 20%\n  \
+         message \"{part} on {site}\"\n  repair \"move {part} to {expected}\"\n  \
+         for site in sites where site != expected and free(site)\n      \
+         and compatible(own, site) and not (distance(site, expected) > radius)\n  \
+         place part on site\n}\n",
+    )
+    .unwrap();
+    let mut holes = String::new();
+    for i in 0..4 {
+        for j in 0..4 {
+            holes.push_str(&format!(
+                "    mount h{i}{j}: hole at ({}, {}, 2) facing +z\n",
+                -37.5 + 25.0 * i as f64,
+                -37.5 + 25.0 * j as f64
+            ));
+        }
+    }
+    let assembly = |errors: &str| {
+        format!(
+            "use std\nuse \"scan.rules\"\nassembly grid {{\n  connector peg fits hole\n  \
+             part plate {{\n    shape box(100, 100, 4)\n{holes}  }}\n  \
+             part pin[4] {{\n    shape cylinder(r: 2, h: 10)\n    \
+             mount end: peg at (0, 0, -5) facing -z\n  }}\n  start plate\n  \
+             step p0 {{ mount pin[0].end on plate.h11 }}\n  \
+             step p1 {{ mount pin[1].end on plate.h12 }}\n  \
+             step p2 {{ mount pin[2].end on plate.h21 }}\n  \
+             step p3 {{ mount pin[3].end on plate.h22 }}\n  \
+             errors {{ {errors} }}\n}}\n"
+        )
+    };
+    let path = dir.path().join("grid.asm");
+    let path = path.to_str().unwrap();
+    let (_, planned) = compile(path, &assembly("use std.wrong_location with radius = 25mm"));
+    let (_, scanned) = compile(path, &assembly("use scan.scan_location with radius = 25mm"));
+    let planned = sites_by(&planned, "std.wrong_location");
+    assert_eq!(planned, sites_by(&scanned, "scan.scan_location"));
+    // p0 on h11: its free neighbours at exactly 25 mm are found.
+    for site in ["plate.h01", "plate.h10"] {
+        assert!(planned.contains(&("p0".into(), site.into())), "{planned:?}");
+    }
+}
