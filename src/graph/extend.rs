@@ -3,18 +3,20 @@
 //! indistinguishable from the intended one, or colliding are dropped with a
 //! reason; equal candidates merge and keep every cause.
 
-use super::config::{ConfigKey, Configuration};
+use super::config::{Configuration, KeyIndex};
 use super::lattice::{Lattice, TooManyStates};
 use super::shapes::Shapes;
 use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
+use crate::geometry::bounds::transform_aabb;
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
-use crate::geometry::distinguish::{group_pose_difference, Placement, DEFAULT_THRESHOLD};
-use crate::geometry::{MeshError, SimilarityCache};
+use crate::geometry::distinguish::{group_pose_difference_below, Placement, DEFAULT_THRESHOLD};
+use crate::geometry::{Aabb, MeshError, SimilarityCache};
 use crate::model::Model;
 use crate::rules::{run_rule, Cause, EdgeContext, Generated};
 use petgraph::graph::{DiGraph, NodeIndex};
-use std::cell::RefCell;
+use std::cell::{OnceCell, RefCell};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 #[derive(Debug, Clone)]
 pub struct BuildOptions {
@@ -59,10 +61,11 @@ pub fn build(
     let lattice = Lattice::build(model, &shapes, options.max_states)?;
     let similarity = RefCell::new(SimilarityCache::new());
     let mut errors: Vec<ErrorState> = Vec::new();
-    let mut error_keys: BTreeMap<ConfigKey, usize> = BTreeMap::new();
+    let mut error_keys = KeyIndex::default();
     let mut dropped = Vec::new();
     for (n, edge) in lattice.edges.iter().enumerate() {
         let cx = EdgeContext::new(model, &shapes, &lattice, *edge, &similarity);
+        let u_boxes = OnceCell::new();
         for rule in &model.rules {
             let generated = run_rule(rule, &cx).map_err(|message| BuildError::Rule {
                 rule: rule.qualified(),
@@ -81,8 +84,11 @@ pub fn build(
                         continue;
                     }
                 };
-                let key = config.key(model);
-                if let Some(&s) = lattice.keys.get(&key) {
+                let key = config.key(&lattice.types);
+                let correct = lattice
+                    .keys
+                    .find(&key, |s| lattice.states[s].config.key(&lattice.types));
+                if let Some(s) = correct {
                     let detail = format!(
                         "same configuration as correct state {}",
                         lattice.states[s].name
@@ -95,7 +101,7 @@ pub fn build(
                     from: edge.from,
                     to: edge.to,
                 };
-                if let Some(&e) = error_keys.get(&key) {
+                if let Some(e) = error_keys.find(&key, |e| errors[e].config.key(&lattice.types)) {
                     if !errors[e].causes.contains(&state_cause) {
                         errors[e].causes.push(state_cause);
                     }
@@ -106,7 +112,7 @@ pub fn build(
                     continue;
                 }
                 if !allow_overlap {
-                    if let Some(detail) = collision(model, &shapes, cx.u(), &config) {
+                    if let Some(detail) = collision(model, &shapes, cx.u(), &u_boxes, &config) {
                         dropped.push(drop_of(&state_cause.cause, "collision", detail));
                         continue;
                     }
@@ -116,7 +122,7 @@ pub fn build(
                         limit: options.max_states,
                     });
                 }
-                error_keys.insert(key, errors.len());
+                error_keys.insert(&key, errors.len());
                 errors.push(ErrorState {
                     config,
                     causes: vec![state_cause],
@@ -169,8 +175,7 @@ fn indistinguishable(
     if moved.is_empty() {
         return Some("the same placement as the correct state".into());
     }
-    let difference = group_pose_difference(&moved);
-    (difference < DEFAULT_THRESHOLD).then(|| {
+    group_pose_difference_below(&moved, DEFAULT_THRESHOLD).map(|difference| {
         format!(
             "differs from the correct placement by {:.2}% of the part's size (threshold {}%)",
             difference * 100.0,
@@ -180,19 +185,39 @@ fn indistinguishable(
 }
 
 /// A part the candidate places that passes through a part already placed.
+/// `u_boxes` holds the world boxes of `u`'s parts, made on first use and
+/// shared by the candidates of one edge.
 fn collision(
     model: &Model,
     shapes: &Shapes,
     u: &Configuration,
+    u_boxes: &OnceCell<Vec<(usize, Aabb)>>,
     candidate: &Configuration,
 ) -> Option<String> {
     let new: Vec<usize> = (0..candidate.poses.len())
         .filter(|&i| candidate.poses[i].is_some() && u.poses[i].is_none())
         .collect();
+    let boxes = u_boxes.get_or_init(|| {
+        u.placed()
+            .map(|(b, pose)| {
+                (
+                    b,
+                    transform_aabb(shapes.of(model, b).surface.bounds(), pose),
+                )
+            })
+            .collect()
+    });
     for &a in &new {
         let pose_a = candidate.poses[a]?;
-        for (b, pose_b) in u.placed() {
-            let (sa, sb) = (&shapes.of(model, a).surface, &shapes.of(model, b).surface);
+        let sa = &shapes.of(model, a).surface;
+        let wa = transform_aabb(sa.bounds(), &pose_a);
+        for &(b, wb) in boxes {
+            // The first test of models_interpenetrate, on boxes made once:
+            // most placed parts are far from the new one.
+            if !wa.overlaps(&wb, 0.0) {
+                continue;
+            }
+            let (sb, pose_b) = (&shapes.of(model, b).surface, u.poses[b].as_ref()?);
             if models_interpenetrate(sa, &pose_a, sb, pose_b, DEFAULT_TOLERANCE) {
                 return Some(format!(
                     "{} would pass through {}",
@@ -216,27 +241,32 @@ fn assemble(
     let extent = lattice
         .states
         .iter()
-        .filter_map(|s| s.config.bounds(model, shapes))
+        .filter_map(|s| s.bounds)
         .map(|b| b.extent())
         .fold(0.0, f64::max);
-    let steps_done = |done: &std::collections::BTreeSet<usize>| -> Vec<String> {
-        done.iter().map(|&s| model.steps[s].id.clone()).collect()
-    };
+    // One list per correct state, shared with the error states made from it.
+    let done: Vec<Arc<[String]>> = lattice
+        .states
+        .iter()
+        .map(|s| s.done.iter().map(|&s| model.steps[s].id.clone()).collect())
+        .collect();
+    let names = error_names(&lattice, &errors);
+    let n = lattice.states.len();
     let mut graph: DiGraph<State, EdgeKind> = DiGraph::new();
-    for (i, s) in lattice.states.iter().enumerate() {
+    // The lattice's configurations move into the graph: at hundreds of
+    // parts, a copy of them is a good part of the build's memory.
+    for (i, s) in lattice.states.into_iter().enumerate() {
         graph.add_node(State {
             id: format!("S{i}"),
             index: i,
             kind: StateKind::Correct,
-            name: s.name.clone(),
-            label: s.label.clone(),
-            steps_done: steps_done(&s.done),
-            config: s.config.clone(),
+            name: s.name,
+            label: s.label,
+            steps_done: Arc::clone(&done[i]),
+            config: s.config,
             causes: Vec::new(),
         });
     }
-    let names = error_names(&lattice, &errors);
-    let n = lattice.states.len();
     for (i, (e, name)) in errors.into_iter().zip(names).enumerate() {
         let from = e.causes[0].from;
         graph.add_node(State {
@@ -245,7 +275,7 @@ fn assemble(
             kind: StateKind::Error,
             name,
             label: None,
-            steps_done: steps_done(&lattice.states[from].done),
+            steps_done: Arc::clone(&done[from]),
             config: e.config,
             causes: e.causes,
         });
@@ -275,10 +305,10 @@ fn assemble(
         );
     }
     let mut repairs: Vec<(usize, usize, String)> = Vec::new();
+    let mut seen: std::collections::BTreeSet<(usize, usize, &str)> = Default::default();
     for (index, c) in &error_edges {
-        let repair = (*index, c.from, c.cause.repair.clone());
-        if !repairs.contains(&repair) {
-            repairs.push(repair);
+        if seen.insert((*index, c.from, &c.cause.repair)) {
+            repairs.push((*index, c.from, c.cause.repair.clone()));
         }
     }
     for (index, to, instruction) in repairs {
@@ -326,14 +356,23 @@ fn error_names(lattice: &Lattice, errors: &[ErrorState]) -> Vec<String> {
             ]
         })
         .collect();
+    // How often each form of name occurs, per form.
+    let mut uses: [BTreeMap<&str, usize>; 4] = Default::default();
+    for names in &options {
+        for (k, name) in names.iter().enumerate() {
+            *uses[k].entry(name).or_default() += 1;
+        }
+    }
+    let mut numbered: BTreeMap<&str, usize> = BTreeMap::new();
     let mut out: Vec<String> = Vec::with_capacity(errors.len());
-    for (i, names) in options.iter().enumerate() {
-        let unique = (0..4).find(|&k| options.iter().filter(|o| o[k] == names[k]).count() == 1);
+    for names in &options {
+        let unique = (0..4).find(|&k| uses[k][names[k].as_str()] == 1);
         let name = match unique {
             Some(k) => names[k].clone(),
             None => {
                 // Same rule, step, site and state: number them in order.
-                let k = options[..=i].iter().filter(|o| o[3] == names[3]).count();
+                let k = numbered.entry(&names[3]).or_default();
+                *k += 1;
                 format!("{}#{k}", names[0])
             }
         };
