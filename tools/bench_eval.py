@@ -45,12 +45,20 @@ def time_pycocotools(images):
     return time.perf_counter() - t0, result
 
 
-def check(name, ours, theirs):
+def worst_diff(ours, theirs):
+    """Largest difference of mAP50, mAP50-95 and the per-class APs; infinite
+    when the two disagree on which classes have an AP at all."""
     diffs = [abs(ours["map50"] - theirs["map50"]), abs(ours["map50_95"] - theirs["map50_95"])]
     mine = {r["class"]: r for r in ours["per_class"]}
+    if set(mine) != {r["class"] for r in theirs["per_class"]}:
+        return float("inf")
     for row in theirs["per_class"]:
         diffs += [abs(mine[row["class"]]["ap50"] - row["ap50"]), abs(mine[row["class"]]["ap50_95"] - row["ap50_95"])]
-    worst = max(diffs)
+    return max(diffs)
+
+
+def check(name, ours, theirs):
+    worst = worst_diff(ours, theirs)
     status = "ok" if worst <= 1e-6 else "MISMATCH"
     print(f"  {name}: worst |asmc - reference| = {worst:.3e} ({status})")
     return worst <= 1e-6

@@ -213,7 +213,9 @@ def read_dataset(root):
 # ------------------------------------------------------------------ COCO
 
 
-def coco_reference(images):
+def coco_dicts(images):
+    """Ground truth and detections as pycocotools takes them, on the normalised
+    boxes; also the class-index bound (categories are 1..bound)."""
     classes = sorted({r[0] for _, l, p in images for r in l + p})
     bound = max(classes) + 1
     gt = {"images": [], "annotations": [], "categories": [{"id": c + 1} for c in range(bound)]}
@@ -226,6 +228,23 @@ def coco_reference(images):
         for c, cx, cy, w, h, conf in preds:
             dets.append({"image_id": i + 1, "category_id": c + 1, "bbox": [cx - w / 2, cy - h / 2, w, h],
                          "score": conf})
+    return gt, dets, bound
+
+
+def coco_summary(ev, bound):
+    """mAP50, mAP50-95 and per-class AP of an evaluated and accumulated
+    COCOeval (pycocotools' or one with the same `eval` and `stats`)."""
+    precision = ev.eval["precision"][:, :, :, 0, 2]  # T x R x K at area all, maxDets 100
+    per_class = []
+    for k in range(bound):
+        p = precision[:, :, k]
+        if (p > -1).any():
+            per_class.append({"class": k, "ap50": float(np.mean(p[0])), "ap50_95": float(np.mean(p))})
+    return {"map50": float(ev.stats[1]), "map50_95": float(ev.stats[0]), "per_class": per_class}
+
+
+def coco_reference(images):
+    gt, dets, bound = coco_dicts(images)
     with contextlib.redirect_stdout(io.StringIO()):
         coco_gt = COCO()
         coco_gt.dataset = gt
@@ -235,13 +254,7 @@ def coco_reference(images):
         ev.evaluate()
         ev.accumulate()
         ev.summarize()
-    precision = ev.eval["precision"][:, :, :, 0, 2]  # T x R x K at area all, maxDets 100
-    per_class = []
-    for k in range(bound):
-        p = precision[:, :, k]
-        if (p > -1).any():
-            per_class.append({"class": k, "ap50": float(np.mean(p[0])), "ap50_95": float(np.mean(p))})
-    return {"map50": float(ev.stats[1]), "map50_95": float(ev.stats[0]), "per_class": per_class,
+    return {**coco_summary(ev, bound),
             "iou_thresholds": ev.params.iouThrs.tolist(), "recall_thresholds": ev.params.recThrs.tolist()}
 
 
