@@ -90,12 +90,27 @@ pub fn detect_layout(shape: &[usize], nc: usize) -> Result<(OutputLayout, usize)
     }
 }
 
+/// A candidate box: the anchor it came from (the tie-break of the NMS
+/// order), the detection and its area, computed once for all its IoUs.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    anchor: u32,
+    det: Detection,
+    area: f32,
+}
+
 /// Reusable scratch space so that decoding a stream allocates once.
 #[derive(Debug, Default)]
 pub struct DecodeScratch {
     best_score: Vec<f32>,
-    candidates: Vec<(usize, Detection)>,
+    candidates: Vec<Candidate>,
     suppressed: Vec<bool>,
+    /// Candidate indices grouped by class, each group in NMS order.
+    by_class: Vec<u32>,
+    /// Where each class's group starts in `by_class` (`nc + 1` entries).
+    class_start: Vec<usize>,
+    /// Each candidate's position in `by_class`.
+    slot: Vec<u32>,
 }
 
 /// Decodes a raw output into detections in input pixels, strongest first
@@ -130,8 +145,9 @@ pub fn decode(
             for k in 0..nc {
                 let row = &data[(4 + k) * anchors..(5 + k) * anchors];
                 for (best, &s) in scratch.best_score.iter_mut().zip(row) {
-                    // NaN never wins: `max` ignores it.
-                    *best = best.max(s);
+                    // A NaN score never wins; written as a comparison (not
+                    // `f32::max`) this is a single `maxps` per lane group.
+                    *best = if s > *best { s } else { *best };
                 }
             }
         }
@@ -139,7 +155,7 @@ pub fn decode(
             for (a, best) in scratch.best_score.iter_mut().enumerate() {
                 *best = data[a * c + 4..(a + 1) * c]
                     .iter()
-                    .fold(f32::NEG_INFINITY, |m, &s| m.max(s));
+                    .fold(f32::NEG_INFINITY, |m, &s| if s > m { s } else { m });
             }
         }
     }
@@ -151,22 +167,55 @@ pub fn decode(
             // in class order would pick.
             let class = (0..nc).find(|&k| at(4 + k, a) == s).unwrap_or(0);
             let bbox = BoxXyxy::from_cxcywh(at(0, a), at(1, a), at(2, a), at(3, a));
-            scratch.candidates.push((
-                a,
-                Detection {
+            scratch.candidates.push(Candidate {
+                anchor: a as u32,
+                det: Detection {
                     class,
                     conf: s,
                     bbox,
                 },
-            ));
+                area: bbox.area(),
+            });
         }
     }
-    Ok(nms(scratch, cfg))
+    Ok(nms(scratch, nc, cfg))
 }
 
-fn nms(scratch: &mut DecodeScratch, cfg: &PostprocessConfig) -> Vec<Detection> {
+/// Greedy class-wise NMS: one sort into the global order, then each kept
+/// box is compared only with the later boxes of its own class.
+fn nms(scratch: &mut DecodeScratch, nc: usize, cfg: &PostprocessConfig) -> Vec<Detection> {
     let cands = &mut scratch.candidates;
-    cands.sort_by(|(ia, a), (ib, b)| b.conf.total_cmp(&a.conf).then(ia.cmp(ib)));
+    // Anchors are unique, so the order is total and an unstable sort is
+    // deterministic.
+    cands.sort_unstable_by(|a, b| {
+        b.det
+            .conf
+            .total_cmp(&a.det.conf)
+            .then(a.anchor.cmp(&b.anchor))
+    });
+    // Counting sort by class keeps the global order inside each class.
+    let starts = &mut scratch.class_start;
+    starts.clear();
+    starts.resize(nc + 1, 0);
+    for cand in cands.iter() {
+        starts[cand.det.class + 1] += 1;
+    }
+    for k in 0..nc {
+        starts[k + 1] += starts[k];
+    }
+    scratch.by_class.clear();
+    scratch.by_class.resize(cands.len(), 0);
+    scratch.slot.clear();
+    scratch.slot.resize(cands.len(), 0);
+    // `starts[k]` serves as the fill cursor of class k and ends as the
+    // start of class k + 1; the group of class k is then
+    // `starts[k - 1]..starts[k]` (from 0 for class 0).
+    for (i, cand) in cands.iter().enumerate() {
+        let pos = &mut starts[cand.det.class];
+        scratch.by_class[*pos] = i as u32;
+        scratch.slot[i] = *pos as u32;
+        *pos += 1;
+    }
     scratch.suppressed.clear();
     scratch.suppressed.resize(cands.len(), false);
     let mut kept = Vec::new();
@@ -174,14 +223,18 @@ fn nms(scratch: &mut DecodeScratch, cfg: &PostprocessConfig) -> Vec<Detection> {
         if scratch.suppressed[i] {
             continue;
         }
-        let (_, di) = cands[i];
-        kept.push(di);
+        let ci = cands[i];
+        kept.push(ci.det);
         if kept.len() == cfg.max_detections {
             break;
         }
-        let later = cands[i + 1..].iter();
-        for (gone, (_, dj)) in scratch.suppressed[i + 1..].iter_mut().zip(later) {
-            if !*gone && dj.class == di.class && di.bbox.iou(&dj.bbox) > cfg.iou_threshold {
+        let end = starts[ci.det.class];
+        let later = scratch.slot[i] as usize + 1..end;
+        for &j in &scratch.by_class[later] {
+            let cj = &cands[j as usize];
+            let gone = &mut scratch.suppressed[j as usize];
+            if !*gone && ci.det.bbox.iou_with_areas(ci.area, &cj.det.bbox, cj.area) > cfg.iou_threshold
+            {
                 *gone = true;
             }
         }

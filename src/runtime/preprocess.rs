@@ -3,8 +3,10 @@
 //!
 //! Matches the YOLOv8/v9 exports (DESIGN.md): scale = min(h'/h, w'/w), the
 //! resized image centred with padding of grey 114, RGB scaled to 0..1, NCHW.
-//! Resizing is bilinear with half-pixel centres, the convention of OpenCV's
-//! `INTER_LINEAR` that the training pipelines use.
+//! Resizing is bilinear with half-pixel centres and OpenCV's fixed-point
+//! arithmetic, so that the input equals what `cv2.resize(INTER_LINEAR)` in
+//! the training pipelines gives (bit for bit on downscales; within one grey
+//! level on some pixels of upscales).
 
 use image::RgbImage;
 
@@ -70,10 +72,16 @@ impl BoxXyxy {
 
     /// Intersection over union; zero when either box is empty.
     pub fn iou(&self, other: &BoxXyxy) -> f32 {
+        self.iou_with_areas(self.area(), other, other.area())
+    }
+
+    /// [`iou`](BoxXyxy::iou) given both boxes' [`area`](BoxXyxy::area)s,
+    /// for NMS, which compares each box with many others.
+    pub fn iou_with_areas(&self, area: f32, other: &BoxXyxy, other_area: f32) -> f32 {
         let iw = (self.x2.min(other.x2) - self.x1.max(other.x1)).max(0.0);
         let ih = (self.y2.min(other.y2) - self.y1.max(other.y1)).max(0.0);
         let inter = iw * ih;
-        let union = self.area() + other.area() - inter;
+        let union = area + other_area - inter;
         if union <= 0.0 {
             0.0
         } else {
@@ -143,23 +151,40 @@ impl Letterbox {
 
 /// Fixed-point precision of the interpolation weights: 11 bits, as
 /// OpenCV's `INTER_LINEAR` on 8-bit images uses.
-const WEIGHT_BITS: u32 = 11;
-const WEIGHT_ONE: u32 = 1 << WEIGHT_BITS;
+const WEIGHT_ONE: f32 = (1 << 11) as f32;
 
-/// Source sample positions for one output axis: for each output pixel the
-/// two source indices and the fixed-point weight of the second.
-fn axis_taps(src_len: u32, dst_len: u32) -> Vec<(usize, usize, u32)> {
-    let ratio = src_len as f64 / dst_len as f64;
+/// Source taps for one output axis as OpenCV's `resize` computes them (the
+/// phase in f32, each weight rounded half to even on its own): per output
+/// pixel the two source indices and their weights.
+fn axis_taps(src_len: u32, dst_len: u32) -> Vec<(usize, usize, i32, i32)> {
+    let scale = 1.0 / (f64::from(dst_len) / f64::from(src_len));
     let last = src_len.saturating_sub(1) as usize;
     (0..dst_len)
         .map(|d| {
-            let s = ((d as f64 + 0.5) * ratio - 0.5).max(0.0);
-            let i0 = (s.floor() as usize).min(last);
-            let i1 = (i0 + 1).min(last);
-            let w = ((s - i0 as f64) * WEIGHT_ONE as f64).round() as u32;
-            (i0, i1, w.min(WEIGHT_ONE))
+            let f = ((f64::from(d) + 0.5) * scale - 0.5) as f32;
+            let s = f.floor();
+            let (i0, frac) = if s < 0.0 {
+                (0, 0.0)
+            } else if s as usize >= last {
+                (last, 0.0)
+            } else {
+                (s as usize, f - s)
+            };
+            let w0 = ((1.0 - frac) * WEIGHT_ONE).round_ties_even() as i32;
+            let w1 = (frac * WEIGHT_ONE).round_ties_even() as i32;
+            (i0, (i0 + 1).min(last), w0, w1)
         })
         .collect()
+}
+
+/// The vertical step of OpenCV's vectorised 8-bit bilinear resize, which
+/// is what `cv2.resize` returns on x86 and ARM: each horizontally mixed row
+/// value loses 4 bits to fit 16 bits, the 16x16 products keep their high
+/// halves, and the sum is rounded off in its last 2 bits. Exact rounding
+/// would differ from it by one level in about a tenth of the pixels.
+fn mix_rows(top: i32, bottom: i32, w0: i32, w1: i32) -> usize {
+    let v = (((top >> 4) * w0) >> 16) + (((bottom >> 4) * w1) >> 16);
+    ((v + 2) >> 2).clamp(0, 255) as usize
 }
 
 /// Letterboxes `frame` into `out` (resized to 3 x dst_height x dst_width,
@@ -197,9 +222,9 @@ pub fn letterbox_into(
         }
     }
     // Byte offsets of the two source pixels of each output column.
-    let xs: Vec<(usize, usize, u32)> = axis_taps(frame.width(), lb.resized_width)
+    let xs: Vec<(usize, usize, i32, i32)> = axis_taps(frame.width(), lb.resized_width)
         .into_iter()
-        .map(|(x0, x1, w)| (x0 * 3, x1 * 3, w))
+        .map(|(x0, x1, w0, w1)| (x0 * 3, x1 * 3, w0, w1))
         .collect();
     let ys = axis_taps(frame.height(), lb.resized_height);
     // Like the training pipeline, the resized image is 8-bit before it is
@@ -209,8 +234,7 @@ pub fn letterbox_into(
     let stride = frame.width() as usize * 3;
     let (r_plane, rest) = out.split_at_mut(plane);
     let (g_plane, b_plane) = rest.split_at_mut(plane);
-    let round = 1u32 << (2 * WEIGHT_BITS - 1);
-    for (oy, &(y0, y1, wy)) in ys.iter().enumerate() {
+    for (oy, &(y0, y1, wy0, wy1)) in ys.iter().enumerate() {
         let row0 = &src[y0 * stride..(y0 + 1) * stride];
         let row1 = &src[y1 * stride..(y1 + 1) * stride];
         let base = (oy + py0) * w + px0;
@@ -218,16 +242,15 @@ pub fn letterbox_into(
         let g_out = &mut g_plane[base..base + rw];
         let b_out = &mut b_plane[base..base + rw];
         let outs = r_out.iter_mut().zip(g_out.iter_mut()).zip(b_out.iter_mut());
-        for (((r, g), b), &(o0, o1, wx)) in outs.zip(&xs) {
+        for (((r, g), b), &(o0, o1, wx0, wx1)) in outs.zip(&xs) {
             // One slice each: three bounds checks become one.
             let (p00, p01) = (&row0[o0..o0 + 3], &row0[o1..o1 + 3]);
             let (p10, p11) = (&row1[o0..o0 + 3], &row1[o1..o1 + 3]);
             let mut px = [0f32; 3];
             for (c, v) in px.iter_mut().enumerate() {
-                let top = p00[c] as u32 * (WEIGHT_ONE - wx) + p01[c] as u32 * wx;
-                let bottom = p10[c] as u32 * (WEIGHT_ONE - wx) + p11[c] as u32 * wx;
-                let mixed = (top * (WEIGHT_ONE - wy) + bottom * wy + round) >> (2 * WEIGHT_BITS);
-                *v = to_unit[mixed.min(255) as usize];
+                let top = i32::from(p00[c]) * wx0 + i32::from(p01[c]) * wx1;
+                let bottom = i32::from(p10[c]) * wx0 + i32::from(p11[c]) * wx1;
+                *v = to_unit[mix_rows(top, bottom, wy0, wy1)];
             }
             *r = px[0];
             *g = px[1];
@@ -321,5 +344,28 @@ mod tests {
         letterbox_into(&frame, 1, 1, &mut out);
         // 127.5 rounds up to 128, as in an 8-bit resize.
         assert_eq!(out[0], 128.0 / 255.0);
+    }
+
+    #[test]
+    fn downscale_equals_opencv_resize() {
+        // cv2.resize(img, (8, 5), interpolation=cv2.INTER_LINEAR) of this
+        // 23x13 image, HWC (OpenCV 4, ultralytics' venv).
+        const OPENCV: [u8; 120] = [113, 166, 219, 69, 83, 136, 118, 155, 208, 109, 72, 125, 142, 172, 107, 149, 61, 114, 131, 184, 147, 189, 50, 103, 110, 163, 120, 183, 111, 135, 134, 154, 102, 123, 118, 126, 128, 181, 103, 114, 167, 172, 116, 86, 139, 191, 100, 58, 108, 161, 214, 79, 132, 185, 130, 103, 156, 133, 74, 127, 137, 46, 99, 140, 193, 70, 191, 196, 41, 162, 199, 12, 112, 159, 68, 148, 182, 110, 152, 100, 153, 90, 142, 128, 132, 99, 152, 69, 122, 143, 93, 146, 151, 116, 153, 206, 116, 156, 161, 137, 190, 67, 63, 116, 169, 164, 99, 152, 128, 152, 116, 111, 148, 60, 203, 89, 101, 71, 123, 161];
+        let frame = RgbImage::from_fn(23, 13, |x, y| {
+            let v = |c: u32| ((x * 37 + y * 91 + c * 53 + x * y * 7) % 256) as u8;
+            Rgb([v(0), v(1), v(2)])
+        });
+        let mut out = Vec::new();
+        let lb = letterbox_into(&frame, 8, 8, &mut out);
+        assert_eq!((lb.resized_width, lb.resized_height, lb.pad_y), (8, 5, 1));
+        for y in 0..5 {
+            for x in 0..8 {
+                for c in 0..3 {
+                    let got = out[c * 64 + (y + 1) * 8 + x];
+                    let want = f32::from(OPENCV[(y * 8 + x) * 3 + c]) / 255.0;
+                    assert_eq!(got, want, "pixel ({x}, {y}) channel {c}");
+                }
+            }
+        }
     }
 }
