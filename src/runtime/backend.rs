@@ -392,6 +392,21 @@ impl Detector {
     /// Runs the model on a letterboxed NCHW image (`3 * height * width`
     /// values) and, for a state-aware model, the previous state one-hot.
     pub fn infer(&mut self, image: &[f32], prev_state: &[f32]) -> Result<RawOutput, BackendError> {
+        self.infer_with(image, prev_state, |shape, data| RawOutput {
+            shape: shape.to_vec(),
+            data: data.to_vec(),
+        })
+    }
+
+    /// As [`infer`](Detector::infer), but hands the output's shape and
+    /// values to `read` where the backend keeps them, instead of copying
+    /// them out (2 MB a frame for a YOLOv8 export with 88 classes).
+    pub fn infer_with<R>(
+        &mut self,
+        image: &[f32],
+        prev_state: &[f32],
+        read: impl FnOnce(&[usize], &[f32]) -> R,
+    ) -> Result<R, BackendError> {
         let fail = |e: ort::Error| BackendError::Inference(e.to_string());
         let (w, h) = (self.io.width as usize, self.io.height as usize);
         if image.len() != 3 * w * h {
@@ -431,10 +446,8 @@ impl Detector {
             BackendError::Inference(format!("the model produced no `{}`", self.io.output))
         })?;
         let (shape, data) = value.try_extract_tensor::<f32>().map_err(fail)?;
-        Ok(RawOutput {
-            shape: shape.iter().map(|&d| d.max(0) as usize).collect(),
-            data: data.to_vec(),
-        })
+        let shape: Vec<usize> = shape.iter().map(|&d| d.max(0) as usize).collect();
+        Ok(read(&shape, data))
     }
 }
 

@@ -51,14 +51,10 @@ impl FramePipeline {
     ) -> Result<Vec<Detection>, PipelineError> {
         let (w, h) = (detector.io().width, detector.io().height);
         let lb = letterbox_into(frame, w, h, &mut self.input);
-        let raw = detector.infer(&self.input, prev_state)?;
-        let mut dets = decode(
-            &raw.data,
-            &raw.shape,
-            self.num_classes,
-            &self.post,
-            &mut self.scratch,
-        )?;
+        let (nc, post, scratch) = (self.num_classes, &self.post, &mut self.scratch);
+        let mut dets = detector.infer_with(&self.input, prev_state, |shape, data| {
+            decode(data, shape, nc, post, scratch)
+        })??;
         for d in &mut dets {
             d.bbox = lb.box_to_frame(&d.bbox);
         }

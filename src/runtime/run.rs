@@ -125,27 +125,42 @@ pub fn run_frames(
     let mut tracker = Tracker::new(tables.clone(), opts.window, opts.min_agreement);
     let mut pipeline = FramePipeline::new(tables.num_classes(), opts.post);
     let mut events = 0;
-    for (i, path) in frames.iter().enumerate() {
-        let image = load_frame(path).map_err(|source| RunError::Frame {
-            path: path.clone(),
-            source,
-        })?;
-        let prev = tracker.prev_state_one_hot();
-        let dets =
-            pipeline
+    // A second thread reads and decodes the next frame while the model runs
+    // on this one: decoding a 1280x720 JPEG costs about a twentieth of a
+    // YOLOv8n inference on one thread, and overlapping it takes it out of
+    // the time per frame. One frame waits at most, so memory stays bounded.
+    let (ready, decoded) = std::sync::mpsc::sync_channel(1);
+    std::thread::scope(|scope| {
+        scope.spawn(move || {
+            for path in frames {
+                // A closed channel means the main loop stopped early.
+                if ready.send(load_frame(path)).is_err() {
+                    break;
+                }
+            }
+        });
+        for (i, (path, image)) in frames.iter().zip(decoded).enumerate() {
+            let image = image.map_err(|source| RunError::Frame {
+                path: path.clone(),
+                source,
+            })?;
+            let prev = tracker.prev_state_one_hot();
+            let dets = pipeline
                 .detect(detector, &image, &prev)
                 .map_err(|source| RunError::Pipeline {
                     path: path.clone(),
                     source,
                 })?;
-        let t_ms = (i as f64 * 1000.0 / opts.fps * 10.0).round() / 10.0;
-        let record = tracker.step(dets.first().map(|d| (d.class, d.conf)), t_ms);
-        if record.event.is_some() {
-            events += 1;
+            let t_ms = (i as f64 * 1000.0 / opts.fps * 10.0).round() / 10.0;
+            let record = tracker.step(dets.first().map(|d| (d.class, d.conf)), t_ms);
+            if record.event.is_some() {
+                events += 1;
+            }
+            writeln!(out, "{}", record.to_json_line()).map_err(RunError::Output)?;
+            out.flush().map_err(RunError::Output)?;
         }
-        writeln!(out, "{}", record.to_json_line()).map_err(RunError::Output)?;
-        out.flush().map_err(RunError::Output)?;
-    }
+        Ok::<(), RunError>(())
+    })?;
     Ok(RunSummary {
         frames: frames.len() as u64,
         events,
