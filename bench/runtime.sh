@@ -51,6 +51,8 @@ json.dump(t, open(sys.argv[2], "w"), indent=1)
 PY
 rm -rf "$work/frames"
 "$py" bench/runtime_frames.py "$work/frames" --frames "$frames"
+rm -rf "$work/png"
+"$py" bench/runtime_frames.py "$work/png" --frames 8 --png
 # No network: ultralytics must not fetch fonts, weights or packages. Where
 # network namespaces are not allowed, its offline switches still apply.
 offline=()
@@ -59,5 +61,8 @@ if unshare -n true 2>/dev/null; then offline=(unshare -n); fi
   --frames "$work/frames" --imgsz 512 --out "$work/yolov8n_random.onnx"
 "$py" bench/runtime_bench.py --asmc "$asmc" --stages "$stages" --tables "$work/runtime.json" \
   --model "$work/yolov8n_random.onnx" --frames "$work/frames" --ort-lib "$ort_lib" \
-  --rounds "$rounds" --tract-frames "$tract_frames" --json "$work/figures.json" --markdown \
+  --check-frames "$work/png" --rounds "$rounds" --tract-frames "$tract_frames" --json "$work/figures.json" --markdown \
   --command "bench/runtime.sh --frames $frames --rounds $rounds --tract-frames $tract_frames"
+"$py" bench/runtime_serve_memory.py --asmc "$asmc" --tables "$work/runtime.json" \
+  --model "$work/yolov8n_random.onnx" --frames "$work/frames" --ort-lib "$ort_lib" --clients 8 \
+  --markdown "bench/runtime.sh --frames $frames --rounds $rounds --tract-frames $tract_frames"

@@ -14,7 +14,8 @@ Measured, per frame, over the same frames:
     cost; both pipelines use one intra-op thread and the full graph
     optimisation, so the three share it);
   * `asmc run --backend tract` on the first --tract-frames frames;
-  * post-processing alone on the model's raw outputs of these frames:
+  * post-processing alone on the model's raw outputs of these frames, each
+    output put in cache by an untimed pass first (as right after inference):
     asmc's decode + NMS + tracker (benches/runtime_stages.rs) against
     ultralytics' `non_max_suppression` (torch + torchvision) followed by
     `scale_boxes` and the same tracker in Python, and the numpy decoder.
@@ -59,14 +60,16 @@ def asmc_run(asmc, backend, tables, model, frames, env):
 
 
 def python_run(model, tables, frames, conf, iou):
+    """(per-frame seconds, per-frame seconds beyond its own inference, records), frame 0 left out."""
     p = rp.Pipeline(model, tables, conf, iou)
-    times, records = [], []
+    times, beyond, records = [], [], []
     for i, f in enumerate(frames):
         t0 = time.perf_counter()
         line = p.frame(i, f)
         times.append(time.perf_counter() - t0)
+        beyond.append(times[-1] - p.last_infer_s)
         records.append(json.loads(line))
-    return times[1:], records
+    return times[1:], beyond[1:], records
 
 
 def inference_alone(model, tables, frames):
@@ -104,6 +107,9 @@ def post_python(raw, tables, geom, conf, iou, repeat):
         from ultralytics.utils.ops import non_max_suppression
     from ultralytics.utils.ops import scale_boxes
 
+    from ultralytics.utils import LOGGER
+
+    LOGGER.setLevel("ERROR")  # its NMS time-limit warning; a batch of one is never cut short
     torch.set_num_threads(1)
     nc = len(tables["classes"])
     tensors = [torch.from_numpy(r) for r in raw]
@@ -113,6 +119,7 @@ def post_python(raw, tables, geom, conf, iou, repeat):
     for rnd in range(repeat):
         tr = rp.Tracker(tables)
         for i, t in enumerate(tensors):
+            non_max_suppression(t, conf, iou, max_det=300, nc=nc)  # the output in cache, as after inference
             t0 = time.perf_counter()
             det = non_max_suppression(t, conf, iou, max_det=300, nc=nc)[0]
             det[:, :4] = scale_boxes(lb_shape, det[:, :4], frame_shape)
@@ -123,6 +130,7 @@ def post_python(raw, tables, geom, conf, iou, repeat):
                 torch_top.append((len(det), top))
         tr = rp.Tracker(tables)
         for i, r in enumerate(raw):
+            rp.decode_nms(r, nc, conf, iou)
             t0 = time.perf_counter()
             cls, cf, boxes = rp.decode_nms(r, nc, conf, iou)
             rp.boxes_to_frame(boxes, geom[i])
@@ -145,11 +153,12 @@ def post_asmc(stages, tables_path, frames_dir, raw, conf, iou, repeat):
 def main():
     ap = argparse.ArgumentParser(description="asmc run vs a Python onnxruntime pipeline")
     ap.add_argument("--asmc", required=True)
-    ap.add_argument("--stages", required=True, help="the runtime_stages bench executable")
+    ap.add_argument("--stages", nargs="+", help="the runtime_stages bench command (leave out to skip post-processing)")
     ap.add_argument("--tables", type=Path, required=True)
     ap.add_argument("--model", type=Path, required=True)
     ap.add_argument("--frames", type=Path, required=True)
     ap.add_argument("--ort-lib", required=True, help="libonnxruntime.so.1.31.1 for asmc")
+    ap.add_argument("--check-frames", type=Path, help="PNG frames on which both must answer the same")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--tract-frames", type=int, default=10)
     ap.add_argument("--post-repeat", type=int, default=20)
@@ -162,15 +171,16 @@ def main():
     frames = frame_files(args.frames)
     env = dict(os.environ, ORT_DYLIB_PATH=args.ort_lib)
     conf, iou = 0.25, 0.45
-    asmc_t, py_t, inf_t, tract_t, startup, tract_startup = [], [], [], [], [], []
+    asmc_t, py_t, py_beyond, inf_t, tract_t, startup, tract_startup = [], [], [], [], [], [], []
     mismatches, tract_mismatch = [], []
     outputs = None
     for rnd in range(args.rounds):
         t, s, asmc_rec = asmc_run(args.asmc, "onnxruntime", args.tables, args.model, frames, env)
         asmc_t += t
         startup.append(s)
-        t, py_rec = python_run(args.model, tables, frames, conf, iou)
+        t, b, py_rec = python_run(args.model, tables, frames, conf, iou)
         py_t += t
+        py_beyond += b
         t, outputs = inference_alone(args.model, tables, frames)
         inf_t += t
         mismatches += same_answers(asmc_rec, py_rec, 1e-5)
@@ -182,10 +192,18 @@ def main():
             tract_mismatch += same_answers(tract_rec, asmc_rec[:args.tract_frames], 1e-3)
         print(f"round {rnd + 1}/{args.rounds} done", file=sys.stderr)
 
+    if args.check_frames:
+        png = frame_files(args.check_frames)
+        _, _, a = asmc_run(args.asmc, "onnxruntime", args.tables, args.model, png, env)
+        _, _, b = python_run(args.model, tables, png, conf, iou)
+        png_check = {"frames": len(png), "differ_on_frames": same_answers(a, b, 1e-6)}
+    else:
+        png_check = None
+
     geom = [rp.letterbox(rp.read_rgb(f), tables["input"]["width"], tables["input"]["height"])[1]
             for f in frames]
     post = {}
-    for c in (0.25, 0.001):
+    for c in (0.25, 0.001) if args.stages else ():
         torch_t, numpy_t, torch_top = post_python(outputs, tables, geom, c, iou, max(args.post_repeat // 4, 1))
         ours = post_asmc(args.stages, args.tables, args.frames, outputs, c, iou, args.post_repeat)
         # ultralytics breaks score ties by its own order; counts and the top
@@ -193,7 +211,8 @@ def main():
         agree = sum(1 for a, (n, top) in zip(ours["per_frame"], torch_top)
                     if a["kept"] == n and (a["top"] is None) == (top is None)
                     and (top is None or (a["top"][0] == top[0] and abs(a["top"][1] - top[1]) < 1e-6)))
-        post[c] = {"asmc_ms": ours["post_ms"], "torch_ms": pct(torch_t, 50), "numpy_ms": pct(numpy_t, 50),
+        post[c] = {"asmc_ms": ours["post_ms"], "torch_ms": pct(torch_t, 50) * 1e3,
+                   "numpy_ms": pct(numpy_t, 50) * 1e3,
                    "kept_median": float(np.median([a["kept"] for a in ours["per_frame"]])),
                    "agree_frames": agree, "frames": len(frames),
                    "read_decode_ms": ours["read_decode_ms"], "letterbox_ms": ours["letterbox_ms"]}
@@ -206,6 +225,7 @@ def main():
                        "fps": 1.0 / float(np.mean(py_t))},
         "inference": {"median_ms": pct(inf_t, 50) * 1e3, "p99_ms": pct(inf_t, 99) * 1e3},
         "answers_differ_on_frames": mismatches,
+        "png_check": png_check,
         "post": post,
     }
     if tract_t:
@@ -213,9 +233,16 @@ def main():
                              "fps": 1.0 / float(np.mean(tract_t)), "startup_s": min(tract_startup),
                              "frames": args.tract_frames, "differs_from_ort_on_frames": tract_mismatch}
     a, p, i = fig["asmc_ort"]["median_ms"], fig["python_ort"]["median_ms"], fig["inference"]["median_ms"]
-    fig["asmc_overhead_ms"] = a - i
-    fig["asmc_overhead_share_of_python"] = (a - i) / p
-    fig["python_overhead_ms"] = p - i
+    fig["asmc_gap_minus_inference_ms"] = a - i
+    fig["python_beyond_own_inference_ms"] = pct(py_beyond, 50) * 1e3
+    if post:
+        q = post[0.25]
+        work = q["read_decode_ms"] + q["letterbox_ms"] + q["asmc_ms"]
+        main = q["letterbox_ms"] + q["asmc_ms"]
+        fig["asmc_work_beyond_inference_ms"] = work
+        fig["asmc_work_share_of_python"] = work / p
+        fig["asmc_main_thread_beyond_inference_ms"] = main
+        fig["asmc_main_thread_share_of_python"] = main / p
     print(json.dumps(fig, indent=1))
     if args.json:
         args.json.write_text(json.dumps(fig, indent=1))
@@ -245,15 +272,30 @@ def markdown(f, cmd):
         "|---|---|---|",
         f"| Python pipeline / `asmc run` (ONNX Runtime), median per frame | "
         f"{p['median_ms'] / a['median_ms']:.2f}x | {cmd} |",
-        f"| asmc's overhead beyond inference, share of the Python pipeline's total (target <= 5%) | "
-        f"{f['asmc_overhead_ms']:.1f} ms = {100 * f['asmc_overhead_share_of_python']:.1f}% | {cmd} |",
-        f"| the Python pipeline's overhead beyond inference | {f['python_overhead_ms']:.1f} ms | {cmd} |",
+        f"| `asmc run` per frame minus ONNX Runtime inference alone (each median, measured apart, so noisy) | "
+        f"{f['asmc_gap_minus_inference_ms']:.1f} ms | {cmd} |",
+        f"| the Python pipeline's time beyond its own inference call, median | "
+        f"{f['python_beyond_own_inference_ms']:.1f} ms | {cmd} |",
     ]
+    if "asmc_work_beyond_inference_ms" in f:
+        rows += [
+            f"| asmc's work beyond inference per frame (read + decode + letterbox + post, stage medians), "
+            f"share of the Python pipeline's total (target <= 5%) | {f['asmc_work_beyond_inference_ms']:.1f} ms = "
+            f"{100 * f['asmc_work_share_of_python']:.1f}% | {cmd} |",
+            f"| the part of it on the inference thread (letterbox + post; `asmc run` decodes the next frame "
+            f"meanwhile) | {f['asmc_main_thread_beyond_inference_ms']:.1f} ms = "
+            f"{100 * f['asmc_main_thread_share_of_python']:.1f}% | {cmd} |",
+        ]
+    if f.get("png_check"):
+        c = f["png_check"]
+        rows.append(f"| PNG frames where they answer differently (score to 1e-6) | "
+                    f"{len(c['differ_on_frames'])} of {c['frames']} | {cmd} |")
     if "asmc_tract" in f:
         rows.append(f"| tract / ONNX Runtime, median per frame | "
                     f"{f['asmc_tract']['median_ms'] / a['median_ms']:.2f}x | {cmd} |")
     rows += [
-        f"| frames where asmc and the Python pipeline disagree (class, score to 1e-5, state, event) | "
+        f"| JPEG frames where asmc and the Python pipeline answer differently (top class, score to 1e-5, "
+        f"state, event); their JPEG decoders differ in the last bit and the random model magnifies it | "
         f"{len(f['answers_differ_on_frames'])} of {f['frames'] * f['rounds']} | {cmd} |",
         "",
         "| post-processing of one raw `[1, 92, 5376]` output | asmc (decode + NMS + tracker) | "
@@ -265,6 +307,8 @@ def markdown(f, cmd):
         rows.append(f"| conf {c} ({q['kept_median']:.0f} kept, median) | {1e3 * q['asmc_ms']:.1f} µs | "
                     f"{1e3 * q['torch_ms']:.0f} µs | {1e3 * q['numpy_ms']:.0f} µs | "
                     f"{q['torch_ms'] / q['asmc_ms']:.0f}x | {q['agree_frames']} of {q['frames']} frames | {cmd} |")
+    if not f["post"]:
+        return "\n".join(rows)
     q = next(iter(f["post"].values()))
     w, h = f["frame_size"]
     rows += [

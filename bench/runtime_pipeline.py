@@ -7,6 +7,7 @@ both sides do the same work and can be checked to give the same answers.
 
 import json
 import math
+import time
 from collections import deque
 
 import cv2
@@ -23,7 +24,7 @@ def letterbox(rgb, width, height):
     px, py = (width - nw) // 2, (height - nh) // 2
     canvas = np.full((height, width, 3), PAD, np.uint8)
     canvas[py:py + nh, px:px + nw] = cv2.resize(rgb, (nw, nh), interpolation=cv2.INTER_LINEAR)
-    x = canvas.transpose(2, 0, 1)[None].astype(np.float32) * np.float32(1 / 255)
+    x = canvas.transpose(2, 0, 1)[None].astype(np.float32) / np.float32(255)  # as ultralytics: im /= 255
     return np.ascontiguousarray(x), (nw / w, nh / h, px, py, w, h)
 
 
@@ -225,9 +226,13 @@ class Pipeline:
         self.w, self.h = tables["input"]["width"], tables["input"]["height"]
         self.conf, self.iou = conf, iou
         self.tracker = Tracker(tables)
+        self.last_infer_s = 0.0
 
     def infer(self, x):
-        return self.session.run(None, {self.input: x})[0]
+        t0 = time.perf_counter()
+        out = self.session.run(None, {self.input: x})[0]
+        self.last_infer_s = time.perf_counter() - t0
+        return out
 
     def frame(self, i, path, fps=30.0):
         x, geom = letterbox(read_rgb(path), self.w, self.h)

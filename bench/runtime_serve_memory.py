@@ -80,6 +80,7 @@ def main():
     ap.add_argument("--clients", type=int, default=8)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--seconds", type=float, default=20)
+    ap.add_argument("--markdown", metavar="COMMAND", help="also print a BENCHMARKS.md row naming COMMAND")
     args = ap.parse_args()
 
     frames = [p.read_bytes() for p in sorted(args.frames.iterdir())
@@ -120,6 +121,15 @@ def main():
         "peak_beyond_idle_mib": (peak_kib - idle_kib) / mib,
     }
     print(json.dumps(result))
+    if args.markdown:
+        r = result
+        print("\n| `asmc serve`, %d clients posting JPEG frames for %.0f s, %d worker(s) | RSS after load | peak RSS "
+              "(VmHWM) | model file | peak beyond the model (target < 300 MiB) | replies | command |" %
+              (r["clients"], r["seconds"], r["workers"]))
+        print("|---|---|---|---|---|---|---|")
+        print(f"| {args.backend} | {r['idle_rss_mib']:.0f} MiB | {r['peak_rss_mib']:.0f} MiB | "
+              f"{r['model_file_mib']:.1f} MiB | {r['peak_beyond_model_mib']:.0f} MiB | "
+              + ", ".join(f"{v} x {k}" for k, v in r["replies"].items()) + f" | `{args.markdown}` |")
     return 0 if result["peak_beyond_model_mib"] < 300 else 1
 
 

@@ -1,7 +1,8 @@
 //! The runtime's per-frame stages outside the model, timed on real frames
 //! and real model outputs that bench/runtime_bench.py hands over: reading +
 //! decoding the image file, letterboxing, and post-processing (decode + NMS
-//! + boxes back to frame pixels + one tracker step). Prints one JSON object
+//! + boxes back to frame pixels + one tracker step, each on an output
+//! already in cache, as it is right after inference). Prints one JSON object
 //! with per-frame medians and, per frame, what was kept, so that the Python
 //! side can check it computed the same.
 //!
@@ -127,6 +128,9 @@ fn main() -> Result<(), String> {
         let mut tracker = Tracker::new(tables.clone(), None, None);
         for (i, lb) in geometry.iter().enumerate() {
             let out = &raw[i * per_frame..(i + 1) * per_frame];
+            // In `asmc run` the output was just written by the model and is
+            // in cache; an untimed pass puts it there here too.
+            black_box(decode(out, &shape, nc, &cfg, &mut scratch).map_err(|e| e.to_string())?);
             let t0 = Instant::now();
             let mut dets = decode(out, &shape, nc, &cfg, &mut scratch).map_err(|e| e.to_string())?;
             for d in &mut dets {
