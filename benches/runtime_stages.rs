@@ -50,7 +50,11 @@ fn parse_args() -> Result<Args, String> {
         let value = it.next().ok_or_else(|| format!("--{key} needs a value"))?;
         get.insert(key, value);
     }
-    let need = |k: &str| get.get(k).cloned().ok_or_else(|| format!("--{k} is required"));
+    let need = |k: &str| {
+        get.get(k)
+            .cloned()
+            .ok_or_else(|| format!("--{k} is required"))
+    };
     let num = |k: &str, default: &str| -> Result<f64, String> {
         let v = get.get(k).map_or(default, String::as_str);
         v.parse()
@@ -132,7 +136,8 @@ fn main() -> Result<(), String> {
             // in cache; an untimed pass puts it there here too.
             black_box(decode(out, &shape, nc, &cfg, &mut scratch).map_err(|e| e.to_string())?);
             let t0 = Instant::now();
-            let mut dets = decode(out, &shape, nc, &cfg, &mut scratch).map_err(|e| e.to_string())?;
+            let mut dets =
+                decode(out, &shape, nc, &cfg, &mut scratch).map_err(|e| e.to_string())?;
             for d in &mut dets {
                 d.bbox = lb.box_to_frame(&d.bbox);
             }

@@ -233,7 +233,8 @@ fn nms(scratch: &mut DecodeScratch, nc: usize, cfg: &PostprocessConfig) -> Vec<D
         for &j in &scratch.by_class[later] {
             let cj = &cands[j as usize];
             let gone = &mut scratch.suppressed[j as usize];
-            if !*gone && ci.det.bbox.iou_with_areas(ci.area, &cj.det.bbox, cj.area) > cfg.iou_threshold
+            if !*gone
+                && ci.det.bbox.iou_with_areas(ci.area, &cj.det.bbox, cj.area) > cfg.iou_threshold
             {
                 *gone = true;
             }

@@ -145,12 +145,13 @@ pub fn run_frames(
                 source,
             })?;
             let prev = tracker.prev_state_one_hot();
-            let dets = pipeline
-                .detect(detector, &image, &prev)
-                .map_err(|source| RunError::Pipeline {
-                    path: path.clone(),
-                    source,
-                })?;
+            let dets =
+                pipeline
+                    .detect(detector, &image, &prev)
+                    .map_err(|source| RunError::Pipeline {
+                        path: path.clone(),
+                        source,
+                    })?;
             let t_ms = (i as f64 * 1000.0 / opts.fps * 10.0).round() / 10.0;
             let record = tracker.step(dets.first().map(|d| (d.class, d.conf)), t_ms);
             if record.event.is_some() {
