@@ -1,7 +1,7 @@
 //! The runtime's per-frame stages outside the model, timed on real frames
 //! and real model outputs that bench/runtime_bench.py hands over: reading +
-//! decoding the image file, letterboxing, and post-processing (decode + NMS
-//! + boxes back to frame pixels + one tracker step, each on an output
+//! decoding the image file, letterboxing, and post-processing (decode, NMS,
+//! boxes back to frame pixels and one tracker step, each on an output
 //! already in cache, as it is right after inference). Prints one JSON object
 //! with per-frame medians and, per frame, what was kept, so that the Python
 //! side can check it computed the same.
