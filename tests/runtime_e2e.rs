@@ -136,6 +136,40 @@ fn tract_walks_progress_error_repair_skip_back_unknown() {
     }
 }
 
+/// `asmc run` reads ahead on a second thread; a broken frame must still
+/// stop the run right there, after the lines of the frames before it.
+#[test]
+fn a_broken_frame_stops_the_run_after_the_frames_before_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let bad = dir.path().join("broken.png");
+    std::fs::write(&bad, b"\x89PNG\r\n\x1a\n not really").expect("write");
+    let good = |n: &str| fixtures().join("frames").join(n);
+    let mut opts = options(MODELS[0], BackendKind::Tract);
+    opts.frames = vec![
+        good("000.png"),
+        good("001.png"),
+        bad.clone(),
+        good("002.png"),
+    ];
+    let mut out = Vec::new();
+    let err = run(&opts, &mut out).expect_err("the broken frame fails");
+    assert!(
+        matches!(&err, RunError::Frame { path, .. } if path == &bad),
+        "{err}"
+    );
+    assert_eq!(err.exit_code(), 2);
+    let text = String::from_utf8(out).expect("utf-8");
+    let frames: Vec<u64> = text
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<Value>(l).expect("json")["frame"]
+                .as_u64()
+                .expect("frame")
+        })
+        .collect();
+    assert_eq!(frames, vec![0, 1]);
+}
+
 #[test]
 fn boxes_come_back_in_frame_pixels() {
     let backend = Backend::init(BackendKind::Tract).expect("tract");
