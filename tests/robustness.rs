@@ -999,3 +999,177 @@ fn long_lists_of_names_do_not_crash() {
         );
     }
 }
+
+// ---- limits ------------------------------------------------------------
+//
+// Each limit of docs/language.md "Limits" refuses input beyond it with a
+// diagnostic or a clear error instead of exhausting memory or time.
+
+#[test]
+fn expressions_have_at_most_512_terms() {
+    let conditions = |n: usize| rule_where(&vec!["free(s)"; n].join(" or "));
+    let within = check_within(&at("short.rules"), conditions(200).into());
+    assert!(
+        !within.codes().contains(&"asm::nesting-too-deep"),
+        "399 terms are allowed: {:?}",
+        within.codes()
+    );
+    let beyond = check_within(&at("long.rules"), conditions(300).into());
+    assert_error(&beyond, "asm::nesting-too-deep");
+    assert!(beyond.json.contains("at most 512"), "{}", beyond.json);
+}
+
+#[test]
+fn source_files_beyond_64_mib_are_refused_unread() {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let big = dir.path().join("big.asm");
+    // Sparse: nothing is written, the size alone must refuse it.
+    let file = std::fs::File::create(&big).expect("create");
+    file.set_len((64 << 20) + 1).expect("grow");
+    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .arg("check")
+        .arg(&big)
+        .output()
+        .expect("run asmc");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("larger than 64 MiB"), "{stderr}");
+    // Imported, it is a diagnostic at the `use` line.
+    let main = dir.path().join("main.asm");
+    std::fs::write(
+        &main,
+        "use \"big.rules\"\nassembly a {\n  part p { shape sphere(r: 1) }\n  start p\n}\n",
+    )
+    .expect("write");
+    std::fs::rename(&big, dir.path().join("big.rules")).expect("rename");
+    let out = check_within(&main, std::fs::read(&main).expect("read"));
+    assert_error(&out, "asm::use-missing");
+    assert!(out.json.contains("larger than 64 MiB"), "{}", out.json);
+}
+
+fn parts_text(parts: &[(&str, u64)]) -> String {
+    let mut text = String::from("assembly a {\n");
+    for (name, count) in parts {
+        text += &format!("  part {name}[{count}] {{ shape sphere(r: 1) }}\n");
+    }
+    text += &format!("  start {}[0]\n}}\n", parts[0].0);
+    text
+}
+
+#[test]
+fn instance_counts_are_limited_per_part_and_in_all() {
+    let one = check_within(&at("one.asm"), parts_text(&[("p", 10_001)]).into());
+    assert_error(&one, "asm::invalid-size");
+    assert!(one.json.contains("1 to 10000 instances"), "{}", one.json);
+    let fits = check_within(
+        &at("fits.asm"),
+        parts_text(&[("p", 4000), ("q", 6000)]).into(),
+    );
+    assert!(
+        !fits.codes().contains(&"asm::too-many-instances"),
+        "{:?}",
+        fits.codes()
+    );
+    let all = check_within(
+        &at("all.asm"),
+        parts_text(&[("p", 4000), ("q", 6000), ("r", 1)]).into(),
+    );
+    // Only the limit is reported, not thousands of follow-up warnings.
+    assert_eq!(all.codes(), vec!["asm::too-many-instances"]);
+    assert!(all.json.contains("10001 part instances"), "{}", all.json);
+}
+
+#[test]
+fn meshes_beyond_the_size_and_triangle_limits_are_diagnosed() {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let main = dir.path().join("main.asm");
+    let check_mesh = |mesh: &str| {
+        std::fs::write(&main, with_mesh(mesh)).expect("write");
+        let mut out = check_within(&main, std::fs::read(&main).expect("read"));
+        out.json = out.json.replace(&dir.path().display().to_string(), "<tmp>");
+        out
+    };
+    // Sparse, so the test writes nothing: the size is refused unread.
+    let big = std::fs::File::create(dir.path().join("big.stl")).expect("create");
+    big.set_len((256 << 20) + 1).expect("grow");
+    let out = check_mesh("big.stl");
+    assert_error(&out, "asm::mesh-too-large");
+    assert!(out.json.contains("at most 256 MiB"), "{}", out.json);
+    // A PLY header declaring more faces than allowed: refused before the
+    // (missing) body is parsed.
+    std::fs::write(
+        dir.path().join("scan.ply"),
+        "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n\
+         property float z\nelement face 5000001\nproperty list uchar int vertex_indices\nend_header\n",
+    )
+    .expect("write");
+    let out = check_mesh("scan.ply");
+    assert_error(&out, "asm::mesh-too-large");
+    assert!(out.json.contains("5000001 face elements"), "{}", out.json);
+}
+
+/// An assembly of `steps` pegs that go into their own holes in any order:
+/// 2^steps correct states.
+fn independent_steps(steps: usize, spare_instances: usize) -> String {
+    let mut text = String::from(
+        "assembly grid {\n  connector peg fits hole\n  part base {\n    shape box(400, 400, 10)\n",
+    );
+    for i in 0..steps {
+        text += &format!(
+            "    mount h{i}: hole at ({}, 0, 5) facing +z\n",
+            i as f64 * 20.0 - 150.0
+        );
+    }
+    text += &format!(
+        "  }}\n  part peg[{steps}] {{\n    shape cylinder(r: 2, h: 10)\n    mount p: peg at (0, 0, -5) facing -z\n  }}\n"
+    );
+    if spare_instances > 0 {
+        text += &format!("  part spare[{spare_instances}] {{ shape sphere(r: 1) }}\n");
+    }
+    text += "  start base\n";
+    for i in 0..steps {
+        text += &format!("  step s{i} after start {{ mount peg[{i}].p on base.h{i} }}\n");
+    }
+    text + "}\n"
+}
+
+/// Runs `asmc build` (no error rules: the correct states are what counts)
+/// and returns its exit code and stderr.
+fn build_exit(text: &str, extra: &[&str]) -> (Option<i32>, String) {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let file = dir.path().join("grid.asm");
+    std::fs::write(&file, text).expect("write");
+    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .arg("build")
+        .arg(&file)
+        .arg("-o")
+        .arg(dir.path().join("out"))
+        .args(extra)
+        .output()
+        .expect("run asmc");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_state_count_is_limited_by_default_and_by_max_states() {
+    // 2^14 = 16384 states: past the default of 10000.
+    let (code, stderr) = build_exit(&independent_steps(14, 0), &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("more than 10000 states"), "{stderr}");
+    let (code, stderr) = build_exit(&independent_steps(6, 0), &["--max-states", "40"]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("more than 40 states"), "{stderr}");
+    let (code, stderr) = build_exit(&independent_steps(6, 0), &["--max-states", "64"]);
+    assert_eq!(code, Some(0), "64 states fit in 64: {stderr}");
+}
+
+#[test]
+fn many_instances_lower_the_state_limit_before_memory_runs_out() {
+    // 2^12 states of 2060 instances would hold 8.4 M poses; 4 M is the cap.
+    let (code, stderr) = build_exit(&independent_steps(12, 2048), &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(stderr.contains("part poses a build may hold"), "{stderr}");
+}

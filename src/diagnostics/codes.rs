@@ -54,6 +54,8 @@ codes! {
     MESH_MISSING = "mesh-missing";
     MESH_UNREADABLE = "mesh-unreadable";
     MESH_UNSUPPORTED = "mesh-unsupported";
+    MESH_TOO_LARGE = "mesh-too-large";
+    TOO_MANY_INSTANCES = "too-many-instances";
     // mounting and steps
     UNKNOWN_KIND = "unknown-kind";
     KINDS_DO_NOT_FIT = "kinds-do-not-fit";

@@ -54,6 +54,15 @@ pub enum MeshError {
         max: usize,
     },
 
+    /// Beyond a limit of the loader ([`super::load::MAX_MESH_BYTES`],
+    /// [`super::load::MAX_TRIANGLES`]).
+    #[error("{name} is too large: {what}, at most {max} are allowed")]
+    TooLarge {
+        name: String,
+        what: String,
+        max: String,
+    },
+
     #[error("invalid {shape}: {message}")]
     InvalidPrimitive {
         shape: &'static str,

@@ -14,6 +14,17 @@ use super::mesh::TriMesh;
 /// The extensions [`load_mesh`] reads, lower case.
 pub const SUPPORTED_EXTENSIONS: [&str; 3] = ["stl", "obj", "ply"];
 
+/// Mesh files larger than this are refused before they are read: a part
+/// of an AR instruction is a few MB at most, and the parsers hold several
+/// times the file in memory.
+pub const MAX_MESH_BYTES: u64 = 256 << 20;
+/// More triangles than this (after polygons are split) is refused: the
+/// collision, similarity and rendering stages all scale with it. A binary
+/// STL of this many triangles is 250 MB, just under [`MAX_MESH_BYTES`].
+pub const MAX_TRIANGLES: usize = 5_000_000;
+/// Vertices a file may list: three per triangle, as unindexed formats do.
+const MAX_FILE_VERTICES: usize = 3 * MAX_TRIANGLES;
+
 /// Reads the mesh at `path` and multiplies every coordinate by `scale`
 /// (e.g. 0.001 for a file in millimetres), then validates it. Polygons are
 /// split into triangle fans. The format is chosen by the extension, in any
@@ -27,35 +38,115 @@ pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .unwrap_or_default();
-    if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
+    let Some(format) = MeshFormat::from_extension(&ext) else {
         return Err(MeshError::UnsupportedFormat {
             path: path.to_path_buf(),
             ext: if ext.is_empty() { "(none)".into() } else { ext },
         });
-    }
+    };
     if !path.exists() {
         return Err(MeshError::NotFound {
             path: path.to_path_buf(),
         });
     }
-    let bytes = std::fs::read(path).map_err(|source| MeshError::Unreadable {
+    let bytes = read_limited(path)?;
+    let name = format!("mesh file `{}`", path.display());
+    parse_mesh(&bytes, format, scale, &name).map_err(|e| match e {
+        MeshError::Parse {
+            format, message, ..
+        } => MeshError::Parse {
+            path: path.to_path_buf(),
+            format,
+            message,
+        },
+        other => other,
+    })
+}
+
+/// The formats [`parse_mesh`] reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    Stl,
+    Obj,
+    Ply,
+}
+
+impl MeshFormat {
+    /// The format of a lower-case extension in [`SUPPORTED_EXTENSIONS`].
+    pub fn from_extension(ext: &str) -> Option<MeshFormat> {
+        match ext {
+            "stl" => Some(MeshFormat::Stl),
+            "obj" => Some(MeshFormat::Obj),
+            "ply" => Some(MeshFormat::Ply),
+            _ => None,
+        }
+    }
+}
+
+fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
+    let unreadable = |source| MeshError::Unreadable {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let file = std::fs::File::open(path).map_err(unreadable)?;
+    let size = file.metadata().map_err(unreadable)?.len();
+    if size > MAX_MESH_BYTES {
+        return Err(too_large_file(path, size));
+    }
+    let mut bytes = Vec::new();
+    // The file may grow between the size check and the read.
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(file, MAX_MESH_BYTES + 1),
+        &mut bytes,
+    )
+    .map_err(unreadable)?;
+    if bytes.len() as u64 > MAX_MESH_BYTES {
+        return Err(too_large_file(path, bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+fn too_large_file(path: &Path, size: u64) -> MeshError {
+    MeshError::TooLarge {
+        name: format!("mesh file `{}`", path.display()),
+        what: format!("{} MiB", size >> 20),
+        max: format!("{} MiB", MAX_MESH_BYTES >> 20),
+    }
+}
+
+fn too_many_triangles(name: &str, count: u64) -> MeshError {
+    MeshError::TooLarge {
+        name: name.into(),
+        what: format!("{count} triangles"),
+        max: format!("{MAX_TRIANGLES} triangles"),
+    }
+}
+
+/// Parses mesh file contents held in memory; `name` says in errors what
+/// they came from. As [`load_mesh`] after the file is read; a parse error
+/// names no path.
+pub fn parse_mesh(
+    bytes: &[u8],
+    format: MeshFormat,
+    scale: f64,
+    name: &str,
+) -> Result<TriMesh, MeshError> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(MeshError::InvalidScale { scale });
+    }
     let parse_error = |format: &'static str| {
         move |message: String| MeshError::Parse {
-            path: path.to_path_buf(),
+            path: std::path::PathBuf::new(),
             format,
             message,
         }
     };
-    let (vertices, polygons) = match ext.as_str() {
-        "stl" => parse_stl(&bytes).map_err(parse_error("STL"))?,
-        "obj" => parse_obj(&bytes).map_err(parse_error("OBJ"))?,
-        _ => parse_ply(&bytes).map_err(parse_error("PLY"))?,
+    let (vertices, polygons) = match format {
+        MeshFormat::Stl => parse_stl(bytes, name)?.map_err(parse_error("STL"))?,
+        MeshFormat::Obj => parse_obj(bytes).map_err(parse_error("OBJ"))?,
+        MeshFormat::Ply => parse_ply(bytes, name)?.map_err(parse_error("PLY"))?,
     };
-    let name = format!("mesh file `{}`", path.display());
-    build(vertices, polygons, scale, &name)
+    build(vertices, polygons, scale, name)
 }
 
 /// Vertex positions as read, and faces as lists of (possibly bad) indices.
@@ -69,12 +160,19 @@ fn build(
     name: &str,
 ) -> Result<TriMesh, MeshError> {
     let count = raw.len();
-    if count > super::mesh::MAX_VERTICES {
-        return Err(MeshError::TooManyVertices {
+    if count > MAX_FILE_VERTICES {
+        return Err(MeshError::TooLarge {
             name: name.into(),
-            count,
-            max: super::mesh::MAX_VERTICES,
+            what: format!("{count} vertices"),
+            max: format!("{MAX_FILE_VERTICES} vertices"),
         });
+    }
+    let fan_triangles: u64 = polygons
+        .iter()
+        .map(|p| p.len().saturating_sub(2) as u64)
+        .sum();
+    if fan_triangles > MAX_TRIANGLES as u64 {
+        return Err(too_many_triangles(name, fan_triangles));
     }
     let vertices: Vec<Point3<f64>> = raw
         .iter()
@@ -107,7 +205,9 @@ fn build(
     Ok(mesh)
 }
 
-fn parse_stl(bytes: &[u8]) -> Result<Raw, String> {
+/// The outer error is a limit, the inner one a parse failure (which gets
+/// the file's path added).
+fn parse_stl(bytes: &[u8], name: &str) -> Result<Result<Raw, String>, MeshError> {
     let mut data = bytes.to_vec();
     // Many binary STL files start their 80-byte header with "solid", which
     // stl_io takes for ascii. A size that matches the binary layout exactly
@@ -115,9 +215,16 @@ fn parse_stl(bytes: &[u8]) -> Result<Raw, String> {
     if data.len() >= 84 {
         let n = u32::from_le_bytes([data[80], data[81], data[82], data[83]]) as u64;
         if 84 + 50 * n == data.len() as u64 {
+            if n > MAX_TRIANGLES as u64 {
+                return Err(too_many_triangles(name, n));
+            }
             data[..80].fill(0);
         }
     }
+    Ok(read_stl(data))
+}
+
+fn read_stl(data: Vec<u8>) -> Result<Raw, String> {
     let mesh = stl_io::read_stl(&mut Cursor::new(data)).map_err(|e| e.to_string())?;
     let vertices = mesh
         .vertices
@@ -172,11 +279,38 @@ fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
     Ok((vertices, faces))
 }
 
-fn parse_ply(bytes: &[u8]) -> Result<Raw, String> {
+/// As [`parse_stl`]: the element counts of the header are checked
+/// against the limits before the body is read.
+fn parse_ply(bytes: &[u8], name: &str) -> Result<Result<Raw, String>, MeshError> {
     let parser = Parser::<DefaultElement>::new();
-    let ply = parser
-        .read_ply(&mut BufReader::new(bytes))
+    let mut reader = BufReader::new(bytes);
+    let header = match parser.read_header(&mut reader) {
+        Ok(h) => h,
+        Err(e) => return Ok(Err(e.to_string())),
+    };
+    for (element, max) in [("vertex", MAX_FILE_VERTICES), ("face", MAX_TRIANGLES)] {
+        if let Some(def) = header.elements.get(element) {
+            if def.count > max {
+                return Err(MeshError::TooLarge {
+                    name: name.into(),
+                    what: format!("{} {element} elements", def.count),
+                    max: format!("{max} {element} elements"),
+                });
+            }
+        }
+    }
+    Ok(read_ply_body(&parser, &mut reader, header))
+}
+
+fn read_ply_body(
+    parser: &Parser<DefaultElement>,
+    reader: &mut BufReader<&[u8]>,
+    header: ply_rs::ply::Header,
+) -> Result<Raw, String> {
+    let payload = parser
+        .read_payload(reader, &header)
         .map_err(|e| e.to_string())?;
+    let ply = ply_rs::ply::Ply { header, payload };
     let vertex_elements = ply
         .payload
         .get("vertex")
@@ -396,6 +530,26 @@ endsolid t
         assert!(e.is_err());
         let e = load_mesh(&write(&d, "g.stl", b"solid x\nfacet banana\n"), 1.0).unwrap_err();
         assert!(matches!(e, MeshError::Parse { format: "STL", .. }), "{e}");
+    }
+
+    #[test]
+    fn polygons_count_as_their_fan_triangles_against_the_limit() {
+        // One face of MAX_TRIANGLES + 3 corners is MAX_TRIANGLES + 1
+        // triangles, in a 20 MB file well under the size limit.
+        let corners = MAX_TRIANGLES + 3;
+        let mut data = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uint uint vertex_indices\nend_header\n".to_vec();
+        for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+            for c in v {
+                data.extend(c.to_le_bytes());
+            }
+        }
+        data.extend((corners as u32).to_le_bytes());
+        for i in 0..corners {
+            data.extend((i as u32 % 3).to_le_bytes());
+        }
+        let e = parse_mesh(&data, MeshFormat::Ply, 1.0, "big").unwrap_err();
+        assert!(matches!(e, MeshError::TooLarge { .. }), "{e}");
+        assert!(e.to_string().contains("5000001 triangles"), "{e}");
     }
 
     /// Deterministic random bytes (and random bytes after a valid header)

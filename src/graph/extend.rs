@@ -4,7 +4,7 @@
 //! reason; equal candidates merge and keep every cause.
 
 use super::config::{ConfigKey, Configuration};
-use super::lattice::{Lattice, TooManyStates};
+use super::lattice::Lattice;
 use super::shapes::Shapes;
 use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
@@ -28,10 +28,21 @@ impl Default for BuildOptions {
     }
 }
 
+/// Part poses all states together may hold (64 bytes each, so 256 MB):
+/// each state keeps one per instance, and an assembly of many instances
+/// reaches this long before `--max-states`.
+pub const MAX_POSES: usize = 4 << 20;
+
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
     #[error("the assembly has more than {limit} states; raise --max-states or constrain the steps with `after`")]
     TooManyStates { limit: usize },
+    #[error(
+        "the assembly has more than {states} states of {instances} part instances each, more \
+         than the {MAX_POSES} part poses a build may hold; constrain the steps with `after` or \
+         split the assembly"
+    )]
+    TooManyPoses { states: usize, instances: usize },
     #[error("a part's geometry is unusable: {0}")]
     Mesh(#[from] MeshError),
     #[error("rule `{rule}` failed on step `{step}`: {message}")]
@@ -42,12 +53,6 @@ pub enum BuildError {
     },
 }
 
-impl From<TooManyStates> for BuildError {
-    fn from(e: TooManyStates) -> Self {
-        BuildError::TooManyStates { limit: e.limit }
-    }
-}
-
 /// Builds the extended graph. `progress` is called after each correct
 /// edge with (done, total).
 pub fn build(
@@ -56,7 +61,20 @@ pub fn build(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<ExtendedGraph, BuildError> {
     let shapes = Shapes::new(model)?;
-    let lattice = Lattice::build(model, &shapes, options.max_states)?;
+    let instances = model.instances.len().max(1);
+    let by_poses = (MAX_POSES / instances).max(1);
+    let max_states = options.max_states.min(by_poses);
+    let too_many = |limit: usize| {
+        if limit < options.max_states {
+            BuildError::TooManyPoses {
+                states: limit,
+                instances,
+            }
+        } else {
+            BuildError::TooManyStates { limit }
+        }
+    };
+    let lattice = Lattice::build(model, &shapes, max_states).map_err(|e| too_many(e.limit))?;
     let similarity = RefCell::new(SimilarityCache::new());
     let mut errors: Vec<ErrorState> = Vec::new();
     let mut error_keys: BTreeMap<ConfigKey, usize> = BTreeMap::new();
@@ -111,10 +129,8 @@ pub fn build(
                         continue;
                     }
                 }
-                if lattice.states.len() + errors.len() >= options.max_states {
-                    return Err(BuildError::TooManyStates {
-                        limit: options.max_states,
-                    });
+                if lattice.states.len() + errors.len() >= max_states {
+                    return Err(too_many(max_states));
                 }
                 error_keys.insert(key, errors.len());
                 errors.push(ErrorState {

@@ -60,6 +60,9 @@ pub fn resolve_assembly(
         .unwrap_or(0.001);
 
     let parts = parts::resolve_parts(&part_items, scale, dir, diags);
+    if parts.too_many {
+        return None;
+    }
     warn_unknown_kinds(&parts.parts, &connectors, diags);
     let mut model = Model {
         name: a.name.node.clone(),

@@ -56,7 +56,7 @@ pub fn read_source(
     Ok(add_source(sources, path, name, bytes, diags))
 }
 
-fn add_source(
+pub(super) fn add_source(
     sources: &mut Sources,
     path: &Path,
     name: String,

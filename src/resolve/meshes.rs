@@ -27,6 +27,11 @@ pub fn mesh(
                     "no such file",
                     "mesh paths are relative to the .asm file",
                 ),
+                MeshError::TooLarge { .. } => (
+                    codes::MESH_TOO_LARGE,
+                    "mesh too large",
+                    "simplify the mesh (decimate it) in your CAD or mesh tool",
+                ),
                 MeshError::UnsupportedFormat { .. } => (
                     codes::MESH_UNSUPPORTED,
                     "unsupported format",

@@ -46,6 +46,23 @@ pub fn load(
     Ok(resolve_file(id, path, sources, diags))
 }
 
+/// As `load`, for bytes already in memory (what a fuzzer feeds): text
+/// that is not UTF-8 is a diagnostic, as it is from a file. `path` places
+/// the file for relative imports and meshes.
+pub fn load_bytes(
+    path: &Path,
+    bytes: Vec<u8>,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> Option<Checked> {
+    let errors_before = diags.count(crate::diagnostics::Severity::Error);
+    let id = imports::add_source(sources, path, path.display().to_string(), bytes, diags);
+    if diags.count(crate::diagnostics::Severity::Error) > errors_before {
+        return None;
+    }
+    resolve_file(id, path, sources, diags)
+}
+
 /// As `load`, for text already in memory; `path` places it for relative
 /// imports and meshes.
 pub fn load_text(

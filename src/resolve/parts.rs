@@ -12,10 +12,17 @@ use std::path::Path;
 
 /// More instances than this in one part is a typo, not an assembly.
 const MAX_COUNT: u64 = 10_000;
+/// Instances of all parts together. Every state holds a pose per
+/// instance, so this bounds the memory of each state; no instruction a
+/// person follows has more parts.
+pub const MAX_INSTANCES: usize = 10_000;
 
 pub struct Parts {
     pub parts: Vec<PartDef>,
     pub instances: Vec<Instance>,
+    /// More than [`MAX_INSTANCES`] (reported): checking the steps of such
+    /// an assembly would only bury that error under thousands of others.
+    pub too_many: bool,
 }
 
 pub fn resolve_parts(
@@ -27,6 +34,7 @@ pub fn resolve_parts(
     let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
     let mut parts = Vec::new();
     let mut instances = Vec::new();
+    let mut too_many = false;
     for part in items {
         if let Some(first) = seen.get(part.name.node.as_str()) {
             diags.push(duplicate("part", &part.name, *first));
@@ -36,6 +44,22 @@ pub fn resolve_parts(
         let Some(def) = resolve_part(part, scale, dir, diags) else {
             continue;
         };
+        if instances.len() + def.count > MAX_INSTANCES {
+            diags.push(
+                Diagnostic::error(
+                    codes::TOO_MANY_INSTANCES,
+                    part.count.as_ref().map_or(part.name.span, |c| c.span),
+                    format!(
+                        "with this part the assembly has {} part instances; at most {MAX_INSTANCES} are allowed",
+                        instances.len() + def.count
+                    ),
+                )
+                .label("this part's instances pass the limit")
+                .help("split the assembly into sub-assemblies, or count a bag of identical small parts once"),
+            );
+            too_many = true;
+            break;
+        }
         let index = parts.len();
         match part.count {
             None => instances.push(Instance {
@@ -49,7 +73,11 @@ pub fn resolve_parts(
         }
         parts.push(def);
     }
-    Parts { parts, instances }
+    Parts {
+        parts,
+        instances,
+        too_many,
+    }
 }
 
 fn resolve_part(

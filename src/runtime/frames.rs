@@ -23,8 +23,13 @@ pub enum FrameError {
         format: &'static str,
         reason: String,
     },
-    /// Too large once decoded.
-    #[error("image too large: {0}")]
+    /// Too large once decoded; refused from the header, before the pixels
+    /// are allocated.
+    #[error(
+        "image too large ({0}): a frame may be at most {side} pixels a side and {mib} MiB decoded",
+        side = MAX_SIDE,
+        mib = MAX_DECODE_BYTES >> 20
+    )]
     TooLarge(String),
     /// The file could not be read.
     #[error("cannot read {path}: {source}")]
@@ -166,6 +171,51 @@ mod tests {
         let back = decode_frame(buf.get_ref()).expect("decodes");
         assert_eq!((back.width(), back.height()), (16, 8));
         assert!(back.get_pixel(8, 4)[0] > 180);
+    }
+
+    /// CRC-32 (IEEE) as PNG chunks use it, so that an edited header is
+    /// read as valid and the size limit, not the checksum, rejects it.
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut crc = !0u32;
+        for &b in bytes {
+            crc ^= u32::from(b);
+            for _ in 0..8 {
+                crc = if crc & 1 == 1 {
+                    (crc >> 1) ^ 0xEDB8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    /// A 1x1 PNG whose header claims `w` x `h` pixels, checksum fixed.
+    fn png_claiming(w: u32, h: u32) -> Vec<u8> {
+        let mut bytes = png(1, 1);
+        bytes[16..20].copy_from_slice(&w.to_be_bytes());
+        bytes[20..24].copy_from_slice(&h.to_be_bytes());
+        let crc = crc32(&bytes[12..29]);
+        bytes[29..33].copy_from_slice(&crc.to_be_bytes());
+        bytes
+    }
+
+    #[test]
+    fn the_size_limits_refuse_frames_from_their_header() {
+        // Wider than MAX_SIDE, a real (and tiny) image.
+        let wide = png(MAX_SIDE + 1, 1);
+        assert!(wide.len() < 4096, "{} bytes", wide.len());
+        let err = decode_frame(&wide).unwrap_err();
+        assert!(matches!(err, FrameError::TooLarge(_)), "{err}");
+        assert!(err.to_string().contains("16384 pixels a side"), "{err}");
+        // Within the side limit, but 768 MB of pixels: the header alone
+        // is refused, nothing that size is allocated.
+        let err = decode_frame(&png_claiming(16_000, 16_000)).unwrap_err();
+        assert!(matches!(err, FrameError::TooLarge(_)), "{err}");
+        let err = decode_frame(&png_claiming(20_000, 20_000)).unwrap_err();
+        assert!(matches!(err, FrameError::TooLarge(_)), "{err}");
+        // The largest frame a headset sends passes.
+        assert!(decode_frame(&png(1920, 1080)).is_ok());
     }
 
     #[test]

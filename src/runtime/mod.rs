@@ -8,15 +8,21 @@
 //! states over time and [`tracker`] classifies the changes into
 //! [`events`]. [`run`] and [`serve`] are the two front ends.
 
+#[cfg(feature = "backends")]
 pub mod backend;
+#[cfg(feature = "backends")]
 pub mod cli_args;
 pub mod decode;
 pub mod events;
 pub mod frames;
+#[cfg(feature = "backends")]
 pub mod pipeline;
+#[cfg(feature = "backends")]
 pub mod predict;
 pub mod preprocess;
+#[cfg(feature = "backends")]
 pub mod run;
+#[cfg(feature = "backends")]
 pub mod serve;
 pub mod tables;
 pub mod tracker;

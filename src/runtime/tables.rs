@@ -11,6 +11,13 @@ use std::path::{Path, PathBuf};
 /// The `format` tag this runtime reads and the emitter writes.
 pub const FORMAT: &str = "asmc-runtime/1";
 
+/// Most classes the runtime follows. The tracker keeps a class-by-class
+/// reachability table (268 MB at this size), and a detector head with
+/// more classes than this is far beyond anything trained.
+pub const MAX_CLASSES: usize = 16_384;
+/// Longest vote window, in frames: five minutes at 30 fps.
+pub const MAX_VOTE_WINDOW: usize = 10_000;
+
 /// The whole `runtime.json` file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RuntimeTables {
@@ -281,6 +288,11 @@ impl RuntimeTables {
         if n == 0 {
             return Err("no classes".into());
         }
+        if n > MAX_CLASSES {
+            return Err(format!(
+                "{n} classes; the runtime follows at most {MAX_CLASSES}"
+            ));
+        }
         for (i, c) in self.classes.iter().enumerate() {
             if c.index != i {
                 return Err(format!(
@@ -334,8 +346,11 @@ impl RuntimeTables {
                 self.prev_state_encoding
             ));
         }
-        if self.vote.window == 0 {
-            return Err("vote.window must be at least 1".into());
+        if !(1..=MAX_VOTE_WINDOW).contains(&self.vote.window) {
+            return Err(format!(
+                "vote.window is {}; it must be 1 to {MAX_VOTE_WINDOW} frames",
+                self.vote.window
+            ));
         }
         if !(self.vote.min_agreement > 0.0 && self.vote.min_agreement <= 1.0) {
             return Err(format!(
@@ -343,8 +358,12 @@ impl RuntimeTables {
                 self.vote.min_agreement
             ));
         }
-        if self.input.width == 0 || self.input.height == 0 {
-            return Err("input width and height must be positive".into());
+        let side = super::frames::MAX_SIDE;
+        if !(1..=side).contains(&self.input.width) || !(1..=side).contains(&self.input.height) {
+            return Err(format!(
+                "input is {} x {} pixels; each side must be 1 to {side}",
+                self.input.width, self.input.height
+            ));
         }
         Ok(())
     }
@@ -406,6 +425,27 @@ mod tests {
         let text = EXAMPLE.replace("\"index\": 1,", "\"index\": 5,");
         let err = RuntimeTables::from_json(&text).unwrap_err().to_string();
         assert!(err.contains("index order"), "{err}");
+    }
+
+    #[test]
+    fn refuses_tables_beyond_the_limits() {
+        let huge_window = EXAMPLE.replace("\"window\": 15", "\"window\": 1000000000000");
+        let err = RuntimeTables::from_json(&huge_window)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("1 to 10000 frames"), "{err}");
+        let huge_input = EXAMPLE.replace("\"width\": 512", "\"width\": 4000000000");
+        let err = RuntimeTables::from_json(&huge_input)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("1 to 16384"), "{err}");
+        let mut many: serde_json::Value = serde_json::from_str(EXAMPLE).expect("example");
+        let first = many["classes"][0].clone();
+        many["classes"] = serde_json::Value::Array(vec![first; MAX_CLASSES + 1]);
+        let err = RuntimeTables::from_json(&many.to_string())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("at most 16384"), "{err}");
     }
 
     #[test]

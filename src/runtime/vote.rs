@@ -43,7 +43,9 @@ impl SlidingVote {
         SlidingVote {
             window,
             needed: needed.min(window),
-            frames: VecDeque::with_capacity(window),
+            // The window fills one frame at a time; a huge one must not be
+            // allocated up front.
+            frames: VecDeque::with_capacity(window.min(1024)),
             counts: vec![0; num_classes],
             empty: 0,
         }
