@@ -1173,3 +1173,21 @@ fn many_instances_lower_the_state_limit_before_memory_runs_out() {
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("part poses a build may hold"), "{stderr}");
 }
+
+#[test]
+fn render_samples_are_limited_in_the_file_and_on_the_command_line() {
+    let render = |samples: &str| {
+        format!("assembly a {{\n  part p {{ shape sphere(r: 1) }}\n  start p\n  render {{ samples {samples} per state }}\n}}\n")
+    };
+    let fits = check_within(&at("fits.asm"), render("1000000").into());
+    assert!(fits.codes().is_empty(), "{:?}", fits.codes());
+    let beyond = check_within(&at("beyond.asm"), render("1000000000000").into());
+    assert_error(&beyond, "asm::bad-render-setting");
+    assert!(
+        beyond.json.contains("at most 1000000 images"),
+        "{}",
+        beyond.json
+    );
+    let (code, stderr) = build_exit(&independent_steps(1, 0), &["--samples", "1000001"]);
+    assert_eq!(code, Some(2), "{stderr}");
+}

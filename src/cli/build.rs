@@ -23,7 +23,7 @@ pub struct BuildArgs {
     max_states: usize,
     /// Render jobs per state, overriding the `render` block (e.g. a few
     /// for a quick look at the dataset)
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=asmc::resolve::MAX_SAMPLES))]
     samples: Option<u64>,
     /// Write only shard I of N of the render jobs (jobs I, I+N, I+2N, …),
     /// for a cluster task that renders one shard

@@ -9,6 +9,7 @@ pub use imports::STD_RULES;
 mod meshes;
 mod parts;
 mod render;
+pub use render::MAX_SAMPLES;
 mod rules;
 mod steps;
 mod units;

@@ -11,6 +11,9 @@ const CAMERA_PRESETS: [&str; 1] = ["hololens2_pv"];
 const SPLITS: [&str; 3] = ["train", "val", "test"];
 /// Larger images than this are a typo; no detector takes them.
 const MAX_IMAGE_SIDE: u64 = 16384;
+/// Render jobs per state: a job is a line of `render_jobs.jsonl`, so a
+/// typo here would fill the disk. The method uses 1500.
+pub const MAX_SAMPLES: u64 = 1_000_000;
 
 pub fn resolve_render(blocks: &[&ast::Render], diags: &mut Diagnostics) -> RenderSettings {
     let mut settings = RenderSettings::default();
@@ -50,6 +53,17 @@ pub fn resolve_render(blocks: &[&ast::Render], diags: &mut Diagnostics) -> Rende
                 )
                 .label("zero samples")
                 .help("the method renders 1500 images per state"),
+            ),
+            RenderItem::Samples(n) if n.node > MAX_SAMPLES => diags.push(
+                Diagnostic::error(
+                    codes::BAD_RENDER_SETTING,
+                    n.span,
+                    format!("{} samples per state are too many", n.node),
+                )
+                .label("too many samples")
+                .help(format!(
+                    "at most {MAX_SAMPLES} images per state are rendered; the method uses 1500"
+                )),
             ),
             RenderItem::Samples(n) => settings.samples_per_state = n.node,
             RenderItem::Split(parts) => {
