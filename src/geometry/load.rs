@@ -6,7 +6,7 @@ use std::path::Path;
 
 use nalgebra::Point3;
 use ply_rs::parser::Parser;
-use ply_rs::ply::{DefaultElement, Property};
+use ply_rs::ply::Property;
 
 pub use super::error::MeshError;
 use super::mesh::TriMesh;
@@ -282,7 +282,10 @@ fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
 /// As [`parse_stl`]: the element counts of the header are checked
 /// against the limits before the body is read.
 fn parse_ply(bytes: &[u8], name: &str) -> Result<Result<Raw, String>, MeshError> {
-    let parser = Parser::<DefaultElement>::new();
+    if let Err(e) = header_numbers_fit(bytes) {
+        return Ok(Err(e));
+    }
+    let parser = Parser::<PlyElement>::new();
     let mut reader = BufReader::new(bytes);
     let header = match parser.read_header(&mut reader) {
         Ok(h) => h,
@@ -299,42 +302,106 @@ fn parse_ply(bytes: &[u8], name: &str) -> Result<Result<Raw, String>, MeshError>
             }
         }
     }
+    let mut total = 0usize;
+    for (element, def) in &header.elements {
+        // Such an element takes no bytes, so its count alone would
+        // decide how long reading takes.
+        if def.count > 0 && def.properties.is_empty() {
+            return Ok(Err(format!(
+                "element `{element}` has {} entries but no properties",
+                def.count
+            )));
+        }
+        total = total.saturating_add(def.count);
+    }
+    if total > MAX_FILE_VERTICES + MAX_TRIANGLES {
+        return Err(MeshError::TooLarge {
+            name: name.into(),
+            what: format!("{total} elements"),
+            max: format!("{} elements", MAX_FILE_VERTICES + MAX_TRIANGLES),
+        });
+    }
     Ok(read_ply_body(&parser, &mut reader, header))
 }
 
+/// ply-rs unwraps the numbers of `format` and `element` lines as `u64`
+/// and panics on a longer one; such a header is refused here first.
+fn header_numbers_fit(bytes: &[u8]) -> Result<(), String> {
+    for (n, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        if line.starts_with(b"end_header") {
+            break;
+        }
+        if !(line.starts_with(b"format") || line.starts_with(b"element")) {
+            continue;
+        }
+        for digits in line.split(|b| !b.is_ascii_digit()) {
+            let fits =
+                std::str::from_utf8(digits).is_ok_and(|d| d.is_empty() || d.parse::<u64>().is_ok());
+            if !fits {
+                return Err(format!(
+                    "line {}: a number in the header is too large",
+                    n + 1
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What the loader keeps of one PLY element: a vertex's coordinates and a
+/// face's index list. ply-rs's default element is a map holding every
+/// property under its name, several times the size.
+#[derive(Debug, Default)]
+struct PlyElement {
+    xyz: [Option<f64>; 3],
+    /// `Some(None)`: the list exists but does not hold integers.
+    indices: Option<Option<Vec<i64>>>,
+}
+
+impl ply_rs::ply::PropertyAccess for PlyElement {
+    fn new() -> Self {
+        PlyElement::default()
+    }
+
+    fn set_property(&mut self, name: String, property: Property) {
+        match name.as_str() {
+            "x" => self.xyz[0] = scalar(&property),
+            "y" => self.xyz[1] = scalar(&property),
+            "z" => self.xyz[2] = scalar(&property),
+            "vertex_indices" | "vertex_index" => self.indices = Some(index_list(&property)),
+            _ => {}
+        }
+    }
+}
+
 fn read_ply_body(
-    parser: &Parser<DefaultElement>,
+    parser: &Parser<PlyElement>,
     reader: &mut BufReader<&[u8]>,
     header: ply_rs::ply::Header,
 ) -> Result<Raw, String> {
-    let payload = parser
+    let mut payload = parser
         .read_payload(reader, &header)
         .map_err(|e| e.to_string())?;
-    let ply = ply_rs::ply::Ply { header, payload };
-    let vertex_elements = ply
-        .payload
-        .get("vertex")
+    let vertex_elements = payload
+        .remove("vertex")
         .ok_or("the file has no `vertex` element")?;
     let mut vertices = Vec::with_capacity(vertex_elements.len());
     for (i, v) in vertex_elements.iter().enumerate() {
-        let coord = |name: &str| {
-            v.get(name)
-                .and_then(scalar)
-                .ok_or_else(|| format!("vertex {i} has no numeric `{name}` property"))
-        };
-        vertices.push([coord("x")?, coord("y")?, coord("z")?]);
+        let mut xyz = [0.0; 3];
+        for ((c, value), axis) in xyz.iter_mut().zip(v.xyz).zip(["x", "y", "z"]) {
+            *c = value.ok_or_else(|| format!("vertex {i} has no numeric `{axis}` property"))?;
+        }
+        vertices.push(xyz);
     }
-    let face_elements = ply
-        .payload
-        .get("face")
+    drop(vertex_elements);
+    let face_elements = payload
+        .remove("face")
         .ok_or("the file has no `face` element")?;
     let mut faces = Vec::with_capacity(face_elements.len());
-    for (i, f) in face_elements.iter().enumerate() {
-        let list = f
-            .get("vertex_indices")
-            .or_else(|| f.get("vertex_index"))
-            .ok_or_else(|| format!("face {i} has no `vertex_indices` or `vertex_index` list"))?;
-        let indices = index_list(list)
+    for (i, f) in face_elements.into_iter().enumerate() {
+        let indices = f
+            .indices
+            .ok_or_else(|| format!("face {i} has no `vertex_indices` or `vertex_index` list"))?
             .ok_or_else(|| format!("face {i}: `vertex_indices` is not a list of integers"))?;
         if indices.len() < 3 {
             return Err(format!(
@@ -550,6 +617,29 @@ endsolid t
         let e = parse_mesh(&data, MeshFormat::Ply, 1.0, "big").unwrap_err();
         assert!(matches!(e, MeshError::TooLarge { .. }), "{e}");
         assert!(e.to_string().contains("5000001 triangles"), "{e}");
+    }
+
+    /// Found by fuzzing: ply-rs panicked on a header number beyond u64,
+    /// and an element without properties would be "read" billions of
+    /// times from no bytes at all.
+    #[test]
+    fn ply_headers_that_ply_rs_cannot_take_are_errors() {
+        let long = "8".repeat(200);
+        for header in [
+            format!("ply\nformat binary_little_endian {long}\nend_header\n"),
+            format!("ply\nformat ascii 1.{long}\nend_header\n"),
+            format!("ply\nformat ascii 1.0\nelement vertex {long}\nproperty float x\nend_header\n"),
+            "ply\nformat binary_little_endian 1.0\nelement nothing 4000000000\nend_header\n".into(),
+        ] {
+            let e = parse_mesh(header.as_bytes(), MeshFormat::Ply, 1.0, "m").unwrap_err();
+            assert!(
+                matches!(e, MeshError::Parse { .. } | MeshError::TooLarge { .. }),
+                "{e}"
+            );
+        }
+        // A long number in a comment is only text.
+        let ply = "ply\nformat ascii 1.0\ncomment 99999999999999999999999\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+        assert!(parse_mesh(ply.as_bytes(), MeshFormat::Ply, 1.0, "m").is_ok());
     }
 
     /// Deterministic random bytes (and random bytes after a valid header)

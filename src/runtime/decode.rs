@@ -80,7 +80,7 @@ pub fn detect_layout(shape: &[usize], nc: usize) -> Result<(OutputLayout, usize)
     if batch != 1 {
         return Err(err());
     }
-    let c = nc + 4;
+    let c = nc.checked_add(4).ok_or_else(err)?;
     if a == c {
         Ok((OutputLayout::ChannelsFirst, b))
     } else if b == c {
@@ -109,7 +109,8 @@ pub fn decode(
 ) -> Result<Vec<Detection>, DecodeError> {
     let (layout, anchors) = detect_layout(shape, nc)?;
     let c = nc + 4;
-    if data.len() != c * anchors {
+    // A shape from the model may claim more values than memory holds.
+    if c.checked_mul(anchors) != Some(data.len()) {
         return Err(DecodeError::Length {
             shape: shape.to_vec(),
             len: data.len(),
@@ -171,14 +172,15 @@ fn nms(scratch: &mut DecodeScratch, cfg: &PostprocessConfig) -> Vec<Detection> {
     scratch.suppressed.resize(cands.len(), false);
     let mut kept = Vec::new();
     for i in 0..cands.len() {
+        // Checked before the push: `max_detections` 0 keeps nothing.
+        if kept.len() >= cfg.max_detections {
+            break;
+        }
         if scratch.suppressed[i] {
             continue;
         }
         let (_, di) = cands[i];
         kept.push(di);
-        if kept.len() == cfg.max_detections {
-            break;
-        }
         let later = cands[i + 1..].iter();
         for (gone, (_, dj)) in scratch.suppressed[i + 1..].iter_mut().zip(later) {
             if !*gone && dj.class == di.class && di.bbox.iou(&dj.bbox) > cfg.iou_threshold {
@@ -226,6 +228,35 @@ mod tests {
             ([10.0, 10.0, 8.0, 8.0], vec![0.3, 0.2]),   // separate: kept
             ([90.0, 90.0, 8.0, 8.0], vec![0.2, 0.1]),   // below threshold
         ]
+    }
+
+    /// Found by fuzzing: `max_detections` 0 returned every detection.
+    #[test]
+    fn max_detections_zero_keeps_nothing() {
+        let data = channels_first(&[([10.0, 10.0, 4.0, 4.0], vec![0.9])], 1);
+        let cfg = PostprocessConfig {
+            max_detections: 0,
+            ..PostprocessConfig::default()
+        };
+        let mut scratch = DecodeScratch::default();
+        let found = decode(&data, &[1, 5, 1], 1, &cfg, &mut scratch).expect("decodes");
+        assert!(found.is_empty(), "{found:?}");
+    }
+
+    #[test]
+    fn shapes_that_overflow_are_errors() {
+        let mut scratch = DecodeScratch::default();
+        let cfg = PostprocessConfig::default();
+        let huge = usize::MAX / 2;
+        for (shape, nc) in [
+            (vec![1, 6, huge], 2),
+            (vec![1, huge, 6], 2),
+            (vec![1, 3, 8], usize::MAX),
+            (vec![1, usize::MAX, 8], usize::MAX - 3),
+        ] {
+            let r = decode(&[0.5; 48], &shape, nc, &cfg, &mut scratch);
+            assert!(r.is_err(), "{shape:?} with {nc} classes: {r:?}");
+        }
     }
 
     #[test]

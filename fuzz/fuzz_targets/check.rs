@@ -1,0 +1,83 @@
+//! The front end on any bytes: what `asmc check` and `asmc fmt` run, in
+//! memory. The bytes are checked both as an assembly (`.asm`) and as a
+//! rule pack (`.rules`), from a folder that does not exist, so relative
+//! meshes and imports are missing (a diagnostic) rather than read.
+//!
+//! Beyond "no panic, no hang": every span lies inside its file on
+//! character boundaries, the renderers accept every diagnostic, a model
+//! comes exactly when there is no error, and the formatter's output of a
+//! clean file checks clean again.
+#![no_main]
+
+use asmc::diagnostics::{render_github, render_human, render_json, Diagnostics, Severity};
+use asmc::resolve::{self, Checked};
+use asmc::syntax::Sources;
+use libfuzzer_sys::fuzz_target;
+use std::path::Path;
+
+fn check(path: &Path, bytes: Vec<u8>) -> (Option<Checked>, Diagnostics, Sources) {
+    let mut sources = Sources::new();
+    let mut diags = Diagnostics::default();
+    let checked = resolve::load_bytes(path, bytes, &mut sources, &mut diags);
+    for d in &diags.items {
+        for label in std::iter::once(&d.primary).chain(&d.secondary) {
+            let text = &sources.get(label.span.file).text;
+            let span = label.span;
+            assert!(
+                span.start <= span.end && span.end <= text.len(),
+                "{}: span {}..{} outside a file of {} bytes",
+                d.code,
+                span.start,
+                span.end,
+                text.len()
+            );
+            assert!(
+                text.is_char_boundary(span.start),
+                "{}: span cuts a character",
+                d.code
+            );
+        }
+    }
+    let sorted = diags.sorted(&sources);
+    let _ = render_human(&sorted, &sources, false);
+    let _ = render_github(&sorted, &sources);
+    let json = render_json(&sorted, &sources);
+    assert!(
+        json.starts_with('{'),
+        "--format json is not an object: {json}"
+    );
+    let errors = diags.count(Severity::Error);
+    assert_eq!(
+        checked.is_some(),
+        errors == 0,
+        "a model must come exactly when there is no error ({errors} errors)"
+    );
+    (checked, diags, sources)
+}
+
+fuzz_target!(|data: &[u8]| {
+    for name in [
+        "/nonexistent-asmc-fuzz/input.asm",
+        "/nonexistent-asmc-fuzz/input.rules",
+    ] {
+        let path = Path::new(name);
+        let (checked, _, _) = check(path, data.to_vec());
+        let Ok(text) = std::str::from_utf8(data) else {
+            continue;
+        };
+        // Formatting must keep a clean file clean.
+        if let (Some(_), Ok(formatted)) = (&checked, asmc::fmt::format_source(text)) {
+            let twice = asmc::fmt::format_source(&formatted);
+            assert!(
+                matches!(&twice, Ok(t) if *t == formatted),
+                "formatting is not idempotent:\n{formatted}\n{twice:?}"
+            );
+            let (again, diags, sources) = check(path, formatted.clone().into_bytes());
+            assert!(
+                again.is_some(),
+                "the formatted file has errors:\n{formatted}\n{}",
+                render_human(&diags.sorted(&sources), &sources, false)
+            );
+        }
+    }
+});
