@@ -13,7 +13,9 @@
 # crashes are kept under fuzz/artifacts/TARGET/.
 #
 # FUZZ_TARGETS="check rules" limits the run to some targets; FUZZ_JOBS sets
-# the build's parallelism (default: all cores).
+# the build's parallelism (default: all cores); FUZZ_TARGET_DIR builds
+# elsewhere than fuzz/target; FUZZ_TOOLCHAIN=stable takes the fallback
+# even where nightly is installed (to test it).
 set -euo pipefail
 
 seconds="${1:-60}"
@@ -28,7 +30,7 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
     echo "== installing cargo-fuzz"
     cargo install cargo-fuzz --locked
 fi
-if cargo +nightly --version >/dev/null 2>&1; then
+if [ "${FUZZ_TOOLCHAIN:-}" != stable ] && cargo +nightly --version >/dev/null 2>&1; then
     toolchain=(+nightly)
     echo "== toolchain: nightly ($(cargo +nightly --version))"
 else
@@ -39,6 +41,10 @@ fi
 if [ -n "${FUZZ_JOBS:-}" ]; then
     export CARGO_BUILD_JOBS="$FUZZ_JOBS"
 fi
+flags=(--debug-assertions)
+if [ -n "${FUZZ_TARGET_DIR:-}" ]; then
+    flags+=(--target-dir "$FUZZ_TARGET_DIR")
+fi
 
 targets="${FUZZ_TARGETS:-$(cargo "${toolchain[@]}" fuzz list)}"
 work="${FUZZ_WORK:-$(mktemp -d "${TMPDIR:-/tmp}/asmc-fuzz.XXXXXX")}"
@@ -47,7 +53,7 @@ mkdir -p "$work"
 started=$SECONDS
 echo "== building (debug assertions on, address sanitizer)"
 # All targets in one cargo run: they share every dependency.
-cargo "${toolchain[@]}" fuzz build --debug-assertions
+cargo "${toolchain[@]}" fuzz build "${flags[@]}"
 build_seconds=$((SECONDS - started))
 
 # Seeds that live elsewhere in the repository are copied, not committed
@@ -96,7 +102,7 @@ for t in $targets; do
     echo "== $t: ${seconds}s"
     # -timeout: one input taking 10 s is a hang; -rss_limit_mb: 2 GB is
     # an out-of-memory. The first folder receives the new inputs.
-    if cargo "${toolchain[@]}" fuzz run --debug-assertions "$t" "$corpus" "$seeds" -- \
+    if cargo "${toolchain[@]}" fuzz run "${flags[@]}" "$t" "$corpus" "$seeds" -- \
         -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
         -print_final_stats=1 >"$log" 2>&1; then
         status[$t]=ok
