@@ -239,6 +239,22 @@ fn read_stl(data: Vec<u8>) -> Result<Raw, String> {
     Ok((vertices, faces))
 }
 
+/// The OBJ file without its texture coordinates (`vt`) and normals
+/// (`vn`): the loader does not use them, and tobj 4.0 multiplies their
+/// indices unchecked, so a huge negative one overflows (found by fuzzing).
+fn positions_and_faces(bytes: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(bytes.len());
+    for line in bytes.split_inclusive(|&b| b == b'\n') {
+        let keyword = std::str::from_utf8(line)
+            .ok()
+            .and_then(|l| l.split_whitespace().next());
+        if !matches!(keyword, Some("vt" | "vn")) {
+            out.extend_from_slice(line);
+        }
+    }
+    out
+}
+
 fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
     let options = tobj::LoadOptions {
         triangulate: true,
@@ -247,10 +263,12 @@ fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
     };
     // Materials do not matter for geometry; an `mtllib` line must not make
     // loading fail, so every material file "loads" as empty.
-    let (models, _materials) = tobj::load_obj_buf(&mut BufReader::new(bytes), &options, |_| {
-        Ok((Vec::new(), Default::default()))
-    })
-    .map_err(|e| e.to_string())?;
+    let geometry = positions_and_faces(bytes);
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut BufReader::new(&geometry[..]), &options, |_| {
+            Ok((Vec::new(), Default::default()))
+        })
+        .map_err(|e| e.to_string())?;
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     for model in &models {
@@ -617,6 +635,16 @@ endsolid t
         let e = parse_mesh(&data, MeshFormat::Ply, 1.0, "big").unwrap_err();
         assert!(matches!(e, MeshError::TooLarge { .. }), "{e}");
         assert!(e.to_string().contains("5000001 triangles"), "{e}");
+    }
+
+    /// Found by fuzzing: tobj overflowed on a normal index far below zero.
+    #[test]
+    fn obj_normal_and_texture_indices_are_ignored() {
+        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvt 0 0\nf 1/-99999999999999999/-9223372036854775807 2/1/1 3/1/1\n";
+        let m = parse_mesh(obj.as_bytes(), MeshFormat::Obj, 1.0, "m").expect("loads");
+        assert_eq!(m.triangles.len(), 1);
+        let crlf = obj.replace('\n', "\r\n");
+        assert!(parse_mesh(crlf.as_bytes(), MeshFormat::Obj, 1.0, "m").is_ok());
     }
 
     /// Found by fuzzing: ply-rs panicked on a header number beyond u64,
