@@ -12,6 +12,7 @@
 # (FUZZ_WORK, default a temporary folder), never into the repository;
 # crashes are kept under fuzz/artifacts/TARGET/.
 #
+# FUZZ_PARALLEL sets how many targets run at once (default: one per core);
 # FUZZ_TARGETS="check rules" limits the run to some targets; FUZZ_JOBS sets
 # the build's parallelism (default: all cores); FUZZ_TARGET_DIR builds
 # elsewhere than fuzz/target; FUZZ_TOOLCHAIN=stable takes the fallback
@@ -92,35 +93,56 @@ seed() {
     echo "$dir"
 }
 
-declare -A execs cov status
-failed=0
-for t in $targets; do
+# One target: fuzz it, then leave its result, executions and coverage in
+# $work/TARGET.result (so that targets can run side by side).
+fuzz_one() {
+    local t="$1" seeds corpus log result execs cov
     seeds="$(seed "$t")"
     corpus="$work/corpus/$t"
     mkdir -p "$corpus" "$root/fuzz/artifacts/$t"
     log="$work/$t.log"
-    echo "== $t: ${seconds}s"
     # -timeout: one input taking 10 s is a hang; -rss_limit_mb: 2 GB is
     # an out-of-memory. The first folder receives the new inputs.
     if cargo "${toolchain[@]}" fuzz run "${flags[@]}" "$t" "$corpus" "$seeds" -- \
         -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
         -print_final_stats=1 >"$log" 2>&1; then
-        status[$t]=ok
+        result=ok
     else
-        status[$t]=FAILED
-        failed=1
-        grep -E "ERROR: libFuzzer|panicked at|SUMMARY|Test unit written" "$log" | head -5 || true
+        result=FAILED
+        grep -E "ERROR: libFuzzer|panicked at|SUMMARY|Test unit written" "$log" | head -5 | sed "s/^/$t: /" || true
     fi
-    execs[$t]="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"
-    cov[$t]="$(grep -oE '(INITED|DONE|NEW|REDUCE|pulse) +cov: [0-9]+ ft: [0-9]+' "$log" | tail -1 |
+    execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"
+    cov="$(grep -oE '(INITED|DONE|NEW|REDUCE|pulse) +cov: [0-9]+ ft: [0-9]+' "$log" | tail -1 |
         sed -E 's/.*cov: ([0-9]+) ft: ([0-9]+)/\1 edges, \2 features/')"
-done
+    printf '%-8s %-7s %12s  %s\n' "$t" "$result" "${execs:-?}" "${cov:-?}" >"$work/$t.result"
+}
 
-echo
-echo "== summary: build ${build_seconds}s, ${seconds}s per target, total $((SECONDS - started))s"
-printf '%-8s %-7s %12s  %s\n' target result executions coverage
+# libFuzzer uses one core; FUZZ_PARALLEL targets (default: one per core)
+# run side by side, each for the full time.
+parallel="${FUZZ_PARALLEL:-$(nproc 2>/dev/null || echo 1)}"
+running=0
 for t in $targets; do
-    printf '%-8s %-7s %12s  %s\n' "$t" "${status[$t]}" "${execs[$t]:-?}" "${cov[$t]:-?}"
+    echo "== $t: ${seconds}s"
+    fuzz_one "$t" &
+    running=$((running + 1))
+    if [ "$running" -ge "$parallel" ]; then
+        wait -n || true
+        running=$((running - 1))
+    fi
+done
+wait || true
+echo
+echo "== summary: build ${build_seconds}s, ${seconds}s per target, $parallel at a time, total $((SECONDS - started))s"
+printf '%-8s %-7s %12s  %s\n' target result executions coverage
+failed=0
+for t in $targets; do
+    if [ -f "$work/$t.result" ]; then
+        cat "$work/$t.result"
+        grep -q ' ok ' "$work/$t.result" || failed=1
+    else
+        printf '%-8s %-7s\n' "$t" FAILED
+        failed=1
+    fi
 done
 echo "logs and corpora: $work"
 if [ "$failed" -ne 0 ]; then
