@@ -116,6 +116,12 @@ pub fn decode(
             len: data.len(),
         });
     }
+    // Without anchors there is nothing to decode, however many classes
+    // the shape claims (found by fuzzing: the class sweep below would run
+    // over every class of an empty output).
+    if anchors == 0 {
+        return Ok(Vec::new());
+    }
     let at = |ch: usize, a: usize| match layout {
         OutputLayout::ChannelsFirst => data[ch * anchors + a],
         OutputLayout::AnchorsFirst => data[a * c + ch],
@@ -257,6 +263,10 @@ mod tests {
             let r = decode(&[0.5; 48], &shape, nc, &cfg, &mut scratch);
             assert!(r.is_err(), "{shape:?} with {nc} classes: {r:?}");
         }
+        // No anchors and a class count near usize::MAX: empty at once.
+        let nc = usize::MAX - 4;
+        let r = decode(&[], &[1, usize::MAX, 0], nc, &cfg, &mut scratch);
+        assert_eq!(r, Ok(Vec::new()));
     }
 
     #[test]
