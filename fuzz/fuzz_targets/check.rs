@@ -15,6 +15,8 @@ use asmc::syntax::Sources;
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
 
+const MAX_RENDERED: usize = 200;
+
 fn check(path: &Path, bytes: Vec<u8>) -> (Option<Checked>, Diagnostics, Sources) {
     let mut sources = Sources::new();
     let mut diags = Diagnostics::default();
@@ -39,9 +41,13 @@ fn check(path: &Path, bytes: Vec<u8>) -> (Option<Checked>, Diagnostics, Sources)
         }
     }
     let sorted = diags.sorted(&sources);
-    let _ = render_human(&sorted, &sources, false);
-    let _ = render_github(&sorted, &sources);
-    let json = render_json(&sorted, &sources);
+    // Rendering is linear in the diagnostics; thousands of them (a mutated
+    // `part screw[8000]` warns for each unmounted screw) only slow the
+    // harness under the sanitizer past its hang limit.
+    let shown = &sorted[..sorted.len().min(MAX_RENDERED)];
+    let _ = render_human(shown, &sources, false);
+    let _ = render_github(shown, &sources);
+    let json = render_json(shown, &sources);
     assert!(
         json.starts_with('{'),
         "--format json is not an object: {json}"
