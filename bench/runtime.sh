@@ -31,12 +31,8 @@ work=${BENCH_WORK:-target/bench-runtime}
 mkdir -p "$work"
 
 cargo build --release -j2 --bin asmc
-stages=$(cargo bench -j2 --bench runtime_stages --no-run --message-format=json 2>/dev/null \
-  | "$py" -c 'import json,sys
-for l in sys.stdin:
-    m = json.loads(l)
-    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "runtime_stages" and m.get("executable"):
-        print(m["executable"])')
+cargo build --release -j2 --example runtime_stages
+stages=target/release/examples/runtime_stages
 asmc=target/release/asmc
 ort_lib=$("$py" -c 'import onnxruntime, os; print(os.path.join(os.path.dirname(onnxruntime.__file__), "capi", "libonnxruntime.so." + onnxruntime.__version__))')
 

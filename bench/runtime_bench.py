@@ -16,7 +16,7 @@ Measured, per frame, over the same frames:
   * `asmc run --backend tract` on the first --tract-frames frames;
   * post-processing alone on the model's raw outputs of these frames, each
     output put in cache by an untimed pass first (as right after inference):
-    asmc's decode + NMS + tracker (benches/runtime_stages.rs) against
+    asmc's decode + NMS + tracker (bench/runtime_stages.rs) against
     ultralytics' `non_max_suppression` (torch + torchvision) followed by
     `scale_boxes` and the same tracker in Python, and the numpy decoder.
 Rounds alternate the contenders so that load on the machine hits them alike.
@@ -153,7 +153,7 @@ def post_asmc(stages, tables_path, frames_dir, raw, conf, iou, repeat):
 def main():
     ap = argparse.ArgumentParser(description="asmc run vs a Python onnxruntime pipeline")
     ap.add_argument("--asmc", required=True)
-    ap.add_argument("--stages", nargs="+", help="the runtime_stages bench command (leave out to skip post-processing)")
+    ap.add_argument("--stages", nargs="+", help="the runtime_stages example command (leave out to skip post-processing)")
     ap.add_argument("--tables", type=Path, required=True)
     ap.add_argument("--model", type=Path, required=True)
     ap.add_argument("--frames", type=Path, required=True)

@@ -6,13 +6,24 @@ use std::path::Path;
 
 use nalgebra::Point3;
 use ply_rs::parser::Parser;
-use ply_rs::ply::{DefaultElement, Property};
+use ply_rs::ply::Property;
 
 pub use super::error::MeshError;
 use super::mesh::TriMesh;
 
 /// The extensions [`load_mesh`] reads, lower case.
 pub const SUPPORTED_EXTENSIONS: [&str; 3] = ["stl", "obj", "ply"];
+
+/// Mesh files larger than this are refused before they are read: a part
+/// of an AR instruction is a few MB at most, and the parsers hold several
+/// times the file in memory.
+pub const MAX_MESH_BYTES: u64 = 256 << 20;
+/// More triangles than this (after polygons are split) is refused: the
+/// collision, similarity and rendering stages all scale with it. A binary
+/// STL of this many triangles is 250 MB, just under [`MAX_MESH_BYTES`].
+pub const MAX_TRIANGLES: usize = 5_000_000;
+/// Vertices a file may list: three per triangle, as unindexed formats do.
+const MAX_FILE_VERTICES: usize = 3 * MAX_TRIANGLES;
 
 /// Reads the mesh at `path` and multiplies every coordinate by `scale`
 /// (e.g. 0.001 for a file in millimetres), then validates it. Polygons are
@@ -27,35 +38,115 @@ pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .unwrap_or_default();
-    if !SUPPORTED_EXTENSIONS.contains(&ext.as_str()) {
+    let Some(format) = MeshFormat::from_extension(&ext) else {
         return Err(MeshError::UnsupportedFormat {
             path: path.to_path_buf(),
             ext: if ext.is_empty() { "(none)".into() } else { ext },
         });
-    }
+    };
     if !path.exists() {
         return Err(MeshError::NotFound {
             path: path.to_path_buf(),
         });
     }
-    let bytes = std::fs::read(path).map_err(|source| MeshError::Unreadable {
+    let bytes = read_limited(path)?;
+    let name = format!("mesh file `{}`", path.display());
+    parse_mesh(&bytes, format, scale, &name).map_err(|e| match e {
+        MeshError::Parse {
+            format, message, ..
+        } => MeshError::Parse {
+            path: path.to_path_buf(),
+            format,
+            message,
+        },
+        other => other,
+    })
+}
+
+/// The formats [`parse_mesh`] reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    Stl,
+    Obj,
+    Ply,
+}
+
+impl MeshFormat {
+    /// The format of a lower-case extension in [`SUPPORTED_EXTENSIONS`].
+    pub fn from_extension(ext: &str) -> Option<MeshFormat> {
+        match ext {
+            "stl" => Some(MeshFormat::Stl),
+            "obj" => Some(MeshFormat::Obj),
+            "ply" => Some(MeshFormat::Ply),
+            _ => None,
+        }
+    }
+}
+
+fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
+    let unreadable = |source| MeshError::Unreadable {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let file = std::fs::File::open(path).map_err(unreadable)?;
+    let size = file.metadata().map_err(unreadable)?.len();
+    if size > MAX_MESH_BYTES {
+        return Err(too_large_file(path, size));
+    }
+    let mut bytes = Vec::new();
+    // The file may grow between the size check and the read.
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(file, MAX_MESH_BYTES + 1),
+        &mut bytes,
+    )
+    .map_err(unreadable)?;
+    if bytes.len() as u64 > MAX_MESH_BYTES {
+        return Err(too_large_file(path, bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+fn too_large_file(path: &Path, size: u64) -> MeshError {
+    MeshError::TooLarge {
+        name: format!("mesh file `{}`", path.display()),
+        what: format!("{} MiB", size >> 20),
+        max: format!("{} MiB", MAX_MESH_BYTES >> 20),
+    }
+}
+
+fn too_many_triangles(name: &str, count: u64) -> MeshError {
+    MeshError::TooLarge {
+        name: name.into(),
+        what: format!("{count} triangles"),
+        max: format!("{MAX_TRIANGLES} triangles"),
+    }
+}
+
+/// Parses mesh file contents held in memory; `name` says in errors what
+/// they came from. As [`load_mesh`] after the file is read; a parse error
+/// names no path.
+pub fn parse_mesh(
+    bytes: &[u8],
+    format: MeshFormat,
+    scale: f64,
+    name: &str,
+) -> Result<TriMesh, MeshError> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(MeshError::InvalidScale { scale });
+    }
     let parse_error = |format: &'static str| {
         move |message: String| MeshError::Parse {
-            path: path.to_path_buf(),
+            path: std::path::PathBuf::new(),
             format,
             message,
         }
     };
-    let (vertices, polygons) = match ext.as_str() {
-        "stl" => parse_stl(&bytes).map_err(parse_error("STL"))?,
-        "obj" => parse_obj(&bytes).map_err(parse_error("OBJ"))?,
-        _ => parse_ply(&bytes).map_err(parse_error("PLY"))?,
+    let (vertices, polygons) = match format {
+        MeshFormat::Stl => parse_stl(bytes, name)?.map_err(parse_error("STL"))?,
+        MeshFormat::Obj => parse_obj(bytes).map_err(parse_error("OBJ"))?,
+        MeshFormat::Ply => parse_ply(bytes, name)?.map_err(parse_error("PLY"))?,
     };
-    let name = format!("mesh file `{}`", path.display());
-    build(vertices, polygons, scale, &name)
+    build(vertices, polygons, scale, name)
 }
 
 /// Vertex positions as read, and faces as lists of (possibly bad) indices.
@@ -69,12 +160,19 @@ fn build(
     name: &str,
 ) -> Result<TriMesh, MeshError> {
     let count = raw.len();
-    if count > super::mesh::MAX_VERTICES {
-        return Err(MeshError::TooManyVertices {
+    if count > MAX_FILE_VERTICES {
+        return Err(MeshError::TooLarge {
             name: name.into(),
-            count,
-            max: super::mesh::MAX_VERTICES,
+            what: format!("{count} vertices"),
+            max: format!("{MAX_FILE_VERTICES} vertices"),
         });
+    }
+    let fan_triangles: u64 = polygons
+        .iter()
+        .map(|p| p.len().saturating_sub(2) as u64)
+        .sum();
+    if fan_triangles > MAX_TRIANGLES as u64 {
+        return Err(too_many_triangles(name, fan_triangles));
     }
     let vertices: Vec<Point3<f64>> = raw
         .iter()
@@ -107,7 +205,9 @@ fn build(
     Ok(mesh)
 }
 
-fn parse_stl(bytes: &[u8]) -> Result<Raw, String> {
+/// The outer error is a limit, the inner one a parse failure (which gets
+/// the file's path added).
+fn parse_stl(bytes: &[u8], name: &str) -> Result<Result<Raw, String>, MeshError> {
     let mut data = bytes.to_vec();
     // Many binary STL files start their 80-byte header with "solid", which
     // stl_io takes for ascii. A size that matches the binary layout exactly
@@ -115,9 +215,16 @@ fn parse_stl(bytes: &[u8]) -> Result<Raw, String> {
     if data.len() >= 84 {
         let n = u32::from_le_bytes([data[80], data[81], data[82], data[83]]) as u64;
         if 84 + 50 * n == data.len() as u64 {
+            if n > MAX_TRIANGLES as u64 {
+                return Err(too_many_triangles(name, n));
+            }
             data[..80].fill(0);
         }
     }
+    Ok(read_stl(data))
+}
+
+fn read_stl(data: Vec<u8>) -> Result<Raw, String> {
     let mesh = stl_io::read_stl(&mut Cursor::new(data)).map_err(|e| e.to_string())?;
     let vertices = mesh
         .vertices
@@ -132,6 +239,22 @@ fn parse_stl(bytes: &[u8]) -> Result<Raw, String> {
     Ok((vertices, faces))
 }
 
+/// The OBJ file without its texture coordinates (`vt`) and normals
+/// (`vn`): the loader does not use them, and tobj 4.0 multiplies their
+/// indices unchecked, so a huge negative one overflows (found by fuzzing).
+fn positions_and_faces(bytes: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(bytes.len());
+    for line in bytes.split_inclusive(|&b| b == b'\n') {
+        let keyword = std::str::from_utf8(line)
+            .ok()
+            .and_then(|l| l.split_whitespace().next());
+        if !matches!(keyword, Some("vt" | "vn")) {
+            out.extend_from_slice(line);
+        }
+    }
+    out
+}
+
 fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
     let options = tobj::LoadOptions {
         triangulate: true,
@@ -140,10 +263,12 @@ fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
     };
     // Materials do not matter for geometry; an `mtllib` line must not make
     // loading fail, so every material file "loads" as empty.
-    let (models, _materials) = tobj::load_obj_buf(&mut BufReader::new(bytes), &options, |_| {
-        Ok((Vec::new(), Default::default()))
-    })
-    .map_err(|e| e.to_string())?;
+    let geometry = positions_and_faces(bytes);
+    let (models, _materials) =
+        tobj::load_obj_buf(&mut BufReader::new(&geometry[..]), &options, |_| {
+            Ok((Vec::new(), Default::default()))
+        })
+        .map_err(|e| e.to_string())?;
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     for model in &models {
@@ -172,35 +297,129 @@ fn parse_obj(bytes: &[u8]) -> Result<Raw, String> {
     Ok((vertices, faces))
 }
 
-fn parse_ply(bytes: &[u8]) -> Result<Raw, String> {
-    let parser = Parser::<DefaultElement>::new();
-    let ply = parser
-        .read_ply(&mut BufReader::new(bytes))
+/// As [`parse_stl`]: the element counts of the header are checked
+/// against the limits before the body is read.
+fn parse_ply(bytes: &[u8], name: &str) -> Result<Result<Raw, String>, MeshError> {
+    if let Err(e) = header_numbers_fit(bytes) {
+        return Ok(Err(e));
+    }
+    let parser = Parser::<PlyElement>::new();
+    let mut reader = BufReader::new(bytes);
+    let header = match parser.read_header(&mut reader) {
+        Ok(h) => h,
+        Err(e) => return Ok(Err(e.to_string())),
+    };
+    for (element, max) in [("vertex", MAX_FILE_VERTICES), ("face", MAX_TRIANGLES)] {
+        if let Some(def) = header.elements.get(element) {
+            if def.count > max {
+                return Err(MeshError::TooLarge {
+                    name: name.into(),
+                    what: format!("{} {element} elements", def.count),
+                    max: format!("{max} {element} elements"),
+                });
+            }
+        }
+    }
+    let mut total = 0usize;
+    for (element, def) in &header.elements {
+        // Such an element takes no bytes, so its count alone would
+        // decide how long reading takes.
+        if def.count > 0 && def.properties.is_empty() {
+            return Ok(Err(format!(
+                "element `{element}` has {} entries but no properties",
+                def.count
+            )));
+        }
+        total = total.saturating_add(def.count);
+    }
+    if total > MAX_FILE_VERTICES + MAX_TRIANGLES {
+        return Err(MeshError::TooLarge {
+            name: name.into(),
+            what: format!("{total} elements"),
+            max: format!("{} elements", MAX_FILE_VERTICES + MAX_TRIANGLES),
+        });
+    }
+    Ok(read_ply_body(&parser, &mut reader, header))
+}
+
+/// ply-rs unwraps the numbers of `format` and `element` lines as `u64`
+/// and panics on a longer one; such a header is refused here first.
+fn header_numbers_fit(bytes: &[u8]) -> Result<(), String> {
+    for (n, line) in bytes.split(|&b| b == b'\n').enumerate() {
+        if line.starts_with(b"end_header") {
+            break;
+        }
+        if !(line.starts_with(b"format") || line.starts_with(b"element")) {
+            continue;
+        }
+        for digits in line.split(|b| !b.is_ascii_digit()) {
+            let fits =
+                std::str::from_utf8(digits).is_ok_and(|d| d.is_empty() || d.parse::<u64>().is_ok());
+            if !fits {
+                return Err(format!(
+                    "line {}: a number in the header is too large",
+                    n + 1
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What the loader keeps of one PLY element: a vertex's coordinates and a
+/// face's index list. ply-rs's default element is a map holding every
+/// property under its name, several times the size.
+#[derive(Debug, Default)]
+struct PlyElement {
+    xyz: [Option<f64>; 3],
+    /// `Some(None)`: the list exists but does not hold integers.
+    indices: Option<Option<Vec<i64>>>,
+}
+
+impl ply_rs::ply::PropertyAccess for PlyElement {
+    fn new() -> Self {
+        PlyElement::default()
+    }
+
+    fn set_property(&mut self, name: String, property: Property) {
+        match name.as_str() {
+            "x" => self.xyz[0] = scalar(&property),
+            "y" => self.xyz[1] = scalar(&property),
+            "z" => self.xyz[2] = scalar(&property),
+            "vertex_indices" | "vertex_index" => self.indices = Some(index_list(&property)),
+            _ => {}
+        }
+    }
+}
+
+fn read_ply_body(
+    parser: &Parser<PlyElement>,
+    reader: &mut BufReader<&[u8]>,
+    header: ply_rs::ply::Header,
+) -> Result<Raw, String> {
+    let mut payload = parser
+        .read_payload(reader, &header)
         .map_err(|e| e.to_string())?;
-    let vertex_elements = ply
-        .payload
-        .get("vertex")
+    let vertex_elements = payload
+        .remove("vertex")
         .ok_or("the file has no `vertex` element")?;
     let mut vertices = Vec::with_capacity(vertex_elements.len());
     for (i, v) in vertex_elements.iter().enumerate() {
-        let coord = |name: &str| {
-            v.get(name)
-                .and_then(scalar)
-                .ok_or_else(|| format!("vertex {i} has no numeric `{name}` property"))
-        };
-        vertices.push([coord("x")?, coord("y")?, coord("z")?]);
+        let mut xyz = [0.0; 3];
+        for ((c, value), axis) in xyz.iter_mut().zip(v.xyz).zip(["x", "y", "z"]) {
+            *c = value.ok_or_else(|| format!("vertex {i} has no numeric `{axis}` property"))?;
+        }
+        vertices.push(xyz);
     }
-    let face_elements = ply
-        .payload
-        .get("face")
+    drop(vertex_elements);
+    let face_elements = payload
+        .remove("face")
         .ok_or("the file has no `face` element")?;
     let mut faces = Vec::with_capacity(face_elements.len());
-    for (i, f) in face_elements.iter().enumerate() {
-        let list = f
-            .get("vertex_indices")
-            .or_else(|| f.get("vertex_index"))
-            .ok_or_else(|| format!("face {i} has no `vertex_indices` or `vertex_index` list"))?;
-        let indices = index_list(list)
+    for (i, f) in face_elements.into_iter().enumerate() {
+        let indices = f
+            .indices
+            .ok_or_else(|| format!("face {i} has no `vertex_indices` or `vertex_index` list"))?
             .ok_or_else(|| format!("face {i}: `vertex_indices` is not a list of integers"))?;
         if indices.len() < 3 {
             return Err(format!(
@@ -396,6 +615,59 @@ endsolid t
         assert!(e.is_err());
         let e = load_mesh(&write(&d, "g.stl", b"solid x\nfacet banana\n"), 1.0).unwrap_err();
         assert!(matches!(e, MeshError::Parse { format: "STL", .. }), "{e}");
+    }
+
+    #[test]
+    fn polygons_count_as_their_fan_triangles_against_the_limit() {
+        // One face of MAX_TRIANGLES + 3 corners is MAX_TRIANGLES + 1
+        // triangles, in a 20 MB file well under the size limit.
+        let corners = MAX_TRIANGLES + 3;
+        let mut data = b"ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uint uint vertex_indices\nend_header\n".to_vec();
+        for v in [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+            for c in v {
+                data.extend(c.to_le_bytes());
+            }
+        }
+        data.extend((corners as u32).to_le_bytes());
+        for i in 0..corners {
+            data.extend((i as u32 % 3).to_le_bytes());
+        }
+        let e = parse_mesh(&data, MeshFormat::Ply, 1.0, "big").unwrap_err();
+        assert!(matches!(e, MeshError::TooLarge { .. }), "{e}");
+        assert!(e.to_string().contains("5000001 triangles"), "{e}");
+    }
+
+    /// Found by fuzzing: tobj overflowed on a normal index far below zero.
+    #[test]
+    fn obj_normal_and_texture_indices_are_ignored() {
+        let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvt 0 0\nf 1/-99999999999999999/-9223372036854775807 2/1/1 3/1/1\n";
+        let m = parse_mesh(obj.as_bytes(), MeshFormat::Obj, 1.0, "m").expect("loads");
+        assert_eq!(m.triangles.len(), 1);
+        let crlf = obj.replace('\n', "\r\n");
+        assert!(parse_mesh(crlf.as_bytes(), MeshFormat::Obj, 1.0, "m").is_ok());
+    }
+
+    /// Found by fuzzing: ply-rs panicked on a header number beyond u64,
+    /// and an element without properties would be "read" billions of
+    /// times from no bytes at all.
+    #[test]
+    fn ply_headers_that_ply_rs_cannot_take_are_errors() {
+        let long = "8".repeat(200);
+        for header in [
+            format!("ply\nformat binary_little_endian {long}\nend_header\n"),
+            format!("ply\nformat ascii 1.{long}\nend_header\n"),
+            format!("ply\nformat ascii 1.0\nelement vertex {long}\nproperty float x\nend_header\n"),
+            "ply\nformat binary_little_endian 1.0\nelement nothing 4000000000\nend_header\n".into(),
+        ] {
+            let e = parse_mesh(header.as_bytes(), MeshFormat::Ply, 1.0, "m").unwrap_err();
+            assert!(
+                matches!(e, MeshError::Parse { .. } | MeshError::TooLarge { .. }),
+                "{e}"
+            );
+        }
+        // A long number in a comment is only text.
+        let ply = "ply\nformat ascii 1.0\ncomment 99999999999999999999999\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+        assert!(parse_mesh(ply.as_bytes(), MeshFormat::Ply, 1.0, "m").is_ok());
     }
 
     /// Deterministic random bytes (and random bytes after a valid header)

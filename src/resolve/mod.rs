@@ -12,6 +12,7 @@ pub use imports::STD_RULES;
 mod meshes;
 mod parts;
 mod render;
+pub use render::MAX_SAMPLES;
 mod rules;
 mod steps;
 mod units;
@@ -58,6 +59,23 @@ pub fn load_with(
         return Ok(None);
     }
     Ok(resolve_file(id, path, options, sources, diags))
+}
+
+/// As `load`, for bytes already in memory (what a fuzzer feeds): text
+/// that is not UTF-8 is a diagnostic, as it is from a file. `path` places
+/// the file for relative imports and meshes.
+pub fn load_bytes(
+    path: &Path,
+    bytes: Vec<u8>,
+    sources: &mut Sources,
+    diags: &mut Diagnostics,
+) -> Option<Checked> {
+    let errors_before = diags.count(crate::diagnostics::Severity::Error);
+    let id = imports::add_source(sources, path, path.display().to_string(), bytes, diags);
+    if diags.count(crate::diagnostics::Severity::Error) > errors_before {
+        return None;
+    }
+    resolve_file(id, path, &LoadOptions::default(), sources, diags)
 }
 
 /// As `load`, for text already in memory; `path` places it for relative

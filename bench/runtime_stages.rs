@@ -7,7 +7,7 @@
 //! side can check it computed the same.
 //!
 //! ```text
-//! cargo bench --bench runtime_stages -- --tables T --frames DIR \
+//! cargo run --release --example runtime_stages -- --tables T --frames DIR \
 //!     --raw RAW.f32 --channels 92 --anchors 5376 [--conf 0.25] [--iou 0.45] [--repeat 20]
 //! ```
 //!
@@ -39,10 +39,6 @@ fn parse_args() -> Result<Args, String> {
     let mut it = std::env::args().skip(1);
     let mut get = std::collections::BTreeMap::new();
     while let Some(a) = it.next() {
-        // `cargo bench` adds `--bench`; it takes no value.
-        if a == "--bench" {
-            continue;
-        }
         let key = a
             .strip_prefix("--")
             .ok_or_else(|| format!("unexpected argument `{a}`"))?
