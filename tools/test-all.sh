@@ -33,3 +33,6 @@ if ! command -v chromium >/dev/null 2>&1; then
 fi
 target/debug/asmc preview examples/drawer/drawer.asm -o target/preview-drawer
 bash tools/check_report_in_chromium.sh target/preview-drawer target/preview-drawer/screenshot.png
+
+# Fuzzing at CI size: every cargo-fuzz target for a minute, crashes fail.
+bash tools/fuzz.sh 60
