@@ -13,10 +13,10 @@ export ORT_DYLIB_PATH ASMC_REQUIRE_ONNXRUNTIME=1
 cargo test --all-targets
 
 # The service under load: 8 streaming clients, slow and hostile ones beside them.
-bash tools/loadtest-ci.sh
+bash tools/loadtest-ci.sh target/debug/asmc
 
 # The rule-pack snapshot tests, as users run them.
-cargo run --quiet -- test rules/tests
+target/debug/asmc test rules/tests
 
 # The Blender renderer: its own tests, then a small real dataset of the drawer.
 bash tools/render/setup.sh .venv-render
