@@ -157,13 +157,9 @@ fn write_all(
     }
     let mut outputs = Vec::new();
     // The largest artifact, streamed: it grows with states times parts.
-    let graph_name = "graph.json";
-    let mut graph_file =
-        std::io::BufWriter::new(manifest::Hashing::new(dir.create_file(graph_name)?));
-    graph_json::write(model, g, &mut graph_file)?;
-    let graph_file = graph_file.into_inner().map_err(|e| e.into_error())?;
-    outputs.push(graph_file.entry(graph_name.into()));
-    graph_file.inner.sync_all()?;
+    stream(&mut dir, "graph.json", &mut outputs, |w| {
+        graph_json::write(model, g, w)
+    })?;
     let mut files: Vec<(String, Vec<u8>)> = vec![
         ("graph.dot".into(), graph_dot::emit(g).into_bytes()),
         (
@@ -177,17 +173,13 @@ fn write_all(
         dir.write(name, bytes)?;
         outputs.push(manifest::Entry::of(name.clone(), bytes));
     }
-    let jobs_name = "render/jobs.jsonl";
-    let mut jobs_file =
-        std::io::BufWriter::new(manifest::Hashing::new(dir.create_file(jobs_name)?));
     let background = model.render.backgrounds.as_ref().map(|b| {
         let bg = asm.parent().unwrap_or(Path::new("")).join(b);
         relative_to(&bg, dir.target())
     });
-    let count = jobs::write(model, g, samples, background, shard, &mut jobs_file)?;
-    let jobs_file = jobs_file.into_inner().map_err(|e| e.into_error())?;
-    outputs.push(jobs_file.entry(jobs_name.into()));
-    jobs_file.inner.sync_all()?;
+    let count = stream(&mut dir, "render/jobs.jsonl", &mut outputs, |w| {
+        jobs::write(model, g, samples, background, shard, w)
+    })?;
     let mut input_entries = Vec::new();
     for path in inputs {
         // The standard pack is compiled in; hash the text the build used.
@@ -211,6 +203,22 @@ fn write_all(
         );
     }
     Ok(count)
+}
+
+/// Streams the artifact `name` into the staged directory through `write`,
+/// hashing it on the way into its manifest entry, and syncs it.
+fn stream<T>(
+    dir: &mut StagedDir,
+    name: &str,
+    outputs: &mut Vec<manifest::Entry>,
+    write: impl FnOnce(&mut std::io::BufWriter<manifest::Hashing<std::fs::File>>) -> std::io::Result<T>,
+) -> std::io::Result<T> {
+    let mut file = std::io::BufWriter::new(manifest::Hashing::new(dir.create_file(name)?));
+    let result = write(&mut file)?;
+    let file = file.into_inner().map_err(|e| e.into_error())?;
+    outputs.push(file.entry(name.into()));
+    file.inner.sync_all()?;
+    Ok(result)
 }
 
 /// `target` as seen from `base` (`../../examples/drawer/backgrounds`), so
