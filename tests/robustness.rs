@@ -1168,8 +1168,9 @@ fn the_state_count_is_limited_by_default_and_by_max_states() {
 
 #[test]
 fn many_instances_lower_the_state_limit_before_memory_runs_out() {
-    // 2^12 states of 2060 instances would hold 8.4 M poses; 4 M is the cap.
-    let (code, stderr) = build_exit(&independent_steps(12, 2048), &[]);
+    // 2^13 states of 2060 instances would hold 16.9 M poses; 16.8 M is the
+    // cap.
+    let (code, stderr) = build_exit(&independent_steps(13, 2048), &[]);
     assert_eq!(code, Some(1), "{stderr}");
     assert!(stderr.contains("part poses a build may hold"), "{stderr}");
 }

@@ -1,37 +1,15 @@
 //! `graph.json` (FORMATS.md): every state with its parts and poses, every
 //! edge, and every dropped candidate.
 
+use super::layout::Lines;
+use super::ordered::{plain, write_in_order};
 use super::{pose_matrix, round};
-use crate::graph::config::Configuration;
 use crate::graph::{EdgeKind, ExtendedGraph, State, StateKind};
 use crate::model::Model;
 use petgraph::visit::EdgeRef;
-use serde::{Serialize, Serializer};
+use serde::Serialize;
 
 pub const FORMAT: &str = "asmc-graph/1";
-
-#[derive(Serialize)]
-struct Doc<'a> {
-    format: &'static str,
-    assembly: &'a str,
-    extent_m: f64,
-    states: States<'a>,
-    edges: Vec<JsonEdge<'a>>,
-    dropped: Vec<JsonDropped<'a>>,
-}
-
-#[derive(Serialize)]
-struct JsonState<'a> {
-    id: &'a str,
-    index: usize,
-    kind: &'static str,
-    name: &'a str,
-    steps_done: &'a [String],
-    parts: Parts<'a>,
-    occupied: Vec<String>,
-    #[serde(skip_serializing_if = "Vec::is_empty")]
-    causes: Vec<JsonCause<'a>>,
-}
 
 #[derive(Serialize)]
 struct JsonPart<'a> {
@@ -101,67 +79,36 @@ pub fn causes_of<'a>(g: &'a ExtendedGraph, s: &'a State) -> Vec<JsonCause<'a>> {
         .collect()
 }
 
-/// Every state, serialised one at a time: at hundreds of parts the
-/// document is hundreds of megabytes, and is written without being held.
-struct States<'a> {
-    model: &'a Model,
-    g: &'a ExtendedGraph,
-}
-
-impl Serialize for States<'_> {
-    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        serializer.collect_seq(self.g.states().map(|s| json_state(self.model, self.g, s)))
+/// One state, at the indentation of the `states` list.
+fn state(model: &Model, g: &ExtendedGraph, s: &State, out: &mut Vec<u8>) {
+    let mut occupied: Vec<String> = s
+        .config
+        .occupied
+        .iter()
+        .map(|&m| model.mount_name(m))
+        .collect();
+    occupied.sort();
+    let parts = s.config.placed().map(|(i, pose)| {
+        let part = model.part_of(i);
+        JsonPart {
+            instance: &model.instances[i].name,
+            part: &part.name,
+            type_name: &part.type_name,
+            pose: pose_matrix(pose),
+        }
+    });
+    let mut o = Lines::open(out, 2);
+    o.field("id", &s.id);
+    o.field("index", &s.index);
+    o.field("kind", &s.kind.as_str());
+    o.field("name", &s.name);
+    o.field("steps_done", &&*s.steps_done);
+    o.list("parts", parts);
+    o.field("occupied", &occupied);
+    if s.kind == StateKind::Error {
+        o.list("causes", causes_of(g, s).into_iter());
     }
-}
-
-/// The placed parts of a state with their poses, serialised as they come.
-struct Parts<'a> {
-    model: &'a Model,
-    config: &'a Configuration,
-}
-
-impl Serialize for Parts<'_> {
-    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let model = self.model;
-        serializer.collect_seq(self.config.placed().map(|(i, pose)| {
-            let part = model.part_of(i);
-            JsonPart {
-                instance: &model.instances[i].name,
-                part: &part.name,
-                type_name: &part.type_name,
-                pose: pose_matrix(pose),
-            }
-        }))
-    }
-}
-
-fn json_state<'a>(model: &'a Model, g: &'a ExtendedGraph, s: &'a State) -> JsonState<'a> {
-    JsonState {
-        id: &s.id,
-        index: s.index,
-        kind: s.kind.as_str(),
-        name: &s.name,
-        steps_done: &s.steps_done,
-        parts: Parts {
-            model,
-            config: &s.config,
-        },
-        occupied: {
-            let mut o: Vec<String> = s
-                .config
-                .occupied
-                .iter()
-                .map(|&m| model.mount_name(m))
-                .collect();
-            o.sort();
-            o
-        },
-        causes: if s.kind == StateKind::Error {
-            causes_of(g, s)
-        } else {
-            Vec::new()
-        },
-    }
+    o.close();
 }
 
 /// `graph.json` as a string (for `asmc graph --format json` and tests).
@@ -175,53 +122,57 @@ pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
 pub fn write(
     model: &Model,
     g: &ExtendedGraph,
-    out: &mut impl std::io::Write,
+    out: &mut (impl std::io::Write + Send),
 ) -> std::io::Result<()> {
-    let states = States { model, g };
-    let edges = g
-        .graph
-        .edge_references()
-        .map(|e| {
-            let (from, to) = (&g.graph[e.source()].id, &g.graph[e.target()].id);
-            let (kind, step, rule, instruction) = match e.weight() {
-                EdgeKind::Step { step } => ("step", Some(step.as_str()), None, None),
-                EdgeKind::Error { rule, step } => {
-                    ("error", Some(step.as_str()), Some(rule.as_str()), None)
-                }
-                EdgeKind::Repair { instruction } => {
-                    ("repair", None, None, Some(instruction.as_str()))
-                }
-            };
-            JsonEdge {
-                from,
-                to,
-                kind,
-                step,
-                rule,
-                instruction,
+    let mut head = Vec::new();
+    let mut doc = Lines::open(&mut head, 0);
+    doc.field("format", &FORMAT);
+    doc.field("assembly", &g.assembly);
+    doc.field("extent_m", &round(g.extent));
+    doc.key("states");
+    head.push(b'[');
+    out.write_all(&head)?;
+    let states: Vec<&State> = g.states().collect();
+    write_in_order(
+        &states,
+        out,
+        |s, buf| {
+            buf.extend_from_slice(if s.index == 0 { b"\n    " } else { b",\n    " });
+            state(model, g, s, buf);
+        },
+        plain,
+    )?;
+    let edges = g.graph.edge_references().map(|e| {
+        let (from, to) = (&g.graph[e.source()].id, &g.graph[e.target()].id);
+        let (kind, step, rule, instruction) = match e.weight() {
+            EdgeKind::Step { step } => ("step", Some(step.as_str()), None, None),
+            EdgeKind::Error { rule, step } => {
+                ("error", Some(step.as_str()), Some(rule.as_str()), None)
             }
-        })
-        .collect();
-    let dropped = g
-        .dropped
-        .iter()
-        .map(|d| JsonDropped {
-            rule: &d.rule,
-            step: &d.step,
-            part: &d.part,
-            site: d.site.as_deref(),
-            reason: d.reason,
-            detail: &d.detail,
-        })
-        .collect();
-    let doc = Doc {
-        format: FORMAT,
-        assembly: &g.assembly,
-        extent_m: round(g.extent),
-        states,
-        edges,
-        dropped,
-    };
-    serde_json::to_writer_pretty(&mut *out, &doc)?;
-    out.write_all(b"\n")
+            EdgeKind::Repair { instruction } => ("repair", None, None, Some(instruction.as_str())),
+        };
+        JsonEdge {
+            from,
+            to,
+            kind,
+            step,
+            rule,
+            instruction,
+        }
+    });
+    let dropped = g.dropped.iter().map(|d| JsonDropped {
+        rule: &d.rule,
+        step: &d.step,
+        part: &d.part,
+        site: d.site.as_deref(),
+        reason: d.reason,
+        detail: &d.detail,
+    });
+    let mut tail = b"\n  ]".to_vec();
+    let mut doc = Lines::resume(&mut tail, 0);
+    doc.list("edges", edges);
+    doc.list("dropped", dropped);
+    doc.close();
+    tail.push(b'\n');
+    out.write_all(&tail)
 }

@@ -2,8 +2,10 @@
 //! assigned per state by a seeded shuffle, so the shares are exact and the
 //! same on every machine; each job has its own seed.
 
+use super::layout::compact;
+use super::ordered::write_in_order;
 use super::{meshes, pose_matrix};
-use crate::graph::ExtendedGraph;
+use crate::graph::{ExtendedGraph, State};
 use crate::model::Model;
 use serde::Serialize;
 use std::io::Write;
@@ -27,17 +29,24 @@ impl Shard {
     }
 }
 
+/// The fields of a job that differ from image to image.
 #[derive(Serialize)]
-struct Job<'a> {
+struct JobHead<'a> {
     format: &'static str,
-    job: String,
+    job: &'a str,
     state: &'a str,
     class: usize,
     split: &'static str,
     seed: u64,
+}
+
+/// The fields that all the jobs of a state share, written once per state:
+/// at hundreds of parts the objects are most of a job.
+#[derive(Serialize)]
+struct JobScene<'a> {
     image: Size,
     camera: Camera,
-    objects: &'a [Object],
+    objects: Vec<Object<'a>>,
     randomize: &'a Randomize,
     min_visible_px: u64,
 }
@@ -57,9 +66,9 @@ struct Camera {
 }
 
 #[derive(Serialize)]
-struct Object {
-    instance: String,
-    mesh: String,
+struct Object<'a> {
+    instance: &'a str,
+    mesh: &'a str,
     pose: [[f64; 4]; 4],
     role: &'static str,
 }
@@ -81,7 +90,7 @@ pub fn write(
     samples_per_state: u64,
     background: Option<String>,
     shard: Shard,
-    out: &mut impl Write,
+    out: &mut (impl Write + Send),
 ) -> std::io::Result<usize> {
     let r = &model.render;
     let camera = Camera {
@@ -103,11 +112,12 @@ pub fn write(
         width: r.image.0,
         height: r.image.1,
     };
-    let mut job_number = 0usize;
-    let mut written = 0;
-    for s in g.states() {
+    let mesh_paths: Vec<String> = (0..model.parts.len())
+        .map(|p| meshes::path(model, p))
+        .collect();
+    let scene = |s: &&State, out: &mut Vec<u8>| {
         let newest = g.newest(s.index);
-        let objects: Vec<Object> = (0..model.instances.len())
+        let objects = (0..model.instances.len())
             .map(|i| {
                 let (pose, role) = match s.config.poses[i] {
                     Some(p) if newest.contains(&i) => (pose_matrix(&p), "newest"),
@@ -116,38 +126,53 @@ pub fn write(
                     None => (pose_matrix(&nalgebra::Isometry3::identity()), "spare"),
                 };
                 Object {
-                    instance: model.instances[i].name.clone(),
-                    mesh: meshes::path(model, model.instances[i].part),
+                    instance: &model.instances[i].name,
+                    mesh: &mesh_paths[model.instances[i].part],
                     pose,
                     role,
                 }
             })
             .collect();
+        let scene = JobScene {
+            image,
+            camera,
+            objects,
+            randomize: &randomize,
+            min_visible_px: r.min_visible_px,
+        };
+        compact(out, &scene);
+    };
+    let states: Vec<&State> = g.states().collect();
+    let per_state = samples_per_state as usize;
+    let mut written = 0;
+    let mut line = Vec::new();
+    write_in_order(&states, out, scene, |out, s, scene| {
         let splits = split_assignment(samples_per_state, r.split, mix(r.seed, &s.id));
         for (n, split) in splits.into_iter().enumerate() {
-            let number = job_number;
-            job_number += 1;
-            if !shard.takes(number) {
+            if !shard.takes(s.index * per_state + n) {
                 continue;
             }
-            let job = Job {
+            let head = JobHead {
                 format: FORMAT,
-                job: format!("{}-{n:04}", s.id),
+                job: &format!("{}-{n:04}", s.id),
                 state: &s.id,
                 class: s.index,
                 split,
                 seed: mix(r.seed, &format!("{}-{n}", s.id)),
-                image,
-                camera,
-                objects: &objects,
-                randomize: &randomize,
-                min_visible_px: r.min_visible_px,
             };
-            serde_json::to_writer(&mut *out, &job)?;
-            out.write_all(b"\n")?;
+            line.clear();
+            compact(&mut line, &head);
+            // Two objects made one: the head without its `}`, the scene
+            // without its `{`.
+            line.pop();
+            line.push(b',');
+            line.extend_from_slice(&scene[1..]);
+            line.push(b'\n');
+            out.write_all(&line)?;
             written += 1;
         }
-    }
+        Ok(())
+    })?;
     Ok(written)
 }
 

@@ -1,6 +1,7 @@
 //! `runtime.json`: the tables the runtime loads (FORMATS.md), through the
 //! same structs the runtime reads.
 
+use super::layout::laid_out;
 use crate::graph::{EdgeKind, ExtendedGraph, StateKind};
 use crate::model::{Model, StepLabel};
 use crate::runtime::tables::{
@@ -81,8 +82,8 @@ pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
     }
 }
 
+/// `runtime.json`, a class per line: pretty printed to the last entry,
+/// the `present` lists made it 72 MB at 800 parts.
 pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
-    let mut out = serde_json::to_string_pretty(&tables(model, g)).expect("runtime.json serialises");
-    out.push('\n');
-    out
+    String::from_utf8(laid_out(&tables(model, g), 2)).expect("serde_json writes UTF-8")
 }

@@ -2,6 +2,7 @@
 //! occupied. Its canonical key identifies a state: equal keys are one
 //! state, however the parts got there.
 
+use super::poses::Poses;
 use super::shapes::Shapes;
 use crate::geometry::{mate, Aabb};
 use crate::model::{InstanceId, Model, MountAt, StepDef};
@@ -11,7 +12,7 @@ use std::collections::{BTreeMap, BTreeSet};
 #[derive(Debug, Clone, PartialEq)]
 pub struct Configuration {
     /// Indexed by instance; `None` when not placed.
-    pub poses: Vec<Option<Isometry3<f64>>>,
+    pub poses: Poses,
     pub occupied: BTreeSet<MountAt>,
 }
 
@@ -79,8 +80,8 @@ fn digest(key: &ConfigKey) -> u64 {
 
 impl Configuration {
     pub fn start(model: &Model) -> Configuration {
-        let mut poses = vec![None; model.instances.len()];
-        poses[model.start.instance] = Some(model.start.pose);
+        let mut poses = Poses::unplaced(model.instances.len());
+        poses.set(model.start.instance, Some(model.start.pose));
         Configuration {
             poses,
             occupied: BTreeSet::new(),
@@ -140,7 +141,7 @@ impl Configuration {
                 shapes.frame(model, m.moving),
                 m.turned,
             );
-            next.poses[m.moving.instance] = Some(pose);
+            next.poses.set(m.moving.instance, Some(pose));
             for at in std::iter::once(m.moving)
                 .chain(std::iter::once(m.target))
                 .chain(m.occupies.iter().copied())

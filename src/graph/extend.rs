@@ -30,10 +30,12 @@ impl Default for BuildOptions {
     }
 }
 
-/// Part poses all states together may hold (64 bytes each, so 256 MB):
-/// each state keeps one per instance, and an assembly of many instances
-/// reaches this long before `--max-states`.
-pub const MAX_POSES: usize = 4 << 20;
+/// States times instances a build may hold. States share the poses they
+/// do not change (see `poses.rs`), so this bounds the artifacts rather than
+/// memory: `graph.json` and the render jobs list a pose per placed part of
+/// every state, about 2 GB at this count, and an assembly of many instances
+/// reaches it long before `--max-states`.
+pub const MAX_POSES: usize = 16 << 20;
 
 #[derive(Debug, thiserror::Error)]
 pub enum BuildError {
@@ -177,7 +179,7 @@ fn indistinguishable(
     v: &Configuration,
 ) -> Option<String> {
     let mut moved = Vec::new();
-    for (i, (a, b)) in candidate.poses.iter().zip(&v.poses).enumerate() {
+    for (i, (a, b)) in candidate.poses.iter().zip(v.poses.iter()).enumerate() {
         match (a, b) {
             (Some(a), Some(b)) if a != b => moved.push(Placement {
                 model: &shapes.of(model, i).surface,

@@ -4,6 +4,7 @@
 pub mod config;
 mod extend;
 pub mod lattice;
+mod poses;
 pub mod shapes;
 
 pub use extend::{build, BuildError, BuildOptions};

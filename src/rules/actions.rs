@@ -43,7 +43,9 @@ pub fn place(
             .ok_or("the step's part is not placed by the step")?;
         for &i in &group {
             let in_v = cx.v().poses[i].ok_or("a member of the group is not placed by the step")?;
-            config.poses[i] = Some(own_pose * anchor.inverse() * in_v);
+            config
+                .poses
+                .set(i, Some(own_pose * anchor.inverse() * in_v));
         }
         config.occupied.insert(first.moving);
         for m in &cx.step().matings[1..] {
@@ -83,7 +85,7 @@ pub fn place(
         }
         None => own_pose,
     };
-    config.poses[*other] = Some(pose);
+    config.poses.set(*other, Some(pose));
     Ok(config)
 }
 
