@@ -4,7 +4,9 @@
 //! ([`StagedDir`]), so it never holds a mix of two runs.
 
 mod staged;
+mod writeback;
 pub use staged::{Committed, Owned, StagedDir};
+pub use writeback::Writeback;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

@@ -26,6 +26,16 @@ fn build(example: &str, out: &Path, extra: &[&str]) {
     assert!(status.success(), "build of {example} failed");
 }
 
+/// The files of a build (besides the meshes).
+const BUILD_FILES: [&str; 6] = [
+    "graph.json",
+    "graph.dot",
+    "runtime.json",
+    "dataset.yaml",
+    "render/jobs.jsonl",
+    "manifest.json",
+];
+
 fn read_json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
@@ -112,14 +122,7 @@ fn builds_are_byte_identical_and_shards_partition_the_jobs() {
     let example = "examples/drawer/drawer.asm";
     build(example, a.path(), &[]);
     build(example, b.path(), &[]);
-    for f in [
-        "graph.json",
-        "graph.dot",
-        "runtime.json",
-        "dataset.yaml",
-        "render/jobs.jsonl",
-        "manifest.json",
-    ] {
+    for f in BUILD_FILES {
         assert_eq!(
             std::fs::read(a.path().join(f)).unwrap(),
             std::fs::read(b.path().join(f)).unwrap(),
@@ -224,4 +227,41 @@ fn check_visibility_warns_about_a_hidden_newest_part() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("the newest part tiny shows"), "{stderr}");
     assert!(!stderr.contains("newest part big shows"), "{stderr}");
+}
+
+#[test]
+fn builds_do_not_depend_on_the_number_of_threads() {
+    let src = tempfile::tempdir().unwrap();
+    let file = src.path().join("row.asm");
+    // More correct edges and states than one batch of the parallel
+    // generation and emission holds.
+    let text = common::pegs(80, common::PegOrder::OneAfterAnother, 0, true);
+    std::fs::write(&file, text).unwrap();
+    let build_with = |threads: &str| {
+        let out = tempfile::tempdir().unwrap();
+        let status = Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["build", file.to_str().unwrap(), "-o"])
+            .arg(out.path())
+            .args(["--samples", "2"])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        out
+    };
+    let (one, four) = (build_with("1"), build_with("4"));
+    let graph = read_json(&one.path().join("graph.json"));
+    let states = graph["states"].as_array().unwrap();
+    assert!(
+        states.len() > 200 && states.iter().any(|s| s["kind"] == "error"),
+        "{} states: several batches of each stage",
+        states.len()
+    );
+    for f in BUILD_FILES {
+        assert!(
+            std::fs::read(one.path().join(f)).unwrap()
+                == std::fs::read(four.path().join(f)).unwrap(),
+            "{f} differs between one thread and four"
+        );
+    }
 }

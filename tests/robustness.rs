@@ -11,6 +11,8 @@
 //! overflow aborts the whole process, which would take every other test in
 //! this file down with it.
 
+mod common;
+
 use asmc::diagnostics::{codes, render_github, render_human, render_json, Diagnostics, Label};
 use asmc::resolve::{self, Checked};
 use asmc::syntax::Sources;
@@ -1111,26 +1113,7 @@ fn meshes_beyond_the_size_and_triangle_limits_are_diagnosed() {
 /// An assembly of `steps` pegs that go into their own holes in any order:
 /// 2^steps correct states.
 fn independent_steps(steps: usize, spare_instances: usize) -> String {
-    let mut text = String::from(
-        "assembly grid {\n  connector peg fits hole\n  part base {\n    shape box(400, 400, 10)\n",
-    );
-    for i in 0..steps {
-        text += &format!(
-            "    mount h{i}: hole at ({}, 0, 5) facing +z\n",
-            i as f64 * 20.0 - 150.0
-        );
-    }
-    text += &format!(
-        "  }}\n  part peg[{steps}] {{\n    shape cylinder(r: 2, h: 10)\n    mount p: peg at (0, 0, -5) facing -z\n  }}\n"
-    );
-    if spare_instances > 0 {
-        text += &format!("  part spare[{spare_instances}] {{ shape sphere(r: 1) }}\n");
-    }
-    text += "  start base\n";
-    for i in 0..steps {
-        text += &format!("  step s{i} after start {{ mount peg[{i}].p on base.h{i} }}\n");
-    }
-    text + "}\n"
+    common::pegs(steps, common::PegOrder::AnyOrder, spare_instances, false)
 }
 
 /// Runs `asmc build` (no error rules: the correct states are what counts)

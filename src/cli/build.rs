@@ -1,7 +1,7 @@
 //! `asmc build` and `asmc graph`.
 
 use super::{compile, EXIT_OK, EXIT_USAGE};
-use asmc::atomic::StagedDir;
+use asmc::atomic::{StagedDir, Writeback};
 use asmc::emit::jobs::{self, Shard};
 use asmc::emit::{
     dataset_yaml, graph_dot, graph_json, graph_mermaid, manifest, meshes, runtime_json,
@@ -211,9 +211,10 @@ fn stream<T>(
     dir: &mut StagedDir,
     name: &str,
     outputs: &mut Vec<manifest::Entry>,
-    write: impl FnOnce(&mut std::io::BufWriter<manifest::Hashing<std::fs::File>>) -> std::io::Result<T>,
+    write: impl FnOnce(&mut std::io::BufWriter<manifest::Hashing<Writeback>>) -> std::io::Result<T>,
 ) -> std::io::Result<T> {
-    let mut file = std::io::BufWriter::new(manifest::Hashing::new(dir.create_file(name)?));
+    let file = Writeback::new(dir.create_file(name)?);
+    let mut file = std::io::BufWriter::new(manifest::Hashing::new(file));
     let result = write(&mut file)?;
     let file = file.into_inner().map_err(|e| e.into_error())?;
     outputs.push(file.entry(name.into()));

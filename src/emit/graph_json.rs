@@ -1,23 +1,100 @@
 //! `graph.json` (FORMATS.md): every state with its parts and poses, every
 //! edge, and every dropped candidate.
 
-use super::layout::Lines;
+use super::layout::{compact, Lines};
 use super::ordered::{plain, write_in_order};
-use super::{pose_matrix, round};
+use super::pose_text::write_pose;
+use super::round;
 use crate::graph::{EdgeKind, ExtendedGraph, State, StateKind};
-use crate::model::Model;
+use crate::model::{Model, MountAt};
 use petgraph::visit::EdgeRef;
 use serde::Serialize;
 
 pub const FORMAT: &str = "asmc-graph/1";
 
-#[derive(Serialize)]
-struct JsonPart<'a> {
-    instance: &'a str,
-    part: &'a str,
-    #[serde(rename = "type")]
-    type_name: &'a str,
-    pose: [[f64; 4]; 4],
+/// The text that every state repeats, made once: the start of each
+/// instance's entry in `parts`, and each mount's name with its place in
+/// name order (`occupied` is sorted by name).
+struct Texts {
+    /// `{"instance":…,"part":…,"type":…,"pose":` per instance.
+    part_prefixes: Vec<Vec<u8>>,
+    /// Index of each instance's first mount in `mount_names`.
+    first_mount: Vec<usize>,
+    /// Each mount's name as a JSON string, instance by instance.
+    mount_names: Vec<Vec<u8>>,
+    /// Each mount's rank in name order.
+    mount_rank: Vec<u32>,
+    /// Mounts in name order.
+    by_rank: Vec<usize>,
+}
+
+impl Texts {
+    fn new(model: &Model) -> Texts {
+        #[derive(Serialize)]
+        struct Named<'a> {
+            instance: &'a str,
+            part: &'a str,
+            #[serde(rename = "type")]
+            type_name: &'a str,
+        }
+        let mut texts = Texts {
+            part_prefixes: Vec::new(),
+            first_mount: Vec::new(),
+            mount_names: Vec::new(),
+            mount_rank: Vec::new(),
+            by_rank: Vec::new(),
+        };
+        let mut names = Vec::new();
+        for i in 0..model.instances.len() {
+            let part = model.part_of(i);
+            let mut text = Vec::new();
+            let named = Named {
+                instance: &model.instances[i].name,
+                part: &part.name,
+                type_name: &part.type_name,
+            };
+            compact(&mut text, &named);
+            text.pop();
+            text.extend_from_slice(b",\"pose\":");
+            texts.part_prefixes.push(text);
+            texts.first_mount.push(names.len());
+            names.extend(
+                (0..part.mounts.len())
+                    .map(|mount| model.mount_name(MountAt { instance: i, mount })),
+            );
+        }
+        texts.by_rank = (0..names.len()).collect();
+        texts.by_rank.sort_by(|&a, &b| names[a].cmp(&names[b]));
+        texts.mount_rank = vec![0; names.len()];
+        for (rank, &m) in texts.by_rank.iter().enumerate() {
+            texts.mount_rank[m] = rank as u32;
+        }
+        texts.mount_names = names
+            .iter()
+            .map(|n| {
+                let mut text = Vec::new();
+                compact(&mut text, n);
+                text
+            })
+            .collect();
+        texts
+    }
+
+    /// The occupied mounts of a state as a JSON list, in name order.
+    fn write_occupied(&self, out: &mut Vec<u8>, occupied: impl Iterator<Item = MountAt>) {
+        let mut ranks: Vec<u32> = occupied
+            .map(|m| self.mount_rank[self.first_mount[m.instance] + m.mount])
+            .collect();
+        ranks.sort_unstable();
+        out.push(b'[');
+        for (k, &rank) in ranks.iter().enumerate() {
+            if k > 0 {
+                out.push(b',');
+            }
+            out.extend_from_slice(&self.mount_names[self.by_rank[rank as usize]]);
+        }
+        out.push(b']');
+    }
 }
 
 #[derive(Serialize)]
@@ -80,31 +157,21 @@ pub fn causes_of<'a>(g: &'a ExtendedGraph, s: &'a State) -> Vec<JsonCause<'a>> {
 }
 
 /// One state, at the indentation of the `states` list.
-fn state(model: &Model, g: &ExtendedGraph, s: &State, out: &mut Vec<u8>) {
-    let mut occupied: Vec<String> = s
-        .config
-        .occupied
-        .iter()
-        .map(|&m| model.mount_name(m))
-        .collect();
-    occupied.sort();
-    let parts = s.config.placed().map(|(i, pose)| {
-        let part = model.part_of(i);
-        JsonPart {
-            instance: &model.instances[i].name,
-            part: &part.name,
-            type_name: &part.type_name,
-            pose: pose_matrix(pose),
-        }
-    });
+fn state(g: &ExtendedGraph, texts: &Texts, s: &State, out: &mut Vec<u8>) {
     let mut o = Lines::open(out, 2);
     o.field("id", &s.id);
     o.field("index", &s.index);
     o.field("kind", &s.kind.as_str());
     o.field("name", &s.name);
     o.field("steps_done", &&*s.steps_done);
-    o.list("parts", parts);
-    o.field("occupied", &occupied);
+    o.list_with("parts", s.config.placed(), |out, (i, pose)| {
+        out.extend_from_slice(&texts.part_prefixes[i]);
+        write_pose(out, pose);
+        out.push(b'}');
+    });
+    o.field_with("occupied", |out| {
+        texts.write_occupied(out, s.config.occupied.iter().copied());
+    });
     if s.kind == StateKind::Error {
         o.list("causes", causes_of(g, s).into_iter());
     }
@@ -133,12 +200,13 @@ pub fn write(
     head.push(b'[');
     out.write_all(&head)?;
     let states: Vec<&State> = g.states().collect();
+    let texts = Texts::new(model);
     write_in_order(
         &states,
         out,
         |s, buf| {
             buf.extend_from_slice(if s.index == 0 { b"\n    " } else { b",\n    " });
-            state(model, g, s, buf);
+            state(g, &texts, s, buf);
         },
         plain,
     )?;

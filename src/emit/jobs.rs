@@ -3,10 +3,12 @@
 //! same on every machine; each job has its own seed.
 
 use super::layout::compact;
+use super::meshes;
 use super::ordered::write_in_order;
-use super::{meshes, pose_matrix};
+use super::pose_text::write_pose;
 use crate::graph::{ExtendedGraph, State};
 use crate::model::Model;
+use nalgebra::Isometry3;
 use serde::Serialize;
 use std::io::Write;
 
@@ -41,12 +43,13 @@ struct JobHead<'a> {
 }
 
 /// The fields that all the jobs of a state share, written once per state:
-/// at hundreds of parts the objects are most of a job.
+/// at hundreds of parts the objects are most of a job. Serialised with no
+/// objects, as the text around them.
 #[derive(Serialize)]
 struct JobScene<'a> {
     image: Size,
     camera: Camera,
-    objects: Vec<Object<'a>>,
+    objects: [(); 0],
     randomize: &'a Randomize,
     min_visible_px: u64,
 }
@@ -65,12 +68,66 @@ struct Camera {
     height: u32,
 }
 
+/// An object of the scene up to its pose, `{"instance":…,"mesh":…,"pose":`.
 #[derive(Serialize)]
-struct Object<'a> {
+struct ObjectHead<'a> {
     instance: &'a str,
     mesh: &'a str,
-    pose: [[f64; 4]; 4],
-    role: &'static str,
+}
+
+/// The text of each instance's object but its pose and role, and the whole
+/// object as a spare (the same in every state), made once.
+struct ObjectTexts {
+    heads: Vec<Vec<u8>>,
+    spares: Vec<Vec<u8>>,
+}
+
+impl ObjectTexts {
+    fn new(model: &Model) -> ObjectTexts {
+        let mesh_paths: Vec<String> = (0..model.parts.len())
+            .map(|p| meshes::path(model, p))
+            .collect();
+        let heads: Vec<Vec<u8>> = model
+            .instances
+            .iter()
+            .map(|inst| {
+                let mut text = Vec::new();
+                let head = ObjectHead {
+                    instance: &inst.name,
+                    mesh: &mesh_paths[inst.part],
+                };
+                compact(&mut text, &head);
+                text.pop();
+                text.extend_from_slice(b",\"pose\":");
+                text
+            })
+            .collect();
+        let spares = heads
+            .iter()
+            .map(|head| {
+                // The renderer scatters spares; they keep their own frame.
+                let mut text = head.clone();
+                write_pose(&mut text, &Isometry3::identity());
+                text.extend_from_slice(b",\"role\":\"spare\"}");
+                text
+            })
+            .collect();
+        ObjectTexts { heads, spares }
+    }
+
+    fn write(&self, out: &mut Vec<u8>, i: usize, placed: Option<(&Isometry3<f64>, bool)>) {
+        let Some((pose, newest)) = placed else {
+            out.extend_from_slice(&self.spares[i]);
+            return;
+        };
+        out.extend_from_slice(&self.heads[i]);
+        write_pose(out, pose);
+        out.extend_from_slice(if newest {
+            b",\"role\":\"newest\"}"
+        } else {
+            b",\"role\":\"assembly\"}"
+        });
+    }
 }
 
 #[derive(Serialize)]
@@ -112,35 +169,39 @@ pub fn write(
         width: r.image.0,
         height: r.image.1,
     };
-    let mesh_paths: Vec<String> = (0..model.parts.len())
-        .map(|p| meshes::path(model, p))
-        .collect();
-    let scene = |s: &&State, out: &mut Vec<u8>| {
-        let newest = g.newest(s.index);
-        let objects = (0..model.instances.len())
-            .map(|i| {
-                let (pose, role) = match s.config.poses[i] {
-                    Some(p) if newest.contains(&i) => (pose_matrix(&p), "newest"),
-                    Some(p) => (pose_matrix(&p), "assembly"),
-                    // The renderer scatters spares; they keep their own frame.
-                    None => (pose_matrix(&nalgebra::Isometry3::identity()), "spare"),
-                };
-                Object {
-                    instance: &model.instances[i].name,
-                    mesh: &mesh_paths[model.instances[i].part],
-                    pose,
-                    role,
-                }
-            })
-            .collect();
+    let scene_text = {
+        let mut text = Vec::new();
         let scene = JobScene {
             image,
             camera,
-            objects,
+            objects: [],
             randomize: &randomize,
             min_visible_px: r.min_visible_px,
         };
-        compact(out, &scene);
+        compact(&mut text, &scene);
+        text
+    };
+    // Keys and numbers come before `objects`, and quotes inside strings are
+    // escaped, so the first `"objects":[]` is the field.
+    let marker = b"\"objects\":[]";
+    let at = scene_text
+        .windows(marker.len())
+        .position(|w| w == marker)
+        .expect("the scene has an objects field")
+        + marker.len()
+        - 1;
+    let (before, after) = scene_text.split_at(at);
+    let texts = ObjectTexts::new(model);
+    let scene = |s: &&State, out: &mut Vec<u8>| {
+        let newest = g.newest(s.index);
+        out.extend_from_slice(before);
+        for (i, pose) in s.config.poses.iter().enumerate() {
+            if i > 0 {
+                out.push(b',');
+            }
+            texts.write(out, i, pose.as_ref().map(|p| (p, newest.contains(&i))));
+        }
+        out.extend_from_slice(after);
     };
     let states: Vec<&State> = g.states().collect();
     let per_state = samples_per_state as usize;

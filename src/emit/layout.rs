@@ -171,18 +171,33 @@ impl<'a> Lines<'a> {
     }
 
     pub fn field(&mut self, key: &str, value: &impl Serialize) {
+        self.field_with(key, |out| compact(out, value));
+    }
+
+    /// The entry `key`, whose value `write` writes.
+    pub fn field_with(&mut self, key: &str, write: impl FnOnce(&mut Vec<u8>)) {
         self.key(key);
-        compact(self.out, value);
+        write(self.out);
     }
 
     pub fn list<T: Serialize>(&mut self, key: &str, items: impl Iterator<Item = T>) {
+        self.list_with(key, items, |out, item| compact(out, &item));
+    }
+
+    /// A `list` whose items `write` writes, each on one line.
+    pub fn list_with<T>(
+        &mut self,
+        key: &str,
+        items: impl Iterator<Item = T>,
+        write: impl Fn(&mut Vec<u8>, T),
+    ) {
         self.key(key);
         self.out.push(b'[');
         let mut any = false;
         for item in items {
             self.out.extend_from_slice(if any { b",\n" } else { b"\n" });
             indent_vec(self.out, self.depth + 2);
-            compact(self.out, &item);
+            write(self.out, item);
             any = true;
         }
         if any {

@@ -11,6 +11,7 @@ pub mod manifest;
 pub mod meshes;
 mod numbers;
 mod ordered;
+mod pose_text;
 pub mod preview;
 pub mod runtime_json;
 pub mod visibility;

@@ -17,7 +17,9 @@
 //!
 //! [`DEFAULT_SAMPLES`]: super::surface::DEFAULT_SAMPLES
 
-use nalgebra::Isometry3;
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use std::collections::HashMap;
+use std::sync::Mutex;
 
 use super::error::MeshError;
 use super::mesh::TriMesh;
@@ -104,16 +106,18 @@ fn one_way(
         if samples.is_empty() {
             continue;
         }
+        // From the member's own frame in its first pose into each member's
+        // frame in its second: one transform per sample and member.
         let from = poses(member).0;
+        let into: Vec<Isometry3<f64>> = inverse_second.iter().map(|inv| inv * from).collect();
         let n = samples.len() as f64;
         let weight = |total: f64| total / n * member.model.area() / total_area;
         let mut total = 0.0;
         for (k, s) in samples.iter().enumerate() {
-            let world = from * s;
             total += members
                 .iter()
-                .zip(&inverse_second)
-                .map(|(other, inv)| other.model.distance_to_surface(&(inv * world)))
+                .zip(&into)
+                .map(|(other, into)| other.model.distance_to_surface(&(into * s)))
                 .fold(f64::INFINITY, f64::min);
             // Checked every few samples: the bound costs little, but not
             // nothing.
@@ -124,6 +128,82 @@ fn one_way(
         sum += weight(total);
     }
     Some(sum)
+}
+
+/// [`group_pose_difference_below`] of single parts, remembered by part and
+/// by motion between the two placements (the measure depends on nothing
+/// else): an assembly repeats the same error of the same part in many
+/// places (a symmetric pin turned in each of a hundred holes), and the
+/// measure of a symmetric part takes every sample.
+///
+/// The motion is rounded to 1e-12 (quaternion and metres) for the lookup,
+/// and the measure is taken of the rounded motion, so a remembered value is
+/// exactly the one computing it again would give, in whatever order the
+/// threads ask.
+pub struct DifferenceMemo {
+    threshold: f64,
+    known: Mutex<Known>,
+}
+
+/// Measures by part and rounded motion.
+type Known = HashMap<(usize, [i64; 7]), Option<f64>>;
+
+/// Quanta per unit of the rounded motion.
+const MOTION_QUANTA: f64 = 1e12;
+
+impl DifferenceMemo {
+    pub fn new(threshold: f64) -> DifferenceMemo {
+        DifferenceMemo {
+            threshold,
+            known: Mutex::new(HashMap::new()),
+        }
+    }
+
+    /// The measure of part `part` (whose prepared surface is `model`)
+    /// moved from `pose1` to `pose2`, when below the threshold.
+    pub fn below(
+        &self,
+        part: usize,
+        model: &SurfaceModel,
+        pose1: &Isometry3<f64>,
+        pose2: &Isometry3<f64>,
+    ) -> Option<f64> {
+        let motion = pose2.inverse() * pose1;
+        let q = motion.rotation.coords;
+        let t = motion.translation.vector;
+        let parts = [q.x, q.y, q.z, q.w, t.x, t.y, t.z];
+        // Beyond a million metres the quanta would not fit in an i64.
+        if parts.iter().any(|v| v.is_nan() || v.abs() >= 1e6) {
+            return self.measure(model, motion);
+        }
+        let key = parts.map(|v| (v * MOTION_QUANTA).round() as i64);
+        if let Some(&known) = self.lock().get(&(part, key)) {
+            return known;
+        }
+        let [x, y, z, w, tx, ty, tz] = key.map(|k| k as f64 / MOTION_QUANTA);
+        let rounded = Isometry3::from_parts(
+            Translation3::new(tx, ty, tz),
+            UnitQuaternion::new_normalize(Quaternion::new(w, x, y, z)),
+        );
+        let value = self.measure(model, rounded);
+        self.lock().insert((part, key), value);
+        value
+    }
+
+    /// The measure of the part moved by `motion` from where it is.
+    fn measure(&self, model: &SurfaceModel, motion: Isometry3<f64>) -> Option<f64> {
+        let one = [Placement {
+            model,
+            pose1: motion,
+            pose2: Isometry3::identity(),
+        }];
+        group_pose_difference_below(&one, self.threshold)
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, Known> {
+        // Poisoned only by a panic on another thread, which fails the build.
+        self.known.lock().unwrap_or_else(|p| p.into_inner())
+    }
 }
 
 /// Whether `mesh` looks the same in `pose1` and `pose2`: the measure of the
@@ -227,6 +307,37 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The same error of the same part in two places, as an assembly makes
+    /// it on every plate: one measure, the same as the direct one to far
+    /// below the threshold, and a motion too large to round is measured.
+    #[test]
+    fn remembered_differences_are_the_measure_of_the_motion() {
+        let panel = SurfaceModel::new(&box_mesh(0.3, 0.012, 0.1).unwrap()).unwrap();
+        let memo = DifferenceMemo::new(DEFAULT_THRESHOLD);
+        let turn = about(Vector3::y(), Point3::origin(), PI);
+        let nudge = Isometry3::translation(1e-3, 0.0, 0.0);
+        for place in [Vector3::new(0.0, 0.0, 0.0), Vector3::new(7.25, -3.0, 0.5)] {
+            let at = Isometry3::new(place, Vector3::new(0.0, 0.0, 0.3));
+            for change in [turn, nudge] {
+                let direct = group_pose_difference_below(
+                    &[Placement {
+                        model: &panel,
+                        pose1: at * change,
+                        pose2: at,
+                    }],
+                    DEFAULT_THRESHOLD,
+                );
+                let remembered = memo.below(0, &panel, &(at * change), &at);
+                assert_eq!(direct.is_some(), remembered.is_some());
+                assert!((direct.unwrap() - remembered.unwrap()).abs() < 1e-9);
+            }
+        }
+        assert_eq!(memo.lock().len(), 2, "one measure per motion");
+        let far = Isometry3::translation(2e6, 0.0, 0.0);
+        assert_eq!(memo.below(0, &panel, &far, &Isometry3::identity()), None);
+        assert_eq!(memo.lock().len(), 2);
     }
 
     #[test]

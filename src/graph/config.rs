@@ -70,12 +70,23 @@ impl KeyIndex {
     }
 }
 
+/// A 64-bit digest of a key, word by word (FNV-1a on words, then mixed):
+/// SipHash took a tenth of the generation of large assemblies, and a
+/// digest only points at states to compare, so it needs no strength
+/// against chosen keys. Fixed, so the same in every run (not that it shows).
 fn digest(key: &ConfigKey) -> u64 {
-    use std::hash::{Hash, Hasher};
-    // Fixed keys: the same digest in every run (not that it shows).
-    let mut h = std::hash::DefaultHasher::new();
-    key.hash(&mut h);
-    h.finish()
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |w: u64| h = (h ^ w).wrapping_mul(0x0100_0000_01b3);
+    for (ty, pose) in key {
+        eat(u64::from(*ty));
+        for &v in pose {
+            eat(v as u64);
+        }
+    }
+    // FNV leaves the high bits of the last word poorly mixed.
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^ (h >> 33)
 }
 
 impl Configuration {

@@ -3,20 +3,23 @@
 //! indistinguishable from the intended one, or colliding are dropped with a
 //! reason; equal candidates merge and keep every cause.
 
-use super::config::{Configuration, KeyIndex};
-use super::lattice::Lattice;
+use super::config::{ConfigKey, Configuration, KeyIndex};
+use super::lattice::{CorrectEdge, Lattice};
 use super::shapes::Shapes;
 use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
 use crate::geometry::bounds::transform_aabb;
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
-use crate::geometry::distinguish::{group_pose_difference_below, Placement, DEFAULT_THRESHOLD};
+use crate::geometry::distinguish::{
+    group_pose_difference_below, DifferenceMemo, Placement, DEFAULT_THRESHOLD,
+};
 use crate::geometry::{Aabb, MeshError, SimilarityCache};
 use crate::model::Model;
 use crate::rules::{run_rule, Cause, EdgeContext, Generated};
 use petgraph::graph::{DiGraph, NodeIndex};
-use std::cell::{OnceCell, RefCell};
+use rayon::prelude::*;
+use std::cell::OnceCell;
 use std::collections::BTreeMap;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 #[derive(Debug, Clone)]
 pub struct BuildOptions {
@@ -79,47 +82,34 @@ pub fn build(
         }
     };
     let lattice = Lattice::build(model, &shapes, max_states).map_err(|e| too_many(e.limit))?;
-    let similarity = RefCell::new(SimilarityCache::new());
+    let similarity = Mutex::new(SimilarityCache::new());
+    let memo = DifferenceMemo::new(DEFAULT_THRESHOLD);
     let mut errors: Vec<ErrorState> = Vec::new();
     let mut error_keys = KeyIndex::default();
     let mut dropped = Vec::new();
-    for (n, edge) in lattice.edges.iter().enumerate() {
-        let cx = EdgeContext::new(model, &shapes, &lattice, *edge, &similarity);
-        let u_boxes = OnceCell::new();
-        for rule in &model.rules {
-            let generated = run_rule(rule, &cx).map_err(|message| BuildError::Rule {
-                rule: rule.qualified(),
-                step: cx.step().id.clone(),
-                message,
-            })?;
-            for g in generated {
-                let (config, cause, allow_overlap) = match g {
-                    Generated::Candidate {
-                        config,
-                        cause,
-                        allow_overlap,
-                    } => (config, cause, allow_overlap),
-                    Generated::NotApplicable { cause, why } => {
-                        dropped.push(drop_of(&cause, "not_applicable", why));
+    let mut done = 0;
+    // The rules and the geometry checks of a batch of edges run on every
+    // core; their outcomes are then merged in edge order, exactly as one
+    // thread would, so the graph does not depend on the thread count.
+    for batch in lattice.edges.chunks(EDGE_BATCH) {
+        let known = (&errors, &error_keys);
+        let outcomes: Vec<Result<Vec<Checked>, BuildError>> = batch
+            .par_iter()
+            .map(|edge| check_edge(model, &shapes, &lattice, *edge, (&similarity, &memo), known))
+            .collect();
+        for outcome in outcomes {
+            for checked in outcome? {
+                let (key, config, state_cause, verdict) = match checked {
+                    Checked::Dropped(d) => {
+                        dropped.push(d);
                         continue;
                     }
-                };
-                let key = config.key(&lattice.types);
-                let correct = lattice
-                    .keys
-                    .find(&key, |s| lattice.states[s].config.key(&lattice.types));
-                if let Some(s) = correct {
-                    let detail = format!(
-                        "same configuration as correct state {}",
-                        lattice.states[s].name
-                    );
-                    dropped.push(drop_of(&cause, "duplicate", detail));
-                    continue;
-                }
-                let state_cause = StateCause {
-                    cause,
-                    from: edge.from,
-                    to: edge.to,
+                    Checked::Error {
+                        key,
+                        config,
+                        cause,
+                        verdict,
+                    } => (key, config, cause, verdict),
                 };
                 if let Some(e) = error_keys.find(&key, |e| errors[e].config.key(&lattice.types)) {
                     if !errors[e].causes.contains(&state_cause) {
@@ -127,14 +117,14 @@ pub fn build(
                     }
                     continue;
                 }
-                if let Some(detail) = indistinguishable(model, &shapes, &config, cx.v()) {
-                    dropped.push(drop_of(&state_cause.cause, "indistinguishable", detail));
-                    continue;
-                }
-                if !allow_overlap {
-                    if let Some(detail) = collision(model, &shapes, cx.u(), &u_boxes, &config) {
-                        dropped.push(drop_of(&state_cause.cause, "collision", detail));
+                match verdict {
+                    Verdict::Keep => {}
+                    Verdict::Drop(reason, detail) => {
+                        dropped.push(drop_of(&state_cause.cause, reason, detail));
                         continue;
+                    }
+                    Verdict::Unchecked => {
+                        unreachable!("only candidates equal to an earlier error state go unchecked")
                     }
                 }
                 if lattice.states.len() + errors.len() >= max_states {
@@ -146,10 +136,110 @@ pub fn build(
                     causes: vec![state_cause],
                 });
             }
+            done += 1;
+            progress(done, lattice.edges.len());
         }
-        progress(n + 1, lattice.edges.len());
     }
     Ok(assemble(model, &shapes, lattice, errors, dropped))
+}
+
+/// Correct edges whose rules run side by side before their outcomes merge:
+/// enough to share out among the cores, few enough that candidates equal
+/// to an error state of an earlier batch are seldom checked again.
+const EDGE_BATCH: usize = 64;
+
+/// A candidate of one edge after the checks that need no other edge.
+enum Checked {
+    Dropped(Dropped),
+    Error {
+        key: ConfigKey,
+        config: Configuration,
+        cause: StateCause,
+        verdict: Verdict,
+    },
+}
+
+/// What the distinguishability and collision checks said of a candidate.
+enum Verdict {
+    Keep,
+    Drop(&'static str, String),
+    /// Equal to an error state already made: it merges into that state,
+    /// whatever the checks would say.
+    Unchecked,
+}
+
+/// Runs every rule on `edge` and checks each candidate: not applicable,
+/// equal to a correct state, equal to an error state of `known`, or else
+/// distinguishable from the intended state and free of collisions.
+fn check_edge(
+    model: &Model,
+    shapes: &Shapes,
+    lattice: &Lattice,
+    edge: CorrectEdge,
+    (similarity, memo): (&Mutex<SimilarityCache>, &DifferenceMemo),
+    (errors, error_keys): (&Vec<ErrorState>, &KeyIndex),
+) -> Result<Vec<Checked>, BuildError> {
+    let cx = EdgeContext::new(model, shapes, lattice, edge, similarity);
+    let u_boxes = OnceCell::new();
+    let mut out = Vec::new();
+    for rule in &model.rules {
+        let generated = run_rule(rule, &cx).map_err(|message| BuildError::Rule {
+            rule: rule.qualified(),
+            step: cx.step().id.clone(),
+            message,
+        })?;
+        for g in generated {
+            let (config, cause, allow_overlap) = match g {
+                Generated::Candidate {
+                    config,
+                    cause,
+                    allow_overlap,
+                } => (config, cause, allow_overlap),
+                Generated::NotApplicable { cause, why } => {
+                    out.push(Checked::Dropped(drop_of(&cause, "not_applicable", why)));
+                    continue;
+                }
+            };
+            let key = config.key(&lattice.types);
+            let correct = lattice
+                .keys
+                .find(&key, |s| lattice.states[s].config.key(&lattice.types));
+            if let Some(s) = correct {
+                let detail = format!(
+                    "same configuration as correct state {}",
+                    lattice.states[s].name
+                );
+                out.push(Checked::Dropped(drop_of(&cause, "duplicate", detail)));
+                continue;
+            }
+            let verdict = if error_keys
+                .find(&key, |e| errors[e].config.key(&lattice.types))
+                .is_some()
+            {
+                Verdict::Unchecked
+            } else if let Some(detail) = indistinguishable(model, shapes, memo, &config, cx.v()) {
+                Verdict::Drop("indistinguishable", detail)
+            } else if let Some(detail) = (!allow_overlap)
+                .then(|| collision(model, shapes, cx.u(), &u_boxes, &config))
+                .flatten()
+            {
+                Verdict::Drop("collision", detail)
+            } else {
+                Verdict::Keep
+            };
+            out.push(Checked::Error {
+                key,
+                config,
+                cause: StateCause {
+                    cause,
+                    from: edge.from,
+                    to: edge.to,
+                },
+                verdict,
+            });
+        }
+    }
+    Ok(out)
 }
 
 struct ErrorState {
@@ -175,17 +265,21 @@ fn drop_of(cause: &Cause, reason: &'static str, detail: String) -> Dropped {
 fn indistinguishable(
     model: &Model,
     shapes: &Shapes,
+    memo: &DifferenceMemo,
     candidate: &Configuration,
     v: &Configuration,
 ) -> Option<String> {
     let mut moved = Vec::new();
     for (i, (a, b)) in candidate.poses.iter().zip(v.poses.iter()).enumerate() {
         match (a, b) {
-            (Some(a), Some(b)) if a != b => moved.push(Placement {
-                model: &shapes.of(model, i).surface,
-                pose1: *a,
-                pose2: *b,
-            }),
+            (Some(a), Some(b)) if a != b => moved.push((
+                i,
+                Placement {
+                    model: &shapes.of(model, i).surface,
+                    pose1: *a,
+                    pose2: *b,
+                },
+            )),
             (Some(_), Some(_)) | (None, None) => {}
             _ => return None,
         }
@@ -193,7 +287,19 @@ fn indistinguishable(
     if moved.is_empty() {
         return Some("the same placement as the correct state".into());
     }
-    group_pose_difference_below(&moved, DEFAULT_THRESHOLD).map(|difference| {
+    let difference = match moved.as_slice() {
+        [one] => memo.below(
+            model.instances[one.0].part,
+            one.1.model,
+            &one.1.pose1,
+            &one.1.pose2,
+        ),
+        _ => {
+            let group: Vec<Placement> = moved.iter().map(|(_, p)| *p).collect();
+            group_pose_difference_below(&group, DEFAULT_THRESHOLD)
+        }
+    };
+    difference.map(|difference| {
         format!(
             "differs from the correct placement by {:.2}% of the part's size (threshold {}%)",
             difference * 100.0,

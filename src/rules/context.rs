@@ -7,15 +7,16 @@ use crate::graph::lattice::{CorrectEdge, Lattice};
 use crate::graph::shapes::Shapes;
 use crate::model::{InstanceId, Model, MountAt, StepDef};
 use nalgebra::Point3;
-use std::cell::{OnceCell, RefCell};
+use std::cell::OnceCell;
 use std::collections::BTreeSet;
+use std::sync::Mutex;
 
 pub struct EdgeContext<'a> {
     pub model: &'a Model,
     pub shapes: &'a Shapes,
     pub lattice: &'a Lattice,
     pub edge: CorrectEdge,
-    pub similarity: &'a RefCell<SimilarityCache>,
+    pub similarity: &'a Mutex<SimilarityCache>,
     /// Bounding box of `u` and its longest side.
     pub bounds: Aabb,
     pub extent: f64,
@@ -36,7 +37,7 @@ impl<'a> EdgeContext<'a> {
         shapes: &'a Shapes,
         lattice: &'a Lattice,
         edge: CorrectEdge,
-        similarity: &'a RefCell<SimilarityCache>,
+        similarity: &'a Mutex<SimilarityCache>,
     ) -> Self {
         let bounds = lattice.states[edge.from]
             .bounds

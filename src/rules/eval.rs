@@ -151,8 +151,11 @@ impl Env<'_> {
         );
         let size = self.fraction_param("size", 0.30);
         let surface = self.fraction_param("surface", 0.05);
+        // A poisoned lock means another edge's thread panicked, and the
+        // build is failing anyway.
         cx.similarity
-            .borrow_mut()
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
             .similar_surfaces(ma, mb, size, surface)
             .map_err(|e| e.to_string())
     }

@@ -44,3 +44,40 @@ pub fn files(dir: &str, exts: &[&str]) -> Vec<String> {
     out.sort();
     out
 }
+
+/// How the steps of [`pegs`] may go.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub enum PegOrder {
+    /// Every step right after the start: 2^n correct states.
+    AnyOrder,
+    /// Each step after the one before: n + 1 correct states.
+    OneAfterAnother,
+}
+
+/// A base with a row of `n` holes 12 mm apart, a peg for each, `spares`
+/// unused instances, and the standard rules when `std_rules`.
+pub fn pegs(n: usize, order: PegOrder, spares: usize, std_rules: bool) -> String {
+    let mut text = String::from(if std_rules { "use std\n\n" } else { "" });
+    text += "assembly row {\n  units mm\n  connector peg fits hole\n  part base {\n    shape box(1000, 40, 10)\n";
+    for i in 0..n {
+        text += &format!(
+            "    mount h{i}: hole at ({}, 0, 5) facing +z\n",
+            i as f64 * 12.0 - 480.0
+        );
+    }
+    text += &format!(
+        "  }}\n  part peg[{n}] {{\n    shape box(4, 6, 10)\n    mount p: peg at (0, 0, -5) facing -z\n  }}\n"
+    );
+    if spares > 0 {
+        text += &format!("  part spare[{spares}] {{ shape sphere(r: 1) }}\n");
+    }
+    text += "  start base\n";
+    for i in 0..n {
+        let after = match (order, i) {
+            (PegOrder::OneAfterAnother, 1..) => format!("s{}", i - 1),
+            _ => "start".to_string(),
+        };
+        text += &format!("  step s{i} after {after} {{ mount peg[{i}].p on base.h{i} }}\n");
+    }
+    text + "}\n"
+}
