@@ -149,14 +149,7 @@ pub fn decode(
     scratch.best_score.resize(anchors, f32::NEG_INFINITY);
     match layout {
         OutputLayout::ChannelsFirst => {
-            for k in 0..nc {
-                let row = &data[(4 + k) * anchors..(5 + k) * anchors];
-                for (best, &s) in scratch.best_score.iter_mut().zip(row) {
-                    // A NaN score never wins; written as a comparison (not
-                    // `f32::max`) this is a single `maxps` per lane group.
-                    *best = if s > *best { s } else { *best };
-                }
-            }
+            best_per_anchor(&data[4 * anchors..], anchors, &mut scratch.best_score)
         }
         OutputLayout::AnchorsFirst => {
             for (a, best) in scratch.best_score.iter_mut().enumerate() {
@@ -186,6 +179,51 @@ pub fn decode(
         }
     }
     Ok(nms(scratch, nc, cfg))
+}
+
+/// The best score of each anchor over the class rows of `scores` (class
+/// after class, `anchors` each). This sweep reads every score and is most
+/// of the decoding; where the processor has AVX2 it runs twice as wide.
+fn best_per_anchor(scores: &[f32], anchors: usize, best: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has AVX2, as checked just above.
+        unsafe { best_per_anchor_avx2(scores, anchors, best) };
+        return;
+    }
+    sweep(scores, anchors, best);
+}
+
+/// [`sweep`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn best_per_anchor_avx2(scores: &[f32], anchors: usize, best: &mut [f32]) {
+    sweep(scores, anchors, best);
+}
+
+#[inline(always)]
+fn sweep(scores: &[f32], anchors: usize, best: &mut [f32]) {
+    // A NaN score never wins; written as a comparison (not `f32::max`)
+    // each is one `maxps` per group of lanes. Four rows at a time, so that
+    // `best` is loaded and stored once per four classes.
+    let max = |a: f32, b: f32| if b > a { b } else { a };
+    let mut rows = scores.chunks_exact(anchors);
+    while rows.len() >= 4 {
+        let (r0, r1, r2, r3) = (
+            rows.next().unwrap_or_default(),
+            rows.next().unwrap_or_default(),
+            rows.next().unwrap_or_default(),
+            rows.next().unwrap_or_default(),
+        );
+        for ((((b, &s0), &s1), &s2), &s3) in best.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+            *b = max(max(max(max(*b, s0), s1), s2), s3);
+        }
+    }
+    for row in rows {
+        for (b, &s) in best.iter_mut().zip(row) {
+            *b = max(*b, s);
+        }
+    }
 }
 
 /// Greedy class-wise NMS: one sort into the global order, then each kept
