@@ -199,7 +199,8 @@ def main():
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per run")
     ap.add_argument("--max-states", type=int, default=100_000)
-    ap.add_argument("--parse-parts", type=int, default=20_000)
+    ap.add_argument("--parse-parts", type=int, default=10_000,
+                    help="parts of the parse model (asmc allows at most 10,000 instances)")
     ap.add_argument("--skip-parse", action="store_true")
     ap.add_argument("--skip-compile", action="store_true")
     ap.add_argument("--work", type=Path, default=ROOT / "target/bench-compile")
