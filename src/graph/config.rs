@@ -21,10 +21,16 @@ pub struct Configuration {
 /// far above floating-point noise.
 const KEY_RESOLUTION: f64 = 1e-6;
 
-/// Sorted (type, rounded pose) of every placed part: instances of one type
-/// are interchangeable, so which instance sits where does not matter. The
-/// type is its rank among the model's type names (see [`TypeRanks`]).
-pub type ConfigKey = Vec<(u32, [i64; 12])>;
+/// What identifies a configuration: the (type, rounded pose) of every
+/// placed part, whichever instance sits where (instances of one type are
+/// interchangeable). A key is its 64-bit digest, the same for any order of
+/// the parts, so that making one needs no sorting; keys that match are
+/// confirmed with [`Configuration::same_placement`], so colliding digests
+/// never merge two states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConfigKey {
+    digest: u64,
+}
 
 /// Each instance's type as its rank among the sorted type names: keys
 /// compare and sort as they would with the names, without copying a name
@@ -45,45 +51,41 @@ impl TypeRanks {
     }
 }
 
-/// States by the key of their configuration, holding a 64-bit digest of
-/// each key instead of the key: a key has an entry per placed part, and at
-/// hundreds of parts and thousands of states the keys alone took hundreds
-/// of megabytes. A digest that matches is confirmed against the key of the
-/// state it points to, so colliding digests never merge two states.
+/// States by the key of their configuration: a digest, not the parts,
+/// which at hundreds of parts and thousands of states took hundreds of
+/// megabytes.
 #[derive(Debug, Clone, Default)]
 pub struct KeyIndex {
     by_digest: BTreeMap<u64, Vec<usize>>,
 }
 
 impl KeyIndex {
-    /// The state whose key equals `key`; `key_of` gives a state's key.
-    pub fn find(&self, key: &ConfigKey, key_of: impl Fn(usize) -> ConfigKey) -> Option<usize> {
+    /// The state with key `key` for which `same` holds (the caller's
+    /// comparison of placements).
+    pub fn find(&self, key: &ConfigKey, same: impl Fn(usize) -> bool) -> Option<usize> {
         self.by_digest
-            .get(&digest(key))?
+            .get(&key.digest)?
             .iter()
             .copied()
-            .find(|&s| key_of(s) == *key)
+            .find(|&s| same(s))
     }
 
     pub fn insert(&mut self, key: &ConfigKey, state: usize) {
-        self.by_digest.entry(digest(key)).or_default().push(state);
+        self.by_digest.entry(key.digest).or_default().push(state);
     }
 }
 
-/// A 64-bit digest of a key, word by word (FNV-1a on words, then mixed):
-/// SipHash took a tenth of the generation of large assemblies, and a
-/// digest only points at states to compare, so it needs no strength
-/// against chosen keys. Fixed, so the same in every run (not that it shows).
-fn digest(key: &ConfigKey) -> u64 {
+/// The digest of one placed part (FNV-1a over its words, then mixed so
+/// that the sum of the parts' digests is well spread). SipHash took a
+/// tenth of the generation of large assemblies, and a digest only points
+/// at states to compare, so it needs no strength against chosen keys.
+fn part_digest(ty: u32, pose: &[i64; 12]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |w: u64| h = (h ^ w).wrapping_mul(0x0100_0000_01b3);
-    for (ty, pose) in key {
-        eat(u64::from(*ty));
-        for &v in pose {
-            eat(v as u64);
-        }
+    eat(u64::from(ty));
+    for &v in pose {
+        eat(v as u64);
     }
-    // FNV leaves the high bits of the last word poorly mixed.
     h ^= h >> 33;
     h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
     h ^ (h >> 33)
@@ -111,12 +113,25 @@ impl Configuration {
     }
 
     pub fn key(&self, types: &TypeRanks) -> ConfigKey {
-        let mut key: ConfigKey = self
+        let digest = self
             .placed()
-            .map(|(i, pose)| (types.0[i], quantize(pose)))
-            .collect();
-        key.sort();
-        key
+            .map(|(i, pose)| part_digest(types.0[i], &quantize(pose)))
+            .fold(0u64, u64::wrapping_add);
+        ConfigKey { digest }
+    }
+
+    /// Whether both place the same types at the same rounded poses, the
+    /// equality that keys stand for.
+    pub fn same_placement(&self, other: &Configuration, types: &TypeRanks) -> bool {
+        let sorted = |c: &Configuration| {
+            let mut parts: Vec<(u32, [i64; 12])> = c
+                .placed()
+                .map(|(i, pose)| (types.0[i], quantize(pose)))
+                .collect();
+            parts.sort_unstable();
+            parts
+        };
+        self.placed().count() == other.placed().count() && sorted(self) == sorted(other)
     }
 
     /// World-space bounding box of the placed parts.

@@ -111,7 +111,8 @@ pub fn build(
                         verdict,
                     } => (key, config, cause, verdict),
                 };
-                if let Some(e) = error_keys.find(&key, |e| errors[e].config.key(&lattice.types)) {
+                let same = |e: usize| errors[e].config.same_placement(&config, &lattice.types);
+                if let Some(e) = error_keys.find(&key, same) {
                     if !errors[e].causes.contains(&state_cause) {
                         errors[e].causes.push(state_cause);
                     }
@@ -201,9 +202,11 @@ fn check_edge(
                 }
             };
             let key = config.key(&lattice.types);
-            let correct = lattice
-                .keys
-                .find(&key, |s| lattice.states[s].config.key(&lattice.types));
+            let correct = lattice.keys.find(&key, |s| {
+                lattice.states[s]
+                    .config
+                    .same_placement(&config, &lattice.types)
+            });
             if let Some(s) = correct {
                 let detail = format!(
                     "same configuration as correct state {}",
@@ -213,7 +216,9 @@ fn check_edge(
                 continue;
             }
             let verdict = if error_keys
-                .find(&key, |e| errors[e].config.key(&lattice.types))
+                .find(&key, |e| {
+                    errors[e].config.same_placement(&config, &lattice.types)
+                })
                 .is_some()
             {
                 Verdict::Unchecked

@@ -86,9 +86,11 @@ impl Lattice {
                     continue;
                 };
                 let key = config.key(&lattice.types);
-                let found = lattice
-                    .keys
-                    .find(&key, |s| lattice.states[s].config.key(&lattice.types));
+                let found = lattice.keys.find(&key, |s| {
+                    lattice.states[s]
+                        .config
+                        .same_placement(&config, &lattice.types)
+                });
                 let to = match found {
                     Some(to) => to,
                     None => {
