@@ -1,7 +1,7 @@
 //! `graph.json` (FORMATS.md): every state with its parts and poses, every
 //! edge, and every dropped candidate.
 
-use super::layout::{compact, Lines};
+use super::layout::{compact, compact_open, Lines};
 use super::ordered::{plain, write_in_order};
 use super::pose_text::write_pose;
 use super::round;
@@ -53,8 +53,7 @@ impl Texts {
                 part: &part.name,
                 type_name: &part.type_name,
             };
-            compact(&mut text, &named);
-            text.pop();
+            compact_open(&mut text, &named);
             text.extend_from_slice(b",\"pose\":");
             texts.part_prefixes.push(text);
             texts.first_mount.push(names.len());

@@ -2,7 +2,7 @@
 //! assigned per state by a seeded shuffle, so the shares are exact and the
 //! same on every machine; each job has its own seed.
 
-use super::layout::compact;
+use super::layout::{compact, compact_open};
 use super::meshes;
 use super::ordered::write_in_order;
 use super::pose_text::write_pose;
@@ -96,8 +96,7 @@ impl ObjectTexts {
                     instance: &inst.name,
                     mesh: &mesh_paths[inst.part],
                 };
-                compact(&mut text, &head);
-                text.pop();
+                compact_open(&mut text, &head);
                 text.extend_from_slice(b",\"pose\":");
                 text
             })
@@ -222,10 +221,9 @@ pub fn write(
                 seed: mix(r.seed, &format!("{}-{n}", s.id)),
             };
             line.clear();
-            compact(&mut line, &head);
-            // Two objects made one: the head without its `}`, the scene
-            // without its `{`.
-            line.pop();
+            // Two objects made one: the head left open, the scene without
+            // its `{`.
+            compact_open(&mut line, &head);
             line.push(b',');
             line.extend_from_slice(&scene[1..]);
             line.push(b'\n');

@@ -119,6 +119,16 @@ pub fn compact(out: &mut Vec<u8>, value: &impl Serialize) {
     write_with(out, value, 0);
 }
 
+/// `value`, an object, on one line but left open (without its closing
+/// brace), for a caller that goes on with entries of its own made once
+/// (the start of a part's entry before its pose, a job's fields before the
+/// scene its state shares).
+pub fn compact_open(out: &mut Vec<u8>, value: &impl Serialize) {
+    compact(out, value);
+    let closed = out.pop();
+    assert_eq!(closed, Some(b'}'), "compact_open is for objects");
+}
+
 fn write_with(out: &mut Vec<u8>, value: &impl Serialize, lines_to: usize) {
     let layout = Layout {
         lines_to,
@@ -254,6 +264,14 @@ mod tests {
             json!({"a": [{"b": [1, 2.5]}, {}], "c": {"d": []}, "e": []})
         );
         assert_eq!(text(&v), r#"{"a":[{"b":[1,2.5]},{}],"c":{"d":[]},"e":[]}"#);
+    }
+
+    #[test]
+    fn an_open_object_goes_on_with_the_callers_entries() {
+        let mut out = b"[".to_vec();
+        compact_open(&mut out, &json!({"id": "S0"}));
+        out.extend_from_slice(b",\"pose\":1}]");
+        assert_eq!(String::from_utf8(out).unwrap(), r#"[{"id":"S0","pose":1}]"#);
     }
 
     #[test]

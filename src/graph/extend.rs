@@ -92,7 +92,7 @@ pub fn build(
     // core; their outcomes are then merged in edge order, exactly as one
     // thread would, so the graph does not depend on the thread count.
     for batch in lattice.edges.chunks(EDGE_BATCH) {
-        let known = (&errors, &error_keys);
+        let known = (errors.as_slice(), &error_keys);
         let outcomes: Vec<Result<Vec<Checked>, BuildError>> = batch
             .par_iter()
             .map(|edge| check_edge(model, &shapes, &lattice, *edge, (&similarity, &memo), known))
@@ -111,8 +111,7 @@ pub fn build(
                         verdict,
                     } => (key, config, cause, verdict),
                 };
-                let same = |e: usize| errors[e].config.same_placement(&config, &lattice.types);
-                if let Some(e) = error_keys.find(&key, same) {
+                if let Some(e) = error_with(&errors, &error_keys, &lattice, &key, &config) {
                     if !errors[e].causes.contains(&state_cause) {
                         errors[e].causes.push(state_cause);
                     }
@@ -178,7 +177,7 @@ fn check_edge(
     lattice: &Lattice,
     edge: CorrectEdge,
     (similarity, memo): (&Mutex<SimilarityCache>, &DifferenceMemo),
-    (errors, error_keys): (&Vec<ErrorState>, &KeyIndex),
+    (errors, error_keys): (&[ErrorState], &KeyIndex),
 ) -> Result<Vec<Checked>, BuildError> {
     let cx = EdgeContext::new(model, shapes, lattice, edge, similarity);
     let u_boxes = OnceCell::new();
@@ -202,12 +201,7 @@ fn check_edge(
                 }
             };
             let key = config.key(&lattice.types);
-            let correct = lattice.keys.find(&key, |s| {
-                lattice.states[s]
-                    .config
-                    .same_placement(&config, &lattice.types)
-            });
-            if let Some(s) = correct {
+            if let Some(s) = lattice.state_with(&key, &config) {
                 let detail = format!(
                     "same configuration as correct state {}",
                     lattice.states[s].name
@@ -215,12 +209,7 @@ fn check_edge(
                 out.push(Checked::Dropped(drop_of(&cause, "duplicate", detail)));
                 continue;
             }
-            let verdict = if error_keys
-                .find(&key, |e| {
-                    errors[e].config.same_placement(&config, &lattice.types)
-                })
-                .is_some()
-            {
+            let verdict = if error_with(errors, error_keys, lattice, &key, &config).is_some() {
                 Verdict::Unchecked
             } else if let Some(detail) = indistinguishable(model, shapes, memo, &config, cx.v()) {
                 Verdict::Drop("indistinguishable", detail)
@@ -245,6 +234,19 @@ fn check_edge(
         }
     }
     Ok(out)
+}
+
+/// The error state of `config` (whose key is `key`) among `errors`.
+fn error_with(
+    errors: &[ErrorState],
+    keys: &KeyIndex,
+    lattice: &Lattice,
+    key: &ConfigKey,
+    config: &Configuration,
+) -> Option<usize> {
+    keys.find(key, |e| {
+        errors[e].config.same_placement(config, &lattice.types)
+    })
 }
 
 struct ErrorState {

@@ -1,7 +1,7 @@
 //! The correct states: every set of done steps closed under `after`,
 //! reached one step at a time from `start`, merged by configuration.
 
-use super::config::{Configuration, KeyIndex, TypeRanks};
+use super::config::{ConfigKey, Configuration, KeyIndex, TypeRanks};
 use super::shapes::Shapes;
 use crate::geometry::{bounds::posed_bounds, Aabb};
 use crate::model::{Model, StepLabel};
@@ -47,6 +47,13 @@ pub struct TooManyStates {
 }
 
 impl Lattice {
+    /// The correct state of `config`, whose key is `key`.
+    pub fn state_with(&self, key: &ConfigKey, config: &Configuration) -> Option<usize> {
+        self.keys.find(key, |s| {
+            self.states[s].config.same_placement(config, &self.types)
+        })
+    }
+
     /// Breadth first, steps in file order: states come out by the number
     /// of steps done, which is the class order of the detector.
     pub fn build(
@@ -86,11 +93,7 @@ impl Lattice {
                     continue;
                 };
                 let key = config.key(&lattice.types);
-                let found = lattice.keys.find(&key, |s| {
-                    lattice.states[s]
-                        .config
-                        .same_placement(&config, &lattice.types)
-                });
+                let found = lattice.state_with(&key, &config);
                 let to = match found {
                     Some(to) => to,
                     None => {
