@@ -4,8 +4,10 @@
 # 80 64x64 drawer frames of 8 states (10 each, so SupCon has positives in a batch), a yolov8n-sized state-aware + SupCon model for 2 epochs, its ONNX export
 # run by `asmc run` (events must come out) and evaluated by `asmc eval --model` on the test split.
 # Usage: tools/ci_train.sh ASMC_BINARY RENDER_VENV [TRAIN_VENV]
-# TRAIN_VENV (default .venv-train) is created with `pip install -e 'train/[test]'` if it has no asmc-train;
-# ASMC_TRAIN_PIP_ARGS adds pip arguments (e.g. a CPU-only torch index) to that install.
+# TRAIN_VENV (default .venv-train) gets `pip install -c train/constraints.txt -e 'train/[test]'` (a no-op
+# when it is up to date); ASMC_TRAIN_PIP_ARGS adds pip arguments (e.g. a CPU-only torch index) to that install.
+# The training tests compare tract and ONNX Runtime with PyTorch through target/debug/examples/raw_output
+# (built by `cargo test --all-targets`, or here when missing).
 set -euo pipefail
 asmc="$(realpath "$1")"
 render_venv="$2"
@@ -14,13 +16,13 @@ cd "$(dirname "$0")/.."
 out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 
-if [ ! -x "$train_venv/bin/asmc-train" ]; then
-  python3 -m venv "$train_venv"
-  # shellcheck disable=SC2086  # ASMC_TRAIN_PIP_ARGS is a list of words
-  "$train_venv/bin/python" -m pip install --disable-pip-version-check --quiet ${ASMC_TRAIN_PIP_ARGS:-} -e 'train/[test]'
-fi
+[ -x "$train_venv/bin/python" ] || python3 -m venv "$train_venv"
+# shellcheck disable=SC2086  # ASMC_TRAIN_PIP_ARGS is a list of words
+"$train_venv/bin/python" -m pip install --disable-pip-version-check --quiet ${ASMC_TRAIN_PIP_ARGS:-} \
+  -c train/constraints.txt -e 'train/[test]'
+[ -x target/debug/examples/raw_output ] || cargo build --quiet --example raw_output
 start=$SECONDS
-CI="${CI:-1}" "$train_venv/bin/python" -m unittest discover -s train/tests -t train 2>"$out/unittest.log" \
+CI="${CI:-1}" ASMC_RAW_OUTPUT="$PWD/target/debug/examples/raw_output" "$train_venv/bin/python" -m unittest discover -s train/tests -t train 2>"$out/unittest.log" \
   || { tail -n 40 "$out/unittest.log"; exit 1; }
 tail -n 3 "$out/unittest.log"
 echo "unit tests in $((SECONDS - start)) s"

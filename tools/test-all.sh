@@ -5,8 +5,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 # ONNX Runtime 1.31 for the runtime tests on the second backend.
+# Every Python package below is pinned by a constraints file (how to move
+# the pins: the file's header).
 python3 -m venv .venv-test
-.venv-test/bin/python -m pip install --disable-pip-version-check --quiet onnxruntime==1.31.1
+.venv-test/bin/python -m pip install --disable-pip-version-check --quiet \
+  -c tools/test-constraints.txt onnxruntime==1.31.1
 ORT_DYLIB_PATH="$(.venv-test/bin/python -c 'import onnxruntime, os; print(os.path.join(os.path.dirname(onnxruntime.__file__), "capi", "libonnxruntime.so.1.31.1"))')"
 export ORT_DYLIB_PATH ASMC_REQUIRE_ONNXRUNTIME=1
 

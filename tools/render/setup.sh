@@ -36,7 +36,8 @@ if [ ! -x "$venv/bin/python" ]; then
   echo "setup.sh: creating $venv with $("$py" --version 2>&1)" >&2
   "$py" -m venv "$venv"
 fi
-"$venv/bin/python" -m pip install --disable-pip-version-check --quiet -r "$here/requirements.txt"
+"$venv/bin/python" -m pip install --disable-pip-version-check --quiet \
+  -c "$here/constraints.txt" -r "$here/requirements.txt"
 site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
 echo "$here" > "$site/asmc_render.pth"
 "$venv/bin/python" -c 'import bpy, OpenEXR, asmc_render; print("setup.sh: ready: bpy", bpy.app.version_string, "| run:", "'"$venv"'/bin/python -m asmc_render --help")'

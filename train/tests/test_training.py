@@ -2,6 +2,7 @@
 
 import contextlib
 import io
+import json
 import os
 import socket
 import subprocess
@@ -32,6 +33,45 @@ def onnxruntime_or_skip(test):
             raise
         test.skipTest("onnxruntime is not installed (pip install -e 'train/[test]')")
     return onnxruntime
+
+
+def _probe_inputs():
+    """A seeded image and the previous states 2 and 0, one-hot."""
+    images = np.random.default_rng(0).random((1, 3, 64, 64), dtype=np.float32)
+    return images, [np.eye(4, dtype=np.float32)[[2]], np.eye(4, dtype=np.float32)[[0]]]
+
+
+def _torch_output(model, images, prev):
+    with torch.no_grad():
+        return model.predict(torch.from_numpy(images), prev_state=torch.from_numpy(prev))[0].numpy()
+
+
+def _runtime_outputs(test, model_path, images, prevs):
+    """The runtime's own backends on the same inputs: {backend: [output per prev]} (asmc's raw_output example).
+
+    ASMC_RAW_OUTPUT names the example binary (tools/ci_train.sh builds it); without it the check is a skip,
+    and a failure with CI set.
+    """
+    binary = os.environ.get("ASMC_RAW_OUTPUT")
+    if not binary:
+        if os.environ.get("CI"):
+            test.fail("ASMC_RAW_OUTPUT is not set (tools/ci_train.sh sets it to target/debug/examples/raw_output)")
+        test.skipTest("ASMC_RAW_OUTPUT is not set (cargo build --example raw_output)")
+    tables = Path(test.tmp.name) / "state-probe" / "runtime.json"
+    tables.write_text((test.out / "runtime.json").read_text())
+    image_file = Path(test.tmp.name) / "state-probe" / "image.f32"
+    image_file.write_bytes(images.astype("<f4").tobytes())
+    results = {}
+    for backend in ("tract", "onnxruntime"):
+        results[backend] = []
+        for prev in prevs:
+            args = [binary, "--backend", backend, "--tables", str(tables), "--model", str(model_path)]
+            args += ["--image", str(image_file), "--prev", str(int(prev.argmax()))]
+            done = subprocess.run(args, capture_output=True, text=True, timeout=120)
+            test.assertEqual(done.returncode, 0, done.stderr)
+            raw = json.loads(done.stdout)
+            results[backend].append(np.asarray(raw["data"], dtype=np.float32).reshape(raw["shape"]))
+    return results
 
 
 class _Stop(Exception):
@@ -72,6 +112,10 @@ class TrainingTest(unittest.TestCase):
                 batch=8,
                 out=str(cls.out),
                 seed=3,
+                # The tiny run has 4 iterations. ultralytics warms up over at least 100 with the learning rate
+                # rising from 0, and steps the optimizer once per 64 images (nbs): with its defaults no
+                # weight would move at all.
+                ultralytics={"warmup_epochs": 0, "nbs": 8},
             )
             trainer = StateTrainer(config, config.overrides())
             config.save()
@@ -130,29 +174,60 @@ class TrainingTest(unittest.TestCase):
         self.assertIsNotNone(model.supcon_head)
         self.assertEqual(model.supcon_head.linear.in_features, 64)  # yolov8n's layer 15
 
+    def test_training_moves_the_state_input(self):
+        # StateVec's last conv starts at exactly zero (the module starts as the identity): nonzero weights
+        # after the run mean the optimizer stepped and the previous state's gradient reached it.
+        model = load_model(self.out / "weights" / "last.pt")
+        for scale in model.statevec.scales:
+            self.assertGreater(scale.out.weight.abs().max().item(), 0.0)
+
     def test_onnx_layout_and_values(self):
         ort = onnxruntime_or_skip(self)
         session = ort.InferenceSession(str(self.out / "model.onnx"))
         inputs = {i.name: i.shape for i in session.get_inputs()}
         self.assertEqual(inputs, {"images": [1, 3, 64, 64], "prev_state": [1, 4]})
         self.assertEqual([o.name for o in session.get_outputs()], ["output0"])
-        rng = np.random.default_rng(0)
-        images = rng.random((1, 3, 64, 64), dtype=np.float32)
-        prev = np.eye(4, dtype=np.float32)[[2]]
-        (out,) = session.run(None, {"images": images, "prev_state": prev})
+        images, prevs = _probe_inputs()
+        (out,) = session.run(None, {"images": images, "prev_state": prevs[0]})
         self.assertEqual(out.shape, (1, 4 + 4, 8 * 8 + 4 * 4 + 2 * 2))  # strides 8, 16, 32 at 64 px
         model = load_model(self.out / "weights" / "best.pt").eval()
-        with torch.no_grad():
-            expected = model.predict(torch.from_numpy(images), prev_state=torch.from_numpy(prev))[0].numpy()
-        np.testing.assert_allclose(out, expected, atol=1e-4, rtol=1e-3)
+        np.testing.assert_allclose(out, _torch_output(model, images, prevs[0]), atol=1e-4, rtol=1e-3)
         scores = out[0, 4:]
         self.assertTrue(((scores >= 0) & (scores <= 1)).all())
-        other = session.run(None, {"images": images, "prev_state": np.eye(4, dtype=np.float32)[[0]]})[0]
-        self.assertFalse(np.allclose(out, other))  # the previous state reaches the output
+
+    def test_prev_state_reaches_the_exported_output(self):
+        """PyTorch, ONNX Runtime and tract agree, and a different previous state changes the class scores.
+
+        Four steps of training move StateVec by ~1e-5 only, which no margin could tell from rounding, so the
+        trained model's StateVec is given seeded weights whose effect is far above rounding (the state
+        embeddings R from N(0, 1), the output convs from N(0, 0.5); about 0.26 in the largest class logit): the
+        export must carry a difference of at least 0.1 in some class logit from one previous state to the other.
+        """
+        ort = onnxruntime_or_skip(self)
+        model = load_model(self.out / "weights" / "last.pt").eval()
+        generator = torch.Generator().manual_seed(0)
+        with torch.no_grad():
+            for scale in model.statevec.scales:
+                scale.R.copy_(torch.randn(scale.R.shape, generator=generator))
+                scale.out.weight.copy_(torch.randn(scale.out.weight.shape, generator=generator) * 0.5)
+        path = export_onnx(model, 64, Path(self.tmp.name) / "state-probe" / "model.onnx")
+        session = ort.InferenceSession(str(path))
+        images, prevs = _probe_inputs()
+        outputs = []
+        for prev in prevs:
+            expected = _torch_output(model, images, prev)
+            (got,) = session.run(None, {"images": images, "prev_state": prev})
+            np.testing.assert_allclose(got, expected, atol=1e-4, rtol=1e-3)
+            outputs.append(expected)
+        logit = lambda s: np.log(s) - np.log1p(-s)  # noqa: E731
+        change = np.abs(logit(outputs[0][0, 4:]) - logit(outputs[1][0, 4:])).max()
+        self.assertGreater(change, 0.1)
+        tract_outputs = _runtime_outputs(self, path, images, prevs)
+        for backend, got in tract_outputs.items():
+            for expected, value in zip(outputs, got):
+                np.testing.assert_allclose(value, expected, atol=1e-4, rtol=1e-3, err_msg=backend)
 
     def test_runtime_tables_at_the_model_size(self):
-        import json
-
         tables = json.loads((self.out / "runtime.json").read_text())
         self.assertEqual(tables["input"], {"width": 64, "height": 64})
         self.assertEqual(len(tables["classes"]), 4)
