@@ -5,7 +5,7 @@
 //! Without ONNX Runtime the ONNX Runtime test prints why it was skipped;
 //! with ASMC_REQUIRE_ONNXRUNTIME=1 it fails instead.
 
-use asmc::runtime::backend::{find_onnxruntime, Backend, BackendKind, Detector};
+use asmc::runtime::backend::{find_onnxruntime, Backend, BackendError, BackendKind, Detector};
 use asmc::runtime::decode::PostprocessConfig;
 use asmc::runtime::frames::{expand_frames, load_frame};
 use asmc::runtime::pipeline::FramePipeline;
@@ -157,7 +157,6 @@ fn a_broken_frame_stops_the_run_after_the_frames_before_it() {
         matches!(&err, RunError::Frame { path, .. } if path == &bad),
         "{err}"
     );
-    assert_eq!(err.exit_code(), 2);
     let text = String::from_utf8(out).expect("utf-8");
     let frames: Vec<u64> = text
         .lines()
@@ -238,7 +237,10 @@ fn a_model_that_does_not_fit_the_tables_is_refused() {
     let mut opts = options("colour_yolo.onnx", BackendKind::Tract);
     opts.tables = p;
     let err = run(&opts, &mut Vec::new()).unwrap_err();
-    assert_eq!(err.exit_code(), 1, "{err}");
+    assert!(
+        matches!(err, RunError::Backend(BackendError::Mismatch { .. })),
+        "{err}"
+    );
     assert!(err.to_string().contains("32"), "{err}");
 
     // One class fewer than the model's output: the decode check says so.
@@ -250,7 +252,6 @@ fn a_model_that_does_not_fit_the_tables_is_refused() {
     opts.tables = p;
     let err = run(&opts, &mut Vec::new()).unwrap_err();
     assert!(matches!(err, RunError::Pipeline { .. }), "{err}");
-    assert_eq!(err.exit_code(), 1);
     assert!(
         err.to_string().contains("trained for these runtime tables"),
         "{err}"
@@ -258,11 +259,11 @@ fn a_model_that_does_not_fit_the_tables_is_refused() {
 
     opts.tables = dir.path().join("missing.json");
     let err = run(&opts, &mut Vec::new()).unwrap_err();
-    assert_eq!(err.exit_code(), 2);
+    assert!(matches!(err, RunError::Tables(_)), "{err}");
     let mut opts = options("colour_yolo.onnx", BackendKind::Tract);
     opts.frames = vec![dir.path().to_path_buf()];
     let err = run(&opts, &mut Vec::new()).unwrap_err();
-    assert_eq!(err.exit_code(), 2);
+    assert!(matches!(err, RunError::Frames(_)), "{err}");
     assert!(err.to_string().contains("no .png"), "{err}");
 }
 

@@ -9,7 +9,7 @@ out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 
 "$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 1
-"$venv/bin/python" -m asmc_render --jobs "$out/build/render/jobs.jsonl" --build-dir "$out/build" \
+"$venv/bin/asmc-render" --jobs "$out/build/render/jobs.jsonl" --build-dir "$out/build" \
   --out "$out/build/dataset" --shard 0/11 --size 64x64 --samples 4 --no-shadows
 "$venv/bin/python" - "$out/build" <<'PY'
 import json, pathlib, sys

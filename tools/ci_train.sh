@@ -36,8 +36,7 @@ keep = {0, 1, 2, 3, 4, 42, 44, 46}
 lines = [l for l in (render / "jobs.jsonl").read_text().splitlines() if l and json.loads(l)["class"] in keep]
 (render / "ci-jobs.jsonl").write_text("\n".join(lines) + "\n")
 PY
-PYTHONPATH="$PWD/tools/render${PYTHONPATH:+:$PYTHONPATH}" "$render_venv/bin/python" -m asmc_render \
-  --jobs "$out/build/render/ci-jobs.jsonl" --build-dir "$out/build" \
+"$render_venv/bin/asmc-render" --jobs "$out/build/render/ci-jobs.jsonl" --build-dir "$out/build" \
   --out "$out/build/dataset" --size 64x64 --samples 4 --no-shadows 2>"$out/render.log" \
   || { tail -n 20 "$out/render.log"; exit 1; }
 echo "built and rendered after $((SECONDS - start)) s: $(ls "$out/build/dataset/images/train" | wc -l) train," \

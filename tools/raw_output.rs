@@ -47,9 +47,10 @@ fn main() -> Result<(), String> {
     let mut prev = vec![0.0f32; detector.io().prev_state_shape.iter().product()];
     if let Some(k) = args.get("prev") {
         let k: usize = k.parse().map_err(|_| format!("--prev: `{k}` is not an index"))?;
+        let states = prev.len();
         *prev
             .get_mut(k)
-            .ok_or_else(|| format!("--prev {k}: the model has {} states", prev.len()))? = 1.0;
+            .ok_or_else(|| format!("--prev {k}: the model has {states} states"))? = 1.0;
     }
     let out = detector.infer(&image, &prev).map_err(|e| e.to_string())?;
     let json = serde_json::json!({ "shape": out.shape, "data": out.data });

@@ -22,8 +22,8 @@ bash tools/loadtest-ci.sh target/debug/asmc
 target/debug/asmc test rules/tests
 
 # The Blender renderer: its own tests, then a small real dataset of the drawer.
-bash tools/render/setup.sh .venv-render
-.venv-render/bin/python -m unittest discover -s tools/render/tests
+bash render/setup.sh .venv-render
+.venv-render/bin/python -m unittest discover -s render/tests
 bash tools/ci_render_drawer.sh target/debug/asmc .venv-render
 
 # Training: build -> render -> asmc-train -> asmc run / eval, tiny, on the CPU.

@@ -4,11 +4,14 @@
 mod build;
 mod check;
 mod compile;
+mod detector_args;
 mod eval;
 mod explain;
 mod files;
 mod format;
 mod preview;
+mod run;
+mod serve;
 mod test;
 
 use clap::{Parser, Subcommand};
@@ -55,9 +58,9 @@ enum Command {
     /// mAP50 and mAP50-95 of YOLO predictions (COCO or YOLO convention)
     Eval(eval::EvalArgs),
     /// Run the detector and tracker over frames; JSON-lines events
-    Run(asmc::runtime::cli_args::RunArgs),
+    Run(run::RunArgs),
     /// Serve the detector and tracker to an AR client (HTTP + WebSocket)
-    Serve(asmc::runtime::cli_args::ServeArgs),
+    Serve(serve::ServeArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -81,8 +84,8 @@ pub fn main() -> ExitCode {
         Command::Preview(args) => preview::run(args),
         Command::Test(args) => test::run(args),
         Command::Eval(args) => eval::run(args),
-        Command::Run(args) => asmc::runtime::run::run_command(&args),
-        Command::Serve(args) => asmc::runtime::serve::serve_command(&args),
+        Command::Run(args) => run::run_command(args),
+        Command::Serve(args) => serve::serve_command(args),
     };
     ExitCode::from(code)
 }

@@ -10,8 +10,6 @@
 
 #[cfg(feature = "backends")]
 pub mod backend;
-#[cfg(feature = "backends")]
-pub mod cli_args;
 pub mod decode;
 pub mod events;
 pub mod frames;

@@ -1,12 +1,7 @@
-//! `asmc run`: frames from files through detector and tracker, one JSON
-//! line per frame (FORMATS.md, "`asmc run` events").
-//!
-//! Exit codes: 0 all frames processed; 1 the model does not fit the tables
-//! or inference failed; 2 usage or I/O (tables, frames, model file, a
-//! missing ONNX Runtime).
+//! Frames from files through detector and tracker, one JSON line per frame
+//! (`docs/formats.md`, "Events").
 
 use super::backend::{Backend, BackendError, BackendKind, Detector};
-use super::cli_args::RunArgs;
 use super::decode::PostprocessConfig;
 use super::frames::{expand_frames, load_frame, FrameError};
 use super::pipeline::{FramePipeline, PipelineError};
@@ -16,7 +11,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-/// Everything `run` needs, independent of clap.
+/// Everything [`run`] needs, independent of any command line.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     /// `runtime.json`.
@@ -35,25 +30,6 @@ pub struct RunOptions {
     pub min_agreement: Option<f64>,
     /// Frame rate for `t_ms`.
     pub fps: f64,
-}
-
-impl From<&RunArgs> for RunOptions {
-    fn from(a: &RunArgs) -> Self {
-        RunOptions {
-            tables: a.detector.tables.clone(),
-            model: a.detector.model.clone(),
-            frames: a.frames.clone(),
-            backend: a.detector.backend,
-            post: PostprocessConfig {
-                conf_threshold: a.detector.conf,
-                iou_threshold: a.detector.iou,
-                ..PostprocessConfig::default()
-            },
-            window: a.detector.window,
-            min_agreement: a.detector.min_agreement,
-            fps: a.fps,
-        }
-    }
 }
 
 /// What a finished run did.
@@ -91,17 +67,6 @@ pub enum RunError {
     /// Writing the events failed.
     #[error("cannot write events: {0}")]
     Output(std::io::Error),
-}
-
-impl RunError {
-    /// The process exit code for this failure.
-    pub fn exit_code(&self) -> u8 {
-        match self {
-            RunError::Backend(BackendError::Mismatch { .. } | BackendError::Inference(_))
-            | RunError::Pipeline { .. } => 1,
-            _ => 2,
-        }
-    }
 }
 
 /// Initialises the backend, loads tables and model, and processes the
@@ -167,20 +132,4 @@ pub fn run_frames(
         events,
         confirmed: tables.classes[tracker.confirmed()].state.clone(),
     })
-}
-
-/// `asmc run`: prints events to stdout, errors to stderr; returns the exit
-/// code.
-pub fn run_command(args: &RunArgs) -> u8 {
-    let opts = RunOptions::from(args);
-    let stdout = std::io::stdout();
-    let mut lock = stdout.lock();
-    match run(&opts, &mut lock) {
-        Ok(_) => 0,
-        Err(RunError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => 0,
-        Err(e) => {
-            eprintln!("error: {e}");
-            e.exit_code()
-        }
-    }
 }

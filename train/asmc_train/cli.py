@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+from .deps import EXIT_MISSING_DEPENDENCY, missing_dependency
+
 DESCRIPTION = """\
 Train the method's state detector on a build's rendered dataset and export it for `asmc run`.
 
@@ -41,28 +43,23 @@ runtime.json (the build's tables with `input` set to --imgsz, for `asmc run`/`as
 `asmc-train export CKPT` re-exports a checkpoint; `asmc-train --resume --out OUT` continues a run.
 """
 
-EPILOG = """\
+EPILOG = f"""\
 settings of the paper (section 6.3): --model yolov9c.yaml --imgsz 512 --batch 32 --lr 0.01 (SGD) --epochs 150,
 SupCon weight 0.01 and temperature 0.1. On a CPU a yolov8n.yaml at --imgsz 128 is what fits in minutes.
-Exit status: 0 done, 1 training or export failed, 2 bad arguments or inputs.
+Exit status: 0 done, 1 training or export failed, 2 bad arguments or inputs,
+{EXIT_MISSING_DEPENDENCY} torch, ultralytics, onnx or pyyaml is missing or cannot be imported.
 """
 
-
-def _fusion(value: str) -> str:
-    from .statevec import FUSIONS
-
-    if value not in FUSIONS:
-        raise argparse.ArgumentTypeError(f"expected one of {', '.join(FUSIONS)}")
-    return value
+# statevec.FUSIONS, which imports torch: parsing (and --help) must not (tests/test_cli.py keeps them equal).
+FUSIONS = ("mlp", "add", "mul")
 
 
-def _key_value(text: str) -> tuple[str, object]:
-    import yaml
-
+def _key_value(text: str) -> tuple[str, str]:
+    """KEY=VALUE; the value is read as YAML once the dependencies are checked."""
     key, sep, value = text.partition("=")
     if not sep or not key:
         raise argparse.ArgumentTypeError("expected KEY=VALUE, e.g. hsv_h=0.0")
-    return key, yaml.safe_load(value)
+    return key, value
 
 
 def train_parser() -> argparse.ArgumentParser:
@@ -93,7 +90,7 @@ def train_parser() -> argparse.ArgumentParser:
         "--state-aware",
         nargs="?",
         const="mlp",
-        type=_fusion,
+        choices=FUSIONS,
         metavar="FUSION",
         help="add StateVec with fusion mlp (default when given bare), add or mul",
     )
@@ -149,6 +146,8 @@ def export_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="asmc-train export",
         description="Export an asmc-train checkpoint to ONNX for `asmc run`, with runtime.json at its input size.",
+        epilog="Exit status: 0 done, 1 export failed, 2 bad arguments or inputs, "
+        f"{EXIT_MISSING_DEPENDENCY} torch, ultralytics, onnx or pyyaml is missing or cannot be imported.",
     )
     p.add_argument("checkpoint", type=Path, metavar="CKPT", help="e.g. OUT/weights/best.pt")
     p.add_argument(
@@ -165,10 +164,13 @@ def _fail(message: str, code: int = 2) -> int:
 
 
 def run_export(argv: list[str]) -> int:
+    a = export_parser().parse_args(argv)
+    missing = missing_dependency()
+    if missing:
+        return _fail(missing, EXIT_MISSING_DEPENDENCY)
     from .export import export_run
     from .trainer import TrainConfig
 
-    a = export_parser().parse_args(argv)
     if not a.checkpoint.is_file():
         return _fail(f"{a.checkpoint}: no such checkpoint")
     run_dir = a.checkpoint.resolve().parent.parent  # OUT/weights/x.pt
@@ -192,10 +194,15 @@ def run_export(argv: list[str]) -> int:
 
 
 def run_train(argv: list[str]) -> int:
+    a = train_parser().parse_args(argv)
+    missing = missing_dependency()
+    if missing:
+        return _fail(missing, EXIT_MISSING_DEPENDENCY)
+    import yaml
+
     from .offline import quiet_settings
     from .trainer import TrainConfig
 
-    a = train_parser().parse_args(argv)
     if a.resume:
         try:
             config = TrainConfig.load(a.out)
@@ -236,7 +243,7 @@ def run_train(argv: list[str]) -> int:
             temperature=a.temperature,
             self_prev=not a.no_self_prev,
             patience=a.patience,
-            ultralytics=dict(a.set),
+            ultralytics={key: yaml.safe_load(value) for key, value in a.set},
         )
     quiet_settings()
     from ultralytics.nn.tasks import yaml_model_load

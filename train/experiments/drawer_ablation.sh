@@ -51,7 +51,7 @@ lines = [l for l in (render / "jobs.jsonl").read_text().splitlines() if l and js
 (render / "subset.jsonl").write_text("\n".join(lines) + "\n")
 print(f"{len(lines)} render jobs for {len(keep)} states", file=sys.stderr)
 PY
-  PYTHONPATH="$repo/tools/render" "$render_venv/bin/python" -m asmc_render --jobs "$build/render/subset.jsonl" \
+  "$render_venv/bin/asmc-render" --jobs "$build/render/subset.jsonl" \
     --build-dir "$build" --out "$data" --size "${SIZE}x${SIZE}" --samples "$RENDER_SAMPLES" --no-shadows \
     2>"$out/render.log"
 fi

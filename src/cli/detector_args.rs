@@ -1,16 +1,15 @@
-//! Command-line arguments of `asmc run` and `asmc serve`; the binary only
-//! adds the subcommands and calls [`super::run::run_command`] /
-//! [`super::serve::serve_command`].
+//! The detector options `asmc run` and `asmc serve` share, and the value
+//! parsers of their flags.
 
-use super::backend::BackendKind;
-use std::net::SocketAddr;
+use asmc::runtime::backend::BackendKind;
+use asmc::runtime::decode::PostprocessConfig;
 use std::path::PathBuf;
 
-fn parse_backend(s: &str) -> Result<BackendKind, String> {
+pub fn parse_backend(s: &str) -> Result<BackendKind, String> {
     s.parse()
 }
 
-fn parse_unit(s: &str) -> Result<f32, String> {
+pub fn parse_unit(s: &str) -> Result<f32, String> {
     let v: f32 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
     if (0.0..=1.0).contains(&v) {
         Ok(v)
@@ -28,14 +27,14 @@ fn parse_agreement(s: &str) -> Result<f64, String> {
     }
 }
 
-fn parse_positive(s: &str) -> Result<usize, String> {
+pub fn parse_positive(s: &str) -> Result<usize, String> {
     match s.parse::<usize>() {
         Ok(0) | Err(_) => Err(format!("`{s}` is not a positive whole number")),
         Ok(v) => Ok(v),
     }
 }
 
-fn parse_fps(s: &str) -> Result<f64, String> {
+pub fn parse_fps(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("`{s}` is not a positive frame rate")),
@@ -69,69 +68,22 @@ pub struct DetectorArgs {
     pub min_agreement: Option<f64>,
 }
 
-/// `asmc run --tables T --model M FRAMES…`
-#[derive(Debug, Clone, clap::Args)]
-pub struct RunArgs {
-    #[command(flatten)]
-    pub detector: DetectorArgs,
-    /// Frame rate of the frames, for `t_ms` in the events.
-    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
-    pub fps: f64,
-    /// Image files (PNG/JPEG) in the order given, or folders of frames
-    /// (taken in name order).
-    #[arg(required = true, value_name = "FRAMES")]
-    pub frames: Vec<PathBuf>,
-}
-
-/// `asmc serve --tables T --model M [--listen 127.0.0.1:PORT]`
-#[derive(Debug, Clone, clap::Args)]
-pub struct ServeArgs {
-    #[command(flatten)]
-    pub detector: DetectorArgs,
-    /// Address to listen on; loopback unless `--allow-remote`.
-    #[arg(long, default_value = "127.0.0.1:8765")]
-    pub listen: SocketAddr,
-    /// Allow a non-loopback `--listen` address (e.g. 0.0.0.0 for a headset
-    /// on the LAN); use it with `--token`.
-    #[arg(long)]
-    pub allow_remote: bool,
-    /// Require `Authorization: Bearer TOKEN` on every request but
-    /// `/health`. Read from ASMC_SERVE_TOKEN when not given, which keeps it
-    /// out of the process list.
-    #[arg(long)]
-    pub token: Option<String>,
-    /// Largest accepted frame in bytes.
-    #[arg(long, default_value_t = 8 * 1024 * 1024, value_parser = parse_positive)]
-    pub max_frame_bytes: usize,
-    /// Frames a session may have waiting; beyond that the oldest is dropped.
-    #[arg(long, default_value_t = 2, value_parser = parse_positive)]
-    pub queue: usize,
-    /// Model sessions running in parallel.
-    #[arg(long, default_value_t = 1, value_parser = parse_positive)]
-    pub workers: usize,
-    /// Most client sessions kept at once.
-    #[arg(long, default_value_t = 64, value_parser = parse_positive)]
-    pub max_sessions: usize,
-    /// Seconds a session must be idle before a new client may take its
-    /// place when all sessions are in use.
-    #[arg(long, default_value_t = 300)]
-    pub session_idle_secs: u64,
-    /// Seconds a client may take to send a request's headers, and again
-    /// its body; slower connections are closed (slowloris).
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
-    pub request_timeout_secs: u64,
-    /// Seconds a WebSocket may go without a complete message (frames or
-    /// pings) before it is closed.
-    #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..))]
-    pub ws_idle_secs: u64,
-    /// HTTP connections served at once; more wait to be accepted.
-    #[arg(long, default_value_t = 256, value_parser = parse_positive)]
-    pub max_connections: usize,
+impl DetectorArgs {
+    /// The thresholds as the runtime takes them.
+    pub fn post(&self) -> PostprocessConfig {
+        PostprocessConfig {
+            conf_threshold: self.conf,
+            iou_threshold: self.iou,
+            ..PostprocessConfig::default()
+        }
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cli::run::RunArgs;
+    use crate::cli::serve::ServeArgs;
     use clap::Parser;
 
     #[derive(Debug, Parser)]

@@ -2,7 +2,8 @@
 
 Runs the real CLI (`python -m asmc_render`) twice on three 64x64 jobs of a
 box on a box: one kept plain, one kept with a spare part and hands, one
-whose `min_visible_px` cannot be met. Needs the render venv (tools/render/setup.sh).
+whose `min_visible_px` cannot be met. Needs the render venv (render/setup.sh):
+the tests import the installed package, and check it is this checkout's.
 """
 
 from __future__ import annotations
@@ -19,13 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-TOOL_DIR = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(TOOL_DIR))
-
-from asmc_render.camera import Intrinsics, blender_intrinsics, look_at, project, scale_intrinsics  # noqa: E402
-from asmc_render.jobs import JobError, parse_job, read_jobs, resized  # noqa: E402
-from asmc_render.labels import Box, judge, union_box, yolo_line  # noqa: E402
-from asmc_render.sampling import (  # noqa: E402
+from asmc_render.camera import Intrinsics, blender_intrinsics, look_at, project, scale_intrinsics
+from asmc_render.jobs import JobError, parse_job, read_jobs, resized
+from asmc_render.labels import Box, judge, union_box, yolo_line
+from asmc_render.sampling import (
     Sphere,
     bounding_sphere,
     hands,
@@ -34,6 +32,39 @@ from asmc_render.sampling import (  # noqa: E402
     up_alignment,
     viewpoint,
 )
+
+SOURCE = Path(__file__).resolve().parents[1] / "asmc_render"
+SCRIPT = str(Path(sys.executable).with_name("asmc-render"))  # the installed console script
+HEAVY = ("bpy", "OpenEXR", "numpy")
+INSTALL = "pip install -c render/constraints.txt ./render, Python 3.11"
+
+# `python -c WITHOUT NAMES ENTRY ARGS...` runs ENTRY (`-m MODULE`, or a script's path) with the modules
+# in NAMES (comma-separated) refused by the import system, as if they were not installed.
+WITHOUT = """
+import importlib.abc, runpy, sys
+
+
+class Refuse(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.partition(".")[0] in refused:
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+
+refused = set(sys.argv[1].split(","))
+sys.meta_path.insert(0, Refuse())
+if sys.argv[2] == "-m":
+    sys.argv = sys.argv[3:]
+    runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
+else:
+    sys.argv = sys.argv[2:]
+    runpy.run_path(sys.argv[0], run_name="__main__")
+"""
+
+
+def run_without(refused, *entry_and_args: str, cwd=None) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, "-c", WITHOUT, ",".join(refused), *entry_and_args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=cwd)
+
 
 HOLO_K = [[1010.6, 0, 640], [0, 1010.6, 360], [0, 0, 1]]
 OFF_CENTRE_K = [[1010.6, 0, 400], [0, 1010.6, 250], [0, 0, 1]]
@@ -141,10 +172,10 @@ def write_build(build: Path) -> None:
 
 
 def run_renderer(build: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(TOOL_DIR) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    """The installed CLI, run from another folder than the checkout's."""
     jobs = build / "render" / "jobs.jsonl"
     cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(jobs), "--out", str(out), "--samples", "4", *extra]
-    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=build)
 
 
 def have_blender() -> bool:
@@ -311,30 +342,68 @@ class CliErrorTests(unittest.TestCase):
             self.assertEqual(r.returncode, 2)
             self.assertIn("0 <= I < N", r.stderr)
 
-    def test_clear_message_when_bpy_is_missing(self):
+    def test_help_imports_no_heavy_module(self):
+        with tempfile.TemporaryDirectory() as d:
+            for entry in (["-m", "asmc_render"], [SCRIPT], ["-m", "asmc_render.sheet"]):
+                r = run_without(HEAVY, *entry, "--help", cwd=d)
+                self.assertEqual(r.returncode, 0, f"{entry}: {r.stderr}")
+                self.assertRegex(" ".join(r.stdout.split()), r"Exit status: 0 .*, 3 \w")
+
+    def test_missing_dependency_is_one_line_and_status_3(self):
+        with tempfile.TemporaryDirectory() as d:
+            root = Path(d)
+            write_build(root / "build")
+            args = ("--jobs", str(root / "build" / "render" / "jobs.jsonl"), "--out", str(root / "out"))
+            for name in HEAVY:
+                with self.subTest(name):
+                    if name == "OpenEXR" and not (have_blender() or os.environ.get("CI")):
+                        self.skipTest("OpenEXR is checked after bpy, which is not installed")
+                    r = run_without([name], SCRIPT, *args, cwd=d)
+                    self.assertEqual(r.returncode, 3, r.stderr)
+                    self.assertEqual(r.stderr, f"asmc-render: error: {name} is not installed ({INSTALL})\n")
+                    self.assertFalse((root / "out").exists(), "the check comes before any output")
+            r = run_without(["numpy"], "-m", "asmc_render.sheet", str(root / "out"), str(root / "sheet.png"))
+            self.assertEqual(r.returncode, 3, r.stderr)
+            self.assertEqual(r.stderr, f"python -m asmc_render.sheet: error: numpy is not installed ({INSTALL})\n")
+
+    def test_unloadable_bpy_is_one_line_and_status_3(self):
+        """Installed but failing to load (a system library missing, typically): the error's first line."""
         with tempfile.TemporaryDirectory() as d:
             root = Path(d)
             write_build(root / "build")
             stub = root / "stub" / "bpy"
             stub.mkdir(parents=True)
-            (stub / "__init__.py").write_text("raise ImportError('no bpy here')\n")
-            env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root / "stub"), str(TOOL_DIR)]))
-            cmd = [
-                sys.executable,
-                "-m",
-                "asmc_render",
-                "--jobs",
-                str(root / "build" / "render" / "jobs.jsonl"),
-                "--out",
-                str(root / "out"),
-            ]
-            r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60)
+            (stub / "__init__.py").write_text("raise ImportError('libXi.so.6: cannot open shared object\\nmore')\n")
+            cmd = [SCRIPT, "--jobs", str(root / "build" / "render" / "jobs.jsonl"), "--out", str(root / "out")]
+            env = dict(os.environ, PYTHONPATH=str(root / "stub"))
+            r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60, cwd=d)
             self.assertEqual(r.returncode, 3, r.stderr)
-            self.assertIn("setup.sh", r.stderr)
-            self.assertIn("bpy==4.2.0", r.stderr)
+            self.assertEqual(
+                r.stderr,
+                "asmc-render: error: bpy cannot be imported: libXi.so.6: cannot open shared object\n",
+            )
 
 
-@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run tools/render/setup.sh)")
+class InstallTests(unittest.TestCase):
+    def test_installed_package_is_this_checkout(self):
+        """What `python -m asmc_render` runs from any folder is this source, not an older install."""
+        with tempfile.TemporaryDirectory() as d:
+            where = subprocess.run(
+                [sys.executable, "-c", "import asmc_render; print(asmc_render.__file__)"],
+                capture_output=True,
+                text=True,
+                timeout=60,
+                cwd=d,
+            )
+        self.assertEqual(where.returncode, 0, f"asmc_render is not installed (bash render/setup.sh): {where.stderr}")
+        installed = Path(where.stdout.strip()).parent
+        for src in sorted(SOURCE.glob("*.py")):
+            copy = installed / src.name
+            same = copy.is_file() and copy.read_bytes() == src.read_bytes()
+            self.assertTrue(same, f"{copy} is not {src}: reinstall (bash render/setup.sh)")
+
+
+@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run render/setup.sh)")
 class BlenderSceneTests(unittest.TestCase):
     def test_meshes_are_read_as_written(self):
         """No importer turns y-up into z-up or rescales: STL, OBJ and PLY keep their metres and axes."""
@@ -368,7 +437,7 @@ class BlenderSceneTests(unittest.TestCase):
                 self.assertAlmostEqual((1 - ndc.y) * k.height, v, places=3, msg=f"{k}: v of {p}")
 
 
-@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run tools/render/setup.sh)")
+@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run render/setup.sh)")
 class RenderTests(unittest.TestCase):
     @classmethod
     def setUpClass(cls):

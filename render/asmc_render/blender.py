@@ -1,7 +1,8 @@
 """Everything that talks to Blender's `bpy` module.
 
-The module is imported on first use, so the job parser and the maths work
-(and report errors) without Blender installed.
+bpy and OpenEXR are imported on first use, so the job parser and the maths work
+(and report errors) without Blender installed; the command line checks both are
+there before it renders (deps.py).
 """
 
 from __future__ import annotations
@@ -16,36 +17,12 @@ import numpy as np
 from .camera import Intrinsics, blender_intrinsics, blender_matrix
 from .sampling import HandSpec, Lighting, part_colour
 
-INSTALL_HINT = (
-    "Blender's Python module is not installed. It needs Python 3.11:\n"
-    "  bash tools/render/setup.sh .venv-render     # creates the venv, installs bpy==4.2.0, OpenEXR, numpy\n"
-    "  .venv-render/bin/python -m asmc_render --jobs BUILD/render/jobs.jsonl --out dataset/\n"
-    "(or: python3.11 -m pip install -r tools/render/requirements.txt)"
-)
-
-
-class BlenderMissing(RuntimeError):
-    pass
-
-
 def import_bpy():
-    try:
-        import bpy  # noqa: F401
-    except ImportError as e:
-        raise BlenderMissing(f"{INSTALL_HINT}\n(import bpy failed: {e})") from None
+    import bpy
+
     if bpy.app.version[:2] != (4, 2):
-        print(f"asmc_render: warning: tested with bpy 4.2, found {bpy.app.version_string}", file=sys.stderr)
+        print(f"asmc-render: warning: tested with bpy 4.2, found {bpy.app.version_string}", file=sys.stderr)
     return bpy
-
-
-def import_openexr():
-    try:
-        import OpenEXR
-    except ImportError as e:
-        raise BlenderMissing(
-            f"the OpenEXR package is missing: pip install -r tools/render/requirements.txt ({e})"
-        ) from None
-    return OpenEXR
 
 
 @contextlib.contextmanager
@@ -273,7 +250,8 @@ class Scene:
 
 
 def read_exr(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    OpenEXR = import_openexr()
+    import OpenEXR
+
     with OpenEXR.File(str(path), separate_channels=True) as f:
         ch = f.channels()
 

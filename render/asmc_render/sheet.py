@@ -9,10 +9,12 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from .deps import EXIT_MISSING_DEPENDENCY, missing_dependency
 
-from .imageio import write_png
+if TYPE_CHECKING:  # main imports numpy after the dependency check, so that --help works without it
+    import numpy as np
 
 BOX_RGB = (255, 40, 40)
 
@@ -27,14 +29,26 @@ def draw_box(img: np.ndarray, cx: float, cy: float, w: float, h: float) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m asmc_render.sheet", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m asmc_render.sheet",
+        description=__doc__.splitlines()[0],
+        epilog="Exit status: 0 written, 1 no rendered image in the report, 2 usage error, "
+        f"{EXIT_MISSING_DEPENDENCY} numpy or bpy is missing or cannot be imported.",
+    )
     p.add_argument("dataset", type=Path)
     p.add_argument("out", type=Path)
     p.add_argument("--columns", type=int, default=4)
     p.add_argument("--max", type=int, default=16)
     p.add_argument("--report", default="render_report.json")
     a = p.parse_args(argv)
+    missing = missing_dependency(("numpy", "bpy"))
+    if missing:
+        print(f"{p.prog}: error: {missing}", file=sys.stderr)
+        return EXIT_MISSING_DEPENDENCY
+    import numpy as np
+
     from .blender import import_bpy
+    from .imageio import write_png
 
     bpy = import_bpy()
     report = json.loads((a.dataset / a.report).read_text())

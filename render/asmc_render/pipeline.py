@@ -191,7 +191,7 @@ def _background(scene, job: Job) -> tuple[np.ndarray, str]:
             img = scene.load_image(pick)
         except RuntimeError as e:
             # One unreadable photo in a folder of thousands should cost a background, not the shard.
-            print(f"asmc_render: warning: {job.job}: {e}: using a colour", file=sys.stderr)
+            print(f"asmc-render: warning: {job.job}: {e}: using a colour", file=sys.stderr)
         else:
             img = resize_bilinear(crop_to_aspect(img, job.width, job.height, job.seed), job.width, job.height)
             return img, f"image:{pick.name}"
@@ -216,7 +216,7 @@ def run(jobs: list[Job], opts: Options, meta: dict, report_path: Path) -> dict:
             if bg is not None and bg not in warned and not list_backgrounds(bg):
                 warned.add(bg)
                 print(
-                    f"asmc_render: background folder {bg} is missing or has no images: using colours", file=sys.stderr
+                    f"asmc-render: background folder {bg} is missing or has no images: using colours", file=sys.stderr
                 )
             entry = render_job(job, opts, Path(tmp))
             (rendered if entry.pop("kept") else dropped).append(entry)

@@ -1,4 +1,4 @@
-"""python -m asmc_render --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--limit K] [--samples S]"""
+"""asmc-render (or python -m asmc_render) --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--limit K] ..."""
 
 from __future__ import annotations
 
@@ -6,13 +6,20 @@ import argparse
 import sys
 from pathlib import Path
 
+from .deps import EXIT_MISSING_DEPENDENCY, missing_dependency
 from .jobs import JobError, default_build_dir, parse_shard, parse_size, read_jobs, resized
+
+EPILOG = (
+    "Exit status: 0 done (dropped frames included), 1 rendering failed, 2 usage error or bad jobs file, "
+    f"{EXIT_MISSING_DEPENDENCY} bpy, OpenEXR or numpy is missing or cannot be imported."
+)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
-        prog="python -m asmc_render",
+        prog="asmc-render",
         description="Render asmc render jobs (render/jobs.jsonl) into a YOLO dataset with Blender Cycles on the CPU.",
+        epilog=EPILOG,
     )
     p.add_argument(
         "--jobs",
@@ -74,7 +81,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
     if not a.jobs.is_file():
-        print(f"asmc_render: error: jobs file not found: {a.jobs}", file=sys.stderr)
+        print(f"asmc-render: error: jobs file not found: {a.jobs}", file=sys.stderr)
         return 2
     build_dir = a.build_dir or default_build_dir(a.jobs)
     try:
@@ -82,13 +89,16 @@ def main(argv: list[str] | None = None) -> int:
         if a.size:
             jobs = [resized(j, *a.size) for j in jobs]
     except JobError as e:
-        print(f"asmc_render: error: {a.jobs}: {e}", file=sys.stderr)
+        print(f"asmc-render: error: {a.jobs}: {e}", file=sys.stderr)
         return 2
     except (OSError, UnicodeDecodeError) as e:
-        print(f"asmc_render: error: cannot read {a.jobs}: {e}", file=sys.stderr)
+        print(f"asmc-render: error: cannot read {a.jobs}: {e}", file=sys.stderr)
         return 2
 
-    from .blender import BlenderMissing
+    missing = missing_dependency()
+    if missing:
+        print(f"asmc-render: error: {missing}", file=sys.stderr)
+        return EXIT_MISSING_DEPENDENCY
     from .pipeline import Options, run
 
     if a.report:
@@ -105,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
         "size": f"{a.size[0]}x{a.size[1]}" if a.size else None,
     }
     shard = f" (shard {meta['shard']})" if a.shard else ""
-    print(f"asmc_render: {len(jobs)} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
+    print(f"asmc-render: {len(jobs)} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
     try:
         report = run(
             jobs,
@@ -115,14 +125,11 @@ def main(argv: list[str] | None = None) -> int:
             meta,
             report_path,
         )
-    except BlenderMissing as e:
-        print(f"asmc_render: error: {e}", file=sys.stderr)
-        return 3
     except (OSError, RuntimeError) as e:
-        print(f"asmc_render: error: {e}", file=sys.stderr)
+        print(f"asmc-render: error: {e}", file=sys.stderr)
         return 1
     print(
-        f"asmc_render: rendered {len(report['rendered'])}, dropped {len(report['dropped'])} "
+        f"asmc-render: rendered {len(report['rendered'])}, dropped {len(report['dropped'])} "
         f"in {report['timing']['total_s']:.1f}s; report {report_path}",
         file=sys.stderr,
     )

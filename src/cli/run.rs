@@ -1,0 +1,65 @@
+//! `asmc run`: frames through detector and tracker, one JSON line per
+//! frame on stdout.
+//!
+//! Exit codes: 0 all frames processed; 1 the model does not fit the tables
+//! or inference failed; 2 usage or I/O (tables, frames, model file, a
+//! missing ONNX Runtime).
+
+use super::detector_args::{parse_fps, DetectorArgs};
+use super::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use asmc::runtime::backend::BackendError;
+use asmc::runtime::run::{run, RunError, RunOptions};
+use std::path::PathBuf;
+
+/// `asmc run --tables T --model M FRAMES…`
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    pub detector: DetectorArgs,
+    /// Frame rate of the frames, for `t_ms` in the events.
+    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
+    pub fps: f64,
+    /// Image files (PNG/JPEG) in the order given, or folders of frames
+    /// (taken in name order).
+    #[arg(required = true, value_name = "FRAMES")]
+    pub frames: Vec<PathBuf>,
+}
+
+
+impl RunArgs {
+    fn options(&self) -> RunOptions {
+        RunOptions {
+            tables: self.detector.tables.clone(),
+            model: self.detector.model.clone(),
+            frames: self.frames.clone(),
+            backend: self.detector.backend,
+            post: self.detector.post(),
+            window: self.detector.window,
+            min_agreement: self.detector.min_agreement,
+            fps: self.fps,
+        }
+    }
+}
+
+/// The exit code of a failed run.
+fn exit_code(e: &RunError) -> u8 {
+    match e {
+        RunError::Backend(BackendError::Mismatch { .. } | BackendError::Inference(_))
+        | RunError::Pipeline { .. } => EXIT_FAILED,
+        _ => EXIT_USAGE,
+    }
+}
+
+pub fn run_command(args: RunArgs) -> u8 {
+    let stdout = std::io::stdout();
+    let mut lock = stdout.lock();
+    match run(&args.options(), &mut lock) {
+        Ok(_) => EXIT_OK,
+        // The reader went away (`asmc run … | head`): not a failure.
+        Err(RunError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => EXIT_OK,
+        Err(e) => {
+            eprintln!("error: {e}");
+            exit_code(&e)
+        }
+    }
+}

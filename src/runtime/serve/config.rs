@@ -1,0 +1,56 @@
+//! The settings of a running server and the names clients use.
+
+use crate::runtime::decode::PostprocessConfig;
+use std::time::Duration;
+
+/// The header naming the client's session.
+pub const SESSION_HEADER: &str = "x-asmc-session";
+/// The session used when a client names none.
+pub const DEFAULT_SESSION: &str = "default";
+
+/// Settings of a running server.
+#[derive(Debug, Clone)]
+pub struct ServeConfig {
+    /// Largest accepted frame in bytes.
+    pub max_frame_bytes: usize,
+    /// Frames a session may have waiting.
+    pub queue: usize,
+    /// Most sessions kept at once.
+    pub max_sessions: usize,
+    /// When all sessions are taken, one idle for this long (no frames
+    /// waiting or in the model, no open WebSocket) makes room for a new one.
+    pub session_idle: Duration,
+    /// Bearer token required on everything but `/health`.
+    pub token: Option<String>,
+    /// Detection thresholds.
+    pub post: PostprocessConfig,
+    /// Vote window override.
+    pub window: Option<usize>,
+    /// Vote agreement override.
+    pub min_agreement: Option<f64>,
+    /// Time a client has to send a request's headers, and again its body.
+    pub request_timeout: Duration,
+    /// A WebSocket without a complete message for this long is closed.
+    pub ws_idle: Duration,
+    /// HTTP connections served at once.
+    pub max_connections: usize,
+}
+
+impl Default for ServeConfig {
+    fn default() -> Self {
+        ServeConfig {
+            max_frame_bytes: 8 * 1024 * 1024,
+            queue: 2,
+            max_sessions: 64,
+            session_idle: Duration::from_secs(300),
+            token: None,
+            post: PostprocessConfig::default(),
+            window: None,
+            min_agreement: None,
+            request_timeout: Duration::from_secs(10),
+            ws_idle: Duration::from_secs(60),
+            max_connections: 256,
+        }
+    }
+}
+

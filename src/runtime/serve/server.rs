@@ -1,0 +1,197 @@
+//! Accepting connections: the request-header timeout, the connection
+//! limit, and a graceful stop.
+
+use super::config::ServeConfig;
+use super::http::router;
+use super::sessions::ServerState;
+use crate::runtime::backend::{Backend, BackendError, BackendKind, DetectorPool};
+use crate::runtime::tables::{RuntimeTables, TablesError};
+use std::future::Future;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Serves `state` on `listener` until `shutdown` completes. Each
+/// connection has `request_timeout` to send its request headers (hyper's
+/// header timer) and the body reader has it again for the body; at most
+/// `max_connections` are served at once, the rest wait in the backlog.
+pub async fn serve_on(
+    listener: tokio::net::TcpListener,
+    state: Arc<ServerState>,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
+    use hyper_util::server::conn::auto::Builder;
+    use hyper_util::service::TowerToHyperService;
+
+    let header_timeout = state.config.request_timeout;
+    let permits = Arc::new(tokio::sync::Semaphore::new(state.config.max_connections));
+    let app = router(state);
+    let (closing_tx, closing_rx) = tokio::sync::watch::channel(false);
+    let mut connections = tokio::task::JoinSet::new();
+    tokio::pin!(shutdown);
+    loop {
+        let permit = tokio::select! {
+            p = permits.clone().acquire_owned() => match p {
+                Ok(p) => p,
+                Err(_) => break,
+            },
+            () = &mut shutdown => break,
+        };
+        let stream = tokio::select! {
+            accepted = listener.accept() => match accepted {
+                Ok((stream, _)) => stream,
+                // Out of descriptors and the like: wait instead of spinning.
+                Err(_) => {
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                    continue;
+                }
+            },
+            () = &mut shutdown => break,
+        };
+        let _ = stream.set_nodelay(true);
+        let service = TowerToHyperService::new(app.clone());
+        let mut closing = closing_rx.clone();
+        connections.spawn(async move {
+            let _permit = permit;
+            let mut builder = Builder::new(TokioExecutor::new());
+            builder
+                .http1()
+                .timer(TokioTimer::new())
+                .header_read_timeout(header_timeout);
+            builder.http2().timer(TokioTimer::new());
+            let conn = builder.serve_connection_with_upgrades(TokioIo::new(stream), service);
+            tokio::pin!(conn);
+            tokio::select! {
+                _ = conn.as_mut() => {}
+                _ = closing.changed() => {
+                    conn.as_mut().graceful_shutdown();
+                    let _ = conn.await;
+                }
+            }
+        });
+        while connections.try_join_next().is_some() {}
+    }
+    let _ = closing_tx.send(true);
+    while connections.join_next().await.is_some() {}
+    Ok(())
+}
+
+/// `asmc serve`: exit 0 after Ctrl-C, 1 when the model does not fit the
+
+/// Everything [`serve`] needs, independent of any command line.
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// `runtime.json`.
+    pub tables: PathBuf,
+    /// The ONNX model.
+    pub model: PathBuf,
+    /// The backend to initialise for this process.
+    pub backend: BackendKind,
+    /// Address to listen on.
+    pub listen: SocketAddr,
+    /// Whether a non-loopback `listen` address is allowed.
+    pub allow_remote: bool,
+    /// Model sessions running in parallel.
+    pub workers: usize,
+    /// The running server's settings.
+    pub config: ServeConfig,
+}
+
+/// Why the service did not start, or stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// A non-loopback address without `allow_remote`.
+    #[error("{0} is not a loopback address, and listening beyond this machine was not allowed")]
+    NotLoopback(SocketAddr),
+    /// Tables unreadable or invalid.
+    #[error(transparent)]
+    Tables(#[from] TablesError),
+    /// Backend setup or model loading failed, or the model does not fit.
+    #[error(transparent)]
+    Backend(#[from] BackendError),
+    /// The async runtime could not start.
+    #[error("cannot start the async runtime: {0}")]
+    Runtime(std::io::Error),
+    /// The address could not be bound.
+    #[error("cannot listen on {addr}: {source}")]
+    Listen {
+        addr: SocketAddr,
+        source: std::io::Error,
+    },
+    /// The server failed while running.
+    #[error("server failed: {0}")]
+    Server(std::io::Error),
+}
+
+/// Loads tables and model, listens on `opts.listen`, calls `listening`
+/// with the bound address, and serves until Ctrl-C.
+pub fn serve(opts: &ServeOptions, listening: impl FnOnce(SocketAddr)) -> Result<(), ServeError> {
+    if !opts.listen.ip().is_loopback() && !opts.allow_remote {
+        return Err(ServeError::NotLoopback(opts.listen));
+    }
+    let tables = Arc::new(RuntimeTables::load(&opts.tables)?);
+    let backend = Backend::init(opts.backend)?;
+    let pool = DetectorPool::load(backend, &opts.model, &tables, opts.workers)?;
+    let state = ServerState::new(
+        tables,
+        Arc::new(pool),
+        opts.config.clone(),
+        backend.kind().as_str(),
+    );
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .map_err(ServeError::Runtime)?;
+    runtime.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(opts.listen)
+            .await
+            .map_err(|source| ServeError::Listen {
+                addr: opts.listen,
+                source,
+            })?;
+        let addr = listener.local_addr().map_err(ServeError::Server)?;
+        listening(addr);
+        let shutdown = async {
+            // If the signal cannot be installed, serve until killed.
+            if tokio::signal::ctrl_c().await.is_err() {
+                std::future::pending::<()>().await;
+            }
+        };
+        serve_on(listener, state, shutdown)
+            .await
+            .map_err(ServeError::Server)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    #[test]
+    fn a_non_loopback_address_needs_allow_remote() {
+        let opts = ServeOptions {
+            tables: PathBuf::from("/nonexistent/runtime.json"),
+            model: PathBuf::from("/nonexistent/model.onnx"),
+            backend: BackendKind::Tract,
+            listen: "0.0.0.0:0".parse().expect("addr"),
+            allow_remote: false,
+            workers: 1,
+            config: ServeConfig::default(),
+        };
+        let err = serve(&opts, |_| {}).unwrap_err();
+        assert!(matches!(err, ServeError::NotLoopback(_)), "{err}");
+        // Allowed, it gets as far as the (missing) tables.
+        let err = serve(
+            &ServeOptions {
+                allow_remote: true,
+                ..opts
+            },
+            |_| {},
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("runtime.json"), "{err}");
+    }
+}

@@ -1,0 +1,305 @@
+//! Client sessions: each owns its tracker and a bounded queue of waiting
+//! frames, drained in order by one worker task.
+
+use super::api_error::ApiError;
+use super::config::ServeConfig;
+use super::replies::{detection_out, drop_notice, FrameReply, Outcome};
+use crate::runtime::backend::DetectorPool;
+use crate::runtime::events::FrameRecord;
+use crate::runtime::frames::decode_frame;
+use crate::runtime::pipeline::FramePipeline;
+use crate::runtime::tables::RuntimeTables;
+use crate::runtime::tracker::Tracker;
+use axum::body::Bytes;
+use axum::http::StatusCode;
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, oneshot, Notify};
+
+pub(super) enum ReplyTo {
+    Http(oneshot::Sender<Outcome>),
+    Ws(mpsc::Sender<String>),
+}
+
+pub(super) struct Job {
+    pub(super) bytes: Bytes,
+    pub(super) received: Instant,
+    pub(super) reply: ReplyTo,
+}
+
+pub(super) struct Tracking {
+    tracker: Tracker,
+    pipeline: FramePipeline,
+    first_frame: Option<Instant>,
+}
+
+/// What `/state` shows; kept apart from [`Tracking`] so that reading it
+/// never waits for a frame in the model.
+#[derive(Clone)]
+pub(super) struct Snapshot {
+    pub(super) confirmed: usize,
+    pub(super) lost: bool,
+    pub(super) last: Option<FrameRecord>,
+}
+
+/// One client's state: its tracker and its queue of waiting frames.
+pub(super) struct ClientSession {
+    pub(super) id: String,
+    pub(super) tracking: Mutex<Tracking>,
+    pub(super) snapshot: Mutex<Snapshot>,
+    pub(super) queue: Mutex<VecDeque<Job>>,
+    pub(super) wake: Notify,
+    pub(super) dropped: AtomicU64,
+    pub(super) processed: AtomicU64,
+    pub(super) last_active: Mutex<Instant>,
+    pub(super) busy: AtomicBool,
+    pub(super) sockets: AtomicUsize,
+    pub(super) closed: AtomicBool,
+}
+
+impl ClientSession {
+    pub(super) fn touch(&self) {
+        *self.last_active.lock().unwrap_or_else(|p| p.into_inner()) = Instant::now();
+    }
+
+    /// Idle for at least `after`, or `None` while it has work or a socket.
+    pub(super) fn idle_for(&self, after: Duration) -> Option<Duration> {
+        let waiting = !self
+            .queue
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .is_empty();
+        if waiting || self.busy.load(Ordering::Acquire) || self.sockets.load(Ordering::Acquire) > 0
+        {
+            return None;
+        }
+        let idle = self
+            .last_active
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .elapsed();
+        (idle >= after).then_some(idle)
+    }
+}
+
+/// Shared state of the server.
+pub struct ServerState {
+    pub(super) tables: Arc<RuntimeTables>,
+    pub(super) pool: Arc<DetectorPool>,
+    pub(super) config: ServeConfig,
+    pub(super) backend: &'static str,
+    pub(super) sessions: Mutex<BTreeMap<String, Arc<ClientSession>>>,
+}
+
+impl ServerState {
+    /// State for a server over `pool`; `backend` is reported by `/health`.
+    pub fn new(
+        tables: Arc<RuntimeTables>,
+        pool: Arc<DetectorPool>,
+        config: ServeConfig,
+        backend: &'static str,
+    ) -> Arc<ServerState> {
+        Arc::new(ServerState {
+            tables,
+            pool,
+            config,
+            backend,
+            sessions: Mutex::new(BTreeMap::new()),
+        })
+    }
+
+    /// The detector pool (tests hold a detector to simulate a busy model).
+    pub fn pool(&self) -> &Arc<DetectorPool> {
+        &self.pool
+    }
+
+    pub(super) fn lock_sessions(&self) -> std::sync::MutexGuard<'_, BTreeMap<String, Arc<ClientSession>>> {
+        self.sessions.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    pub(super) fn existing_session(&self, id: &str) -> Option<Arc<ClientSession>> {
+        self.lock_sessions().get(id).cloned()
+    }
+
+    /// The session `id`, created with its worker on first use.
+    pub(super) fn session(self: &Arc<Self>, id: &str) -> Result<Arc<ClientSession>, ApiError> {
+        let mut sessions = self.lock_sessions();
+        if let Some(s) = sessions.get(id) {
+            return Ok(s.clone());
+        }
+        if sessions.len() >= self.config.max_sessions {
+            let idlest = sessions
+                .iter()
+                .filter_map(|(k, s)| s.idle_for(self.config.session_idle).map(|d| (d, k.clone())))
+                .max();
+            if let Some((_, old)) = idlest {
+                if let Some(s) = sessions.remove(&old) {
+                    s.closed.store(true, Ordering::Release);
+                    s.wake.notify_one();
+                }
+            }
+        }
+        if sessions.len() >= self.config.max_sessions {
+            return Err(ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                format!(
+                    "too many sessions ({}); reuse a session id",
+                    self.config.max_sessions
+                ),
+            ));
+        }
+        let session = Arc::new(ClientSession {
+            id: id.to_string(),
+            tracking: Mutex::new(Tracking {
+                tracker: Tracker::new(
+                    self.tables.clone(),
+                    self.config.window,
+                    self.config.min_agreement,
+                ),
+                pipeline: FramePipeline::new(self.tables.num_classes(), self.config.post),
+                first_frame: None,
+            }),
+            snapshot: Mutex::new(Snapshot {
+                confirmed: self.tables.start,
+                lost: false,
+                last: None,
+            }),
+            queue: Mutex::new(VecDeque::new()),
+            wake: Notify::new(),
+            dropped: AtomicU64::new(0),
+            processed: AtomicU64::new(0),
+            last_active: Mutex::new(Instant::now()),
+            busy: AtomicBool::new(false),
+            sockets: AtomicUsize::new(0),
+            closed: AtomicBool::new(false),
+        });
+        sessions.insert(id.to_string(), session.clone());
+        tokio::spawn(session_worker(self.clone(), session.clone()));
+        Ok(session)
+    }
+
+    /// Queues a frame, dropping the oldest waiting one when full. Never
+    /// waits: the WebSocket loop calls it and must keep draining replies.
+    pub(super) fn enqueue(&self, session: &ClientSession, job: Job) {
+        let dropped = {
+            let mut q = session.queue.lock().unwrap_or_else(|p| p.into_inner());
+            let dropped = if q.len() >= self.config.queue {
+                q.pop_front().map(|old| (old, q.len() + 1))
+            } else {
+                None
+            };
+            q.push_back(job);
+            dropped
+        };
+        session.touch();
+        session.wake.notify_one();
+        if let Some((old, waiting)) = dropped {
+            let total = session.dropped.fetch_add(1, Ordering::Relaxed) + 1;
+            match old.reply {
+                ReplyTo::Http(tx) => {
+                    let _ = tx.send(Outcome::Dropped { waiting });
+                }
+                // A full reply channel loses the notice, but `dropped_total`
+                // in the next reply still tells.
+                ReplyTo::Ws(tx) => {
+                    let _ = tx.try_send(drop_notice(waiting, total));
+                }
+            }
+        }
+    }
+}
+
+async fn deliver(reply: ReplyTo, outcome: Outcome, dropped_total: u64) {
+    match reply {
+        ReplyTo::Http(tx) => {
+            // The client may have hung up; nothing to tell it then.
+            let _ = tx.send(outcome);
+        }
+        ReplyTo::Ws(tx) => {
+            let text = match outcome {
+                Outcome::Done(r) => serde_json::to_string(&r),
+                Outcome::Dropped { waiting } => Ok(drop_notice(waiting, dropped_total)),
+                Outcome::BadFrame(e) | Outcome::Failed(e) => {
+                    serde_json::to_string(&serde_json::json!({ "error": e }))
+                }
+            };
+            if let Ok(text) = text {
+                let _ = tx.send(text).await;
+            }
+        }
+    }
+}
+
+/// Processes a session's frames in arrival order, one at a time.
+async fn session_worker(state: Arc<ServerState>, session: Arc<ClientSession>) {
+    while !session.closed.load(Ordering::Acquire) {
+        let job = {
+            let mut q = session.queue.lock().unwrap_or_else(|p| p.into_inner());
+            let job = q.pop_front();
+            // Set under the queue lock so eviction never sees an empty
+            // queue and an idle worker while a frame changes hands.
+            session.busy.store(job.is_some(), Ordering::Release);
+            job
+        };
+        let Some(job) = job else {
+            session.wake.notified().await;
+            continue;
+        };
+        let st = state.clone();
+        let se = session.clone();
+        let bytes = job.bytes;
+        let received = job.received;
+        let outcome = tokio::task::spawn_blocking(move || process(&st, &se, &bytes, received))
+            .await
+            .unwrap_or_else(|e| Outcome::Failed(format!("frame processing panicked: {e}")));
+        let total = session.dropped.load(Ordering::Relaxed);
+        session.touch();
+        session.busy.store(false, Ordering::Release);
+        deliver(job.reply, outcome, total).await;
+    }
+}
+
+fn process(
+    state: &ServerState,
+    session: &ClientSession,
+    bytes: &[u8],
+    received: Instant,
+) -> Outcome {
+    let image = match decode_frame(bytes) {
+        Ok(i) => i,
+        Err(e) => return Outcome::BadFrame(e.to_string()),
+    };
+    // The detector first: waiting for it must not hold the session's lock.
+    let mut detector = state.pool.checkout();
+    let mut tracking = session.tracking.lock().unwrap_or_else(|p| p.into_inner());
+    let t = &mut *tracking;
+    let prev = t.tracker.prev_state_one_hot();
+    let dets = match t.pipeline.detect(&mut detector, &image, &prev) {
+        Ok(d) => d,
+        Err(e) => return Outcome::Failed(e.to_string()),
+    };
+    drop(detector);
+    let first = *t.first_frame.get_or_insert(received);
+    let t_ms = (received.duration_since(first).as_secs_f64() * 10_000.0).round() / 10.0;
+    let record = t
+        .tracker
+        .step(dets.first().map(|d| (d.class, d.conf)), t_ms);
+    *session.snapshot.lock().unwrap_or_else(|p| p.into_inner()) = Snapshot {
+        confirmed: t.tracker.confirmed(),
+        lost: t.tracker.is_lost(),
+        last: Some(record.clone()),
+    };
+    session.processed.fetch_add(1, Ordering::Relaxed);
+    Outcome::Done(Box::new(FrameReply {
+        session: session.id.clone(),
+        record,
+        detections: dets
+            .iter()
+            .map(|d| detection_out(&state.tables, d))
+            .collect(),
+        dropped_total: session.dropped.load(Ordering::Relaxed),
+    }))
+}
+

@@ -1,0 +1,113 @@
+//! `GET /ws`: frames as binary messages in, replies as text messages out.
+
+use super::api_error::ApiError;
+use super::auth::{authorize, session_id, Params};
+use super::intake::precheck;
+use super::sessions::{ClientSession, Job, ReplyTo, ServerState};
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::State;
+use axum::http::HeaderMap;
+use axum::response::Response;
+use std::sync::atomic::Ordering;
+use std::sync::Arc;
+use std::time::Instant;
+use tokio::sync::mpsc;
+
+pub(super) async fn ws_handler(
+    State(state): State<Arc<ServerState>>,
+    headers: HeaderMap,
+    params: Params,
+    ws: WebSocketUpgrade,
+) -> Result<Response, ApiError> {
+    authorize(&state, &headers, &params)?;
+    let id = session_id(&headers, &params)?;
+    let guard = SocketGuard::new(state.session(&id)?);
+    // Messages up to twice the limit are read so that an oversized frame
+    // gets an explanation instead of a dropped connection.
+    let limit = state.config.max_frame_bytes;
+    Ok(ws
+        .max_message_size(limit.saturating_mul(2))
+        .on_upgrade(move |socket| ws_session(state, guard, socket)))
+}
+
+/// Counts an open WebSocket on its session from the request on, so that
+/// the session is never evicted between handshake and first frame; the
+/// count drops with the guard, also when the upgrade never happens.
+struct SocketGuard(Arc<ClientSession>);
+
+impl SocketGuard {
+    fn new(session: Arc<ClientSession>) -> Self {
+        session.sockets.fetch_add(1, Ordering::AcqRel);
+        SocketGuard(session)
+    }
+}
+
+impl Drop for SocketGuard {
+    fn drop(&mut self) {
+        self.0.touch();
+        self.0.sockets.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+async fn ws_session(state: Arc<ServerState>, guard: SocketGuard, socket: WebSocket) {
+    ws_loop(&state, &guard.0, socket).await;
+}
+
+async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSocket) {
+    // Bounded: a client that stops reading stalls its own worker, its queue
+    // fills, and its frames are dropped — memory stays bounded.
+    let (tx, mut rx) = mpsc::channel::<String>(16);
+    let limit = state.config.max_frame_bytes;
+    let idle = tokio::time::sleep(state.config.ws_idle);
+    tokio::pin!(idle);
+    loop {
+        tokio::select! {
+            () = &mut idle => {
+                // Also ends a message that trickles in too slowly.
+                let reason = format!(
+                    "no complete message for {} s; send frames or pings",
+                    state.config.ws_idle.as_secs()
+                );
+                let _ = socket
+                    .send(Message::Close(Some(axum::extract::ws::CloseFrame {
+                        code: axum::extract::ws::close_code::POLICY,
+                        reason: reason.into(),
+                    })))
+                    .await;
+                break;
+            }
+            incoming = socket.recv() => {
+                let Some(Ok(msg)) = incoming else { break };
+                idle.as_mut().reset(tokio::time::Instant::now() + state.config.ws_idle);
+                match msg {
+                    Message::Binary(bytes) => match precheck(&bytes, limit) {
+                        Ok(()) => {
+                            let job = Job { bytes, received: Instant::now(), reply: ReplyTo::Ws(tx.clone()) };
+                            state.enqueue(session, job);
+                        }
+                        Err(e) => {
+                            let text = serde_json::json!({ "error": e.reason }).to_string();
+                            if socket.send(Message::Text(text.into())).await.is_err() {
+                                break;
+                            }
+                        }
+                    },
+                    Message::Text(_) => {
+                        let text = serde_json::json!({ "error": "send frames as binary messages (PNG or JPEG)" }).to_string();
+                        if socket.send(Message::Text(text.into())).await.is_err() {
+                            break;
+                        }
+                    }
+                    Message::Close(_) => break,
+                    Message::Ping(_) | Message::Pong(_) => {}
+                }
+            }
+            Some(text) = rx.recv() => {
+                if socket.send(Message::Text(text.into())).await.is_err() {
+                    break;
+                }
+            }
+        }
+    }
+}
+
