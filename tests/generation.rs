@@ -2,9 +2,10 @@
 
 mod common;
 
-use asmc::graph::{build, BuildOptions, ExtendedGraph, StateKind};
+use asmc::generate::{build, BuildOptions};
+use asmc::graph::{ExtendedGraph, StateKind};
 use asmc::resolve::{self, Checked};
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use proptest::prelude::*;
 use std::collections::BTreeSet;
 use std::path::Path;

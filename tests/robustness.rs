@@ -15,7 +15,7 @@ mod common;
 
 use asmc::diagnostics::{codes, render_github, render_human, render_json, Diagnostics, Label};
 use asmc::resolve::{self, Checked};
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
 use std::path::{Path, PathBuf};

@@ -3,7 +3,7 @@
 use super::{compile, files, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::diagnostics::{render_github, render_human, render_json, Diagnostics, Severity};
 use asmc::resolve;
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use clap::{Args, ValueEnum};
 use std::io::IsTerminal;
 

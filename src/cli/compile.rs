@@ -3,10 +3,11 @@
 
 use super::{EXIT_FAILED, EXIT_USAGE};
 use asmc::diagnostics::{render_human, Diagnostics};
-use asmc::graph::{self, BuildOptions, ExtendedGraph};
+use asmc::generate::{self, BuildOptions};
+use asmc::graph::ExtendedGraph;
 use asmc::model::Model;
 use asmc::resolve::{self, Checked, LoadOptions};
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -100,7 +101,7 @@ pub fn graph(model: &Model, options: &BuildOptions) -> Result<ExtendedGraph, u8>
     } else {
         ProgressBar::hidden()
     };
-    let result = graph::build(model, options, &mut |done, total| {
+    let result = generate::build(model, options, &mut |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     });

@@ -4,7 +4,8 @@ use super::{files, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::atomic::write_atomic;
 use asmc::diagnostics::{render_human, Diagnostics};
 use asmc::fmt::format_source;
-use asmc::syntax::{parse_file, Sources};
+use asmc::source::Sources;
+use asmc::syntax::parse_file;
 use clap::Args;
 use std::io::IsTerminal;
 

@@ -25,7 +25,7 @@ pub fn run(args: PreviewArgs) -> u8 {
         Err(code) => return code,
     };
     let written = preview::scene(&model, &g)
-        .and_then(|(graph, images)| asmc::render::write_preview(&args.out, &graph, &images));
+        .and_then(|(graph, images)| asmc::preview::write_preview(&args.out, &graph, &images));
     match written {
         Ok(index) => {
             eprintln!(

@@ -25,7 +25,6 @@ pub struct RunArgs {
     pub frames: Vec<PathBuf>,
 }
 
-
 impl RunArgs {
     fn options(&self) -> RunOptions {
         RunOptions {

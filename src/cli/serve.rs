@@ -54,7 +54,6 @@ pub struct ServeArgs {
     pub max_connections: usize,
 }
 
-
 impl ServeArgs {
     fn options(&self) -> ServeOptions {
         let d = &self.detector;
@@ -100,7 +99,9 @@ pub fn serve_command(args: ServeArgs) -> u8 {
             eprintln!("error: {e}");
             match e {
                 ServeError::NotLoopback(_) => {
-                    eprintln!("  pass --allow-remote to listen beyond this machine (and set a --token)");
+                    eprintln!(
+                        "  pass --allow-remote to listen beyond this machine (and set a --token)"
+                    );
                     EXIT_USAGE
                 }
                 ServeError::Backend(BackendError::Mismatch { .. }) => EXIT_FAILED,

@@ -1,8 +1,8 @@
 //! `--format github`: workflow commands that GitHub Actions turns into
 //! annotations on the pull request.
 
-use super::Diagnostic;
-use crate::syntax::Sources;
+use super::diagnostic::Diagnostic;
+use crate::source::Sources;
 
 pub fn render_github(diagnostics: &[Diagnostic], sources: &Sources) -> String {
     let mut out = String::new();

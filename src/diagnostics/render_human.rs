@@ -1,7 +1,7 @@
 //! The human renderer: miette's graphical report, one per diagnostic.
 
-use super::{Diagnostic, Severity};
-use crate::syntax::Sources;
+use super::diagnostic::{Diagnostic, Severity};
+use crate::source::Sources;
 use miette::{GraphicalReportHandler, GraphicalTheme, LabeledSpan, NamedSource, SourceSpan};
 use std::fmt;
 

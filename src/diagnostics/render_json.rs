@@ -1,7 +1,7 @@
 //! `--format json`: one object with a `diagnostics` array.
 
-use super::Diagnostic;
-use crate::syntax::Sources;
+use super::diagnostic::Diagnostic;
+use crate::source::Sources;
 use serde::Serialize;
 
 #[derive(Serialize)]

@@ -1,6 +1,6 @@
 //! `dataset.yaml`: the ultralytics / YOLOv9 dataset file, classes in class
 //! index order. The images and labels are what the renderer writes under
-//! `dataset/` (tools/render).
+//! `dataset/` (the Blender renderer in `render/`).
 
 use crate::graph::ExtendedGraph;
 use crate::model::StepLabel;

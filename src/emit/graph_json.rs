@@ -1,7 +1,7 @@
 //! `graph.json` (FORMATS.md): every state with its parts and poses, every
 //! edge, and every dropped candidate.
 
-use super::layout::{compact, compact_open, Lines};
+use super::json_layout::{compact, compact_open, Lines};
 use super::ordered::{plain, write_in_order};
 use super::pose_text::write_pose;
 use super::round;

@@ -2,7 +2,7 @@
 //! assigned per state by a seeded shuffle, so the shares are exact and the
 //! same on every machine; each job has its own seed.
 
-use super::layout::{compact, compact_open};
+use super::json_layout::{compact, compact_open};
 use super::meshes;
 use super::ordered::write_in_order;
 use super::pose_text::write_pose;

@@ -6,7 +6,7 @@ pub mod graph_dot;
 pub mod graph_json;
 pub mod graph_mermaid;
 pub mod jobs;
-mod layout;
+mod json_layout;
 pub mod manifest;
 pub mod meshes;
 mod numbers;

@@ -40,7 +40,7 @@ fn write_billionths(out: &mut Vec<u8>, v: f64) {
     }
     let scaled = (v * 1e9).round();
     if scaled.is_nan() || scaled.abs() >= 9.0e15 {
-        super::layout::compact(out, &v);
+        super::json_layout::compact(out, &v);
         return;
     }
     if scaled < 0.0 {

@@ -4,8 +4,8 @@
 
 use crate::graph::{EdgeKind, ExtendedGraph, StateKind};
 use crate::model::Model;
-use crate::render::{
-    self, palette, DrawItem, PreviewEdge, PreviewGraph, PreviewState, RenderError, View,
+use crate::preview::{
+    self, palette, DrawItem, PreviewEdge, PreviewGraph, PreviewState, PreviewError, View,
 };
 use image::RgbImage;
 use petgraph::visit::EdgeRef;
@@ -17,7 +17,7 @@ pub const THUMBNAIL_SIZE: u32 = 256;
 pub fn scene(
     model: &Model,
     g: &ExtendedGraph,
-) -> Result<(PreviewGraph, Vec<RgbImage>), RenderError> {
+) -> Result<(PreviewGraph, Vec<RgbImage>), PreviewError> {
     // One view for every state, framing even misplaced parts, so the
     // thumbnails compare at a glance.
     let bounds = g
@@ -37,17 +37,17 @@ pub fn scene(
     let all: Vec<&crate::graph::State> = g.states().collect();
     let images = all
         .par_iter()
-        .map(|s| render::render_thumbnail(&draw_items(model, g, s), &view, palette::BACKGROUND))
-        .collect::<Result<Vec<RgbImage>, RenderError>>()?;
+        .map(|s| preview::render_thumbnail(&draw_items(model, g, s), &view, palette::BACKGROUND))
+        .collect::<Result<Vec<RgbImage>, PreviewError>>()?;
     let states = all.iter().map(|s| preview_state(s)).collect();
     let edges = g
         .graph
         .edge_references()
         .map(|e| {
             let (kind, label) = match e.weight() {
-                EdgeKind::Step { step } => (render::EdgeKind::Step, step.clone()),
-                EdgeKind::Error { rule, .. } => (render::EdgeKind::Error, rule.clone()),
-                EdgeKind::Repair { instruction } => (render::EdgeKind::Repair, instruction.clone()),
+                EdgeKind::Step { step } => (preview::ArrowKind::Step, step.clone()),
+                EdgeKind::Error { rule, .. } => (preview::ArrowKind::Error, rule.clone()),
+                EdgeKind::Repair { instruction } => (preview::ArrowKind::Repair, instruction.clone()),
             };
             PreviewEdge {
                 from: g.graph[e.source()].id.clone(),
@@ -120,8 +120,8 @@ fn preview_state(s: &crate::graph::State) -> PreviewState {
         id: s.id.clone(),
         name: s.name.clone(),
         kind: match s.kind {
-            StateKind::Correct => render::StateKind::Correct,
-            StateKind::Error => render::StateKind::Error,
+            StateKind::Correct => preview::CardKind::Correct,
+            StateKind::Error => preview::CardKind::Error,
         },
         message,
         repair,

@@ -1,7 +1,7 @@
 //! `runtime.json`: the tables the runtime loads (FORMATS.md), through the
 //! same structs the runtime reads.
 
-use super::layout::laid_out;
+use super::json_layout::laid_out;
 use crate::graph::{EdgeKind, ExtendedGraph, StateKind};
 use crate::model::{Model, StepLabel};
 use crate::runtime::tables::{

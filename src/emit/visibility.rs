@@ -7,7 +7,7 @@
 use crate::geometry::world_bounds;
 use crate::graph::ExtendedGraph;
 use crate::model::Model;
-use crate::render::{self, palette, DrawItem, Intrinsics, RenderError, View};
+use crate::preview::{self, palette, DrawItem, Intrinsics, PreviewError, View};
 
 /// A state whose newest part shows fewer pixels than `min_visible`.
 #[derive(Debug, Clone, PartialEq)]
@@ -19,7 +19,7 @@ pub struct Hidden {
     pub min_visible: u64,
 }
 
-pub fn hidden_newest(model: &Model, g: &ExtendedGraph) -> Result<Vec<Hidden>, RenderError> {
+pub fn hidden_newest(model: &Model, g: &ExtendedGraph) -> Result<Vec<Hidden>, PreviewError> {
     let cam = &model.render.camera;
     // The camera scaled to the rendered image size with square pixels, as
     // the renderer does: `min_visible` counts pixels of that image.
@@ -47,7 +47,7 @@ pub fn hidden_newest(model: &Model, g: &ExtendedGraph) -> Result<Vec<Hidden>, Re
             .map(|(i, pose)| DrawItem::solid(mesh(i), *pose, palette::PART, i as u32 + 1))
             .collect();
         let view = View::three_quarter_with(k, &bounds, w, h)?;
-        let frame = render::render(&items, &view, palette::BACKGROUND);
+        let frame = preview::render(&items, &view, palette::BACKGROUND);
         for i in newest {
             let pixels = frame.visible_pixels(i as u32 + 1);
             if (pixels as u64) < model.render.min_visible_px {

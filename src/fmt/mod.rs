@@ -57,7 +57,7 @@
 //! are compared with the input's; on a mismatch (a formatter bug) the result
 //! is an error and the caller keeps the file as it was.
 
-mod layout;
+mod line_breaks;
 mod lex;
 mod spacing;
 
@@ -85,7 +85,7 @@ pub enum FormatError {
 pub fn format_source(text: &str) -> Result<String, FormatError> {
     let root = parse(text)?;
     let lexed = lex::lex(text, root.clone());
-    let formatted = layout::Layout::new(text, &lexed).file(root);
+    let formatted = line_breaks::Layout::new(text, &lexed).file(root);
     verify(text, &lexed, &formatted)?;
     Ok(formatted)
 }

@@ -1,17 +1,28 @@
-//! The graph stage: the lattice of correct states, then the extended graph
-//! with the error states the rules generate and the repair edges back.
+//! The assembly graph: configurations, the lattice of correct states, and
+//! the extended graph's types (states, causes, edges) that generation
+//! (`generate`) fills with the error states and the repair edges back.
 
 pub mod config;
-mod extend;
 pub mod lattice;
 mod poses;
 pub mod shapes;
 
-pub use extend::{build, BuildError, BuildOptions};
-
-use crate::rules::Cause;
 use config::Configuration;
 use petgraph::graph::DiGraph;
+
+/// Why an error state exists: one rule on one step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cause {
+    /// `std.wrong_location`.
+    pub rule: String,
+    pub category: String,
+    pub step: String,
+    pub part: String,
+    pub site: Option<String>,
+    pub expected: Option<String>,
+    pub message: String,
+    pub repair: String,
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StateKind {

@@ -7,7 +7,7 @@ pub mod rules;
 pub use rules::*;
 
 use crate::geometry::TriMesh;
-use crate::syntax::Span;
+use crate::source::Span;
 use nalgebra::{Isometry3, Point3, Vector3};
 use std::collections::BTreeSet;
 use std::path::PathBuf;

@@ -1,7 +1,7 @@
 //! Resolved rules: the interpreter's input. Expressions are typed and every
 //! name is bound, so evaluation cannot meet an unknown name.
 
-use crate::syntax::Span;
+use crate::source::Span;
 use std::collections::BTreeMap;
 
 #[derive(Debug, Clone)]

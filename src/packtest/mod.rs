@@ -9,9 +9,9 @@ mod snapshot;
 pub use snapshot::render;
 
 use crate::diagnostics::{render_human, Diagnostics};
-use crate::graph::{build, BuildOptions};
+use crate::generate::{build, BuildOptions};
 use crate::resolve::{self, Checked, LoadOptions};
-use crate::syntax::Sources;
+use crate::source::Sources;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug)]

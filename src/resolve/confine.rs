@@ -4,7 +4,7 @@
 //! asmc read, or point a renderer at, files elsewhere on the machine.
 
 use crate::diagnostics::{codes, Diagnostic};
-use crate::syntax::Span;
+use crate::source::Span;
 use std::path::{Component, Path, PathBuf};
 
 /// A file of this name marks its folder as the project directory of every

@@ -3,8 +3,8 @@
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
 use crate::model::{Binding, CmpOp, Expr, ExprKind, Func, Member, ParamValue, Type, Var};
+use crate::source::Span;
 use crate::syntax::ast::{self, BinOp};
-use crate::syntax::Span;
 use std::collections::BTreeMap;
 
 /// What a rule expression can name: the bindings of §4, the `for`

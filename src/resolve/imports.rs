@@ -2,8 +2,9 @@
 
 use super::confine::Reach;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
+use crate::source::{FileId, Sources, Span};
 use crate::syntax::ast::{self, Body, UseTarget};
-use crate::syntax::{parse_file, FileId, Sources, Span};
+use crate::syntax::parse_file;
 use std::path::{Path, PathBuf};
 
 /// The standard pack, compiled in so that `use std` works wherever the

@@ -19,8 +19,8 @@ mod units;
 
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::model::{Model, RuleDef};
+use crate::source::{Sources, Span};
 use crate::syntax::ast::Body;
-use crate::syntax::{Sources, Span};
 use std::path::Path;
 
 /// What a checked file turned out to be.
@@ -92,7 +92,7 @@ pub fn load_text(
 
 /// `None` when the file, or anything it imports, has an error.
 fn resolve_file(
-    id: crate::syntax::FileId,
+    id: crate::source::FileId,
     path: &Path,
     options: &LoadOptions,
     sources: &mut Sources,
@@ -105,7 +105,7 @@ fn resolve_file(
 }
 
 fn resolve_parsed(
-    id: crate::syntax::FileId,
+    id: crate::source::FileId,
     path: &Path,
     reach: &confine::Reach,
     sources: &mut Sources,

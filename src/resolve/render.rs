@@ -4,8 +4,8 @@ use super::confine::Reach;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
 use crate::model::{Camera, RenderSettings};
+use crate::source::Span;
 use crate::syntax::ast::{self, RenderItem};
-use crate::syntax::Span;
 use std::collections::BTreeMap;
 use std::path::Path;
 

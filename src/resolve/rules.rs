@@ -6,8 +6,8 @@ use super::imports::Pack;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
 use crate::model::{Action, ForDef, ParamValue, Piece, RuleDef, Template, Type};
+use crate::source::{Sources, Span};
 use crate::syntax::ast::{self, RuleItem};
-use crate::syntax::{Sources, Span};
 use std::collections::BTreeMap;
 
 const DEFAULT_CATEGORY: &str = "execution";

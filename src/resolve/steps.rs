@@ -6,8 +6,8 @@ use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
 use crate::model::{InstanceId, MatingDef, Model, MountAt, PartitionDef, StepDef, StepLabel};
+use crate::source::Span;
 use crate::syntax::ast::{self, Label};
-use crate::syntax::Span;
 use std::collections::{BTreeMap, BTreeSet};
 
 /// Finds part instances and mounts by the names users write.

@@ -12,23 +12,10 @@ pub mod value;
 pub use context::EdgeContext;
 
 use crate::graph::config::Configuration;
+use crate::graph::Cause;
 use crate::model::{Action, Piece, RuleDef, Template};
 use eval::Env;
 use value::Value;
-
-/// Why an error state exists: one rule on one step.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Cause {
-    /// `std.wrong_location`.
-    pub rule: String,
-    pub category: String,
-    pub step: String,
-    pub part: String,
-    pub site: Option<String>,
-    pub expected: Option<String>,
-    pub message: String,
-    pub repair: String,
-}
 
 /// What one binding of a rule produced.
 #[derive(Debug, Clone)]

@@ -1,7 +1,7 @@
 //! The abstract syntax tree. Every node carries the span it was parsed from,
 //! so that every later diagnostic can point at the exact text.
 
-use super::source::Span;
+use crate::source::Span;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct Spanned<T> {

@@ -5,8 +5,8 @@
 use super::ast::*;
 use super::errors::syntax_diagnostic;
 use super::parser::{AsmParser, Rule};
-use super::source::{FileId, Span};
 use crate::diagnostics::{codes, Diagnostic};
+use crate::source::{FileId, Span};
 use pest::iterators::{Pair, Pairs};
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 use pest::Parser;

@@ -2,8 +2,8 @@
 //! read: what was expected, in words, pointing at the offending token.
 
 use super::parser::Rule;
-use super::source::{FileId, Span};
 use crate::diagnostics::{codes, suggest, Diagnostic};
+use crate::source::{FileId, Span};
 use pest::error::{ErrorVariant, InputLocation};
 
 pub fn syntax_diagnostic(error: &pest::error::Error<Rule>, file: FileId, text: &str) -> Diagnostic {

@@ -5,7 +5,5 @@ pub mod ast;
 mod convert;
 mod errors;
 pub mod parser;
-pub mod source;
 
 pub use convert::{parse_file, too_deep, MAX_NESTING};
-pub use source::{FileId, SourceFile, Sources, Span};

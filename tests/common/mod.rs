@@ -3,7 +3,7 @@
 
 use asmc::diagnostics::{render_human, Diagnostics};
 use asmc::resolve::{self, Checked};
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use std::path::{Path, PathBuf};
 
 pub fn root() -> PathBuf {

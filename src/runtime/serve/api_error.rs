@@ -29,4 +29,3 @@ impl IntoResponse for ApiError {
             .into_response()
     }
 }
-

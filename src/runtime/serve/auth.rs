@@ -9,7 +9,11 @@ use std::collections::BTreeMap;
 
 pub(super) type Params = Query<BTreeMap<String, String>>;
 
-pub(super) fn authorize(state: &ServerState, headers: &HeaderMap, params: &Params) -> Result<(), ApiError> {
+pub(super) fn authorize(
+    state: &ServerState,
+    headers: &HeaderMap,
+    params: &Params,
+) -> Result<(), ApiError> {
     let Some(expected) = &state.config.token else {
         return Ok(());
     };

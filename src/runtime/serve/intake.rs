@@ -89,7 +89,6 @@ pub(super) fn precheck(bytes: &[u8], limit: usize) -> Result<(), ApiError> {
     }
 }
 
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -43,7 +43,6 @@ pub(super) enum Outcome {
     Failed(String),
 }
 
-
 pub(super) fn drop_notice(waiting: usize, total: u64) -> String {
     serde_json::json!({
         "dropped": { "frames": 1, "total": total, "reason": dropped_reason(waiting) }

@@ -115,7 +115,9 @@ impl ServerState {
         &self.pool
     }
 
-    pub(super) fn lock_sessions(&self) -> std::sync::MutexGuard<'_, BTreeMap<String, Arc<ClientSession>>> {
+    pub(super) fn lock_sessions(
+        &self,
+    ) -> std::sync::MutexGuard<'_, BTreeMap<String, Arc<ClientSession>>> {
         self.sessions.lock().unwrap_or_else(|p| p.into_inner())
     }
 
@@ -302,4 +304,3 @@ fn process(
         dropped_total: session.dropped.load(Ordering::Relaxed),
     }))
 }
-

@@ -110,4 +110,3 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
         }
     }
 }
-

@@ -3,7 +3,7 @@ use std::path::PathBuf;
 /// Everything that can go wrong while rendering a preview or writing its
 /// report. Messages say what to fix.
 #[derive(Debug, thiserror::Error)]
-pub enum RenderError {
+pub enum PreviewError {
     #[error("invalid view: {message}")]
     InvalidView { message: String },
 

@@ -91,7 +91,8 @@ impl Clipper {
 /// A tiny fixed-capacity vector, so clipping never allocates. Pushing past
 /// the capacity drops the vertex, which cannot happen here: clipping a
 /// convex polygon by one plane adds at most one vertex, and a triangle
-/// meets five planes.
+/// meets five planes. Thirty lines for one use do not justify the
+/// `arrayvec` dependency.
 pub mod arrayvec_lite {
     use std::ops::Deref;
 
@@ -134,7 +135,7 @@ pub mod arrayvec_lite {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::view::Intrinsics;
+    use crate::preview::view::Intrinsics;
     use nalgebra::Isometry3;
 
     fn view() -> View {

@@ -6,7 +6,7 @@
 
 use nalgebra::{Isometry3, Point2, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use super::error::RenderError;
+use super::error::PreviewError;
 use crate::geometry::Aabb;
 
 /// Neither side of an image may exceed this: it bounds the memory of a
@@ -25,7 +25,7 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// Reads a 3x3 row-major K matrix as written in render jobs:
     /// `[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`.
-    pub fn from_matrix(k: &[[f64; 3]; 3]) -> Result<Intrinsics, RenderError> {
+    pub fn from_matrix(k: &[[f64; 3]; 3]) -> Result<Intrinsics, PreviewError> {
         let expect_zero = [k[0][1], k[1][0], k[2][0], k[2][1]];
         if expect_zero.iter().any(|v| *v != 0.0) || k[2][2] != 1.0 {
             return Err(invalid(format!(
@@ -70,7 +70,7 @@ impl View {
         world_to_camera: Isometry3<f64>,
         width: u32,
         height: u32,
-    ) -> Result<View, RenderError> {
+    ) -> Result<View, PreviewError> {
         check_size(width, height)?;
         for (name, v) in [("fx", k.fx), ("fy", k.fy)] {
             if !(v.is_finite() && v > 0.0) {
@@ -99,7 +99,7 @@ impl View {
     /// projected box to fill most of the image. The same bounds give the
     /// same camera, so every state of an assembly framed by the assembly's
     /// overall bounds is seen from the same place.
-    pub fn three_quarter(bounds: &Aabb, width: u32, height: u32) -> Result<View, RenderError> {
+    pub fn three_quarter(bounds: &Aabb, width: u32, height: u32) -> Result<View, PreviewError> {
         check_size(width, height)?;
         let (centre, radius) = check_bounds(bounds)?;
         // Far enough that the bounding sphere lies in front of a camera with
@@ -141,7 +141,7 @@ impl View {
         bounds: &Aabb,
         width: u32,
         height: u32,
-    ) -> Result<View, RenderError> {
+    ) -> Result<View, PreviewError> {
         let probe = View::from_intrinsics(k, Isometry3::identity(), width, height)?;
         let (centre, radius) = check_bounds(bounds)?;
         let margin = (1.0 - FILL) / 2.0;
@@ -181,7 +181,7 @@ impl View {
     }
 
     /// The same camera with a different near plane (finite, > 0).
-    pub fn with_near(mut self, near: f64) -> Result<View, RenderError> {
+    pub fn with_near(mut self, near: f64) -> Result<View, PreviewError> {
         if !(near.is_finite() && near > 0.0) {
             return Err(invalid(format!(
                 "the near plane must be a finite distance greater than zero, not {near}"
@@ -194,7 +194,7 @@ impl View {
     /// The same camera on an image `factor` times larger in each direction:
     /// pixel `(i, j)` of this view covers the `factor x factor` block of
     /// pixels starting at `(factor·i, factor·j)` of the scaled one.
-    pub fn scaled(&self, factor: u32) -> Result<View, RenderError> {
+    pub fn scaled(&self, factor: u32) -> Result<View, PreviewError> {
         let too_big = || {
             invalid(format!(
                 "a {factor}x supersampled image would exceed {MAX_SIDE} px"
@@ -279,7 +279,7 @@ fn three_quarter_pose(centre: &Point3<f64>, distance: f64) -> Isometry3<f64> {
 
 /// The centre and the radius of the bounding sphere of `bounds` (at least
 /// a micrometre, so that a point-like scene still gets a usable camera).
-fn check_bounds(bounds: &Aabb) -> Result<(Point3<f64>, f64), RenderError> {
+fn check_bounds(bounds: &Aabb) -> Result<(Point3<f64>, f64), PreviewError> {
     let finite = bounds
         .min
         .iter()
@@ -301,7 +301,7 @@ fn box_corners(b: &Aabb) -> [Point3<f64>; 8] {
     })
 }
 
-fn check_size(width: u32, height: u32) -> Result<(), RenderError> {
+fn check_size(width: u32, height: u32) -> Result<(), PreviewError> {
     if width == 0 || height == 0 || width > MAX_SIDE || height > MAX_SIDE {
         return Err(invalid(format!(
             "image size must be between 1 and {MAX_SIDE} px per side, got {width} x {height}"
@@ -310,7 +310,7 @@ fn check_size(width: u32, height: u32) -> Result<(), RenderError> {
     Ok(())
 }
 
-fn check_pose(pose: &Isometry3<f64>) -> Result<(), RenderError> {
+fn check_pose(pose: &Isometry3<f64>) -> Result<(), PreviewError> {
     let finite = pose.translation.vector.iter().all(|c| c.is_finite())
         && pose.rotation.coords.iter().all(|c| c.is_finite());
     if finite {
@@ -322,8 +322,8 @@ fn check_pose(pose: &Isometry3<f64>) -> Result<(), RenderError> {
     }
 }
 
-fn invalid(message: String) -> RenderError {
-    RenderError::InvalidView { message }
+fn invalid(message: String) -> PreviewError {
+    PreviewError::InvalidView { message }
 }
 
 #[cfg(test)]

@@ -8,89 +8,11 @@ use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
-
-use super::error::RenderError;
-use super::html::{escape, is_safe_relative_path, url_path};
-use super::layout::layout_graph;
+use super::error::PreviewError;
+use super::html::{escape, url_path};
+use super::graph_layout::layout_graph;
+use super::report_graph::{ArrowKind, CardKind, PreviewGraph, PreviewState};
 use super::svg::{anchor, graph_svg};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum StateKind {
-    Correct,
-    Error,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EdgeKind {
-    Step,
-    Error,
-    Repair,
-}
-
-/// One state as the report shows it.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct PreviewState {
-    pub id: String,
-    pub name: String,
-    pub kind: StateKind,
-    /// What went wrong (error states).
-    pub message: Option<String>,
-    /// How to get back on track, one instruction per entry.
-    pub repair: Vec<String>,
-    /// The thumbnail's file name, relative to the report folder.
-    pub thumbnail: String,
-}
-
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct PreviewEdge {
-    pub from: String,
-    pub to: String,
-    pub kind: EdgeKind,
-    /// The step, rule or repair instruction of the edge.
-    pub label: String,
-}
-
-/// Everything the report shows, in display order.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct PreviewGraph {
-    pub assembly: String,
-    pub states: Vec<PreviewState>,
-    pub edges: Vec<PreviewEdge>,
-}
-
-impl PreviewGraph {
-    /// State id → position, checking that ids are unique, that every edge
-    /// joins two states and that thumbnails stay inside the report folder.
-    pub fn index(&self) -> Result<BTreeMap<&str, usize>, RenderError> {
-        let mut index = BTreeMap::new();
-        for (i, s) in self.states.iter().enumerate() {
-            if index.insert(s.id.as_str(), i).is_some() {
-                return Err(RenderError::DuplicateState { id: s.id.clone() });
-            }
-            if !is_safe_relative_path(&s.thumbnail) {
-                return Err(RenderError::BadThumbnail {
-                    id: s.id.clone(),
-                    path: s.thumbnail.clone(),
-                });
-            }
-        }
-        for (i, e) in self.edges.iter().enumerate() {
-            for (end, id) in [("from", &e.from), ("to", &e.to)] {
-                if !index.contains_key(id.as_str()) {
-                    return Err(RenderError::UnknownState {
-                        index: i,
-                        end,
-                        id: id.clone(),
-                    });
-                }
-            }
-        }
-        Ok(index)
-    }
-}
 
 const STYLE: &str = "\
 body{font-family:system-ui,-apple-system,'Segoe UI',Roboto,sans-serif;margin:0;color:#222;background:#fafafa}
@@ -128,13 +50,13 @@ footer{padding:0 24px 24px;color:#777;font-size:12px}
 ";
 
 /// The whole report page.
-pub fn report_html(graph: &PreviewGraph) -> Result<String, RenderError> {
+pub fn report_html(graph: &PreviewGraph) -> Result<String, PreviewError> {
     let index = graph.index()?;
     let layout = layout_graph(graph)?;
     let errors = graph
         .states
         .iter()
-        .filter(|s| s.kind == StateKind::Error)
+        .filter(|s| s.kind == CardKind::Error)
         .count();
     let title = escape(&graph.assembly);
     let mut h = String::new();
@@ -175,8 +97,8 @@ fn card(
     s: &PreviewState,
 ) {
     let class = match s.kind {
-        StateKind::Correct => "correct",
-        StateKind::Error => "error",
+        CardKind::Correct => "correct",
+        CardKind::Error => "error",
     };
     let (id, name) = (escape(&s.id), escape(&s.name));
     let _ = writeln!(
@@ -203,10 +125,10 @@ fn card(
         let at = index.get(other).copied().unwrap_or(i);
         format!("<a href=\"#{}\">{}</a>", anchor(at), escape(other))
     };
-    let what = |kind: EdgeKind| match kind {
-        EdgeKind::Step => "step",
-        EdgeKind::Error => "error",
-        EdgeKind::Repair => "repair",
+    let what = |kind: ArrowKind| match kind {
+        ArrowKind::Step => "step",
+        ArrowKind::Error => "error",
+        ArrowKind::Repair => "repair",
     };
     let label = |l: &str| {
         if l.is_empty() {
@@ -252,10 +174,10 @@ fn card(
 /// Writes `index.html` for `graph` into `dir` (created if missing),
 /// atomically, and returns its path. Thumbnails are the caller's to write
 /// (see [`super::write_png`]), at the paths the states name.
-pub fn write_report(dir: &Path, graph: &PreviewGraph) -> Result<PathBuf, RenderError> {
+pub fn write_report(dir: &Path, graph: &PreviewGraph) -> Result<PathBuf, PreviewError> {
     let html = report_html(graph)?;
     let path = dir.join("index.html");
-    let io = |source| RenderError::Write {
+    let io = |source| PreviewError::Write {
         path: path.clone(),
         source,
     };

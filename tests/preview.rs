@@ -9,10 +9,10 @@ use std::path::Path;
 use std::time::Instant;
 
 use asmc::geometry::{box_mesh, cylinder_mesh, world_bounds, TriMesh};
-use asmc::render::{
+use asmc::preview::{
     encode_png, look_at, palette, render, render_thumbnail, report_html, write_png, write_report,
-    DrawItem, EdgeKind, Frame, Intrinsics, PreviewEdge, PreviewGraph, PreviewState, RenderError,
-    StateKind, View,
+    DrawItem, ArrowKind, Frame, Intrinsics, PreviewEdge, PreviewGraph, PreviewState, PreviewError,
+    CardKind, View,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 
@@ -309,7 +309,7 @@ fn rendering_is_deterministic() {
     assert_eq!(std::fs::read(&p1).unwrap(), std::fs::read(&p2).unwrap());
 }
 
-fn state(id: &str, name: &str, kind: StateKind) -> PreviewState {
+fn state(id: &str, name: &str, kind: CardKind) -> PreviewState {
     PreviewState {
         id: id.into(),
         name: name.into(),
@@ -320,7 +320,7 @@ fn state(id: &str, name: &str, kind: StateKind) -> PreviewState {
     }
 }
 
-fn edge(from: &str, to: &str, kind: EdgeKind, label: &str) -> PreviewEdge {
+fn edge(from: &str, to: &str, kind: ArrowKind, label: &str) -> PreviewEdge {
     PreviewEdge {
         from: from.into(),
         to: to.into(),
@@ -331,7 +331,7 @@ fn edge(from: &str, to: &str, kind: EdgeKind, label: &str) -> PreviewEdge {
 
 /// The drawer's states: S0..S4 adding one part each, and two errors.
 fn drawer_graph() -> PreviewGraph {
-    use StateKind::{Correct, Error};
+    use CardKind::{Correct, Error};
     let mut states = vec![
         state("S0", "start", Correct),
         state("S1", "left", Correct),
@@ -348,19 +348,19 @@ fn drawer_graph() -> PreviewGraph {
     e1.repair = vec!["take the front off".into(), "insert screw[0] first".into()];
     states.extend([e0, e1]);
     let edges = vec![
-        edge("S0", "S1", EdgeKind::Step, "left"),
-        edge("S1", "S2", EdgeKind::Step, "right"),
-        edge("S2", "S3", EdgeKind::Step, "bottom"),
-        edge("S3", "S4", EdgeKind::Step, "front"),
-        edge("S1", "E0", EdgeKind::Error, "std.wrong_location"),
+        edge("S0", "S1", ArrowKind::Step, "left"),
+        edge("S1", "S2", ArrowKind::Step, "right"),
+        edge("S2", "S3", ArrowKind::Step, "bottom"),
+        edge("S3", "S4", ArrowKind::Step, "front"),
+        edge("S1", "E0", ArrowKind::Error, "std.wrong_location"),
         edge(
             "E0",
             "S1",
-            EdgeKind::Repair,
+            ArrowKind::Repair,
             "take side[1] off back.l3 & mount it on back.l2",
         ),
-        edge("S3", "E1", EdgeKind::Error, "std.missing"),
-        edge("E1", "S3", EdgeKind::Repair, "take the front off"),
+        edge("S3", "E1", ArrowKind::Error, "std.missing"),
+        edge("E1", "S3", ArrowKind::Repair, "take the front off"),
     ];
     PreviewGraph {
         assembly: "drawer <demo>".into(),
@@ -503,12 +503,12 @@ fn the_checker_catches_broken_markup() {
 #[test]
 fn report_errors_name_the_problem() {
     let mut g = drawer_graph();
-    g.edges.push(edge("S4", "S9", EdgeKind::Step, ""));
+    g.edges.push(edge("S4", "S9", ArrowKind::Step, ""));
     let e = report_html(&g).unwrap_err();
     assert!(
         matches!(
             e,
-            RenderError::UnknownState {
+            PreviewError::UnknownState {
                 index: 8,
                 end: "to",
                 ..
@@ -521,7 +521,7 @@ fn report_errors_name_the_problem() {
     g.states[1].thumbnail = "../../etc/passwd".into();
     assert!(matches!(
         report_html(&g),
-        Err(RenderError::BadThumbnail { .. })
+        Err(PreviewError::BadThumbnail { .. })
     ));
 }
 
@@ -541,7 +541,7 @@ fn sample_report() {
             .pixels()
             .filter(|p| p.0[0] > 150 && p.0[1] < 100)
             .count();
-        if s.kind == StateKind::Error {
+        if s.kind == CardKind::Error {
             assert!(red > 50, "{}: the wrong part is not red", s.id);
         } else {
             assert_eq!(red, 0, "{}: red in a correct state", s.id);

@@ -9,8 +9,8 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
-use super::error::RenderError;
-use super::report::{EdgeKind, PreviewGraph, StateKind};
+use super::error::PreviewError;
+use super::report_graph::{ArrowKind, CardKind, PreviewGraph};
 
 pub const NODE_W: i64 = 168;
 pub const NODE_H: i64 = 40;
@@ -67,11 +67,11 @@ pub struct Layout {
 
 /// Lays out `graph` (which must have unique state ids and edges between
 /// its states).
-pub fn layout_graph(graph: &PreviewGraph) -> Result<Layout, RenderError> {
+pub fn layout_graph(graph: &PreviewGraph) -> Result<Layout, PreviewError> {
     let index = graph.index()?;
     let n = graph.states.len();
-    let is_correct = |i: usize| graph.states[i].kind == StateKind::Correct;
-    let ends: Vec<(usize, usize, EdgeKind)> = graph
+    let is_correct = |i: usize| graph.states[i].kind == CardKind::Correct;
+    let ends: Vec<(usize, usize, ArrowKind)> = graph
         .edges
         .iter()
         .map(|e| (index[e.from.as_str()], index[e.to.as_str()], e.kind))
@@ -87,7 +87,7 @@ pub fn layout_graph(graph: &PreviewGraph) -> Result<Layout, RenderError> {
     let mut row = vec![0usize; n];
     let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
     for &(from, to, kind) in &ends {
-        if kind == EdgeKind::Step && from != to && is_correct(from) && is_correct(to) {
+        if kind == ArrowKind::Step && from != to && is_correct(from) && is_correct(to) {
             preds[to].push(from);
         }
     }
@@ -188,14 +188,14 @@ pub fn layout_graph(graph: &PreviewGraph) -> Result<Layout, RenderError> {
 /// predecessor, in input order.
 fn correct_depths(
     n: usize,
-    ends: &[(usize, usize, EdgeKind)],
+    ends: &[(usize, usize, ArrowKind)],
     is_correct: impl Fn(usize) -> bool,
 ) -> Vec<Option<usize>> {
     let mut succ: Vec<Vec<usize>> = vec![Vec::new(); n];
     let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
     let mut indegree = vec![0usize; n];
     for &(from, to, kind) in ends {
-        if kind == EdgeKind::Step && from != to && is_correct(from) && is_correct(to) {
+        if kind == ArrowKind::Step && from != to && is_correct(from) && is_correct(to) {
             succ[from].push(to);
             preds[to].push(from);
             indegree[to] += 1;
@@ -246,24 +246,24 @@ fn correct_depths(
 /// state; for an error state, the source of its first incoming error (or
 /// other) edge, followed back to a correct state; failing that, the target
 /// of its first repair edge.
-fn error_roots(graph: &PreviewGraph, ends: &[(usize, usize, EdgeKind)]) -> Vec<Option<usize>> {
+fn error_roots(graph: &PreviewGraph, ends: &[(usize, usize, ArrowKind)]) -> Vec<Option<usize>> {
     let n = graph.states.len();
-    let is_correct = |i: usize| graph.states[i].kind == StateKind::Correct;
+    let is_correct = |i: usize| graph.states[i].kind == CardKind::Correct;
     let mut parent: Vec<Option<usize>> = vec![None; n];
     for (i, p) in parent.iter_mut().enumerate() {
         if is_correct(i) {
             continue;
         }
-        let incoming = |want: Option<EdgeKind>| {
+        let incoming = |want: Option<ArrowKind>| {
             ends.iter()
                 .find(|&&(f, t, k)| t == i && f != i && want.is_none_or(|w| w == k))
                 .map(|&(f, _, _)| f)
         };
-        *p = incoming(Some(EdgeKind::Error))
+        *p = incoming(Some(ArrowKind::Error))
             .or_else(|| incoming(None))
             .or_else(|| {
                 ends.iter()
-                    .find(|&&(f, t, k)| f == i && t != i && k == EdgeKind::Repair)
+                    .find(|&&(f, t, k)| f == i && t != i && k == ArrowKind::Repair)
                     .map(|&(_, t, _)| t)
             });
     }
@@ -285,9 +285,9 @@ fn error_roots(graph: &PreviewGraph, ends: &[(usize, usize, EdgeKind)]) -> Vec<O
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::report::{PreviewEdge, PreviewState};
+    use crate::preview::report_graph::{PreviewEdge, PreviewState};
 
-    fn state(id: &str, kind: StateKind) -> PreviewState {
+    fn state(id: &str, kind: CardKind) -> PreviewState {
         PreviewState {
             id: id.to_string(),
             name: id.to_lowercase(),
@@ -298,7 +298,7 @@ mod tests {
         }
     }
 
-    fn edge(from: &str, to: &str, kind: EdgeKind) -> PreviewEdge {
+    fn edge(from: &str, to: &str, kind: ArrowKind) -> PreviewEdge {
         PreviewEdge {
             from: from.to_string(),
             to: to.to_string(),
@@ -310,8 +310,8 @@ mod tests {
     /// S0 → S1 → S3 and S0 → S2 → S3 (a diamond), with E0 from S1 back
     /// to S1 and E1 from S0.
     fn diamond() -> PreviewGraph {
-        use EdgeKind::{Repair, Step};
-        let (c, e) = (StateKind::Correct, StateKind::Error);
+        use ArrowKind::{Repair, Step};
+        let (c, e) = (CardKind::Correct, CardKind::Error);
         PreviewGraph {
             assembly: "t".into(),
             states: vec![
@@ -327,9 +327,9 @@ mod tests {
                 edge("S0", "S2", Step),
                 edge("S1", "S3", Step),
                 edge("S2", "S3", Step),
-                edge("S1", "E0", EdgeKind::Error),
+                edge("S1", "E0", ArrowKind::Error),
                 edge("E0", "S1", Repair),
-                edge("S0", "E1", EdgeKind::Error),
+                edge("S0", "E1", ArrowKind::Error),
                 edge("E1", "S0", Repair),
             ],
         }
@@ -358,7 +358,7 @@ mod tests {
 
     #[test]
     fn skipping_edges_take_the_longest_path_and_cycles_terminate() {
-        use EdgeKind::*;
+        use ArrowKind::*;
         let mut g = diamond();
         g.edges.push(edge("S0", "S3", Step));
         g.edges.push(edge("S3", "S0", Step));
@@ -370,10 +370,10 @@ mod tests {
 
     #[test]
     fn orphan_errors_get_their_own_column_and_chains_follow_their_root() {
-        use EdgeKind::Error;
+        use ArrowKind::Error;
         let mut g = diamond();
-        g.states.push(state("E2", StateKind::Error));
-        g.states.push(state("E3", StateKind::Error));
+        g.states.push(state("E2", CardKind::Error));
+        g.states.push(state("E3", CardKind::Error));
         g.edges.push(edge("E0", "E3", Error));
         let l = layout_graph(&g).unwrap();
         assert_eq!(l.nodes[6].column, 3);
@@ -384,16 +384,16 @@ mod tests {
     #[test]
     fn bad_graphs_are_errors() {
         let mut g = diamond();
-        g.edges.push(edge("S0", "S9", EdgeKind::Step));
+        g.edges.push(edge("S0", "S9", ArrowKind::Step));
         assert!(matches!(
             layout_graph(&g),
-            Err(RenderError::UnknownState { .. })
+            Err(PreviewError::UnknownState { .. })
         ));
         let mut g = diamond();
-        g.states.push(state("S1", StateKind::Correct));
+        g.states.push(state("S1", CardKind::Correct));
         assert!(matches!(
             layout_graph(&g),
-            Err(RenderError::DuplicateState { .. })
+            Err(PreviewError::DuplicateState { .. })
         ));
     }
 

@@ -424,7 +424,7 @@ fn on_outline(layer: &Layer, k: usize, width: usize) -> bool {
 mod tests {
     use super::*;
     use crate::geometry::box_mesh;
-    use crate::render::view::Intrinsics;
+    use crate::preview::view::Intrinsics;
     use nalgebra::Point3;
 
     fn front_view(w: u32, h: u32) -> View {
@@ -530,7 +530,7 @@ mod tests {
     fn faces_of_a_box_are_shaded_differently() {
         let m = box_mesh(0.2, 0.2, 0.2).unwrap();
         let eye = Point3::new(0.5, -0.7, 0.6);
-        let pose = crate::render::view::look_at(&eye, &Point3::origin(), &Vector3::z());
+        let pose = crate::preview::view::look_at(&eye, &Point3::origin(), &Vector3::z());
         let k = Intrinsics {
             fx: 200.0,
             fy: 200.0,

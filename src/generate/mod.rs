@@ -1,12 +1,16 @@
+//! The generation stage: the extended graph of an assembly, its lattice of
+//! correct states (`graph`) extended with the error states the rules
+//! (`rules`) make.
+//!
 //! Error-state generation (LANGUAGE.md §4, "Required semantics"): every
 //! rule on every correct edge; candidates equal to a correct state, visually
 //! indistinguishable from the intended one, or colliding are dropped with a
 //! reason; equal candidates merge and keep every cause.
 
-use super::config::{ConfigKey, Configuration, KeyIndex};
-use super::lattice::{CorrectEdge, Lattice};
-use super::shapes::Shapes;
-use super::{Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
+use crate::graph::config::{ConfigKey, Configuration, KeyIndex};
+use crate::graph::lattice::{CorrectEdge, Lattice};
+use crate::graph::shapes::Shapes;
+use crate::graph::{Cause, Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
 use crate::geometry::bounds::transform_aabb;
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
 use crate::geometry::distinguish::{
@@ -14,7 +18,7 @@ use crate::geometry::distinguish::{
 };
 use crate::geometry::{Aabb, MeshError, SimilarityCache};
 use crate::model::Model;
-use crate::rules::{run_rule, Cause, EdgeContext, Generated};
+use crate::rules::{run_rule, EdgeContext, Generated};
 use petgraph::graph::{DiGraph, NodeIndex};
 use rayon::prelude::*;
 use std::cell::OnceCell;

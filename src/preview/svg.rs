@@ -6,8 +6,8 @@
 use std::fmt::Write;
 
 use super::html::{escape, truncate};
-use super::layout::{Layout, NodeBox, COL_GAP, TOP};
-use super::report::{EdgeKind, PreviewGraph, StateKind};
+use super::graph_layout::{Layout, NodeBox, COL_GAP, TOP};
+use super::report_graph::{ArrowKind, CardKind, PreviewGraph};
 
 /// Approximate width of one character of the node labels, for truncation.
 const CHAR_W: i64 = 7;
@@ -19,7 +19,7 @@ pub fn anchor(i: usize) -> String {
 }
 
 /// An SVG element holding the whole graph. `graph` must have passed
-/// [`PreviewGraph::index`] (as [`super::layout::layout_graph`] checks).
+/// [`PreviewGraph::index`] (as [`super::graph_layout::layout_graph`] checks).
 pub fn graph_svg(graph: &PreviewGraph, layout: &Layout) -> String {
     let mut s = String::new();
     let _ = write!(
@@ -30,7 +30,7 @@ pub fn graph_svg(graph: &PreviewGraph, layout: &Layout) -> String {
         a = escape(&graph.assembly)
     );
     s.push_str("<defs>");
-    for kind in [EdgeKind::Step, EdgeKind::Error, EdgeKind::Repair] {
+    for kind in [ArrowKind::Step, ArrowKind::Error, ArrowKind::Repair] {
         let _ = write!(
             s,
             r#"<marker id="arrow-{k}" viewBox="0 0 10 10" refX="9" refY="5" markerWidth="7" markerHeight="7" orient="auto-start-reverse"><path d="M0,0 L10,5 L0,10 z" class="head {k}"></path></marker>"#,
@@ -67,8 +67,8 @@ pub fn graph_svg(graph: &PreviewGraph, layout: &Layout) -> String {
     s.push_str(r#"<g class="nodes">"#);
     for (i, (state, b)) in graph.states.iter().zip(&layout.nodes).enumerate() {
         let class = match state.kind {
-            StateKind::Correct => "correct",
-            StateKind::Error => "error",
+            CardKind::Correct => "correct",
+            CardKind::Error => "error",
         };
         let fit = ((b.w - 16) / CHAR_W).max(4) as usize;
         let _ = write!(
@@ -91,18 +91,18 @@ pub fn graph_svg(graph: &PreviewGraph, layout: &Layout) -> String {
     s
 }
 
-fn kind_class(kind: EdgeKind) -> &'static str {
+fn kind_class(kind: ArrowKind) -> &'static str {
     match kind {
-        EdgeKind::Step => "step",
-        EdgeKind::Error => "error",
-        EdgeKind::Repair => "repair",
+        ArrowKind::Step => "step",
+        ArrowKind::Error => "error",
+        ArrowKind::Repair => "repair",
     }
 }
 
 /// The path of one edge between two boxes.
-fn route(a: &NodeBox, b: &NodeBox, kind: EdgeKind) -> String {
-    if a.column == b.column && a.x == b.x && a.y != b.y && kind != EdgeKind::Step {
-        if kind == EdgeKind::Repair {
+fn route(a: &NodeBox, b: &NodeBox, kind: ArrowKind) -> String {
+    if a.column == b.column && a.x == b.x && a.y != b.y && kind != ArrowKind::Step {
+        if kind == ArrowKind::Repair {
             // Up (or down) the right side, entering the target from the right
             // below its middle, apart from step edges leaving at the middle.
             let lane = a.right() + COL_GAP / 4;
@@ -146,9 +146,9 @@ mod tests {
         let s = node(40, 48, 0);
         let e = node(40, 200, 0);
         let next = node(240, 48, 1);
-        assert_eq!(route(&s, &e, EdgeKind::Error), "M40,78 H32 V220 H39");
-        assert_eq!(route(&e, &s, EdgeKind::Repair), "M140,230 H154 V78 H141");
-        assert!(route(&s, &next, EdgeKind::Step).starts_with("M140,68 C"));
-        assert!(route(&next, &s, EdgeKind::Step).starts_with("M290,48 C290,"));
+        assert_eq!(route(&s, &e, ArrowKind::Error), "M40,78 H32 V220 H39");
+        assert_eq!(route(&e, &s, ArrowKind::Repair), "M140,230 H154 V78 H141");
+        assert!(route(&s, &next, ArrowKind::Step).starts_with("M140,68 C"));
+        assert!(route(&next, &s, ArrowKind::Step).starts_with("M290,48 C290,"));
     }
 }

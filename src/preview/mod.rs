@@ -10,9 +10,10 @@
 pub(crate) mod clip;
 pub mod error;
 pub mod html;
-pub mod layout;
+pub mod graph_layout;
 pub mod raster;
 pub mod report;
+pub mod report_graph;
 pub mod svg;
 pub mod view;
 
@@ -22,12 +23,11 @@ use std::path::{Path, PathBuf};
 use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ImageEncoder, RgbImage};
 
-pub use error::RenderError;
-pub use layout::{layout_graph, Layout, NodeBox};
+pub use error::PreviewError;
+pub use graph_layout::{layout_graph, Layout, NodeBox};
 pub use raster::{render, DrawItem, Frame, PixelBox, Style};
-pub use report::{
-    report_html, write_report, EdgeKind, PreviewEdge, PreviewGraph, PreviewState, StateKind,
-};
+pub use report::{report_html, write_report};
+pub use report_graph::{ArrowKind, CardKind, PreviewEdge, PreviewGraph, PreviewState};
 pub use view::{look_at, Intrinsics, View};
 
 /// Thumbnails are rendered this many times larger in each direction and
@@ -51,7 +51,7 @@ pub fn render_thumbnail(
     items: &[DrawItem<'_>],
     view: &View,
     background: [u8; 3],
-) -> Result<RgbImage, RenderError> {
+) -> Result<RgbImage, PreviewError> {
     let s = THUMBNAIL_SUPERSAMPLE;
     let big = raster::render_with_outline(items, &view.scaled(s)?, background, s);
     Ok(downsample(big.image(), s))
@@ -90,12 +90,12 @@ pub fn encode_png(img: &RgbImage) -> Result<Vec<u8>, image::ImageError> {
 }
 
 /// Writes `img` as a PNG file, atomically (temporary file, then rename).
-pub fn write_png(path: &Path, img: &RgbImage) -> Result<(), RenderError> {
-    let bytes = encode_png(img).map_err(|e| RenderError::Encode {
+pub fn write_png(path: &Path, img: &RgbImage) -> Result<(), PreviewError> {
+    let bytes = encode_png(img).map_err(|e| PreviewError::Encode {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
-    crate::atomic::write_atomic(path, &bytes).map_err(|source| RenderError::Write {
+    crate::atomic::write_atomic(path, &bytes).map_err(|source| PreviewError::Write {
         path: path.to_path_buf(),
         source,
     })
@@ -109,10 +109,10 @@ pub fn write_preview(
     dir: &Path,
     graph: &PreviewGraph,
     images: &[RgbImage],
-) -> Result<PathBuf, RenderError> {
+) -> Result<PathBuf, PreviewError> {
     let html = report_html(graph)?;
     if images.len() != graph.states.len() {
-        return Err(RenderError::ImageCount {
+        return Err(PreviewError::ImageCount {
             images: images.len(),
             states: graph.states.len(),
         });
@@ -120,14 +120,14 @@ pub fn write_preview(
     let mut seen: BTreeMap<&str, &str> = BTreeMap::new();
     for s in &graph.states {
         if let Some(first) = seen.insert(s.thumbnail.as_str(), s.id.as_str()) {
-            return Err(RenderError::SharedThumbnail {
+            return Err(PreviewError::SharedThumbnail {
                 first: first.to_string(),
                 second: s.id.clone(),
                 path: s.thumbnail.clone(),
             });
         }
     }
-    let failed = |path: PathBuf| move |source| RenderError::Write { path, source };
+    let failed = |path: PathBuf| move |source| PreviewError::Write { path, source };
     let mut staged = crate::atomic::StagedDir::create(
         dir,
         crate::atomic::Owned {
@@ -138,7 +138,7 @@ pub fn write_preview(
     .map_err(failed(dir.into()))?;
     for (s, img) in graph.states.iter().zip(images) {
         let path = dir.join(&s.thumbnail);
-        let bytes = encode_png(img).map_err(|e| RenderError::Encode {
+        let bytes = encode_png(img).map_err(|e| PreviewError::Encode {
             path: path.clone(),
             message: e.to_string(),
         })?;
@@ -193,7 +193,7 @@ mod tests {
         let state = |id: &str, thumbnail: &str| PreviewState {
             id: id.into(),
             name: id.into(),
-            kind: StateKind::Correct,
+            kind: CardKind::Correct,
             message: None,
             repair: vec![],
             thumbnail: thumbnail.into(),
@@ -204,7 +204,7 @@ mod tests {
             edges: vec![PreviewEdge {
                 from: "S0".into(),
                 to: "S1".into(),
-                kind: EdgeKind::Step,
+                kind: ArrowKind::Step,
                 label: "one".into(),
             }],
         };
@@ -213,7 +213,7 @@ mod tests {
         assert!(
             matches!(
                 e,
-                RenderError::ImageCount {
+                PreviewError::ImageCount {
                     images: 1,
                     states: 2
                 }
@@ -226,7 +226,7 @@ mod tests {
         assert!(dir.path().join("t/deeper/S1.png").exists());
         graph.states[1].thumbnail = "t/S0.png".into();
         let e = write_preview(dir.path(), &graph, &[img.clone(), img]).unwrap_err();
-        assert!(matches!(e, RenderError::SharedThumbnail { .. }), "{e}");
+        assert!(matches!(e, PreviewError::SharedThumbnail { .. }), "{e}");
     }
 
     #[test]
@@ -241,7 +241,7 @@ mod tests {
         let missing = dir.path().join("no/such/dir/t.png");
         assert!(matches!(
             write_png(&missing, &img),
-            Err(RenderError::Write { .. })
+            Err(PreviewError::Write { .. })
         ));
     }
 }
