@@ -5,9 +5,9 @@
 //! `cargo bench --bench build`; the figures are in BENCHMARKS.md.
 
 use asmc::diagnostics::Diagnostics;
-use asmc::graph::{build, BuildOptions};
+use asmc::generate::{build, BuildOptions};
 use asmc::resolve::{self, Checked};
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 

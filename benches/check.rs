@@ -12,7 +12,8 @@
 
 use asmc::diagnostics::Diagnostics;
 use asmc::resolve;
-use asmc::syntax::{parse_file, FileId, Sources};
+use asmc::source::{FileId, Sources};
+use asmc::syntax::parse_file;
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
 use std::fmt::Write;
 use std::hint::black_box;

@@ -46,7 +46,9 @@ fn main() -> Result<(), String> {
         .collect();
     let mut prev = vec![0.0f32; detector.io().prev_state_shape.iter().product()];
     if let Some(k) = args.get("prev") {
-        let k: usize = k.parse().map_err(|_| format!("--prev: `{k}` is not an index"))?;
+        let k: usize = k
+            .parse()
+            .map_err(|_| format!("--prev: `{k}` is not an index"))?;
         let states = prev.len();
         *prev
             .get_mut(k)

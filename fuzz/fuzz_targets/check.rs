@@ -11,7 +11,7 @@
 
 use asmc::diagnostics::{render_github, render_human, render_json, Diagnostics, Severity};
 use asmc::resolve::{self, Checked};
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
 

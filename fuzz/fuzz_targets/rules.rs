@@ -10,10 +10,10 @@
 
 use asmc::diagnostics::Diagnostics;
 use asmc::emit::runtime_json;
-use asmc::graph::{self, BuildError, BuildOptions};
+use asmc::generate::{self, BuildError, BuildOptions};
 use asmc::resolve::{self, Checked};
 use asmc::runtime::tables::RuntimeTables;
-use asmc::syntax::Sources;
+use asmc::source::Sources;
 use libfuzzer_sys::fuzz_target;
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -73,7 +73,7 @@ fuzz_target!(|data: &[u8]| {
     let options = BuildOptions {
         max_states: MAX_STATES,
     };
-    match graph::build(&model, &options, &mut |_, _| {}) {
+    match generate::build(&model, &options, &mut |_, _| {}) {
         Ok(g) => {
             let json = runtime_json::emit(&model, &g);
             if let Err(e) = RuntimeTables::from_json(&json) {
