@@ -4,10 +4,8 @@
 //!
 //! `cargo bench --bench build`; the figures are in BENCHMARKS.md.
 
-use asmc::diagnostics::Diagnostics;
-use asmc::generate::{build, BuildOptions};
-use asmc::resolve::{self, Checked};
-use asmc::source::Sources;
+use asmc::generate::BuildOptions;
+use asmc::project::{self, Silent};
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 
@@ -42,12 +40,16 @@ pub fn generated_assembly() -> String {
 }
 
 fn model_of(path: &str, text: String) -> asmc::model::Model {
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    match resolve::load_text(Path::new(path), text, &mut sources, &mut diags) {
-        Some(Checked::Assembly(m)) => *m,
-        _ => panic!("{path} does not compile: {:?}", diags.items),
+    let loaded = project::load_text(Path::new(path), text);
+    let shown = loaded.render_plain();
+    match loaded.into_assembly() {
+        Ok(a) => a.model,
+        Err(e) => panic!("{e}:\n{shown}"),
     }
+}
+
+fn build(model: &asmc::model::Model) -> asmc::graph::ExtendedGraph {
+    project::generate(model, &BuildOptions::default(), &mut Silent).expect("builds")
 }
 
 fn benches(c: &mut Criterion) {
@@ -61,10 +63,8 @@ fn benches(c: &mut Criterion) {
         group.bench_function(format!("check {example}"), |b| {
             b.iter(|| model_of(example, text.clone()))
         });
-        group.bench_function(format!("build {example}"), |b| {
-            b.iter(|| build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds"))
-        });
-        let graph = build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds");
+        group.bench_function(format!("build {example}"), |b| b.iter(|| build(&model)));
+        let graph = build(&model);
         group.bench_function(format!("preview thumbnails {example}"), |b| {
             b.iter(|| asmc::emit::preview::scene(&model, &graph).expect("renders"))
         });
@@ -73,7 +73,7 @@ fn benches(c: &mut Criterion) {
     let model = model_of("rail.asm", rail);
     assert_eq!(model.instances.len(), 202);
     group.bench_function("build rail (200 parts, 400 mounts)", |b| {
-        b.iter(|| build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds"))
+        b.iter(|| build(&model))
     });
     group.finish();
 }

@@ -10,9 +10,8 @@
 //!
 //! Run: `cargo bench --bench check` (add `-- --quick` for a fast figure).
 
-use asmc::diagnostics::Diagnostics;
-use asmc::resolve;
-use asmc::source::{FileId, Sources};
+use asmc::project;
+use asmc::source::FileId;
 use asmc::syntax::parse_file;
 use criterion::{criterion_group, criterion_main, BatchSize, BenchmarkId, Criterion, Throughput};
 use std::fmt::Write;
@@ -106,11 +105,12 @@ fn pins_for(blocks: usize) -> usize {
 }
 
 fn check(path: &Path, text: String) -> usize {
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    let checked = resolve::load_text(path, text, &mut sources, &mut diags);
-    assert!(checked.is_some(), "the generated assembly does not resolve");
-    diags.items.len()
+    let loaded = project::load_text(path, text);
+    assert!(
+        loaded.checked.is_some(),
+        "the generated assembly does not resolve"
+    );
+    loaded.diagnostics.items.len()
 }
 
 /// Where the generated file is written: beside the bench binary, i.e. in
@@ -137,13 +137,11 @@ fn bench_check(c: &mut Criterion) {
         );
     }
     // The file must be clean, or the bench measures the error path.
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    let checked = resolve::load_text(&path, big.clone(), &mut sources, &mut diags);
-    let shown = asmc::diagnostics::render_human(&diags.sorted(&sources), &sources, false);
+    let loaded = project::load_text(&path, big.clone());
     assert!(
-        checked.is_some() && diags.items.is_empty(),
-        "generated file is not clean:\n{shown}"
+        loaded.checked.is_some() && loaded.diagnostics.items.is_empty(),
+        "generated file is not clean:\n{}",
+        loaded.render_plain()
     );
 
     let mut group = c.benchmark_group("check");

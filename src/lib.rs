@@ -12,6 +12,7 @@ pub mod graph;
 pub mod model;
 pub mod packtest;
 pub mod preview;
+pub mod project;
 pub mod resolve;
 pub mod rules;
 pub mod runtime;

@@ -77,3 +77,34 @@ fn eval_needs_predictions_or_a_model() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn tables_of_another_format_version_are_refused_with_the_reason() {
+    // `asmc eval` reads the tables with the runtime's loader: the version
+    // check and the validation apply, as they do for `asmc run`.
+    let fixtures = common::root().join("tests/fixtures/runtime");
+    let text = std::fs::read_to_string(fixtures.join("runtime.json")).unwrap();
+    let mut tables: Value = serde_json::from_str(&text).unwrap();
+    tables["format"] = "asmc-runtime/99".into();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("runtime.json");
+    std::fs::write(&path, tables.to_string()).unwrap();
+    std::fs::create_dir_all(dir.path().join("labels")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .args(["eval", "--model"])
+        .arg(fixtures.join("colour_yolo.onnx"))
+        .arg("--tables")
+        .arg(&path)
+        .arg("--images")
+        .arg(fixtures.join("frames"))
+        .arg("--labels")
+        .arg(dir.path().join("labels"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("format is `asmc-runtime/99` but this asmc reads `asmc-runtime/1`"),
+        "{stderr}"
+    );
+}

@@ -2,24 +2,23 @@
 
 mod common;
 
-use asmc::generate::{build, BuildOptions};
+use asmc::generate::BuildOptions;
 use asmc::graph::{ExtendedGraph, StateKind};
-use asmc::resolve::{self, Checked};
-use asmc::source::Sources;
+use asmc::project::{self, Silent};
 use proptest::prelude::*;
 use std::collections::BTreeSet;
 use std::path::Path;
 
 fn compile(path: &str, text: &str) -> (asmc::model::Model, ExtendedGraph) {
     std::env::set_current_dir(common::root()).unwrap();
-    let mut sources = Sources::new();
-    let mut diags = asmc::diagnostics::Diagnostics::default();
-    let checked = resolve::load_text(Path::new(path), text.to_string(), &mut sources, &mut diags);
-    let Some(Checked::Assembly(model)) = checked else {
-        panic!("{path} does not compile: {:?}", diags.items);
+    let loaded = project::load_text(Path::new(path), text.to_string());
+    let shown = loaded.render_plain();
+    let Ok(assembly) = loaded.into_assembly() else {
+        panic!("{path} does not compile:\n{shown}");
     };
-    let g = build(&model, &BuildOptions::default(), &mut |_, _| {}).expect("builds");
-    (*model, g)
+    let g =
+        project::generate(&assembly.model, &BuildOptions::default(), &mut Silent).expect("builds");
+    (assembly.model, g)
 }
 
 /// (rule, step, part, site) of every cause of one error state.

@@ -11,8 +11,8 @@ use std::time::Instant;
 use asmc::geometry::{box_mesh, cylinder_mesh, world_bounds, TriMesh};
 use asmc::preview::{
     encode_png, look_at, palette, render, render_thumbnail, report_html, write_png, write_report,
-    DrawItem, ArrowKind, Frame, Intrinsics, PreviewEdge, PreviewGraph, PreviewState, PreviewError,
-    CardKind, View,
+    ArrowKind, CardKind, DrawItem, Frame, Intrinsics, PreviewEdge, PreviewError, PreviewGraph,
+    PreviewState, View,
 };
 use nalgebra::{Isometry3, Point3, Vector3};
 

@@ -14,7 +14,8 @@
 mod common;
 
 use asmc::diagnostics::{codes, render_github, render_human, render_json, Diagnostics, Label};
-use asmc::resolve::{self, Checked};
+use asmc::project;
+use asmc::resolve::LoadOptions;
 use asmc::source::Sources;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed};
@@ -84,26 +85,25 @@ fn within<T: Send + 'static>(
 /// resolve next to `path`); anything else is written to a temporary file
 /// of the same name and read with `load`.
 fn check_bytes(path: &Path, bytes: Vec<u8>) -> Outcome {
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
     let mut tmp = None;
-    let checked: Option<Checked> = match String::from_utf8(bytes) {
-        Ok(text) => resolve::load_text(path, text, &mut sources, &mut diags),
+    let loaded = match String::from_utf8(bytes) {
+        Ok(text) => project::load_text(path, text),
         Err(e) => {
             let dir = tempfile::tempdir().expect("temporary directory");
             let name = path.file_name().unwrap_or_else(|| "input.asm".as_ref());
             let file = dir.path().join(name);
             std::fs::write(&file, e.as_bytes()).expect("write the temporary file");
             tmp = Some(dir);
-            resolve::load(&file, &mut sources, &mut diags).expect("the temporary file is readable")
+            project::load(&file, &LoadOptions::default()).expect("the temporary file is readable")
         }
     };
-    assert_spans_in_bounds(&diags, &sources);
-    let sorted = diags.sorted(&sources);
+    let (sources, diags) = (&loaded.sources, &loaded.diagnostics);
+    assert_spans_in_bounds(diags, sources);
+    let sorted = loaded.sorted();
     // The renderers run on everything the check found; none may panic.
-    let _ = render_human(&sorted, &sources, false);
-    let _ = render_github(&sorted, &sources);
-    let mut json = render_json(&sorted, &sources);
+    let _ = render_human(&sorted, sources, false);
+    let _ = render_github(&sorted, sources);
+    let mut json = render_json(&sorted, sources);
     if let Some(dir) = &tmp {
         // The temporary folder's name differs from run to run.
         json = json.replace(&dir.path().display().to_string(), "<tmp>");
@@ -119,7 +119,7 @@ fn check_bytes(path: &Path, bytes: Vec<u8>) -> Outcome {
             .collect::<Vec<_>>()
     };
     Outcome {
-        has_model: checked.is_some(),
+        has_model: loaded.checked.is_some(),
         error_codes: pick(asmc::diagnostics::Severity::Error),
         warning_codes: pick(asmc::diagnostics::Severity::Warning),
         json,

@@ -10,7 +10,8 @@
 #![no_main]
 
 use asmc::diagnostics::{render_github, render_human, render_json, Diagnostics, Severity};
-use asmc::resolve::{self, Checked};
+use asmc::project;
+use asmc::resolve::Checked;
 use asmc::source::Sources;
 use libfuzzer_sys::fuzz_target;
 use std::path::Path;
@@ -18,9 +19,8 @@ use std::path::Path;
 const MAX_RENDERED: usize = 200;
 
 fn check(path: &Path, bytes: Vec<u8>) -> (Option<Checked>, Diagnostics, Sources) {
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    let checked = resolve::load_bytes(path, bytes, &mut sources, &mut diags);
+    let loaded = project::load_bytes(path, bytes);
+    let (checked, diags, sources) = (loaded.checked, loaded.diagnostics, loaded.sources);
     for d in &diags.items {
         for label in std::iter::once(&d.primary).chain(&d.secondary) {
             let text = &sources.get(label.span.file).text;

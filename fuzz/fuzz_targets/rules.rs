@@ -8,12 +8,11 @@
 //! build error is a finding, as is a panic.
 #![no_main]
 
-use asmc::diagnostics::Diagnostics;
 use asmc::emit::runtime_json;
-use asmc::generate::{self, BuildError, BuildOptions};
-use asmc::resolve::{self, Checked};
+use asmc::generate::{BuildError, BuildOptions};
+use asmc::project::{self, Assembly, Silent};
+use asmc::resolve::LoadOptions;
 use asmc::runtime::tables::RuntimeTables;
-use asmc::source::Sources;
 use libfuzzer_sys::fuzz_target;
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -64,16 +63,14 @@ fuzz_target!(|data: &[u8]| {
     let ws = workspace();
     std::fs::write(ws.dir.join("fuzz.rules"), data).expect("write the pack");
     let assembly = &ws.assemblies[data.len() % ws.assemblies.len()];
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    let checked = resolve::load(assembly, &mut sources, &mut diags).expect("assembly readable");
-    let Some(Checked::Assembly(model)) = checked else {
+    let loaded = project::load(assembly, &LoadOptions::default()).expect("assembly readable");
+    let Ok(Assembly { model, .. }) = loaded.into_assembly() else {
         return;
     };
     let options = BuildOptions {
         max_states: MAX_STATES,
     };
-    match generate::build(&model, &options, &mut |_, _| {}) {
+    match project::generate(&model, &options, &mut Silent) {
         Ok(g) => {
             let json = runtime_json::emit(&model, &g);
             if let Err(e) = RuntimeTables::from_json(&json) {

@@ -1,15 +1,13 @@
 //! `asmc build` and `asmc graph`.
 
-use super::{compile, EXIT_OK, EXIT_USAGE};
-use asmc::atomic::{StagedDir, Writeback};
-use asmc::emit::jobs::{self, Shard};
-use asmc::emit::{
-    dataset_yaml, graph_dot, graph_json, graph_mermaid, manifest, meshes, runtime_json,
-};
-use asmc::graph::{ExtendedGraph, StateKind};
-use asmc::model::Model;
+use super::compile;
+use super::exit_codes::{EXIT_OK, EXIT_USAGE};
+use asmc::emit::jobs::Shard;
+use asmc::emit::{graph_dot, graph_json, graph_mermaid};
+use asmc::graph::StateKind;
+use asmc::project::{write_build, BuildRequest};
 use clap::{Args, ValueEnum};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct BuildArgs {
@@ -82,12 +80,13 @@ pub enum GraphFormat {
 }
 
 pub fn build(args: BuildArgs) -> u8 {
-    let (model, inputs, g) = match compile::built(&args.file, args.max_states, args.sources) {
+    let (assembly, g) = match compile::built(&args.file, args.max_states, args.sources) {
         Ok(b) => b,
         Err(code) => return code,
     };
+    let model = &assembly.model;
     if args.check_visibility {
-        match asmc::emit::visibility::hidden_newest(&model, &g) {
+        match asmc::emit::visibility::hidden_newest(model, &g) {
             Ok(hidden) => {
                 for h in &hidden {
                     eprintln!(
@@ -107,16 +106,28 @@ pub fn build(args: BuildArgs) -> u8 {
             }
         }
     }
-    let shard = args.shard.unwrap_or(Shard::ALL);
-    let samples = args.samples.unwrap_or(model.render.samples_per_state);
-    match write_all(&args.out, &args.file, &model, &g, &inputs, samples, shard) {
-        Ok(jobs) => {
+    let request = BuildRequest {
+        out: &args.out,
+        source: &args.file,
+        samples: args.samples.unwrap_or(model.render.samples_per_state),
+        shard: args.shard.unwrap_or(Shard::ALL),
+    };
+    match write_build(&assembly, &g, &request) {
+        Ok(built) => {
+            if let Some(kept) = built.kept {
+                eprintln!(
+                    "warning: files that appeared in `{}` during the build clash with its outputs; they are kept in `{}`",
+                    args.out.display(),
+                    kept.display()
+                );
+            }
             let errors = g.states().filter(|s| s.kind == StateKind::Error).count();
             eprintln!(
-                "built {}: {} correct states, {errors} error states, {} candidates dropped, {jobs} render jobs -> {}",
+                "built {}: {} correct states, {errors} error states, {} candidates dropped, {} render jobs -> {}",
                 model.name,
                 g.correct_count(),
                 g.dropped.len(),
+                built.jobs,
                 args.out.display()
             );
             EXIT_OK
@@ -131,131 +142,16 @@ pub fn build(args: BuildArgs) -> u8 {
     }
 }
 
-/// Every artifact, staged beside `out` and swapped in whole with the
-/// manifest (see [`StagedDir`]). Returns the number of render jobs written.
-fn write_all(
-    out: &Path,
-    asm: &Path,
-    model: &Model,
-    g: &ExtendedGraph,
-    inputs: &[PathBuf],
-    samples: u64,
-    shard: Shard,
-) -> std::io::Result<usize> {
-    let mut dir = StagedDir::create(out, manifest::OWNED)?;
-    if let Some(inside) = inputs
-        .iter()
-        .find(|p| std::fs::canonicalize(p).is_ok_and(|p| p.starts_with(dir.target())))
-    {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            format!(
-                "the input `{}` lies in the output directory, which a build replaces",
-                inside.display()
-            ),
-        ));
-    }
-    let mut outputs = Vec::new();
-    // The largest artifact, streamed: it grows with states times parts.
-    stream(&mut dir, "graph.json", &mut outputs, |w| {
-        graph_json::write(model, g, w)
-    })?;
-    let mut files: Vec<(String, Vec<u8>)> = vec![
-        ("graph.dot".into(), graph_dot::emit(g).into_bytes()),
-        (
-            "runtime.json".into(),
-            runtime_json::emit(model, g).into_bytes(),
-        ),
-        ("dataset.yaml".into(), dataset_yaml::emit(g).into_bytes()),
-    ];
-    files.extend(meshes::emit(model, g));
-    for (name, bytes) in &files {
-        dir.write(name, bytes)?;
-        outputs.push(manifest::Entry::of(name.clone(), bytes));
-    }
-    let background = model.render.backgrounds.as_ref().map(|b| {
-        let bg = asm.parent().unwrap_or(Path::new("")).join(b);
-        relative_to(&bg, dir.target())
-    });
-    let count = stream(&mut dir, "render/jobs.jsonl", &mut outputs, |w| {
-        jobs::write(model, g, samples, background, shard, w)
-    })?;
-    let mut input_entries = Vec::new();
-    for path in inputs {
-        // The standard pack is compiled in; hash the text the build used.
-        let bytes = std::fs::read(path).or_else(|e| match path.to_str() {
-            Some(p) if p.starts_with("<std>") => Ok(asmc::resolve::STD_RULES.as_bytes().to_vec()),
-            _ => Err(e),
-        })?;
-        input_entries.push(manifest::Entry::of(path.display().to_string(), &bytes));
-    }
-    let options = manifest::Options {
-        samples,
-        shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count)),
-    };
-    let text = manifest::emit(&model.name, &options, &mut input_entries, &mut outputs);
-    dir.write(manifest::NAME, text.as_bytes())?;
-    if let Some(kept) = dir.commit()?.kept {
-        eprintln!(
-            "warning: files that appeared in `{}` during the build clash with its outputs; they are kept in `{}`",
-            out.display(),
-            kept.display()
-        );
-    }
-    Ok(count)
-}
-
-/// Streams the artifact `name` into the staged directory through `write`,
-/// hashing it on the way into its manifest entry, and syncs it.
-fn stream<T>(
-    dir: &mut StagedDir,
-    name: &str,
-    outputs: &mut Vec<manifest::Entry>,
-    write: impl FnOnce(&mut std::io::BufWriter<manifest::Hashing<Writeback>>) -> std::io::Result<T>,
-) -> std::io::Result<T> {
-    let file = Writeback::new(dir.create_file(name)?);
-    let mut file = std::io::BufWriter::new(manifest::Hashing::new(file));
-    let result = write(&mut file)?;
-    let file = file.into_inner().map_err(|e| e.into_error())?;
-    outputs.push(file.entry(name.into()));
-    file.inner.sync_all()?;
-    Ok(result)
-}
-
-/// `target` as seen from `base` (`../../examples/drawer/backgrounds`), so
-/// that the jobs stay valid wherever the checkout lies.
-fn relative_to(target: &Path, base: &Path) -> String {
-    let (Ok(t), Ok(b)) = (std::fs::canonicalize(target), std::fs::canonicalize(base)) else {
-        return target.display().to_string();
-    };
-    let common = t
-        .components()
-        .zip(b.components())
-        .take_while(|(x, y)| x == y)
-        .count();
-    let mut rel = PathBuf::new();
-    for _ in b.components().skip(common) {
-        rel.push("..");
-    }
-    for c in t.components().skip(common) {
-        rel.push(c);
-    }
-    let mut s = rel.display().to_string();
-    if !s.ends_with('/') {
-        s.push('/');
-    }
-    s
-}
-
 pub fn graph(args: GraphArgs) -> u8 {
-    let (model, _, g) = match compile::built(&args.file, args.max_states, args.sources) {
+    let (assembly, g) = match compile::built(&args.file, args.max_states, args.sources) {
         Ok(b) => b,
         Err(code) => return code,
     };
+    let model = &assembly.model;
     let text = match args.format {
         GraphFormat::Dot => graph_dot::emit(&g),
         GraphFormat::Mermaid => graph_mermaid::emit(&g),
-        GraphFormat::Json => graph_json::emit(&model, &g),
+        GraphFormat::Json => graph_json::emit(model, &g),
     };
     print!("{text}");
     EXIT_OK

@@ -1,9 +1,9 @@
 //! `asmc check`.
 
-use super::{compile, files, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
-use asmc::diagnostics::{render_github, render_human, render_json, Diagnostics, Severity};
-use asmc::resolve;
-use asmc::source::Sources;
+use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::{compile, files};
+use asmc::diagnostics::{render_github, render_human, render_json, Severity};
+use asmc::project;
 use clap::{Args, ValueEnum};
 use std::io::IsTerminal;
 
@@ -45,20 +45,19 @@ pub fn run(args: CheckArgs) -> u8 {
             return EXIT_USAGE;
         }
     };
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    for path in &paths {
-        if let Err(e) = resolve::load_with(path, &args.sources.options(), &mut sources, &mut diags)
-        {
+    let loaded = match project::load_files(&paths, &args.sources.options()) {
+        Ok(l) => l,
+        Err((path, e)) => {
             eprintln!("error: cannot read `{}`: {e}", path.display());
             return EXIT_USAGE;
         }
-    }
-    let sorted = diags.sorted(&sources);
+    };
+    let sorted = loaded.sorted();
+    let sources = &loaded.sources;
     let out = match args.format {
-        OutputFormat::Human => render_human(&sorted, &sources, std::io::stdout().is_terminal()),
-        OutputFormat::Json => render_json(&sorted, &sources),
-        OutputFormat::Github => render_github(&sorted, &sources),
+        OutputFormat::Human => render_human(&sorted, sources, std::io::stdout().is_terminal()),
+        OutputFormat::Json => render_json(&sorted, sources),
+        OutputFormat::Github => render_github(&sorted, sources),
     };
     print!("{out}");
     let errors = sorted

@@ -1,17 +1,17 @@
-//! Shared by the commands that compile one assembly: check it, print its
-//! diagnostics, build the extended graph with a progress bar.
+//! Shared by the commands that compile one assembly: load it through the
+//! project layer, print its diagnostics, generate the extended graph with
+//! a progress bar.
 
-use super::{EXIT_FAILED, EXIT_USAGE};
-use asmc::diagnostics::{render_human, Diagnostics};
-use asmc::generate::{self, BuildOptions};
+use super::exit_codes::{EXIT_FAILED, EXIT_USAGE};
+use asmc::diagnostics::render_human;
+use asmc::generate::BuildOptions;
 use asmc::graph::ExtendedGraph;
-use asmc::model::Model;
-use asmc::resolve::{self, Checked, LoadOptions};
-use asmc::source::Sources;
+use asmc::project::{self, Assembly, NotAnAssembly, Progress};
+use asmc::resolve::LoadOptions;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// How the commands that read sources find the files those name.
 #[derive(Args, Clone, Copy)]
@@ -31,83 +31,83 @@ impl SourceArgs {
     }
 }
 
-/// The model of an `.asm` file and every file it was made from (sources,
-/// packs, meshes), or the exit code to stop with. Diagnostics (warnings
-/// too) go to stderr.
-pub fn model_and_inputs(path: &Path, src: SourceArgs) -> Result<(Model, Vec<PathBuf>), u8> {
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    let checked = match resolve::load_with(path, &src.options(), &mut sources, &mut diags) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("error: cannot read `{}`: {e}", path.display());
-            return Err(EXIT_USAGE);
-        }
-    };
-    let sorted = diags.sorted(&sources);
+/// The assembly of an `.asm` file, or the exit code to stop with.
+/// Diagnostics (warnings too) go to stderr.
+pub fn assembly(path: &Path, src: SourceArgs) -> Result<Assembly, u8> {
+    let loaded = project::load(path, &src.options()).map_err(|e| {
+        eprintln!("error: cannot read `{}`: {e}", path.display());
+        EXIT_USAGE
+    })?;
+    let sorted = loaded.sorted();
     if !sorted.is_empty() {
         eprint!(
             "{}",
-            render_human(&sorted, &sources, std::io::stderr().is_terminal())
+            render_human(&sorted, &loaded.sources, std::io::stderr().is_terminal())
         );
     }
-    match checked {
-        Some(Checked::Assembly(model)) => {
-            let mut inputs: Vec<PathBuf> = sources.files().map(|f| f.path.clone()).collect();
-            inputs.extend(model.parts.iter().filter_map(|p| match &p.geometry {
-                asmc::model::Geometry::Mesh { path, .. } => Some(path.clone()),
-                _ => None,
-            }));
-            Ok((*model, inputs))
+    loaded.into_assembly().map_err(|e| match e {
+        NotAnAssembly::Pack(_) => {
+            eprintln!("error: {e}");
+            EXIT_USAGE
         }
-        Some(Checked::Pack { .. }) => {
-            eprintln!(
-                "error: `{}` is a rule pack; give an .asm file with an assembly",
-                path.display()
-            );
-            Err(EXIT_USAGE)
+        NotAnAssembly::Errors(_) => {
+            eprintln!("error: {e} (`asmc check` lists them)");
+            EXIT_FAILED
         }
-        None => {
-            eprintln!(
-                "error: `{}` has errors; nothing was built (`asmc check` lists them)",
-                path.display()
-            );
-            Err(EXIT_FAILED)
-        }
-    }
+    })
 }
 
-/// The model of `path`, the files it was made from, and its extended graph.
+/// The assembly of `path` and its extended graph.
 pub fn built(
     path: &Path,
     max_states: usize,
     src: SourceArgs,
-) -> Result<(Model, Vec<PathBuf>, ExtendedGraph), u8> {
-    let (model, inputs) = model_and_inputs(path, src)?;
-    let g = graph(&model, &BuildOptions { max_states })?;
-    Ok((model, inputs, g))
-}
-
-/// The extended graph, with a progress bar on a terminal.
-pub fn graph(model: &Model, options: &BuildOptions) -> Result<ExtendedGraph, u8> {
-    let bar = if std::io::stderr().is_terminal() {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar.set_message(format!("generating error states of {}", model.name));
-        bar
-    } else {
-        ProgressBar::hidden()
-    };
-    let result = generate::build(model, options, &mut |done, total| {
-        bar.set_length(total as u64);
-        bar.set_position(done as u64);
-    });
-    bar.finish_and_clear();
-    result.map_err(|e| {
+) -> Result<(Assembly, ExtendedGraph), u8> {
+    let assembly = assembly(path, src)?;
+    let g = project::generate(
+        &assembly.model,
+        &BuildOptions { max_states },
+        &mut Bar::on_terminal("steps"),
+    )
+    .map_err(|e| {
         eprintln!("error: {e}");
         EXIT_FAILED
-    })
+    })?;
+    Ok((assembly, g))
+}
+
+/// A progress bar on stderr when it is a terminal, nothing otherwise.
+pub struct Bar(ProgressBar);
+
+impl Bar {
+    /// A bar that counts in `unit`s (`steps`, `images`).
+    pub fn on_terminal(unit: &str) -> Bar {
+        if std::io::stderr().is_terminal() {
+            let bar = ProgressBar::new(0);
+            bar.set_style(
+                ProgressStyle::with_template(&format!(
+                    "{{msg}} [{{bar:30}}] {{pos}}/{{len}} {unit}"
+                ))
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            Bar(bar)
+        } else {
+            Bar(ProgressBar::hidden())
+        }
+    }
+}
+
+impl Progress for Bar {
+    fn begin(&mut self, what: &str) {
+        self.0.set_message(what.to_string());
+    }
+
+    fn advance(&mut self, done: usize, total: usize) {
+        self.0.set_length(total as u64);
+        self.0.set_position(done as u64);
+    }
+
+    fn end(&mut self) {
+        self.0.finish_and_clear();
+    }
 }

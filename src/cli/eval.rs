@@ -1,13 +1,13 @@
 //! `asmc eval`: mAP50 and mAP50-95 of predictions against labels.
 
-use super::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::compile;
+use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::eval::{evaluate, Convention, EvalError};
+use asmc::project::Progress;
 use asmc::runtime::decode::PostprocessConfig;
 use asmc::runtime::predict::{predict, PredictOptions};
-use asmc::runtime::tables::RuntimeTables;
+use asmc::runtime::tables::{RuntimeTables, TablesError};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 #[derive(Args)]
@@ -62,21 +62,18 @@ enum EvalFormat {
 }
 
 pub fn run(args: EvalArgs) -> u8 {
-    let tables: Option<RuntimeTables> = match &args.tables {
+    // The runtime's own loader: the version check and the validation that
+    // `asmc run` and `serve` rely on apply here too.
+    let tables: Option<RuntimeTables> = match args.tables.as_deref().map(RuntimeTables::load) {
         None => None,
-        Some(path) => match std::fs::read_to_string(path) {
-            Ok(text) => match serde_json::from_str::<RuntimeTables>(&text) {
-                Ok(t) => Some(t),
-                Err(e) => {
-                    eprintln!("error: `{}` is not a runtime.json: {e}", path.display());
-                    return EXIT_FAILED;
-                }
-            },
-            Err(e) => {
-                eprintln!("error: cannot read `{}`: {e}", path.display());
-                return EXIT_USAGE;
-            }
-        },
+        Some(Ok(t)) => Some(t),
+        Some(Err(e)) => {
+            eprintln!("error: {e}");
+            return match e {
+                TablesError::Io { .. } => EXIT_USAGE,
+                _ => EXIT_FAILED,
+            };
+        }
     };
     let names: Option<Vec<String>> = tables
         .as_ref()
@@ -99,16 +96,14 @@ pub fn run(args: EvalArgs) -> u8 {
                 post: PostprocessConfig {
                     conf_threshold: args.conf,
                     iou_threshold: args.iou,
-                    max_detections: 300,
+                    ..PostprocessConfig::default()
                 },
                 out: &out,
             };
-            let bar = progress_bar();
-            let done = predict(&opts, &mut |n, total| {
-                bar.set_length(total as u64);
-                bar.set_position(n as u64);
-            });
-            bar.finish_and_clear();
+            let mut bar = compile::Bar::on_terminal("images");
+            bar.begin("running the detector");
+            let done = predict(&opts, &mut |n, total| bar.advance(n, total));
+            bar.end();
             if let Err(e) = done {
                 eprintln!("error: {e}");
                 return EXIT_FAILED;
@@ -149,17 +144,4 @@ fn evaluate_with(args: &EvalArgs, predictions: &std::path::Path, names: Option<&
 /// A fresh folder for predictions nobody asked to keep.
 fn tempfile_dir() -> PathBuf {
     std::env::temp_dir().join(format!("asmc-eval-{}", std::process::id()))
-}
-
-fn progress_bar() -> ProgressBar {
-    if std::io::stderr().is_terminal() {
-        let bar = ProgressBar::new(0);
-        bar.set_style(
-            ProgressStyle::with_template("running the detector [{bar:30}] {pos}/{len} images")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar
-    } else {
-        ProgressBar::hidden()
-    }
 }

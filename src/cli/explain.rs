@@ -1,6 +1,6 @@
 //! `asmc explain CODE`.
 
-use super::{EXIT_FAILED, EXIT_OK};
+use super::exit_codes::{EXIT_FAILED, EXIT_OK};
 use asmc::diagnostics::{codes, suggest};
 use clap::Args;
 

@@ -1,6 +1,7 @@
 //! `asmc fmt`.
 
-use super::{files, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::files;
 use asmc::atomic::write_atomic;
 use asmc::diagnostics::{render_human, Diagnostics};
 use asmc::fmt::format_source;

@@ -6,6 +6,7 @@ mod check;
 mod compile;
 mod detector_args;
 mod eval;
+mod exit_codes;
 mod explain;
 mod files;
 mod format;
@@ -17,10 +18,7 @@ mod test;
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
-/// Exit codes shared by every command.
-pub const EXIT_OK: u8 = 0;
-pub const EXIT_FAILED: u8 = 1;
-pub const EXIT_USAGE: u8 = 2;
+use exit_codes::{EXIT_OK, EXIT_USAGE};
 
 #[derive(Parser)]
 #[command(

@@ -1,7 +1,8 @@
 //! `asmc preview`.
 
-use super::{compile, EXIT_OK, EXIT_USAGE};
-use asmc::emit::preview;
+use super::compile;
+use super::exit_codes::{EXIT_OK, EXIT_USAGE};
+use asmc::project::write_preview;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -20,13 +21,12 @@ pub struct PreviewArgs {
 }
 
 pub fn run(args: PreviewArgs) -> u8 {
-    let (model, _, g) = match compile::built(&args.file, args.max_states, args.sources) {
+    let (assembly, g) = match compile::built(&args.file, args.max_states, args.sources) {
         Ok(b) => b,
         Err(code) => return code,
     };
-    let written = preview::scene(&model, &g)
-        .and_then(|(graph, images)| asmc::preview::write_preview(&args.out, &graph, &images));
-    match written {
+    let model = &assembly.model;
+    match write_preview(model, &g, &args.out) {
         Ok(index) => {
             eprintln!(
                 "preview of {}: {} states -> {}",

@@ -6,7 +6,7 @@
 //! missing ONNX Runtime).
 
 use super::detector_args::{parse_fps, DetectorArgs};
-use super::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::runtime::backend::BackendError;
 use asmc::runtime::run::{run, RunError, RunOptions};
 use std::path::PathBuf;

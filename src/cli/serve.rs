@@ -2,7 +2,7 @@
 //! tables, 2 for usage, I/O or a missing backend.
 
 use super::detector_args::{parse_positive, DetectorArgs};
-use super::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::runtime::backend::BackendError;
 use asmc::runtime::serve::{serve, ServeConfig, ServeError, ServeOptions};
 use std::net::SocketAddr;

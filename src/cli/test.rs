@@ -1,6 +1,7 @@
 //! `asmc test`: rule-pack snapshot tests.
 
-use super::{compile, EXIT_FAILED, EXIT_OK, EXIT_USAGE};
+use super::compile;
+use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::packtest::{self, Outcome};
 use clap::Args;
 use std::path::PathBuf;

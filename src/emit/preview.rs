@@ -5,7 +5,7 @@
 use crate::graph::{EdgeKind, ExtendedGraph, StateKind};
 use crate::model::Model;
 use crate::preview::{
-    self, palette, DrawItem, PreviewEdge, PreviewGraph, PreviewState, PreviewError, View,
+    self, palette, DrawItem, PreviewEdge, PreviewError, PreviewGraph, PreviewState, View,
 };
 use image::RgbImage;
 use petgraph::visit::EdgeRef;
@@ -47,7 +47,9 @@ pub fn scene(
             let (kind, label) = match e.weight() {
                 EdgeKind::Step { step } => (preview::ArrowKind::Step, step.clone()),
                 EdgeKind::Error { rule, .. } => (preview::ArrowKind::Error, rule.clone()),
-                EdgeKind::Repair { instruction } => (preview::ArrowKind::Repair, instruction.clone()),
+                EdgeKind::Repair { instruction } => {
+                    (preview::ArrowKind::Repair, instruction.clone())
+                }
             };
             PreviewEdge {
                 from: g.graph[e.source()].id.clone(),

@@ -57,8 +57,8 @@
 //! are compared with the input's; on a mismatch (a formatter bug) the result
 //! is an error and the caller keeps the file as it was.
 
-mod line_breaks;
 mod lex;
+mod line_breaks;
 mod spacing;
 
 use crate::syntax::parser::{AsmParser, Rule};

@@ -7,16 +7,16 @@
 //! indistinguishable from the intended one, or colliding are dropped with a
 //! reason; equal candidates merge and keep every cause.
 
-use crate::graph::config::{ConfigKey, Configuration, KeyIndex};
-use crate::graph::lattice::{CorrectEdge, Lattice};
-use crate::graph::shapes::Shapes;
-use crate::graph::{Cause, Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
 use crate::geometry::bounds::transform_aabb;
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
 use crate::geometry::distinguish::{
     group_pose_difference_below, DifferenceMemo, Placement, DEFAULT_THRESHOLD,
 };
 use crate::geometry::{Aabb, MeshError, SimilarityCache};
+use crate::graph::config::{ConfigKey, Configuration, KeyIndex};
+use crate::graph::lattice::{CorrectEdge, Lattice};
+use crate::graph::shapes::Shapes;
+use crate::graph::{Cause, Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
 use crate::model::Model;
 use crate::rules::{run_rule, EdgeContext, Generated};
 use petgraph::graph::{DiGraph, NodeIndex};

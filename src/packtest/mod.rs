@@ -8,10 +8,9 @@ mod snapshot;
 
 pub use snapshot::render;
 
-use crate::diagnostics::{render_human, Diagnostics};
-use crate::generate::{build, BuildOptions};
-use crate::resolve::{self, Checked, LoadOptions};
-use crate::source::Sources;
+use crate::generate::BuildOptions;
+use crate::project::{self, Silent};
+use crate::resolve::LoadOptions;
 use std::path::{Path, PathBuf};
 
 #[derive(Debug)]
@@ -60,16 +59,11 @@ pub fn fixtures(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
 
 /// Compiles one fixture to its snapshot text.
 pub fn actual(fixture: &Path, options: &LoadOptions) -> Result<String, String> {
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    let checked = resolve::load_with(fixture, options, &mut sources, &mut diags)
+    let loaded = project::load(fixture, options).map_err(|e| e.to_string())?;
+    let shown = loaded.render_plain();
+    let assembly = loaded.into_assembly().map_err(|_| shown)?;
+    let graph = project::generate(&assembly.model, &BuildOptions::default(), &mut Silent)
         .map_err(|e| e.to_string())?;
-    let Some(Checked::Assembly(model)) = checked else {
-        let sorted = diags.sorted(&sources);
-        return Err(render_human(&sorted, &sources, false));
-    };
-    let graph =
-        build(&model, &BuildOptions::default(), &mut |_, _| {}).map_err(|e| e.to_string())?;
     let name = fixture
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

@@ -9,8 +9,8 @@
 
 pub(crate) mod clip;
 pub mod error;
-pub mod html;
 pub mod graph_layout;
+pub mod html;
 pub mod raster;
 pub mod report;
 pub mod report_graph;

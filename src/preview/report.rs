@@ -9,8 +9,8 @@ use std::fmt::Write;
 use std::path::{Path, PathBuf};
 
 use super::error::PreviewError;
-use super::html::{escape, url_path};
 use super::graph_layout::layout_graph;
+use super::html::{escape, url_path};
 use super::report_graph::{ArrowKind, CardKind, PreviewGraph, PreviewState};
 use super::svg::{anchor, graph_svg};
 

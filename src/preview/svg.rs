@@ -5,8 +5,8 @@
 
 use std::fmt::Write;
 
-use super::html::{escape, truncate};
 use super::graph_layout::{Layout, NodeBox, COL_GAP, TOP};
+use super::html::{escape, truncate};
 use super::report_graph::{ArrowKind, CardKind, PreviewGraph};
 
 /// Approximate width of one character of the node labels, for truncation.

@@ -12,6 +12,12 @@ use std::path::{Path, PathBuf};
 pub const STD_RULES: &str = include_str!("../../rules/std.rules");
 const STD_NAME: &str = "<std>/std.rules";
 
+/// The text of a pack compiled into asmc, for the source path it was
+/// loaded under (`use std` reads no file).
+pub fn builtin_source(path: &Path) -> Option<&'static str> {
+    (path == Path::new(STD_NAME)).then_some(STD_RULES)
+}
+
 /// A parsed rule pack, named after its file stem (`std` for the shipped
 /// one).
 #[derive(Debug, Clone)]

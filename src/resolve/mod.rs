@@ -8,7 +8,7 @@ mod confine;
 pub use confine::{project_dir, LoadOptions, PROJECT_MARKER};
 mod exprs;
 mod imports;
-pub use imports::STD_RULES;
+pub use imports::{builtin_source, STD_RULES};
 mod meshes;
 mod parts;
 mod render;

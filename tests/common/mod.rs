@@ -1,9 +1,9 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use asmc::diagnostics::{render_human, Diagnostics};
-use asmc::resolve::{self, Checked};
-use asmc::source::Sources;
+use asmc::diagnostics::Diagnostics;
+use asmc::project;
+use asmc::resolve::{Checked, LoadOptions};
 use std::path::{Path, PathBuf};
 
 pub fn root() -> PathBuf {
@@ -15,13 +15,9 @@ pub fn root() -> PathBuf {
 pub fn check(rel: &str) -> (Option<Checked>, Diagnostics, String) {
     let root = root();
     std::env::set_current_dir(&root).expect("cd to the crate root");
-    let mut sources = Sources::new();
-    let mut diags = Diagnostics::default();
-    let checked =
-        resolve::load(Path::new(rel), &mut sources, &mut diags).expect("fixture readable");
-    let sorted = diags.sorted(&sources);
-    let text = render_human(&sorted, &sources, false);
-    (checked, diags, text)
+    let loaded = project::load(Path::new(rel), &LoadOptions::default()).expect("fixture readable");
+    let text = loaded.render_plain();
+    (loaded.checked, loaded.diagnostics, text)
 }
 
 /// Every file under `dir` (relative to the root) with one of `exts`, sorted.

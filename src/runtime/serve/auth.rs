@@ -66,9 +66,6 @@ pub(super) fn session_id(headers: &HeaderMap, params: &Params) -> Result<String,
     }
 }
 
-/// The request body, refused when it is declared or turns out larger than
-/// a frame may be, and cut off when it arrives too slowly (a slow upload
-
 #[cfg(test)]
 mod tests {
     use super::*;

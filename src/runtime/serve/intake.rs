@@ -7,6 +7,8 @@ use crate::runtime::frames::FrameError;
 use axum::body::Bytes;
 use axum::http::{HeaderMap, StatusCode};
 
+/// The request body, refused when it is declared or turns out larger than
+/// a frame may be, and cut off when it arrives too slowly (a slow upload
 /// must not hold a connection for ever).
 pub(super) async fn read_body(
     config: &ServeConfig,

@@ -78,8 +78,6 @@ pub async fn serve_on(
     Ok(())
 }
 
-/// `asmc serve`: exit 0 after Ctrl-C, 1 when the model does not fit the
-
 /// Everything [`serve`] needs, independent of any command line.
 #[derive(Debug, Clone)]
 pub struct ServeOptions {

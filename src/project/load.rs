@@ -1,0 +1,130 @@
+//! Loading: a file and everything it imports, read, parsed and resolved
+//! into one set of sources and diagnostics.
+
+use crate::diagnostics::{Diagnostic, Diagnostics};
+use crate::model::{Geometry, Model};
+use crate::resolve::{self, Checked, LoadOptions};
+use crate::source::Sources;
+use std::path::{Path, PathBuf};
+
+/// What loading found: the sources read (for rendering diagnostics), the
+/// diagnostics, and the checked file unless errors prevented it.
+pub struct Loaded {
+    pub sources: Sources,
+    pub diagnostics: Diagnostics,
+    pub checked: Option<Checked>,
+    /// The file given to load.
+    pub path: PathBuf,
+}
+
+/// An assembly ready to build, with every file it was made from (sources,
+/// packs, meshes) for the build's manifest.
+#[derive(Debug)]
+pub struct Assembly {
+    pub model: Model,
+    pub inputs: Vec<PathBuf>,
+}
+
+/// Why a loaded file gives no assembly to build.
+#[derive(Debug, thiserror::Error)]
+pub enum NotAnAssembly {
+    #[error("`{}` is a rule pack; give an .asm file with an assembly", .0.display())]
+    Pack(PathBuf),
+    #[error("`{}` has errors; nothing was built", .0.display())]
+    Errors(PathBuf),
+}
+
+/// Reads, parses and resolves `path` and what it imports. An I/O failure
+/// on the file itself is the only `Err`; everything else is a diagnostic.
+pub fn load(path: &Path, options: &LoadOptions) -> std::io::Result<Loaded> {
+    let mut sources = Sources::new();
+    let mut diagnostics = Diagnostics::default();
+    let checked = resolve::load_with(path, options, &mut sources, &mut diagnostics)?;
+    Ok(Loaded {
+        sources,
+        diagnostics,
+        checked,
+        path: path.to_path_buf(),
+    })
+}
+
+/// As [`load`] for several files checked together (their diagnostics in
+/// one list); the `Err` names the file that could not be read.
+pub fn load_files(
+    paths: &[PathBuf],
+    options: &LoadOptions,
+) -> Result<Loaded, (PathBuf, std::io::Error)> {
+    let mut sources = Sources::new();
+    let mut diagnostics = Diagnostics::default();
+    let mut checked = None;
+    for path in paths {
+        checked = resolve::load_with(path, options, &mut sources, &mut diagnostics)
+            .map_err(|e| (path.clone(), e))?;
+    }
+    Ok(Loaded {
+        sources,
+        diagnostics,
+        checked,
+        path: paths.last().cloned().unwrap_or_default(),
+    })
+}
+
+/// As [`load`], for text already in memory; `path` places it for relative
+/// imports and meshes.
+pub fn load_text(path: &Path, text: String) -> Loaded {
+    let mut sources = Sources::new();
+    let mut diagnostics = Diagnostics::default();
+    let checked = resolve::load_text(path, text, &mut sources, &mut diagnostics);
+    Loaded {
+        sources,
+        diagnostics,
+        checked,
+        path: path.to_path_buf(),
+    }
+}
+
+/// As [`load`], for bytes already in memory (what a fuzzer feeds): text
+/// that is not UTF-8 is a diagnostic, as it is from a file.
+pub fn load_bytes(path: &Path, bytes: Vec<u8>) -> Loaded {
+    let mut sources = Sources::new();
+    let mut diagnostics = Diagnostics::default();
+    let checked = resolve::load_bytes(path, bytes, &mut sources, &mut diagnostics);
+    Loaded {
+        sources,
+        diagnostics,
+        checked,
+        path: path.to_path_buf(),
+    }
+}
+
+impl Loaded {
+    /// The diagnostics in the order they are shown, duplicates removed.
+    pub fn sorted(&self) -> Vec<Diagnostic> {
+        self.diagnostics.sorted(&self.sources)
+    }
+
+    /// The diagnostics as plain text, as `asmc check` shows them.
+    pub fn render_plain(&self) -> String {
+        crate::diagnostics::render_human(&self.sorted(), &self.sources, false)
+    }
+
+    /// The assembly to build, or why there is none.
+    pub fn into_assembly(self) -> Result<Assembly, NotAnAssembly> {
+        match self.checked {
+            Some(Checked::Assembly(model)) => {
+                let mut inputs: Vec<PathBuf> =
+                    self.sources.files().map(|f| f.path.clone()).collect();
+                inputs.extend(model.parts.iter().filter_map(|p| match &p.geometry {
+                    Geometry::Mesh { path, .. } => Some(path.clone()),
+                    _ => None,
+                }));
+                Ok(Assembly {
+                    model: *model,
+                    inputs,
+                })
+            }
+            Some(Checked::Pack { .. }) => Err(NotAnAssembly::Pack(self.path)),
+            None => Err(NotAnAssembly::Errors(self.path)),
+        }
+    }
+}

@@ -1,0 +1,76 @@
+//! Rules: their parameters, `for` clauses, conditions and actions.
+
+use super::converter::Convert;
+use crate::syntax::ast::*;
+use crate::syntax::parser::Rule;
+use pest::iterators::Pair;
+
+impl Convert {
+    pub(super) fn rule(&mut self, pair: Pair<Rule>) -> crate::syntax::ast::Rule {
+        let span = self.span(&pair);
+        let mut inner = pair.into_inner();
+        inner.next(); // kw_rule
+        let name = self.ident(inner.next().expect("grammar: rule name"));
+        let items = inner.map(|p| self.rule_item(p)).collect();
+        crate::syntax::ast::Rule { name, items, span }
+    }
+
+    pub(super) fn rule_item(&mut self, pair: Pair<Rule>) -> RuleItem {
+        let span = self.span(&pair);
+        let kind = pair.as_rule();
+        if kind == Rule::param {
+            return RuleItem::Param(self.param_set(pair));
+        }
+        let mut inner = pair.into_inner();
+        inner.next(); // keyword
+        match kind {
+            Rule::category => {
+                RuleItem::Category(self.ident(inner.next().expect("grammar: category")))
+            }
+            Rule::message => {
+                RuleItem::Message(self.string(inner.next().expect("grammar: message")))
+            }
+            Rule::repair => RuleItem::Repair(self.string(inner.next().expect("grammar: repair"))),
+            Rule::allow_overlap => RuleItem::AllowOverlap(span),
+            Rule::for_clause => {
+                let var = self.ident(inner.next().expect("grammar: for var"));
+                inner.next(); // kw_in
+                let source = self.expr(inner.next().expect("grammar: for source"));
+                let filter = inner.nth(1).map(|e| self.expr(e));
+                RuleItem::For(ForClause {
+                    var,
+                    source,
+                    filter,
+                    span,
+                })
+            }
+            Rule::place => {
+                let what = self.expr(inner.next().expect("grammar: place what"));
+                inner.next(); // kw_on
+                let on = self.expr(inner.next().expect("grammar: place on"));
+                let mut turned = None;
+                let mut flipped = None;
+                for p in inner {
+                    match p.as_rule() {
+                        Rule::place_turned => {
+                            turned =
+                                Some(self.expr(p.into_inner().nth(1).expect("grammar: turned")))
+                        }
+                        _ => {
+                            flipped =
+                                Some(self.axis(p.into_inner().nth(2).expect("grammar: flip axis")))
+                        }
+                    }
+                }
+                RuleItem::Place(Place {
+                    what,
+                    on,
+                    turned,
+                    flipped,
+                    span,
+                })
+            }
+            _ => RuleItem::Omit(span),
+        }
+    }
+}
