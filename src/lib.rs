@@ -1,5 +1,5 @@
 //! asmc: a compiler and runtime for error-aware AR assembly instructions.
-//! See DESIGN.md for the pipeline; each module is one stage.
+//! See docs/design.md#the-pipeline and docs/ARCHITECTURE.md for the pipeline; each module is one stage.
 
 pub mod atomic;
 pub mod diagnostics;

@@ -1,5 +1,5 @@
 //! `asmc build` artifacts are consistent with each other and with
-//! FORMATS.md, for every example.
+//! docs/formats.md, for every example.
 
 mod common;
 

@@ -8,7 +8,7 @@ use pest::iterators::Pair;
 use pest::Parser;
 use proptest::prelude::*;
 
-// ---- the examples of LANGUAGE.md ---------------------------------------
+// ---- the language fixtures (tests/fixtures/language) ---------------------------------------
 
 const DRAWER: &str = r#"use std
 

@@ -1,4 +1,4 @@
-//! LANGUAGE.md's examples, the shipped packs and the bundled examples all
+//! The language fixtures (tests/fixtures/language), the shipped packs and the bundled examples all
 //! check clean: no error and no warning.
 
 mod common;
@@ -14,7 +14,7 @@ fn language_examples_check_clean() {
     let files = common::files("tests/fixtures/language", &["asm", "rules"]);
     assert!(
         files.len() >= 5,
-        "the LANGUAGE.md fixtures are missing: {files:?}"
+        "the language fixtures are missing: {files:?}"
     );
     for f in files {
         assert_clean(&f);

@@ -185,7 +185,7 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// The files the mutations start from: LANGUAGE.md's fixtures, the shipped
+/// The files the mutations start from: the language fixtures, the shipped
 /// packs and the bundled examples, sorted for a stable order.
 fn corpus() -> &'static [(PathBuf, Vec<u8>)] {
     static CORPUS: OnceLock<Vec<(PathBuf, Vec<u8>)>> = OnceLock::new();

@@ -3,7 +3,7 @@
 
 For a .asm file (the subset of the language the examples use) this script
 
-1. enumerates the correct states the way LANGUAGE.md §3 defines them (sets
+1. enumerates the correct states the way docs/language.md#correct-states defines them (sets
    of done steps closed under `after`; a step needs its target parts placed
    and its target and `occupies` mounts free, so alternatives that use the
    same mounts exclude each other), and reports their number and, with

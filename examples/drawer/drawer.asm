@@ -1,4 +1,4 @@
-// An IKEA-style drawer: the drawer of LANGUAGE.md §3 grown into a complete
+// An IKEA-style drawer: the drawer of docs/language.md#assemblies grown into a complete
 // one. Axes: +x from the left side to the right, +y from the back to the
 // front, +z up; the back panel stands at the origin. All panels are 12 mm
 // chipboard except the 6 mm bottom and the 18 mm front.

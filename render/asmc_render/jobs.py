@@ -1,4 +1,4 @@
-"""Reading and checking `asmc-render-job/1` lines (see shared FORMATS.md).
+"""Reading and checking `asmc-render-job/1` lines (see docs/formats.md#render-jobs).
 
 Everything here is plain Python so that a broken jobs file is reported before
 Blender is even imported.

@@ -1,4 +1,4 @@
-"""End-to-end test of the Blender renderer on a hand-written jobs file (FORMATS.md, asmc-render-job/1).
+"""End-to-end test of the Blender renderer on a hand-written jobs file (docs/formats.md#render-jobs, asmc-render-job/1).
 
 Runs the real CLI (`python -m asmc_render`) twice on three 64x64 jobs of a
 box on a box: one kept plain, one kept with a spare part and hands, one

@@ -1,4 +1,4 @@
-//! `graph.json` (FORMATS.md): every state with its parts and poses, every
+//! `graph.json` (docs/formats.md#graphjson): every state with its parts and poses, every
 //! edge, and every dropped candidate.
 
 use super::json_layout::{compact, compact_open, Lines};

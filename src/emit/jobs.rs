@@ -1,4 +1,4 @@
-//! `render/jobs.jsonl`: one render job per image (FORMATS.md). Splits are
+//! `render/jobs.jsonl`: one render job per image (docs/formats.md#render-jobs). Splits are
 //! assigned per state by a seeded shuffle, so the shares are exact and the
 //! same on every machine; each job has its own seed.
 

@@ -1,5 +1,5 @@
 //! How the JSON artifacts are laid out: the top levels one entry per line,
-//! as FORMATS.md shows them, everything inside compact, and a number
+//! as docs/formats.md#conventions describes, everything inside compact, and a number
 //! without a fraction written as an integer (`1`, not `1.0`). Pretty
 //! printing down to the last number made `graph.json` five times longer
 //! (a pose alone took 24 lines), and the largest artifacts are mostly poses.

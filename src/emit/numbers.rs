@@ -13,7 +13,7 @@ pub fn round(x: f64) -> f64 {
     }
 }
 
-/// A pose as the 4x4 row-major matrix of FORMATS.md.
+/// A pose as the 4x4 row-major matrix of docs/formats.md#conventions.
 pub fn pose_matrix(pose: &Isometry3<f64>) -> [[f64; 4]; 4] {
     let m = pose.to_homogeneous();
     let mut out = [[0.0; 4]; 4];

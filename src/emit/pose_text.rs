@@ -5,7 +5,7 @@
 use super::numbers::pose_matrix;
 use nalgebra::Isometry3;
 
-/// The pose as FORMATS.md's 4x4 row-major matrix, each entry rounded to
+/// The pose as the 4x4 row-major matrix of docs/formats.md#conventions, each entry rounded to
 /// 1e-9 as [`super::round`] does and written as the decimal of that many
 /// billionths (`0.0125`, `-3`, `0.000000001`), which parses back to exactly
 /// the rounded value.

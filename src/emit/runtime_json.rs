@@ -1,4 +1,4 @@
-//! `runtime.json`: the tables the runtime loads (FORMATS.md), through the
+//! `runtime.json`: the tables the runtime loads (docs/formats.md#runtimejson), through the
 //! same structs the runtime reads.
 
 use super::json_layout::laid_out;
@@ -10,7 +10,7 @@ use crate::runtime::tables::{
 use petgraph::graph::NodeIndex;
 use petgraph::visit::EdgeRef;
 
-/// StateYOLO confirms a state after about a second of frames (DESIGN.md).
+/// StateYOLO confirms a state after about a second of frames (docs/design.md#from-detections-to-events).
 pub const DEFAULT_VOTE: VoteConfig = VoteConfig {
     window: 15,
     min_agreement: 0.6,

@@ -2,7 +2,7 @@
 //! correct states (`graph`) extended with the error states the rules
 //! (`rules`) make.
 //!
-//! Error-state generation (LANGUAGE.md §4, "Required semantics"): every
+//! Error-state generation (docs/language.md#error-state-generation): every
 //! rule on every correct edge; candidates equal to a correct state, visually
 //! indistinguishable from the intended one, or colliding are dropped with a
 //! reason; equal candidates merge and keep every cause.
@@ -27,7 +27,7 @@ use std::sync::{Arc, Mutex};
 
 #[derive(Debug, Clone)]
 pub struct BuildOptions {
-    /// More states than this is an error, not a hang (LANGUAGE.md §3).
+    /// More states than this is an error, not a hang (docs/language.md#correct-states).
     pub max_states: usize,
 }
 

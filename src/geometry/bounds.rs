@@ -19,7 +19,7 @@ pub fn posed_bounds(mesh: &TriMesh, pose: &Isometry3<f64>) -> Aabb {
 }
 
 /// World box of every `(mesh, pose)`; `None` for no parts. Its
-/// [`Aabb::extent`] is the `extent` of LANGUAGE.md and its
+/// [`Aabb::extent`] is the `extent` of docs/language.md#names-in-a-rule and its
 /// [`Aabb::centre`] the centre of the mirror planes.
 pub fn world_bounds<'a, I>(parts: I) -> Option<Aabb>
 where

@@ -1,4 +1,4 @@
-//! Mount frames and mating (LANGUAGE.md §3).
+//! Mount frames and mating (docs/language.md#mounting-points, docs/language.md#mating).
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -98,7 +98,7 @@ mod tests {
         assert!(mount_frame(Point3::origin(), Vector3::new(f64::NAN, 0.0, 1.0), 0.0).is_none());
     }
 
-    /// The drawer of LANGUAGE.md §3: side.p1 on back.l1, back at the origin.
+    /// The drawer of docs/language.md#assemblies: side.p1 on back.l1, back at the origin.
     #[test]
     fn drawer_side_on_back() {
         let l1 = mount_frame(Point3::new(-0.144, 0.006, -0.025), Vector3::y(), 0.0).unwrap();

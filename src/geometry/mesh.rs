@@ -48,7 +48,7 @@ impl Aabb {
         self.max - self.min
     }
 
-    /// The longest side: the `extent` of LANGUAGE.md §2 and §4.
+    /// The longest side: the `extent` of docs/language.md#names-in-a-rule.
     pub fn extent(&self) -> f64 {
         self.sides().max()
     }

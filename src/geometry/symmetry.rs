@@ -1,5 +1,5 @@
 //! Mirror symmetry across axis-aligned planes: the planes through the
-//! centre of a state's bounding box (LANGUAGE.md §4, `mirrored`) and any
+//! centre of a state's bounding box (docs/language.md#functions, `mirrored`) and any
 //! `symmetry plane` an assembly declares.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};

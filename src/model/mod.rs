@@ -198,7 +198,7 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// The HoloLens 2 photo/video camera at 1280x720 (DESIGN.md).
+    /// The HoloLens 2 photo/video camera at 1280x720 (docs/design.md#camera).
     pub fn hololens2_pv() -> Camera {
         Camera {
             fx: 1010.6,

@@ -120,7 +120,7 @@ impl Type {
     }
 }
 
-/// The names a rule sees for each correct edge (LANGUAGE.md §4).
+/// The names a rule sees for each correct edge (docs/language.md#names-in-a-rule).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Binding {
     Part,

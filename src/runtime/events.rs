@@ -1,5 +1,5 @@
 //! The JSON-lines records `asmc run` prints and `asmc serve` returns
-//! (FORMATS.md, "`asmc run` events").
+//! (docs/formats.md#asmc-run-events).
 
 use serde::{Deserialize, Serialize};
 

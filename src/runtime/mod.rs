@@ -1,5 +1,5 @@
 //! The detector runtime: frames in, confirmed assembly states and events
-//! out (DESIGN.md "Inference backends", FORMATS.md `runtime.json` and run
+//! out (docs/design.md#inference-backends, docs/formats.md#runtimejson and run
 //! events).
 //!
 //! Stages, each its own module: [`frames`] reads images, [`preprocess`]

@@ -1,7 +1,7 @@
 //! Letterboxing of camera frames into the detector's input tensor, and the
 //! exact inverse mapping of boxes back into frame pixels.
 //!
-//! Matches the YOLOv8/v9 exports (DESIGN.md): scale = min(h'/h, w'/w), the
+//! Matches the YOLOv8/v9 exports (docs/design.md#the-detector-model): scale = min(h'/h, w'/w), the
 //! resized image centred with padding of grey 114, RGB scaled to 0..1, NCHW.
 //! Resizing is bilinear with half-pixel centres and OpenCV's fixed-point
 //! arithmetic, so that the input equals what `cv2.resize(INTER_LINEAR)` in

@@ -1,4 +1,4 @@
-//! `runtime.json`: what `asmc build` hands to the runtime (FORMATS.md).
+//! `runtime.json`: what `asmc build` hands to the runtime (docs/formats.md#runtimejson).
 //!
 //! The same structs are serialised by the emitter and deserialised here, so
 //! the contract lives in one place. Every collection is a `Vec` in class or

@@ -1,6 +1,6 @@
 //! The state machine over the extended graph: per frame it takes the
 //! strongest detection, confirms a state by majority vote, and classifies
-//! each change of confirmed state (FORMATS.md events).
+//! each change of confirmed state (docs/formats.md#asmc-run-events).
 //!
 //! Classification of a change `from → to`:
 //! * `to` is an error state → `error`, with its cause and repair;

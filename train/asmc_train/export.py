@@ -1,4 +1,4 @@
-"""ONNX export in the layout `asmc run` and `asmc eval --model` read (DESIGN.md, "Facts the runtime must match").
+"""ONNX export in the layout `asmc run` and `asmc eval --model` read (docs/design.md#the-detector-model).
 
 Inputs: `images` [1, 3, H, W] float RGB/255 (letterboxed by the runtime) and, for a state-aware model,
 `prev_state` [1, num_states] float one-hot. Output: `output0` [1, 4 + nc, A]: box centre x, y, width,

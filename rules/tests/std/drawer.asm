@@ -1,4 +1,4 @@
-// LANGUAGE.md §3: step `left` must give exactly three error states;
+// docs/language.md#assemblies (the drawer): step `left` must give exactly three error states;
 // the screws turned 180° are indistinguishable and dropped.
 use std
 
