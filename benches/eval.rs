@@ -1,5 +1,5 @@
 //! COCO and YOLO evaluation of 10,000 synthetic images (the size of the
-//! benchmark against pycocotools in tools/bench_eval.sh), generated in
+//! benchmark against pycocotools in benches/bench_eval.sh), generated in
 //! memory so that only the evaluation is timed.
 
 use std::hint::black_box;

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """End-to-end runtime benchmark: `asmc run` against the Python pipeline a user
-would write instead (bench/runtime_pipeline.py), in one run on one machine,
-with the answers of both checked to agree. bench/runtime.sh prepares the
+would write instead (benches/runtime_pipeline.py), in one run on one machine,
+with the answers of both checked to agree. benches/runtime.sh prepares the
 inputs (tables, frames, model) and calls this; see BENCHMARKS.md.
 
 Measured, per frame, over the same frames:
@@ -16,7 +16,7 @@ Measured, per frame, over the same frames:
   * `asmc run --backend tract` on the first --tract-frames frames;
   * post-processing alone on the model's raw outputs of these frames, each
     output put in cache by an untimed pass first (as right after inference):
-    asmc's decode + NMS + tracker (bench/runtime_stages.rs) against
+    asmc's decode + NMS + tracker (benches/runtime_stages.rs) against
     ultralytics' `non_max_suppression` (torch + torchvision) followed by
     `scale_boxes` and the same tracker in Python, and the numpy decoder.
 Rounds alternate the contenders so that load on the machine hits them alike.
@@ -164,7 +164,7 @@ def main():
     ap.add_argument("--post-repeat", type=int, default=20)
     ap.add_argument("--json", type=Path, help="write the figures here too")
     ap.add_argument("--markdown", action="store_true", help="print the BENCHMARKS.md tables")
-    ap.add_argument("--command", default="bench/runtime.sh", help="the command to name in the tables")
+    ap.add_argument("--command", default="benches/runtime.sh", help="the command to name in the tables")
     args = ap.parse_args()
 
     tables = json.loads(args.tables.read_text())

@@ -3,7 +3,7 @@
 default): a shaded background with a few coloured boxes that drift from frame
 to frame, so that consecutive frames differ as a camera's would.
 
-  python bench/runtime_frames.py OUT_DIR [--frames 60] [--width 1280 --height 720] [--png]
+  python benches/runtime_frames.py OUT_DIR [--frames 60] [--width 1280 --height 720] [--png]
 """
 
 import argparse

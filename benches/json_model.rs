@@ -1,5 +1,5 @@
-//! The peer of `asmc check` in the parse benchmark (bench/compile.py): reads
-//! the JSON form of a generated assembly (bench/gen_assembly.py --json) with
+//! The peer of `asmc check` in the parse benchmark (benches/compile.py): reads
+//! the JSON form of a generated assembly (benches/gen_assembly.py --json) with
 //! serde_json into typed structures that hold what the `.asm` holds, and
 //! prints their sizes so the work cannot be skipped.
 //!

@@ -4,7 +4,7 @@
 threads POST frames to /frame on their own sessions as fast as it answers,
 samples the server's RSS every 10 ms and reads its high-water mark (VmHWM).
 
-  python bench/runtime_serve_memory.py --asmc target/release/asmc --tables T --model M \
+  python benches/runtime_serve_memory.py --asmc target/release/asmc --tables T --model M \
       --frames DIR --ort-lib LIB [--clients 8] [--seconds 20] [--workers 1]
 
 Reports the RSS after loading (before any client), the peak, the model file

@@ -3,7 +3,7 @@
 for the runtime benchmarks. Nothing is downloaded: the architecture comes from
 ultralytics' bundled `yolov8n.yaml`, the weights from a seeded initialisation.
 
-  /work/scratch/ultra/venv/bin/python bench/runtime_make_model.py \
+  /work/scratch/ultra/venv/bin/python benches/runtime_make_model.py \
       --tables runtime.json --imgsz 512 --frames FRAMES_DIR --out model.onnx
 
 Freshly initialised, the network's activations fade layer by layer and its
@@ -15,7 +15,7 @@ training mode, no gradient step) and the class logits are raised by
 candidates above 0.25, and the output depends on the image as a trained
 model's does. Inference cost is unchanged by either.
 
-Run it with no network (bench/runtime.sh wraps it in `unshare -n`); the
+Run it with no network (benches/runtime.sh wraps it in `unshare -n`); the
 environment below also stops ultralytics from checking for updates, syncing
 settings or auto-installing packages.
 """

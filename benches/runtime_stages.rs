@@ -1,5 +1,5 @@
 //! The runtime's per-frame stages outside the model, timed on real frames
-//! and real model outputs that bench/runtime_bench.py hands over: reading +
+//! and real model outputs that benches/runtime_bench.py hands over: reading +
 //! decoding the image file, letterboxing, and post-processing (decode, NMS,
 //! boxes back to frame pixels and one tracker step, each on an output
 //! already in cache, as it is right after inference). Prints one JSON object

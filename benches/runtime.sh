@@ -3,7 +3,7 @@
 # against a Python onnxruntime pipeline on a YOLOv8n-sized model at 512x512,
 # and post-processing against ultralytics' NMS. Prints the BENCHMARKS.md rows.
 #
-#   bench/runtime.sh [--frames 40] [--rounds 3] [--tract-frames 10]
+#   benches/runtime.sh [--frames 40] [--rounds 3] [--tract-frames 10]
 #
 # ULTRA_VENV: a venv with ultralytics, torch, torchvision, onnx, onnxslim,
 # opencv and onnxruntime==1.31.1 (default target/ultra-venv).
@@ -46,19 +46,19 @@ t["input"] = {"width": 512, "height": 512}
 json.dump(t, open(sys.argv[2], "w"), indent=1)
 PY
 rm -rf "$work/frames"
-"$py" bench/runtime_frames.py "$work/frames" --frames "$frames"
+"$py" benches/runtime_frames.py "$work/frames" --frames "$frames"
 rm -rf "$work/png"
-"$py" bench/runtime_frames.py "$work/png" --frames 8 --png
+"$py" benches/runtime_frames.py "$work/png" --frames 8 --png
 # No network: ultralytics must not fetch fonts, weights or packages. Where
 # network namespaces are not allowed, its offline switches still apply.
 offline=()
 if unshare -n true 2>/dev/null; then offline=(unshare -n); fi
-"${offline[@]}" "$py" bench/runtime_make_model.py --tables "$work/runtime.json" \
+"${offline[@]}" "$py" benches/runtime_make_model.py --tables "$work/runtime.json" \
   --frames "$work/frames" --imgsz 512 --out "$work/yolov8n_random.onnx"
-"$py" bench/runtime_bench.py --asmc "$asmc" --stages "$stages" --tables "$work/runtime.json" \
+"$py" benches/runtime_bench.py --asmc "$asmc" --stages "$stages" --tables "$work/runtime.json" \
   --model "$work/yolov8n_random.onnx" --frames "$work/frames" --ort-lib "$ort_lib" \
   --check-frames "$work/png" --rounds "$rounds" --tract-frames "$tract_frames" --json "$work/figures.json" --markdown \
-  --command "bench/runtime.sh --frames $frames --rounds $rounds --tract-frames $tract_frames"
-"$py" bench/runtime_serve_memory.py --asmc "$asmc" --tables "$work/runtime.json" \
+  --command "benches/runtime.sh --frames $frames --rounds $rounds --tract-frames $tract_frames"
+"$py" benches/runtime_serve_memory.py --asmc "$asmc" --tables "$work/runtime.json" \
   --model "$work/yolov8n_random.onnx" --frames "$work/frames" --ort-lib "$ort_lib" --clients 8 \
-  --markdown "bench/runtime.sh --frames $frames --rounds $rounds --tract-frames $tract_frames"
+  --markdown "benches/runtime.sh --frames $frames --rounds $rounds --tract-frames $tract_frames"

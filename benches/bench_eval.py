@@ -3,7 +3,7 @@
 validators' ap_per_class) on one generated set of 10,000 images, and checks
 that the numbers agree to 1e-6.
 
-  venv/bin/python tools/bench_eval.py --asmc target/release/asmc [--images 10000]
+  venv/bin/python benches/bench_eval.py --asmc target/release/asmc [--images 10000]
 
 Both sides start from the same YOLO text files on disk. pycocotools is timed
 from ready-made dicts (COCO index, loadRes, evaluate, accumulate, summarize)
@@ -21,8 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import eval_reference as ref  # noqa: E402  (the fixture generator beside this file)
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tools"))
+import eval_reference as ref  # noqa: E402  (the fixture generator in tools/)
 
 
 def time_asmc(asmc, root, convention, runs):

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Benchmark of `asmc eval` against pycocotools on 10,000 generated images
 # (issue 7: asmc must be at least 10x faster and agree to 1e-6).
-# Usage: tools/bench_eval.sh [--images N]   (from anywhere in the repo)
+# Usage: benches/bench_eval.sh [--images N]   (from anywhere in the repo)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 venv="${EVAL_VENV:-target/eval-venv}"
@@ -10,4 +10,4 @@ if [ ! -x "$venv/bin/python" ]; then
   "$venv/bin/pip" install --quiet numpy pycocotools
 fi
 cargo build --release --bin asmc
-exec "$venv/bin/python" tools/bench_eval.py --asmc target/release/asmc "$@"
+exec "$venv/bin/python" benches/bench_eval.py --asmc target/release/asmc "$@"

@@ -3,9 +3,9 @@
 same generated data sets (1,000 and 10,000 images by default), with the
 numbers of all three checked to agree. Prints the BENCHMARKS.md table.
 
-  venv/bin/python bench/eval_bench.py --asmc target/release/asmc [--sizes 1000,10000] [--runs 3]
+  venv/bin/python benches/eval_bench.py --asmc target/release/asmc [--sizes 1000,10000] [--runs 3]
 
-The venv needs numpy, pycocotools and faster-coco-eval (bench/eval.sh makes
+The venv needs numpy, pycocotools and faster-coco-eval (benches/eval.sh makes
 one). The data come from tools/eval_reference.py (the generator of the eval
 test fixtures); each tool is timed from ready-made Python dicts (the COCO
 index, loadRes, evaluate, accumulate, summarize) and `asmc eval` end to end
@@ -107,7 +107,7 @@ def main():
     ap.add_argument("--sizes", default="1000,10000")
     ap.add_argument("--classes", type=int, default=14)
     ap.add_argument("--runs", type=int, default=3)
-    ap.add_argument("--command", default="bench/eval.sh")
+    ap.add_argument("--command", default="benches/eval.sh")
     args = ap.parse_args()
     results = []
     for n in (int(s) for s in args.sizes.split(",")):

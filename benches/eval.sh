@@ -3,7 +3,7 @@
 # generated images, numbers checked to agree (issue 8). Prints the
 # BENCHMARKS.md table.
 #
-#   bench/eval.sh [--sizes 1000,10000] [--runs 3]
+#   benches/eval.sh [--sizes 1000,10000] [--runs 3]
 #
 # EVAL_VENV: a venv with numpy, pycocotools and faster-coco-eval; made in
 # target/eval-venv from PyPI when not given.
@@ -15,4 +15,4 @@ if [ ! -x "$venv/bin/python" ]; then
   "$venv/bin/pip" install --quiet numpy pycocotools faster-coco-eval
 fi
 cargo build --release -j2 --bin asmc
-exec "$venv/bin/python" bench/eval_bench.py --asmc target/release/asmc --command "bench/eval.sh $*" "$@"
+exec "$venv/bin/python" benches/eval_bench.py --asmc target/release/asmc --command "benches/eval.sh $*" "$@"

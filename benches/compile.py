@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Compile benchmarks: `asmc check` and `asmc build` on generated assemblies
-of 25 to 800 parts (bench/gen_assembly.py), and the parse throughput of
+of 25 to 800 parts (benches/gen_assembly.py), and the parse throughput of
 `asmc check` against serde_json reading the same model as JSON
-(bench/json_model.rs).
+(benches/json_model.rs).
 
 Every figure is a median over --runs runs of the command as a process:
 wall time, CPU time (user + sys, steadier than wall on a shared machine),
@@ -11,8 +11,8 @@ tables, each row with the command that made it; --markdown also writes them
 to a file.
 
     cargo build --release --bin asmc --example json_model
-    python3 bench/compile.py                       # all sizes, 3 runs
-    python3 bench/compile.py --sizes 25,50 --runs 1 --skip-parse
+    python3 benches/compile.py                       # all sizes, 3 runs
+    python3 benches/compile.py --sizes 25,50 --runs 1 --skip-parse
 """
 
 import argparse
@@ -124,7 +124,7 @@ def compile_tables(args, work):
         print(f"{n} parts: check {check and secs(check['wall'])}, graph {graph and secs(graph['wall'])}, "
               f"build {build and secs(build['wall'])}, states {states}", file=sys.stderr)
     lines = [
-        f"Assemblies from `python3 bench/gen_assembly.py N {rel(work)}`; "
+        f"Assemblies from `python3 benches/gen_assembly.py N {rel(work)}`; "
         f"median of {args.runs} runs; CPU = user + sys; RSS = peak resident memory; "
         "x2 = time over the time at half the parts. `asmc graph --format dot` "
         "generates the extended graph and prints only its DOT (linear in the states); "
@@ -168,7 +168,7 @@ def parse_table(args, work):
     a_bytes, j_bytes = asm.stat().st_size, json_path.stat().st_size
     lines = [
         f"One model of {args.parse_parts} parts, each declared on its own with primitive shapes "
-        f"(`python3 bench/gen_assembly.py {args.parse_parts} {rel(work)} --distinct --shapes --json {rel(json_path)}`): "
+        f"(`python3 benches/gen_assembly.py {args.parse_parts} {rel(work)} --distinct --shapes --json {rel(json_path)}`): "
         f"{a_bytes / 1e6:.2f} MB of .asm, {j_bytes / 1e6:.2f} MB of JSON. `asmc check` parses, resolves "
         "and checks; `json_model` only deserializes into typed structs. Median of "
         f"{args.runs} runs.",
