@@ -2,8 +2,9 @@
 //!
 //! [`raster`] draws posed meshes into an RGB image and an instance-id
 //! buffer (also what `--check-visibility` counts pixels with); [`view`]
-//! holds the cameras; [`report`] writes `index.html` with the state graph
-//! laid out by [`layout`]. Nothing here knows the `.asm` language or the
+//! holds the cameras; [`report`] makes the page of a [`PreviewGraph`]
+//! (from [`report_graph`]) with the graph laid out by [`graph_layout`], and
+//! [`write_preview`] writes it with the thumbnails. Nothing here knows the `.asm` language or the
 //! graph stage: callers pass meshes, poses, colours and plain state data.
 //! Every output is deterministic: the same input gives the same bytes.
 
