@@ -18,7 +18,7 @@ use crate::graph::lattice::{CorrectEdge, Lattice};
 use crate::graph::shapes::Shapes;
 use crate::graph::{Cause, Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
 use crate::model::Model;
-use crate::rules::{run_rule, EdgeContext, Generated};
+use crate::interpreter::{run_rule, EdgeContext, Generated};
 use petgraph::graph::{DiGraph, NodeIndex};
 use rayon::prelude::*;
 use std::cell::OnceCell;
