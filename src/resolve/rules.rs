@@ -52,6 +52,67 @@ pub fn duplicate(what: &str, name: &ast::Ident, first: Span) -> Diagnostic {
     .help(format!("rename one of them; {what} names must be unique"))
 }
 
+/// One `for` clause: its source must be a list; its variable joins
+/// `scope` for the clauses and the action after it.
+fn resolve_for(
+    f: &ast::ForClause,
+    after_action: bool,
+    scope: &mut Scope<'_>,
+    diags: &mut Diagnostics,
+) -> Option<ForDef> {
+    if after_action {
+        diags.push(
+            Diagnostic::error(
+                codes::RULE_ACTION,
+                f.span,
+                "`for` must come before the rule's action",
+            )
+            .label("after the action")
+            .help("move the `for` clause above `place` or `omit`"),
+        );
+    }
+    let source = exprs::resolve(&f.source, scope, diags);
+    let elem = match source.as_ref().map(|s| &s.ty) {
+        Some(Type::List(t)) => Some((**t).clone()),
+        Some(other) => {
+            diags.push(
+                Diagnostic::error(codes::TYPE_MISMATCH, f.source.span, format!("`for` ranges over a list, but this is {}", other.describe()))
+                    .label("not a list")
+                    .help("write a generator like `sites`, `spares`, `mirrored(expected)` or a list `[90deg, 270deg]`"),
+            );
+            None
+        }
+        None => None,
+    };
+    if scope.fors.iter().any(|(n, _)| *n == f.var.node) {
+        diags.push(
+            Diagnostic::error(
+                codes::DUPLICATE_NAME,
+                f.var.span,
+                format!("`{}` is already a `for` variable of this rule", f.var.node),
+            )
+            .label("declared again")
+            .help("give each `for` variable its own name"),
+        );
+    }
+    scope
+        .fors
+        .push((f.var.node.clone(), elem.clone().unwrap_or(Type::Any)));
+    let filter = f.filter.as_ref().and_then(|w| {
+        let e = exprs::resolve(w, scope, diags)?;
+        exprs::expect(&e, &Type::Bool, diags)?;
+        Some(e)
+    });
+    let (Some(source), Some(_)) = (source, elem) else {
+        return None;
+    };
+    Some(ForDef {
+        var: f.var.node.clone(),
+        source,
+        filter,
+    })
+}
+
 fn resolve_rule(
     pack: &str,
     rule: &ast::Rule,
@@ -114,56 +175,7 @@ fn resolve_rule(
             RuleItem::AllowOverlap(_) => allow_overlap = true,
             RuleItem::Param(_) => {}
             RuleItem::For(f) => {
-                if action_at.is_some() {
-                    diags.push(
-                        Diagnostic::error(
-                            codes::RULE_ACTION,
-                            f.span,
-                            "`for` must come before the rule's action",
-                        )
-                        .label("after the action")
-                        .help("move the `for` clause above `place` or `omit`"),
-                    );
-                }
-                let source = exprs::resolve(&f.source, &scope, diags);
-                let elem = match source.as_ref().map(|s| &s.ty) {
-                    Some(Type::List(t)) => Some((**t).clone()),
-                    Some(other) => {
-                        diags.push(
-                            Diagnostic::error(codes::TYPE_MISMATCH, f.source.span, format!("`for` ranges over a list, but this is {}", other.describe()))
-                                .label("not a list")
-                                .help("write a generator like `sites`, `spares`, `mirrored(expected)` or a list `[90deg, 270deg]`"),
-                        );
-                        None
-                    }
-                    None => None,
-                };
-                if scope.fors.iter().any(|(n, _)| *n == f.var.node) {
-                    diags.push(
-                        Diagnostic::error(
-                            codes::DUPLICATE_NAME,
-                            f.var.span,
-                            format!("`{}` is already a `for` variable of this rule", f.var.node),
-                        )
-                        .label("declared again")
-                        .help("give each `for` variable its own name"),
-                    );
-                }
-                scope
-                    .fors
-                    .push((f.var.node.clone(), elem.clone().unwrap_or(Type::Any)));
-                let filter = f.filter.as_ref().and_then(|w| {
-                    let e = exprs::resolve(w, &scope, diags)?;
-                    exprs::expect(&e, &Type::Bool, diags)?;
-                    Some(e)
-                });
-                if let (Some(source), Some(_)) = (source, elem) {
-                    fors.push(ForDef {
-                        var: f.var.node.clone(),
-                        source,
-                        filter,
-                    });
-                }
+                fors.extend(resolve_for(f, action_at.is_some(), &mut scope, diags));
             }
             RuleItem::Place(p) => {
                 if let Some(first) = action_at {
