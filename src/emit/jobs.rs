@@ -137,17 +137,9 @@ struct Randomize {
     hands: bool,
 }
 
-/// Writes the jobs of `shard` as JSON lines; returns how many.
-/// `background` is the backgrounds folder as the renderer should find it,
-/// relative to the build directory.
-pub fn write(
-    model: &Model,
-    g: &ExtendedGraph,
-    samples_per_state: u64,
-    background: Option<String>,
-    shard: Shard,
-    out: &mut (impl Write + Send),
-) -> std::io::Result<usize> {
+/// A job's scene without its objects, as the text before and after the
+/// objects' place: the same for every job of a build.
+fn scene_around_objects(model: &Model, background: Option<String>) -> (Vec<u8>, Vec<u8>) {
     let r = &model.render;
     let camera = Camera {
         K: [
@@ -190,17 +182,33 @@ pub fn write(
         + marker.len()
         - 1;
     let (before, after) = scene_text.split_at(at);
+    (before.to_vec(), after.to_vec())
+}
+
+/// Writes the jobs of `shard` as JSON lines; returns how many.
+/// `background` is the backgrounds folder as the renderer should find it,
+/// relative to the build directory.
+pub fn write(
+    model: &Model,
+    g: &ExtendedGraph,
+    samples_per_state: u64,
+    background: Option<String>,
+    shard: Shard,
+    out: &mut (impl Write + Send),
+) -> std::io::Result<usize> {
+    let r = &model.render;
+    let (before, after) = scene_around_objects(model, background);
     let texts = ObjectTexts::new(model);
     let scene = |s: &&State, out: &mut Vec<u8>| {
         let newest = g.newest(s.index);
-        out.extend_from_slice(before);
+        out.extend_from_slice(&before);
         for (i, pose) in s.config.poses.iter().enumerate() {
             if i > 0 {
                 out.push(b',');
             }
             texts.write(out, i, pose.as_ref().map(|p| (p, newest.contains(&i))));
         }
-        out.extend_from_slice(after);
+        out.extend_from_slice(&after);
     };
     let states: Vec<&State> = g.states().collect();
     let per_state = samples_per_state as usize;

@@ -89,6 +89,8 @@ pub fn report_html(graph: &PreviewGraph) -> Result<String, PreviewError> {
     Ok(h)
 }
 
+/// One state's card. The HTML is written in the order it appears on the
+/// page, one element after another; splitting it would hide that order.
 fn card(
     h: &mut String,
     graph: &PreviewGraph,

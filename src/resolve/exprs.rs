@@ -36,6 +36,9 @@ impl Scope<'_> {
     }
 }
 
+/// Resolves and types one expression. One arm per kind of expression, each
+/// a few lines; one match keeps the typing rules side by side, which is
+/// why the function is longer than most.
 pub fn resolve(e: &ast::Expr, scope: &Scope, diags: &mut Diagnostics) -> Option<Expr> {
     let (kind, ty) = match &e.kind {
         ast::ExprKind::Path(segments) => return resolve_path(segments, scope, diags),

@@ -283,6 +283,9 @@ impl RuntimeTables {
         self.classes.get(index)
     }
 
+    /// Every invariant the runtime relies on, checked in one place (a list
+    /// of independent checks, hence the length): a file that passes can be
+    /// indexed without bounds failures anywhere in the tracker.
     fn validate(&self) -> Result<(), String> {
         let n = self.classes.len();
         if n == 0 {

@@ -86,6 +86,9 @@ fn join_or(words: &[&str]) -> String {
     }
 }
 
+/// What a grammar rule is called in a syntax error. One arm per rule of
+/// the grammar, kept in one table (and so longer than a function should
+/// be) so that a new grammar rule has one place to be named.
 fn rule_word(r: Rule) -> &'static str {
     use Rule::*;
     match r {
