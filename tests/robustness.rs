@@ -13,7 +13,7 @@
 
 mod common;
 
-use asmc::diagnostics::{codes, render_github, render_human, render_json, Diagnostics, Label};
+use asmc::diagnostics::{codes, github_annotations, human_report, json_report, Diagnostics, Label};
 use asmc::project;
 use asmc::resolve::LoadOptions;
 use asmc::source::Sources;
@@ -101,9 +101,9 @@ fn check_bytes(path: &Path, bytes: Vec<u8>) -> Outcome {
     assert_spans_in_bounds(diags, sources);
     let sorted = loaded.sorted();
     // The renderers run on everything the check found; none may panic.
-    let _ = render_human(&sorted, sources, false);
-    let _ = render_github(&sorted, sources);
-    let mut json = render_json(&sorted, sources);
+    let _ = human_report(&sorted, sources, false);
+    let _ = github_annotations(&sorted, sources);
+    let mut json = json_report(&sorted, sources);
     if let Some(dir) = &tmp {
         // The temporary folder's name differs from run to run.
         json = json.replace(&dir.path().display().to_string(), "<tmp>");

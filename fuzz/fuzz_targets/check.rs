@@ -9,7 +9,7 @@
 //! clean file checks clean again.
 #![no_main]
 
-use asmc::diagnostics::{render_github, render_human, render_json, Diagnostics, Severity};
+use asmc::diagnostics::{github_annotations, human_report, json_report, Diagnostics, Severity};
 use asmc::project;
 use asmc::resolve::Checked;
 use asmc::source::Sources;
@@ -45,9 +45,9 @@ fn check(path: &Path, bytes: Vec<u8>) -> (Option<Checked>, Diagnostics, Sources)
     // `part screw[8000]` warns for each unmounted screw) only slow the
     // harness under the sanitizer past its hang limit.
     let shown = &sorted[..sorted.len().min(MAX_RENDERED)];
-    let _ = render_human(shown, &sources, false);
-    let _ = render_github(shown, &sources);
-    let json = render_json(shown, &sources);
+    let _ = human_report(shown, &sources, false);
+    let _ = github_annotations(shown, &sources);
+    let json = json_report(shown, &sources);
     assert!(
         json.starts_with('{'),
         "--format json is not an object: {json}"
@@ -82,7 +82,7 @@ fuzz_target!(|data: &[u8]| {
             assert!(
                 again.is_some(),
                 "the formatted file has errors:\n{formatted}\n{}",
-                render_human(&diags.sorted(&sources), &sources, false)
+                human_report(&diags.sorted(&sources), &sources, false)
             );
         }
     }

@@ -2,7 +2,7 @@
 
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use super::{compile, files};
-use asmc::diagnostics::{render_github, render_human, render_json, Severity};
+use asmc::diagnostics::{github_annotations, human_report, json_report, Severity};
 use asmc::project;
 use clap::{Args, ValueEnum};
 use std::io::IsTerminal;
@@ -55,9 +55,9 @@ pub fn run(args: CheckArgs) -> u8 {
     let sorted = loaded.sorted();
     let sources = &loaded.sources;
     let out = match args.format {
-        OutputFormat::Human => render_human(&sorted, sources, std::io::stdout().is_terminal()),
-        OutputFormat::Json => render_json(&sorted, sources),
-        OutputFormat::Github => render_github(&sorted, sources),
+        OutputFormat::Human => human_report(&sorted, sources, std::io::stdout().is_terminal()),
+        OutputFormat::Json => json_report(&sorted, sources),
+        OutputFormat::Github => github_annotations(&sorted, sources),
     };
     print!("{out}");
     let errors = sorted

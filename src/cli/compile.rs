@@ -3,7 +3,7 @@
 //! a progress bar.
 
 use super::exit_codes::{EXIT_FAILED, EXIT_USAGE};
-use asmc::diagnostics::render_human;
+use asmc::diagnostics::human_report;
 use asmc::generate::BuildOptions;
 use asmc::graph::ExtendedGraph;
 use asmc::project::{self, Assembly, NotAnAssembly, Progress};
@@ -42,7 +42,7 @@ pub fn assembly(path: &Path, src: SourceArgs) -> Result<Assembly, u8> {
     if !sorted.is_empty() {
         eprint!(
             "{}",
-            render_human(&sorted, &loaded.sources, std::io::stderr().is_terminal())
+            human_report(&sorted, &loaded.sources, std::io::stderr().is_terminal())
         );
     }
     loaded.into_assembly().map_err(|e| match e {

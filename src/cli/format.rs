@@ -3,7 +3,7 @@
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use super::files;
 use asmc::atomic::write_atomic;
-use asmc::diagnostics::{render_human, Diagnostics};
+use asmc::diagnostics::{human_report, Diagnostics};
 use asmc::fmt::format_source;
 use asmc::source::Sources;
 use asmc::syntax::parse_file;
@@ -54,7 +54,7 @@ pub fn run(args: FmtArgs) -> u8 {
             diags.push(d);
             print!(
                 "{}",
-                render_human(&diags.items, &sources, std::io::stdout().is_terminal())
+                human_report(&diags.items, &sources, std::io::stdout().is_terminal())
             );
             eprintln!(
                 "error: `{}` left unformatted: it does not parse",

@@ -3,14 +3,14 @@
 
 pub mod codes;
 mod diagnostic;
-mod render_github;
-mod render_human;
-mod render_json;
+mod github;
+mod human;
+mod json;
 mod suggest;
 
 pub use codes::Code;
 pub use diagnostic::{Diagnostic, Diagnostics, Label, Severity};
-pub use render_github::render_github;
-pub use render_human::render_human;
-pub use render_json::render_json;
+pub use github::github_annotations;
+pub use human::human_report;
+pub use json::json_report;
 pub use suggest::suggest;

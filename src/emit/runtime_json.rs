@@ -54,7 +54,7 @@ pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
                 repair,
                 return_to: first.map(|c| c.from),
                 then: first.map(|c| c.to),
-                cause: first.map(|c| tables::Cause {
+                cause: first.map(|c| tables::CauseEntry {
                     rule: c.cause.rule.clone(),
                     category: c.cause.category.clone(),
                     step: c.cause.step.clone(),

@@ -105,7 +105,7 @@ impl Loaded {
 
     /// The diagnostics as plain text, as `asmc check` shows them.
     pub fn render_plain(&self) -> String {
-        crate::diagnostics::render_human(&self.sorted(), &self.sources, false)
+        crate::diagnostics::human_report(&self.sorted(), &self.sources, false)
     }
 
     /// The assembly to build, or why there is none.

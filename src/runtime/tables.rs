@@ -123,12 +123,12 @@ pub struct ClassEntry {
     pub then: Option<usize>,
     /// Error states: the rule application that produced the state.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub cause: Option<Cause>,
+    pub cause: Option<CauseEntry>,
 }
 
 /// Why an error state exists: which rule made it, at which step, on what.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Cause {
+pub struct CauseEntry {
     /// Qualified rule name, e.g. `std.wrong_location`.
     pub rule: String,
     /// Error category of the rule (e.g. `execution`, `planning`).
@@ -181,7 +181,7 @@ impl ClassEntry {
     /// when the build wrote one, else one assembled from the cause.
     pub fn error_message(&self) -> String {
         match &self.cause {
-            Some(Cause {
+            Some(CauseEntry {
                 message: Some(m), ..
             }) => m.clone(),
             Some(c) => {

@@ -7,7 +7,7 @@ use std::fmt;
 
 /// Renders diagnostics as miette reports. `color` off gives the fixed,
 /// plain theme the snapshot tests use.
-pub fn render_human(diagnostics: &[Diagnostic], sources: &Sources, color: bool) -> String {
+pub fn human_report(diagnostics: &[Diagnostic], sources: &Sources, color: bool) -> String {
     let theme = if color {
         GraphicalTheme::unicode()
     } else {

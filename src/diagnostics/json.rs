@@ -22,7 +22,7 @@ struct JsonDiagnostic<'a> {
     help: Option<&'a str>,
 }
 
-pub fn render_json(diagnostics: &[Diagnostic], sources: &Sources) -> String {
+pub fn json_report(diagnostics: &[Diagnostic], sources: &Sources) -> String {
     let items: Vec<JsonDiagnostic> = diagnostics
         .iter()
         .map(|d| {

@@ -4,7 +4,7 @@
 use super::diagnostic::Diagnostic;
 use crate::source::Sources;
 
-pub fn render_github(diagnostics: &[Diagnostic], sources: &Sources) -> String {
+pub fn github_annotations(diagnostics: &[Diagnostic], sources: &Sources) -> String {
     let mut out = String::new();
     for d in diagnostics {
         let file = sources.get(d.primary.span.file);
