@@ -364,6 +364,40 @@ fn collision(
     None
 }
 
+/// An error edge from the correct state before each cause to its error
+/// state, and a repair edge back for each distinct repair of a cause.
+fn add_error_and_repair_edges(graph: &mut DiGraph<State, EdgeKind>) {
+    let error_edges: Vec<(usize, StateCause)> = graph
+        .node_weights()
+        .filter(|s| s.kind == StateKind::Error)
+        .flat_map(|s| s.causes.iter().map(move |c| (s.index, c.clone())))
+        .collect();
+    for (index, c) in &error_edges {
+        graph.add_edge(
+            NodeIndex::new(c.from),
+            NodeIndex::new(*index),
+            EdgeKind::Error {
+                rule: c.cause.rule.clone(),
+                step: c.cause.step.clone(),
+            },
+        );
+    }
+    let mut repairs: Vec<(usize, usize, String)> = Vec::new();
+    let mut seen: std::collections::BTreeSet<(usize, usize, &str)> = Default::default();
+    for (index, c) in &error_edges {
+        if seen.insert((*index, c.from, &c.cause.repair)) {
+            repairs.push((*index, c.from, c.cause.repair.clone()));
+        }
+    }
+    for (index, to, instruction) in repairs {
+        graph.add_edge(
+            NodeIndex::new(index),
+            NodeIndex::new(to),
+            EdgeKind::Repair { instruction },
+        );
+    }
+}
+
 /// The final graph: correct states in lattice order, then error states in
 /// order of discovery; step, error and repair edges.
 fn assemble(
@@ -424,35 +458,7 @@ fn assemble(
             },
         );
     }
-    let error_edges: Vec<(usize, StateCause)> = graph
-        .node_weights()
-        .filter(|s| s.kind == StateKind::Error)
-        .flat_map(|s| s.causes.iter().map(move |c| (s.index, c.clone())))
-        .collect();
-    for (index, c) in &error_edges {
-        graph.add_edge(
-            NodeIndex::new(c.from),
-            NodeIndex::new(*index),
-            EdgeKind::Error {
-                rule: c.cause.rule.clone(),
-                step: c.cause.step.clone(),
-            },
-        );
-    }
-    let mut repairs: Vec<(usize, usize, String)> = Vec::new();
-    let mut seen: std::collections::BTreeSet<(usize, usize, &str)> = Default::default();
-    for (index, c) in &error_edges {
-        if seen.insert((*index, c.from, &c.cause.repair)) {
-            repairs.push((*index, c.from, c.cause.repair.clone()));
-        }
-    }
-    for (index, to, instruction) in repairs {
-        graph.add_edge(
-            NodeIndex::new(index),
-            NodeIndex::new(to),
-            EdgeKind::Repair { instruction },
-        );
-    }
+    add_error_and_repair_edges(&mut graph);
     ExtendedGraph {
         assembly: model.name.clone(),
         extent,

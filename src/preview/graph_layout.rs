@@ -84,54 +84,9 @@ pub fn layout_graph(graph: &PreviewGraph) -> Result<Layout, PreviewError> {
             columns.entry(*d).or_default().push(i);
         }
     }
-    let mut row = vec![0usize; n];
-    let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
-    for &(from, to, kind) in &ends {
-        if kind == ArrowKind::Step && from != to && is_correct(from) && is_correct(to) {
-            preds[to].push(from);
-        }
-    }
-    for members in columns.values_mut() {
-        // Mean predecessor row as a fraction, compared exactly.
-        let key = |i: usize| -> (u64, u64) {
-            let p: Vec<usize> = preds[i]
-                .iter()
-                .copied()
-                .filter(|&p| depth[p] < depth[i])
-                .collect();
-            if p.is_empty() {
-                (0, 1)
-            } else {
-                (p.iter().map(|&q| row[q] as u64).sum(), p.len() as u64)
-            }
-        };
-        members.sort_by(|&a, &b| {
-            let ((sa, ca), (sb, cb)) = (key(a), key(b));
-            (sa * cb).cmp(&(sb * ca)).then(a.cmp(&b))
-        });
-        for (r, &i) in members.iter().enumerate() {
-            row[i] = r;
-        }
-    }
-
+    let row = order_rows(&ends, &depth, &mut columns, &is_correct);
     let correct_cols = columns.keys().next_back().map_or(0, |c| c + 1);
-    let roots = error_roots(graph, &ends);
-    // Errors without any correct ancestor get a column of their own.
-    let orphan_col = correct_cols;
-    let mut error_cols: BTreeMap<usize, Vec<(usize, usize)>> = BTreeMap::new();
-    for (i, root) in roots.iter().enumerate() {
-        if is_correct(i) {
-            continue;
-        }
-        let (col, key) = match root.and_then(|r| depth[r].map(|d| (d, row[r]))) {
-            Some((d, r)) => (d, r),
-            None => (orphan_col, 0),
-        };
-        error_cols.entry(col).or_default().push((key, i));
-    }
-    for members in error_cols.values_mut() {
-        members.sort();
-    }
+    let error_cols = error_columns(graph, &ends, &depth, &row, correct_cols, &is_correct);
 
     let rows = columns.values().map(Vec::len).max().unwrap_or(0) as i64;
     let pitch = NODE_H + ROW_GAP;
@@ -180,6 +135,79 @@ pub fn layout_graph(graph: &PreviewGraph) -> Result<Layout, PreviewError> {
         height,
         nodes,
     })
+}
+
+/// The row of each correct state in its column: columns are sorted by the
+/// mean row of each state's predecessors, left to right.
+fn order_rows(
+    ends: &[(usize, usize, ArrowKind)],
+    depth: &[Option<usize>],
+    columns: &mut BTreeMap<usize, Vec<usize>>,
+    is_correct: &dyn Fn(usize) -> bool,
+) -> Vec<usize> {
+    let n = depth.len();
+    let mut row = vec![0usize; n];
+    let mut preds: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for &(from, to, kind) in ends {
+        if kind == ArrowKind::Step && from != to && is_correct(from) && is_correct(to) {
+            preds[to].push(from);
+        }
+    }
+    for members in columns.values_mut() {
+        // Mean predecessor row as a fraction, compared exactly.
+        let key = |i: usize| -> (u64, u64) {
+            let p: Vec<usize> = preds[i]
+                .iter()
+                .copied()
+                .filter(|&p| depth[p] < depth[i])
+                .collect();
+            if p.is_empty() {
+                (0, 1)
+            } else {
+                (p.iter().map(|&q| row[q] as u64).sum(), p.len() as u64)
+            }
+        };
+        members.sort_by(|&a, &b| {
+            let ((sa, ca), (sb, cb)) = (key(a), key(b));
+            (sa * cb).cmp(&(sb * ca)).then(a.cmp(&b))
+        });
+        for (r, &i) in members.iter().enumerate() {
+            row[i] = r;
+        }
+    }
+
+    row
+}
+
+/// The error states by column: each below the correct state it comes
+/// from (its root), sorted by that state's row.
+fn error_columns(
+    graph: &PreviewGraph,
+    ends: &[(usize, usize, ArrowKind)],
+    depth: &[Option<usize>],
+    row: &[usize],
+    correct_cols: usize,
+    is_correct: &dyn Fn(usize) -> bool,
+) -> BTreeMap<usize, Vec<(usize, usize)>> {
+    let roots = error_roots(graph, ends);
+    // Errors without any correct ancestor get a column of their own.
+    let orphan_col = correct_cols;
+    let mut error_cols: BTreeMap<usize, Vec<(usize, usize)>> = BTreeMap::new();
+    for (i, root) in roots.iter().enumerate() {
+        if is_correct(i) {
+            continue;
+        }
+        let (col, key) = match root.and_then(|r| depth[r].map(|d| (d, row[r]))) {
+            Some((d, r)) => (d, r),
+            None => (orphan_col, 0),
+        };
+        error_cols.entry(col).or_default().push((key, i));
+    }
+    for members in error_cols.values_mut() {
+        members.sort();
+    }
+
+    error_cols
 }
 
 /// Longest-path depth of each correct state along step edges between

@@ -139,6 +139,39 @@ impl<'a> Importer<'a> {
         }
     }
 
+    /// The source of the pack `u` imports: the compiled-in standard pack,
+    /// or the file at `path`; `None` (reported) when it cannot be read.
+    fn pack_source(&mut self, u: &ast::Use, path: &Path, display: &str) -> Option<FileId> {
+        if matches!(u.target.node, UseTarget::Std) {
+            Some(match self.sources.find(path) {
+                Some(id) => id,
+                None => add_source(
+                    self.sources,
+                    path,
+                    display.to_string(),
+                    STD_RULES.as_bytes().to_vec(),
+                    self.diags,
+                ),
+            })
+        } else {
+            match read_source(self.sources, path, display.to_string(), self.diags) {
+                Ok(id) => Some(id),
+                Err(e) => {
+                    let why = match e.kind() {
+                        std::io::ErrorKind::NotFound => "no such file".to_string(),
+                        _ => e.to_string(),
+                    };
+                    self.diags.push(
+                        Diagnostic::error(codes::USE_MISSING, u.target.span, format!("cannot read rule pack `{display}`: {why}"))
+                            .label("imported here")
+                            .help("paths in `use` are relative to the importing file; `use std` imports the standard pack"),
+                    );
+                    None
+                }
+            }
+        }
+    }
+
     fn import(&mut self, u: &ast::Use, from: &Path) {
         let (path, display) = match &u.target.node {
             UseTarget::Std => (PathBuf::from(STD_NAME), STD_NAME.to_string()),
@@ -182,33 +215,8 @@ impl<'a> Importer<'a> {
         {
             return;
         }
-        let id = if matches!(u.target.node, UseTarget::Std) {
-            match self.sources.find(&path) {
-                Some(id) => id,
-                None => add_source(
-                    self.sources,
-                    &path,
-                    display.clone(),
-                    STD_RULES.as_bytes().to_vec(),
-                    self.diags,
-                ),
-            }
-        } else {
-            match read_source(self.sources, &path, display.clone(), self.diags) {
-                Ok(id) => id,
-                Err(e) => {
-                    let why = match e.kind() {
-                        std::io::ErrorKind::NotFound => "no such file".to_string(),
-                        _ => e.to_string(),
-                    };
-                    self.diags.push(
-                        Diagnostic::error(codes::USE_MISSING, u.target.span, format!("cannot read rule pack `{display}`: {why}"))
-                            .label("imported here")
-                            .help("paths in `use` are relative to the importing file; `use std` imports the standard pack"),
-                    );
-                    return;
-                }
-            }
+        let Some(id) = self.pack_source(u, &path, &display) else {
+            return;
         };
         let Some(file) = parse(self.sources, id, self.diags) else {
             return;

@@ -52,6 +52,40 @@ pub fn duplicate(what: &str, name: &ast::Ident, first: Span) -> Diagnostic {
     .help(format!("rename one of them; {what} names must be unique"))
 }
 
+/// A rule's parameters with their default values, each named once.
+fn resolve_params(rule: &ast::Rule, diags: &mut Diagnostics) -> BTreeMap<String, ParamValue> {
+    let mut params = BTreeMap::new();
+    let mut spans: BTreeMap<&str, Span> = BTreeMap::new();
+    for item in &rule.items {
+        if let RuleItem::Param(p) = item {
+            if let Some(first) = spans.get(p.name.node.as_str()) {
+                diags.push(duplicate("parameter", &p.name, *first));
+                continue;
+            }
+            spans.insert(&p.name.node, p.name.span);
+            params.insert(p.name.node.clone(), value(&p.value, None));
+        }
+    }
+    params
+}
+
+/// A setting a rule has once (`category`, `message`, `repair`), given
+/// again at `slot` after `prev`.
+fn once(slot: Span, what: &str, prev: Option<Span>, diags: &mut Diagnostics) {
+    if let Some(first) = prev {
+        diags.push(
+            Diagnostic::error(
+                codes::DUPLICATE_SETTING,
+                slot,
+                format!("a rule has one `{what}`"),
+            )
+            .label("given again here")
+            .with_secondary(first, "first given here")
+            .help("keep one of them"),
+        );
+    }
+}
+
 /// One `for` clause: its source must be a list; its variable joins
 /// `scope` for the clauses and the action after it.
 fn resolve_for(
@@ -123,35 +157,10 @@ fn resolve_rule(
     let mut category: Option<&ast::Ident> = None;
     let mut message: Option<&ast::Spanned<String>> = None;
     let mut repair: Option<&ast::Spanned<String>> = None;
-    let mut params = BTreeMap::new();
-    let mut param_spans: BTreeMap<&str, Span> = BTreeMap::new();
     let mut allow_overlap = false;
     let mut action_at: Option<Span> = None;
-    let once = |slot: Span, what: &str, prev: Option<Span>, diags: &mut Diagnostics| {
-        if let Some(first) = prev {
-            diags.push(
-                Diagnostic::error(
-                    codes::DUPLICATE_SETTING,
-                    slot,
-                    format!("a rule has one `{what}`"),
-                )
-                .label("given again here")
-                .with_secondary(first, "first given here")
-                .help("keep one of them"),
-            );
-        }
-    };
     // Parameters first: expressions anywhere in the rule may name them.
-    for item in &rule.items {
-        if let RuleItem::Param(p) = item {
-            if let Some(first) = param_spans.get(p.name.node.as_str()) {
-                diags.push(duplicate("parameter", &p.name, *first));
-                continue;
-            }
-            param_spans.insert(&p.name.node, p.name.span);
-            params.insert(p.name.node.clone(), value(&p.value, None));
-        }
-    }
+    let params = resolve_params(rule, diags);
     let mut scope = Scope {
         fors: Vec::new(),
         params: &params,

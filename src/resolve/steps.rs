@@ -219,64 +219,8 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
     }
     let mut steps = Vec::new();
     for (index, s) in kept.iter().enumerate() {
-        let after: Vec<usize> = if s.after.is_empty() {
-            index.checked_sub(1).into_iter().collect()
-        } else {
-            s.after
-                .iter()
-                .filter_map(|a| match ids.get(a.node.as_str()) {
-                    Some(&i) => Some(i),
-                    // `after start`: only the start state is needed, so a
-                    // second step can begin a branch of its own.
-                    None if a.node == "start" => None,
-                    None => {
-                        diags.push(
-                            Diagnostic::error(
-                                codes::UNKNOWN_STEP,
-                                a.span,
-                                format!("there is no step `{}`", a.node),
-                            )
-                            .label("unknown step")
-                            .maybe_help(suggest(&a.node, ids.keys().copied())),
-                        );
-                        None
-                    }
-                })
-                .collect()
-        };
-        let mut matings = Vec::new();
-        for mt in &s.matings {
-            let moving = names.mount(&mt.moving, &model.partitions);
-            let target = names.mount(&mt.target, &model.partitions);
-            let occupies: Vec<MountAt> = mt
-                .occupies
-                .iter()
-                .filter_map(|o| {
-                    names
-                        .mount(o, &model.partitions)
-                        .map_err(|d| diags.push(d))
-                        .ok()
-                })
-                .collect();
-            let turned = mt.turned.as_ref().map(units::angle).transpose();
-            match (moving, target, turned) {
-                (Ok(moving), Ok(target), Ok(turned)) => {
-                    check_fit(model, moving, target, mt, diags);
-                    matings.push(MatingDef {
-                        moving,
-                        target,
-                        turned: turned.unwrap_or(0.0),
-                        occupies,
-                        span: mt.span,
-                    });
-                }
-                (moving, target, turned) => {
-                    diags.extend(moving.err());
-                    diags.extend(target.err());
-                    diags.extend(turned.err());
-                }
-            }
-        }
+        let after = after_of(s, index, &ids, diags);
+        let matings = resolve_matings(s, &names, model, diags);
         if s.matings.is_empty() {
             diags.push(
                 Diagnostic::error(
@@ -318,6 +262,85 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
         check_placement(model, &steps, &ancestry, all_resolved, diags);
     }
     steps
+}
+
+/// The steps a step waits for: those of its `after`, or else the step
+/// written before it.
+fn after_of(
+    s: &ast::Step,
+    index: usize,
+    ids: &BTreeMap<&str, usize>,
+    diags: &mut Diagnostics,
+) -> Vec<usize> {
+    if s.after.is_empty() {
+        index.checked_sub(1).into_iter().collect()
+    } else {
+        s.after
+            .iter()
+            .filter_map(|a| match ids.get(a.node.as_str()) {
+                Some(&i) => Some(i),
+                // `after start`: only the start state is needed, so a
+                // second step can begin a branch of its own.
+                None if a.node == "start" => None,
+                None => {
+                    diags.push(
+                        Diagnostic::error(
+                            codes::UNKNOWN_STEP,
+                            a.span,
+                            format!("there is no step `{}`", a.node),
+                        )
+                        .label("unknown step")
+                        .maybe_help(suggest(&a.node, ids.keys().copied())),
+                    );
+                    None
+                }
+            })
+            .collect()
+    }
+}
+
+/// A step's matings, each with both mounts known and fitting; the others
+/// are reported.
+fn resolve_matings(
+    s: &ast::Step,
+    names: &Names,
+    model: &Model,
+    diags: &mut Diagnostics,
+) -> Vec<MatingDef> {
+    let mut matings = Vec::new();
+    for mt in &s.matings {
+        let moving = names.mount(&mt.moving, &model.partitions);
+        let target = names.mount(&mt.target, &model.partitions);
+        let occupies: Vec<MountAt> = mt
+            .occupies
+            .iter()
+            .filter_map(|o| {
+                names
+                    .mount(o, &model.partitions)
+                    .map_err(|d| diags.push(d))
+                    .ok()
+            })
+            .collect();
+        let turned = mt.turned.as_ref().map(units::angle).transpose();
+        match (moving, target, turned) {
+            (Ok(moving), Ok(target), Ok(turned)) => {
+                check_fit(model, moving, target, mt, diags);
+                matings.push(MatingDef {
+                    moving,
+                    target,
+                    turned: turned.unwrap_or(0.0),
+                    occupies,
+                    span: mt.span,
+                });
+            }
+            (moving, target, turned) => {
+                diags.extend(moving.err());
+                diags.extend(target.err());
+                diags.extend(turned.err());
+            }
+        }
+    }
+    matings
 }
 
 fn check_fit(
@@ -435,6 +458,9 @@ fn check_order(
     ok.then(|| Ancestry::new(steps.iter().map(|s| s.after.clone()).collect(), &order))
 }
 
+/// The steps that move each instance, per instance.
+type Movers = BTreeMap<InstanceId, Vec<(usize, Span)>>;
+
 /// `all_resolved` is false when some mating had an error: then "never
 /// mounted" would only repeat it.
 fn check_placement(
@@ -444,6 +470,30 @@ fn check_placement(
     all_resolved: bool,
     diags: &mut Diagnostics,
 ) {
+    let (movers, remounted) = movers(model, steps, ancestry, diags);
+    check_targets_placed(model, steps, ancestry, &movers, diags);
+    check_occupancy(model, steps, ancestry, &remounted, diags);
+    for (inst, i) in model.instances.iter().enumerate() {
+        if all_resolved && inst != model.start.instance && !movers.contains_key(&inst) {
+            let part = model.part_of(inst);
+            diags.push(
+                Diagnostic::warning(codes::NEVER_MOUNTED, part.span, format!("`{}` is never mounted by any step", i.name))
+                    .label("declared but not used")
+                    .help("add a step that mounts it, or remove it (an unused part only adds noise to the detector)"),
+            );
+        }
+    }
+}
+
+/// Which steps (and matings) move each instance, several only when they
+/// are alternatives; and the matings reported as mounting a part twice,
+/// whose mounts are then not reported again as occupied twice.
+fn movers(
+    model: &Model,
+    steps: &[StepDef],
+    ancestry: &Ancestry,
+    diags: &mut Diagnostics,
+) -> (Movers, BTreeSet<usize>) {
     let uses: Vec<BTreeSet<MountAt>> = steps
         .iter()
         .map(|s| s.occupied().into_iter().collect())
@@ -465,11 +515,7 @@ fn check_placement(
             })
         })
     };
-    // Which steps (and matings) move each instance: several only when
-    // they are alternatives.
-    let mut movers: BTreeMap<InstanceId, Vec<(usize, Span)>> = BTreeMap::new();
-    // Matings already reported as mounting a part twice: their mounts are
-    // not reported again as occupied twice.
+    let mut movers: Movers = BTreeMap::new();
     let mut remounted: BTreeSet<usize> = BTreeSet::new();
     for (si, s) in steps.iter().enumerate() {
         for m in &s.matings {
@@ -504,6 +550,17 @@ fn check_placement(
             }
         }
     }
+    (movers, remounted)
+}
+
+/// Every mating's target is placed before its step on every path.
+fn check_targets_placed(
+    model: &Model,
+    steps: &[StepDef],
+    ancestry: &Ancestry,
+    movers: &Movers,
+    diags: &mut Diagnostics,
+) {
     for (si, s) in steps.iter().enumerate() {
         for (mi, m) in s.matings.iter().enumerate() {
             let inst = m.target.instance;
@@ -542,17 +599,6 @@ fn check_placement(
                     )),
                 ),
             }
-        }
-    }
-    check_occupancy(model, steps, ancestry, &remounted, diags);
-    for (inst, i) in model.instances.iter().enumerate() {
-        if all_resolved && inst != model.start.instance && !movers.contains_key(&inst) {
-            let part = model.part_of(inst);
-            diags.push(
-                Diagnostic::warning(codes::NEVER_MOUNTED, part.span, format!("`{}` is never mounted by any step", i.name))
-                    .label("declared but not used")
-                    .help("add a step that mounts it, or remove it (an unused part only adds noise to the detector)"),
-            );
         }
     }
 }
