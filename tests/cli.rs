@@ -880,3 +880,29 @@ fn a_closed_stdout_ends_the_command_quietly() {
     assert!(!stderr.contains("panicked"), "stderr: {stderr}");
     assert_ne!(output.status.code(), Some(101), "a panic's exit code");
 }
+
+#[test]
+fn serve_refuses_an_unguarded_remote_listener_and_an_empty_token() {
+    let sb = Sandbox::new();
+    let base = ["serve", "--tables", "t.json", "--model", "m.onnx"];
+    let remote = [&base[..], &["--listen", "0.0.0.0:0", "--allow-remote"]].concat();
+    let run = sb.run(&remote);
+    run.expect_code(2);
+    assert!(
+        run.stderr.contains("needs a token") && run.stderr.contains("--token-file"),
+        "{}",
+        run.stderr
+    );
+    let run = sb.run(&[&base[..], &["--token", ""]].concat());
+    run.expect_code(2);
+    assert!(run.stderr.contains("empty"), "{}", run.stderr);
+    sb.write("token.txt", "\n");
+    let run = sb.run(&[&remote[..], &["--token-file", "token.txt"]].concat());
+    run.expect_code(2);
+    assert!(run.stderr.contains("empty"), "{}", run.stderr);
+    // With a token from a file it gets as far as the (missing) tables.
+    sb.write("token.txt", "s3cret\n");
+    let run = sb.run(&[&remote[..], &["--token-file", "token.txt"]].concat());
+    run.expect_code(2);
+    assert!(run.stderr.contains("t.json"), "{}", run.stderr);
+}

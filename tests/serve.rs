@@ -92,6 +92,8 @@ fn start(config: ServeConfig, workers: usize) -> Server {
 
 struct Reply {
     status: u16,
+    /// The response head, header names lower-cased.
+    head: String,
     body: Value,
 }
 
@@ -109,9 +111,12 @@ fn request(
     s.set_read_timeout(Some(Duration::from_secs(30)))
         .expect("timeout");
     let mut head = format!(
-        "{method} {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\nContent-Length: {}\r\n",
+        "{method} {path} HTTP/1.1\r\nConnection: close\r\nContent-Length: {}\r\n",
         declared_len.unwrap_or(body.len())
     );
+    if !headers.iter().any(|(k, _)| k.eq_ignore_ascii_case("host")) {
+        head.push_str(&format!("Host: {addr}\r\n"));
+    }
     for (k, v) in headers {
         head.push_str(&format!("{k}: {v}\r\n"));
     }
@@ -152,7 +157,11 @@ fn parse_response(raw: &[u8]) -> Reply {
     } else {
         serde_json::from_str(&body).unwrap_or(Value::String(body))
     };
-    Reply { status, body }
+    Reply {
+        status,
+        head: head.to_ascii_lowercase(),
+        body,
+    }
 }
 
 fn dechunk(mut s: &str) -> String {
@@ -535,10 +544,10 @@ fn slow_clients_are_cut_off_and_others_are_served() {
             String::from_utf8_lossy(&answer).into_owned(),
         )
     };
-    let (took, _) = trickle(b"POST /frame HTTP/1.1\r\nHost: x\r\nX-Slow: ");
+    let (took, _) = trickle(b"POST /frame HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: ");
     assert!(took < Duration::from_secs(4), "headers: open for {took:?}");
     let (took, answer) =
-        trickle(b"POST /frame HTTP/1.1\r\nHost: x\r\nContent-Length: 100000\r\n\r\n");
+        trickle(b"POST /frame HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: 100000\r\n\r\n");
     assert!(took < Duration::from_secs(4), "body: open for {took:?}");
     assert!(answer.starts_with("HTTP/1.1 408"), "{answer}");
     // Meanwhile and after, frames are served.
@@ -557,4 +566,98 @@ fn slow_clients_are_cut_off_and_others_are_served() {
         }
     }
     assert!(started.elapsed() < Duration::from_secs(4));
+}
+
+/// DNS rebinding: a page whose domain name now resolves to 127.0.0.1 sends
+/// its own name as `Host`; the service answers only to its addresses,
+/// `localhost` and the names it was given.
+#[test]
+fn requests_naming_a_foreign_host_are_refused() {
+    let config = ServeConfig {
+        allowed_hosts: vec!["bench.local".into()],
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    let port = addr.port();
+    let rebound = format!("evil.example:{port}");
+    for path in ["/health", "/graph", "/state"] {
+        let r = request(addr, "GET", path, &[("Host", &rebound)], b"", None);
+        assert_eq!(r.status, 421, "{path}: {:?}", r.body);
+        assert!(r.body["error"]
+            .as_str()
+            .unwrap_or("")
+            .contains("evil.example"));
+    }
+    for ok in [format!("localhost:{port}"), format!("bench.local:{port}")] {
+        let r = request(addr, "GET", "/health", &[("Host", &ok)], b"", None);
+        assert_eq!(r.status, 200, "{ok}");
+    }
+}
+
+/// Cross-site requests: any page can make the browser POST to loopback or
+/// open a WebSocket there; only the service's own page and listed origins
+/// may, and only listed ones get CORS headers.
+#[test]
+fn foreign_pages_cannot_send_frames_or_open_websockets() {
+    let config = ServeConfig {
+        allowed_origins: vec!["https://app.example".into()],
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    let post = |origin: &str| {
+        request(
+            addr,
+            "POST",
+            "/frame",
+            &[("Origin", origin), ("Content-Type", "text/plain")],
+            &frame(S0),
+            None,
+        )
+    };
+    let r = post("http://evil.example");
+    assert_eq!(r.status, 403, "{:?}", r.body);
+    assert!(!r.head.contains("access-control-allow-origin"));
+    let own = format!("http://{addr}");
+    assert_eq!(post(&own).status, 200);
+    let r = post("https://app.example");
+    assert_eq!(r.status, 200, "{:?}", r.body);
+    assert!(r
+        .head
+        .contains("access-control-allow-origin: https://app.example"));
+    // The preflight of a listed origin is answered; others are refused.
+    let pre = |origin: &str| request(addr, "OPTIONS", "/frame", &[("Origin", origin)], b"", None);
+    let r = pre("https://app.example");
+    assert_eq!(r.status, 204);
+    assert!(r.head.contains("access-control-allow-methods: get, post"));
+    assert_eq!(pre("http://evil.example").status, 403);
+    // Reading is not refused, but a foreign page gets no CORS header, so
+    // its browser keeps the answer from it.
+    let r = request(
+        addr,
+        "GET",
+        "/health",
+        &[("Origin", "http://evil.example")],
+        b"",
+        None,
+    );
+    assert_eq!(r.status, 200);
+    assert!(!r.head.contains("access-control-allow-origin"));
+    // A WebSocket from a foreign page never opens.
+    let stream = TcpStream::connect(addr).expect("connect");
+    let mut req = tungstenite::client::IntoClientRequest::into_client_request(format!(
+        "ws://{addr}/ws?session=evil"
+    ))
+    .expect("request");
+    req.headers_mut()
+        .insert("Origin", "http://evil.example".parse().expect("header"));
+    let refused =
+        tungstenite::client::client(req, tungstenite::stream::MaybeTlsStream::Plain(stream));
+    match refused {
+        Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(resp))) => {
+            assert_eq!(resp.status(), 403)
+        }
+        other => panic!("a foreign page's WebSocket opened: {:?}", other.map(|_| ())),
+    }
 }

@@ -267,7 +267,8 @@ def http_raw(port, data, wait=10.0):
 
 
 def request(method, path, headers, body=b""):
-    head = f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\nContent-Length: {len(body)}\r\n"
+    host = headers.pop("Host", "127.0.0.1")
+    head = f"{method} {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\nContent-Length: {len(body)}\r\n"
     for k, v in headers.items():
         head += f"{k}: {v}\r\n"
     return head.encode() + b"\r\n" + body
@@ -338,7 +339,7 @@ def attacks(port, token, image, args):
     def oversized():
         t0 = time.monotonic()
         s = socket.create_connection(("127.0.0.1", port), timeout=limit)
-        head = f"POST /frame HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {token}\r\nContent-Length: {64 << 20}\r\n\r\n"
+        head = f"POST /frame HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\nContent-Length: {64 << 20}\r\n\r\n"
         s.sendall(head.encode() + image)
         status = read_until(s, b"\r\n").split(b" ", 2)
         s.close()
@@ -350,7 +351,7 @@ def attacks(port, token, image, args):
         lock = threading.Lock()
 
         def one():
-            r = trickle(port, b"POST /frame HTTP/1.1\r\nHost: x\r\n", b"X-Slow: " + b"a" * 100, limit)
+            r = trickle(port, b"POST /frame HTTP/1.1\r\nHost: 127.0.0.1\r\n", b"X-Slow: " + b"a" * 100, limit)
             with lock:
                 out.append(r)
 
@@ -364,7 +365,7 @@ def attacks(port, token, image, args):
         return ok, f"{len(out)} connections closed by the server within {worst:.1f} s (timeout {args.request_timeout} s)"
 
     def slow_body():
-        head = f"POST /frame HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {token}\r\nContent-Length: 100000\r\n\r\n".encode()
+        head = f"POST /frame HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {token}\r\nContent-Length: 100000\r\n\r\n".encode()
         status, took = trickle(port, head, b"\x89PNG" + b"0" * 100, limit)
         ok = status == 408 and took <= args.request_timeout + 2.5
         return ok, f"answered {status} after {took:.1f} s"
@@ -384,6 +385,27 @@ def attacks(port, token, image, args):
             pass
         took = time.monotonic() - t0
         return took <= args.ws_idle + 2.5, f"closed after {took:.1f} s (idle limit {args.ws_idle} s)"
+
+    def rebinding():
+        # A page whose domain now resolves to 127.0.0.1 names itself as Host.
+        host = {"Host": f"rebound.example:{port}"}
+        got = [http_raw(port, request("GET", p, dict(host, **auth)))[0] for p in ("/graph", "/state", "/health")]
+        got.append(http_raw(port, request("POST", "/frame", dict(host, **auth), image))[0])
+        return all(g == 421 for g in got), f"statuses {got}"
+
+    def foreign_origin():
+        # A page of another site posting a frame (a "simple" text/plain POST
+        # needs no preflight) and opening a WebSocket from the user's browser.
+        evil = {"Origin": "http://evil.example", "Content-Type": "text/plain"}
+        got = [http_raw(port, request("POST", "/frame", dict(evil, **auth), image))[0] for _ in range(5)]
+        key = base64.b64encode(os.urandom(16)).decode()
+        upgrade = (
+            f"GET /ws?session=evil&access_token={token} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+            f"Origin: http://evil.example\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+            f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
+        ).encode()
+        got.append(http_raw(port, upgrade)[0])
+        return all(g == 403 for g in got), f"statuses {got}"
 
     def flood():
         # A noisy neighbour: one session sending far faster than it is
@@ -407,6 +429,8 @@ def attacks(port, token, image, args):
             ("slowloris headers", slow_headers),
             ("slow body", slow_body),
             ("stalled WebSocket message", stalled_ws),
+            ("DNS rebinding Host", rebinding),
+            ("foreign page's Origin", foreign_origin),
         ]
     ]
     for t in ts:

@@ -6,6 +6,7 @@ use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::runtime::backend::BackendError;
 use asmc::runtime::serve::{serve, ServeConfig, ServeError, ServeOptions};
 use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::time::Duration;
 
 /// `asmc serve --tables T --model M [--listen 127.0.0.1:PORT]`
@@ -17,14 +18,27 @@ pub struct ServeArgs {
     #[arg(long, default_value = "127.0.0.1:8765")]
     pub listen: SocketAddr,
     /// Allow a non-loopback `--listen` address (e.g. 0.0.0.0 for a headset
-    /// on the LAN); use it with `--token`.
+    /// on the LAN); it needs a token (--token-file or ASMC_SERVE_TOKEN).
     #[arg(long)]
     pub allow_remote: bool,
     /// Require `Authorization: Bearer TOKEN` on every request but
-    /// `/health`. Read from ASMC_SERVE_TOKEN when not given, which keeps it
-    /// out of the process list.
-    #[arg(long)]
+    /// `/health`. Prefer --token-file or ASMC_SERVE_TOKEN: an argument
+    /// shows in the process list.
+    #[arg(long, value_parser = parse_token, conflicts_with = "token_file")]
     pub token: Option<String>,
+    /// Read the token from this file (its first line).
+    #[arg(long, value_name = "FILE")]
+    pub token_file: Option<PathBuf>,
+    /// A host name of this machine that clients may use in URLs (besides
+    /// its addresses and `localhost`); repeat for several. Requests naming
+    /// any other host are refused (DNS rebinding).
+    #[arg(long, value_name = "NAME")]
+    pub allowed_host: Vec<String>,
+    /// The origin of a web page, besides the service's own, that may send
+    /// frames and open WebSockets, e.g. `https://app.example:8443`; it gets
+    /// CORS headers. Repeat for several.
+    #[arg(long, value_name = "ORIGIN")]
+    pub allow_origin: Vec<String>,
     /// Largest accepted frame in bytes.
     #[arg(long, default_value_t = 8 * 1024 * 1024, value_parser = parse_positive)]
     pub max_frame_bytes: usize,
@@ -54,15 +68,35 @@ pub struct ServeArgs {
     pub max_connections: usize,
 }
 
+fn parse_token(s: &str) -> Result<String, String> {
+    if s.trim().is_empty() {
+        Err("the token is empty; an empty token guards nothing".into())
+    } else {
+        Ok(s.to_string())
+    }
+}
+
 impl ServeArgs {
-    fn options(&self) -> ServeOptions {
+    /// The token from the flag, the file or the environment.
+    fn token(&self) -> Result<Option<String>, String> {
+        if let Some(path) = &self.token_file {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("cannot read the token file `{}`: {e}", path.display()))?;
+            let line = text.lines().next().unwrap_or("").trim().to_string();
+            return parse_token(&line)
+                .map(Some)
+                .map_err(|e| format!("`{}`: {e}", path.display()));
+        }
+        if self.token.is_some() {
+            return Ok(self.token.clone());
+        }
+        Ok(std::env::var("ASMC_SERVE_TOKEN")
+            .ok()
+            .filter(|t| !t.trim().is_empty()))
+    }
+
+    fn options(&self, token: Option<String>) -> ServeOptions {
         let d = &self.detector;
-        // The environment keeps the token out of the process list.
-        let token = self.token.clone().or_else(|| {
-            std::env::var("ASMC_SERVE_TOKEN")
-                .ok()
-                .filter(|t| !t.is_empty())
-        });
         ServeOptions {
             tables: d.tables.clone(),
             model: d.model.clone(),
@@ -82,6 +116,12 @@ impl ServeArgs {
                 request_timeout: Duration::from_secs(self.request_timeout_secs),
                 ws_idle: Duration::from_secs(self.ws_idle_secs),
                 max_connections: self.max_connections,
+                allowed_hosts: self.allowed_host.clone(),
+                allowed_origins: self
+                    .allow_origin
+                    .iter()
+                    .map(|o| o.trim_end_matches('/').to_string())
+                    .collect(),
             },
         }
     }
@@ -93,14 +133,25 @@ pub fn serve_command(args: ServeArgs) -> u8 {
             "asmc serve: listening on http://{addr} (POST /frame, GET /ws, /state, /health, /graph)"
         );
     };
-    match serve(&args.options(), listening) {
+    let token = match args.token() {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_USAGE;
+        }
+    };
+    match serve(&args.options(token), listening) {
         Ok(()) => EXIT_OK,
         Err(e) => {
             eprintln!("error: {e}");
             match e {
                 ServeError::NotLoopback(_) => {
+                    eprintln!("  pass --allow-remote to listen beyond this machine, with a token");
+                    EXIT_USAGE
+                }
+                ServeError::RemoteWithoutToken(_) => {
                     eprintln!(
-                        "  pass --allow-remote to listen beyond this machine (and set a --token)"
+                        "  set one that stays out of the process list: --token-file FILE, or ASMC_SERVE_TOKEN=… in the environment"
                     );
                     EXIT_USAGE
                 }

@@ -34,6 +34,13 @@ pub struct ServeConfig {
     pub ws_idle: Duration,
     /// HTTP connections served at once.
     pub max_connections: usize,
+    /// Host names besides addresses and `localhost` that requests may name
+    /// (what a DNS name of this machine resolves to).
+    pub allowed_hosts: Vec<String>,
+    /// Origins of web pages, besides the service's own, that may send
+    /// frames and open WebSockets (`https://app.example:8443`); they get
+    /// CORS headers.
+    pub allowed_origins: Vec<String>,
 }
 
 impl Default for ServeConfig {
@@ -50,6 +57,8 @@ impl Default for ServeConfig {
             request_timeout: Duration::from_secs(10),
             ws_idle: Duration::from_secs(60),
             max_connections: 256,
+            allowed_hosts: Vec::new(),
+            allowed_origins: Vec::new(),
         }
     }
 }

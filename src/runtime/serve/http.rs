@@ -4,6 +4,7 @@
 use super::api_error::ApiError;
 use super::auth::{authorize, session_id, Params};
 use super::intake::{precheck, read_body};
+use super::origin;
 use super::replies::{dropped_reason, FrameReply, Outcome};
 use super::sessions::{Job, ReplyTo, ServerState};
 use super::ws::ws_handler;
@@ -137,5 +138,9 @@ pub fn router(state: Arc<ServerState>) -> Router {
         .route("/health", get(get_health))
         .route("/graph", get(get_graph))
         .layer(DefaultBodyLimit::max(body_limit))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            origin::guard,
+        ))
         .with_state(state)
 }

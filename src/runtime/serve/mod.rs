@@ -22,6 +22,7 @@ mod auth;
 mod config;
 mod http;
 mod intake;
+mod origin;
 mod replies;
 mod server;
 mod sessions;

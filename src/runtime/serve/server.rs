@@ -103,6 +103,13 @@ pub enum ServeError {
     /// A non-loopback address without `allow_remote`.
     #[error("{0} is not a loopback address, and listening beyond this machine was not allowed")]
     NotLoopback(SocketAddr),
+    /// A non-loopback address without a token: anyone on the network
+    /// could read and feed every session.
+    #[error("listening on {0} beyond this machine needs a token")]
+    RemoteWithoutToken(SocketAddr),
+    /// A token that is empty (or only white space) guards nothing.
+    #[error("the token is empty")]
+    EmptyToken,
     /// Tables unreadable or invalid.
     #[error(transparent)]
     Tables(#[from] TablesError),
@@ -126,8 +133,14 @@ pub enum ServeError {
 /// Loads tables and model, listens on `opts.listen`, calls `listening`
 /// with the bound address, and serves until Ctrl-C.
 pub fn serve(opts: &ServeOptions, listening: impl FnOnce(SocketAddr)) -> Result<(), ServeError> {
-    if !opts.listen.ip().is_loopback() && !opts.allow_remote {
+    let remote = !opts.listen.ip().is_loopback();
+    if remote && !opts.allow_remote {
         return Err(ServeError::NotLoopback(opts.listen));
+    }
+    match opts.config.token.as_deref() {
+        Some(t) if t.trim().is_empty() => return Err(ServeError::EmptyToken),
+        None if remote => return Err(ServeError::RemoteWithoutToken(opts.listen)),
+        _ => {}
     }
     let tables = Arc::new(RuntimeTables::load(&opts.tables)?);
     let backend = Backend::init(opts.backend)?;
@@ -181,15 +194,23 @@ mod tests {
         };
         let err = serve(&opts, |_| {}).unwrap_err();
         assert!(matches!(err, ServeError::NotLoopback(_)), "{err}");
-        // Allowed, it gets as far as the (missing) tables.
-        let err = serve(
-            &ServeOptions {
-                allow_remote: true,
-                ..opts
-            },
-            |_| {},
-        )
-        .unwrap_err();
+        // Allowed, it needs a token, not an empty one.
+        let remote = ServeOptions {
+            allow_remote: true,
+            ..opts
+        };
+        let err = serve(&remote, |_| {}).unwrap_err();
+        assert!(matches!(err, ServeError::RemoteWithoutToken(_)), "{err}");
+        let mut empty = remote.clone();
+        empty.config.token = Some(" ".into());
+        assert!(matches!(
+            serve(&empty, |_| {}).unwrap_err(),
+            ServeError::EmptyToken
+        ));
+        // With one it gets as far as the (missing) tables.
+        let mut with_token = remote;
+        with_token.config.token = Some("s3cret".into());
+        let err = serve(&with_token, |_| {}).unwrap_err();
         assert!(err.to_string().contains("runtime.json"), "{err}");
     }
 }
