@@ -42,17 +42,44 @@ pub struct SourceFile {
     pub name: String,
     pub path: PathBuf,
     pub text: String,
+    /// The byte offset of each line's start, made once: a file with
+    /// thousands of diagnostics must not be scanned from the top for each.
+    line_starts: Vec<usize>,
 }
 
 impl SourceFile {
+    fn new(name: String, path: &Path, text: String) -> SourceFile {
+        let line_starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        SourceFile {
+            name,
+            path: path.to_path_buf(),
+            text,
+            line_starts,
+        }
+    }
+
+    /// The 0-based line holding a byte offset.
+    pub fn line_index(&self, offset: usize) -> usize {
+        self.line_starts.partition_point(|&s| s <= offset) - 1
+    }
+
+    /// The byte offset where 0-based line `line` starts (the end of the
+    /// text past the last line).
+    pub fn line_start(&self, line: usize) -> usize {
+        self.line_starts
+            .get(line)
+            .copied()
+            .unwrap_or(self.text.len())
+    }
+
     /// 1-based line and column (in characters) of a byte offset.
     pub fn line_col(&self, offset: usize) -> (usize, usize) {
-        let offset = offset.min(self.text.len());
-        let before = &self.text[..floor_char_boundary(&self.text, offset)];
-        let line = before.matches('\n').count() + 1;
-        let line_start = before.rfind('\n').map(|i| i + 1).unwrap_or(0);
-        let column = before[line_start..].chars().count() + 1;
-        (line, column)
+        let offset = floor_char_boundary(&self.text, offset.min(self.text.len()));
+        let line = self.line_index(offset);
+        let column = self.text[self.line_starts[line]..offset].chars().count() + 1;
+        (line + 1, column)
     }
 }
 
@@ -76,11 +103,7 @@ impl Sources {
 
     pub fn add(&mut self, name: String, path: &Path, text: String) -> FileId {
         let id = FileId(self.files.len() as u32);
-        self.files.push(SourceFile {
-            name,
-            path: path.to_path_buf(),
-            text,
-        });
+        self.files.push(SourceFile::new(name, path, text));
         id
     }
 
@@ -102,5 +125,27 @@ impl Sources {
 
     pub fn text(&self, span: Span) -> &str {
         &self.get(span.file).text[span.start..span.end]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_and_columns_come_from_the_index() {
+        let f = SourceFile::new("a".into(), Path::new("a"), "ab\nçd\n\nx".into());
+        assert_eq!(f.line_col(0), (1, 1));
+        assert_eq!(f.line_col(2), (1, 3));
+        assert_eq!(f.line_col(3), (2, 1));
+        // Columns count characters: `ç` is two bytes.
+        assert_eq!(f.line_col(5), (2, 2));
+        assert_eq!(f.line_col(7), (3, 1));
+        assert_eq!(f.line_col(8), (4, 1));
+        assert_eq!(f.line_col(100), (4, 2));
+        assert_eq!(
+            (f.line_index(7), f.line_start(3), f.line_start(9)),
+            (2, 8, 9)
+        );
     }
 }

@@ -56,3 +56,30 @@ fn every_code_in_use_is_registered() {
         "docs/codes and the registry differ"
     );
 }
+
+/// Thousands of diagnostics: each is rendered from the file's line index
+/// (once 4 s for 5,000), and past 200 a file's reports are counted in one
+/// closing line instead of shown.
+#[test]
+fn many_diagnostics_are_capped_per_file_with_a_count() {
+    let mut text =
+        String::from("assembly many {\n  units mm\n  part base { shape box(10, 10, 10) }\n");
+    for i in 0..1000 {
+        text.push_str(&format!("  part p{i} {{ shape sphere(r: 1) }}\n"));
+    }
+    text.push_str("  start base\n}\n");
+    let loaded = asmc::project::load_text(std::path::Path::new("many.asm"), text);
+    let sorted = loaded.sorted();
+    assert_eq!(sorted.len(), 1000, "one never-mounted warning a part");
+    let shown = asmc::diagnostics::human_report(&sorted, &loaded.sources, false);
+    assert_eq!(shown.matches("asm::never-mounted").count(), 200);
+    assert!(shown.contains("`p199` is never mounted"));
+    assert!(!shown.contains("`p200` is never mounted"));
+    assert!(
+        shown.ends_with("… and 800 more diagnostics in many.asm (the first 200 are shown; --format json lists all)\n"),
+        "{}",
+        &shown[shown.len().saturating_sub(300)..]
+    );
+    let json = asmc::diagnostics::json_report(&sorted, &loaded.sources);
+    assert_eq!(json.matches("asm::never-mounted").count(), 1000);
+}

@@ -1,9 +1,18 @@
 //! The human renderer: miette's graphical report, one per diagnostic.
 
 use super::diagnostic::{Diagnostic, Severity};
-use crate::source::Sources;
-use miette::{GraphicalReportHandler, GraphicalTheme, LabeledSpan, NamedSource, SourceSpan};
+use crate::source::{FileId, SourceFile, Sources};
+use miette::{
+    GraphicalReportHandler, GraphicalTheme, LabeledSpan, MietteError, MietteSpanContents,
+    SourceCode, SourceSpan, SpanContents,
+};
+use std::collections::BTreeMap;
 use std::fmt;
+
+/// Reports shown per file; the rest are counted in a closing line. A
+/// report shows a few lines of its file, so thousands of them are read by
+/// nobody, and `--format json` lists every one.
+pub const MAX_SHOWN_PER_FILE: usize = 200;
 
 /// Renders diagnostics as miette reports. `color` off gives the fixed,
 /// plain theme the snapshot tests use.
@@ -15,28 +24,86 @@ pub fn human_report(diagnostics: &[Diagnostic], sources: &Sources, color: bool) 
     };
     let handler = GraphicalReportHandler::new_themed(theme).with_width(100);
     let mut out = String::new();
+    let mut shown: BTreeMap<FileId, usize> = BTreeMap::new();
+    let mut hidden: BTreeMap<FileId, usize> = BTreeMap::new();
     for diagnostic in diagnostics {
+        let file = diagnostic.primary.span.file;
+        let count = shown.entry(file).or_default();
+        if *count == MAX_SHOWN_PER_FILE {
+            *hidden.entry(file).or_default() += 1;
+            continue;
+        }
+        *count += 1;
         let view = View::new(diagnostic, sources);
         // Writing into a String cannot fail.
         let _ = handler.render_report(&mut out, &view);
     }
+    for (file, n) in hidden {
+        out.push_str(&format!(
+            "… and {n} more diagnostic{} in {} (the first {MAX_SHOWN_PER_FILE} are shown; --format json lists all)\n",
+            if n == 1 { "" } else { "s" },
+            sources.get(file).name
+        ));
+    }
     out
+}
+
+/// A source file as miette reads it, through the file's line index: the
+/// lines around a span are found without scanning the file from its top.
+struct Indexed<'a>(&'a SourceFile);
+
+impl SourceCode for Indexed<'_> {
+    fn read_span<'a>(
+        &'a self,
+        span: &SourceSpan,
+        context_lines_before: usize,
+        context_lines_after: usize,
+    ) -> Result<Box<dyn SpanContents<'a> + 'a>, MietteError> {
+        let file = self.0;
+        let end = span.offset() + span.len();
+        if end > file.text.len() {
+            return Err(MietteError::OutOfBounds);
+        }
+        // A window of whole lines with room around the context, read by
+        // miette's own reader, then placed back in the file.
+        let first = file
+            .line_index(span.offset())
+            .saturating_sub(context_lines_before + 1);
+        let last = file.line_index(end) + context_lines_after + 2;
+        let lo = file.line_start(first);
+        let hi = file.line_start(last + 1);
+        let window = &file.text.as_bytes()[lo..hi];
+        let inner = window.read_span(
+            &SourceSpan::from((span.offset() - lo, span.len())),
+            context_lines_before,
+            context_lines_after,
+        )?;
+        Ok(Box::new(MietteSpanContents::new_named(
+            file.name.clone(),
+            &file.text.as_bytes()
+                [lo + inner.span().offset()..lo + inner.span().offset() + inner.span().len()],
+            SourceSpan::from((lo + inner.span().offset(), inner.span().len())),
+            first + inner.line(),
+            inner.column(),
+            first + inner.line_count(),
+        )))
+    }
 }
 
 /// One diagnostic as miette sees it. Labels in another file than the
 /// primary one become related reports, each with its own source.
-struct View {
+struct View<'a> {
     code: String,
     severity: miette::Severity,
     message: String,
     help: Option<String>,
-    source: NamedSource<String>,
+    source: Indexed<'a>,
     labels: Vec<LabeledSpan>,
-    related: Vec<View>,
+    related: Vec<View<'a>>,
 }
 
-impl View {
-    fn new(d: &Diagnostic, sources: &Sources) -> View {
+impl<'a> View<'a> {
+    fn new(d: &Diagnostic, sources: &'a Sources) -> View<'a> {
         let file = sources.get(d.primary.span.file);
         let primary = LabeledSpan::new_primary_with_span(
             non_empty(&d.primary.message),
@@ -55,7 +122,7 @@ impl View {
                     severity: miette::Severity::Advice,
                     message: label.message.clone(),
                     help: None,
-                    source: NamedSource::new(other.name.clone(), other.text.clone()),
+                    source: Indexed(other),
                     labels: vec![LabeledSpan::new_primary_with_span(None, span)],
                     related: Vec::new(),
                 });
@@ -69,7 +136,7 @@ impl View {
             },
             message: d.message.clone(),
             help: d.help.clone(),
-            source: NamedSource::new(file.name.clone(), file.text.clone()),
+            source: Indexed(file),
             labels,
             related,
         }
@@ -84,21 +151,21 @@ fn to_source_span(start: usize, end: usize) -> SourceSpan {
     SourceSpan::from((start, end.saturating_sub(start)))
 }
 
-impl fmt::Debug for View {
+impl fmt::Debug for View<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.message)
     }
 }
 
-impl fmt::Display for View {
+impl fmt::Display for View<'_> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.message)
     }
 }
 
-impl std::error::Error for View {}
+impl std::error::Error for View<'_> {}
 
-impl miette::Diagnostic for View {
+impl miette::Diagnostic for View<'_> {
     fn code<'a>(&'a self) -> Option<Box<dyn fmt::Display + 'a>> {
         (!self.code.is_empty()).then(|| Box::new(&self.code) as Box<dyn fmt::Display>)
     }
