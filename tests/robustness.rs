@@ -683,17 +683,19 @@ fn a_megabyte_line_is_handled() {
         &check_within(&at("open_string.asm"), open.into()),
         "asm::syntax-error",
     );
+    // Names and numbers beyond 256 characters are refused before parsing.
     let word = format!("assembly {} {{}}\n", "z".repeat(1 << 20));
-    assert!(!check_within(&at("long_name.asm"), word.into())
-        .error_codes
-        .is_empty());
+    assert_error(
+        &check_within(&at("long_name.asm"), word.into()),
+        "asm::name-too-long",
+    );
     let digits = format!(
         "assembly a {{ part p {{ shape box({}, 1, 1) }} }}\n",
         "9".repeat(1 << 20)
     );
     assert_error(
         &check_within(&at("long_number.asm"), digits.into()),
-        "asm::number-out-of-range",
+        "asm::name-too-long",
     );
 }
 

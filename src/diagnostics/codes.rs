@@ -30,6 +30,8 @@ codes! {
     INVALID_ESCAPE = "invalid-escape";
     NUMBER_OUT_OF_RANGE = "number-out-of-range";
     NESTING_TOO_DEEP = "nesting-too-deep";
+    NAME_TOO_LONG = "name-too-long";
+    BIDI_CONTROL = "bidi-control";
     NOT_UTF8 = "not-utf8";
     WRONG_FILE_KIND = "wrong-file-kind";
     // imports

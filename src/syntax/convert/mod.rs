@@ -29,6 +29,7 @@ pub const MAX_NESTING: usize = 64;
 /// beside a usable AST.
 pub fn parse_file(file: FileId, text: &str) -> Result<(File, Vec<Diagnostic>), Diagnostic> {
     check_nesting(file, text)?;
+    check_words(file, text)?;
     let mut pairs =
         AsmParser::parse(Rule::file, text).map_err(|e| syntax_diagnostic(&e, file, text))?;
     let mut cx = Convert {
@@ -37,7 +38,9 @@ pub fn parse_file(file: FileId, text: &str) -> Result<(File, Vec<Diagnostic>), D
     };
     let root = pairs.next().expect("grammar: file");
     let ast = cx.file(root);
-    Ok((ast, cx.diagnostics))
+    let mut diagnostics = bidi_warnings(file, text);
+    diagnostics.append(&mut cx.diagnostics);
+    Ok((ast, diagnostics))
 }
 
 fn check_nesting(file: FileId, text: &str) -> Result<(), Diagnostic> {
@@ -57,8 +60,29 @@ fn check_nesting(file: FileId, text: &str) -> Result<(), Diagnostic> {
 /// skipping strings and comments, whose brackets do not nest. pest and the
 /// formatter recurse per level, so deeper files are refused before them.
 pub fn too_deep(text: &str) -> Option<usize> {
-    let bytes = text.as_bytes();
     let mut depth = 0usize;
+    let mut found = None;
+    walk_code(text, |i, b| {
+        match b {
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    found = Some(i);
+                    return false;
+                }
+            }
+            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        true
+    });
+    found
+}
+
+/// Calls `visit` with each byte outside strings and comments and its
+/// offset, until it returns false.
+fn walk_code(text: &str, mut visit: impl FnMut(usize, u8) -> bool) {
+    let bytes = text.as_bytes();
     let mut i = 0;
     while i < bytes.len() {
         match bytes[i] {
@@ -80,18 +104,76 @@ pub fn too_deep(text: &str) -> Option<usize> {
                 }
                 i += 1;
             }
-            b'(' | b'[' | b'{' => {
-                depth += 1;
-                if depth > MAX_NESTING {
-                    return Some(i);
+            b => {
+                if !visit(i, b) {
+                    return;
                 }
             }
-            b')' | b']' | b'}' => depth = depth.saturating_sub(1),
-            _ => {}
         }
         i += 1;
     }
-    None
+}
+
+/// Names (and numbers) longer than this are refused before pest sees
+/// them: every later stage copies and compares names, and "did you mean"
+/// compares them with each other, so one 10 MB name cost 570 MB.
+pub const MAX_WORD_BYTES: usize = 256;
+
+fn check_words(file: FileId, text: &str) -> Result<(), Diagnostic> {
+    let mut run_start = None;
+    let mut found = None;
+    walk_code(text, |i, b| {
+        if b.is_ascii_alphanumeric() || b == b'_' {
+            let start = *run_start.get_or_insert(i);
+            if i + 1 - start > MAX_WORD_BYTES {
+                found = Some(start);
+                return false;
+            }
+        } else {
+            run_start = None;
+        }
+        true
+    });
+    let Some(start) = found else {
+        return Ok(());
+    };
+    let end = text[start..]
+        .find(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .map_or(text.len(), |n| start + n);
+    // The label covers the allowed length and one more, not a name of
+    // megabytes.
+    let shown = end.min(start + MAX_WORD_BYTES + 1);
+    Err(Diagnostic::error(
+        codes::NAME_TOO_LONG,
+        Span::new(file, start, shown),
+        format!(
+            "a name or number of {} characters; at most {MAX_WORD_BYTES} are allowed",
+            end - start
+        ),
+    )
+    .label("too long")
+    .help("use a shorter name; no part, mount or step needs one this long"))
+}
+
+/// Bidirectional control characters (U+202A–U+202E, U+2066–U+2069) make a
+/// line display in another order than it is read (the "Trojan Source"
+/// attack): a warning for each, wherever it is.
+fn bidi_warnings(file: FileId, text: &str) -> Vec<Diagnostic> {
+    text.char_indices()
+        .filter(|(_, c)| matches!(c, '\u{202A}'..='\u{202E}' | '\u{2066}'..='\u{2069}'))
+        .map(|(i, c)| {
+            Diagnostic::warning(
+                codes::BIDI_CONTROL,
+                Span::new(file, i, i + c.len_utf8()),
+                format!(
+                    "an invisible bidirectional control character (U+{:04X}) is here",
+                    u32::from(c)
+                ),
+            )
+            .label("reorders how this line is displayed")
+            .help("remove it: it can make the text show in another order than asmc reads it")
+        })
+        .collect()
 }
 
 impl Convert {
