@@ -661,3 +661,73 @@ fn foreign_pages_cannot_send_frames_or_open_websockets() {
         other => panic!("a foreign page's WebSocket opened: {:?}", other.map(|_| ())),
     }
 }
+
+/// SIGTERM (a service manager) and Ctrl-C stop the service the same way:
+/// no new connections, the frame in flight answered, WebSockets closed
+/// with "going away", exit 0.
+#[test]
+fn signals_stop_the_service_gracefully() {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    for signal in ["TERM", "INT"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .args([
+                "serve",
+                "--listen",
+                "127.0.0.1:0",
+                "--grace-secs",
+                "5",
+                "--tables",
+            ])
+            .arg(fixtures().join("runtime.json"))
+            .arg("--model")
+            .arg(fixtures().join("colour_stateyolo.onnx"))
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("asmc serve starts");
+        let mut stderr = std::io::BufReader::new(child.stderr.take().expect("stderr"));
+        let mut line = String::new();
+        stderr.read_line(&mut line).expect("the listening line");
+        let addr: SocketAddr = line
+            .split("http://")
+            .nth(1)
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|a| a.parse().ok())
+            .unwrap_or_else(|| panic!("no address in {line:?}"));
+        let mut ws = connect_ws(addr, "stopping");
+        ws.send(tungstenite::Message::Binary(frame(S0).into()))
+            .expect("send a frame");
+        let reply = read_json(&mut ws);
+        assert_eq!(reply["session"], "stopping", "{reply}");
+        let killed = Command::new("kill")
+            .args([format!("-{signal}"), child.id().to_string()])
+            .status()
+            .expect("kill runs");
+        assert!(killed.success());
+        let close = loop {
+            match ws.read() {
+                Ok(tungstenite::Message::Close(frame)) => break frame,
+                Ok(_) => continue,
+                Err(e) => panic!("SIG{signal}: the socket ended without a close frame: {e}"),
+            }
+        };
+        let close = close.expect("a close frame with a code");
+        assert_eq!(u16::from(close.code), 1001, "SIG{signal}: {close:?}");
+        let started = std::time::Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait().expect("wait") {
+                break status;
+            }
+            assert!(
+                started.elapsed() < Duration::from_secs(10),
+                "SIG{signal}: still running"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        };
+        assert_eq!(status.code(), Some(0), "SIG{signal}");
+        assert!(
+            TcpStream::connect(addr).is_err(),
+            "SIG{signal}: still accepting"
+        );
+    }
+}

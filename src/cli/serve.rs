@@ -1,5 +1,6 @@
-//! `asmc serve`: exit 0 after Ctrl-C, 1 when the model does not fit the
-//! tables, 2 for usage, I/O or a missing backend.
+//! `asmc serve`: exit 0 after Ctrl-C or SIGTERM (frames in flight
+//! finished, WebSockets closed with "going away"), 1 when the model does
+//! not fit the tables, 2 for usage, I/O or a missing backend.
 
 use super::detector_args::{parse_positive, DetectorArgs};
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
@@ -66,6 +67,10 @@ pub struct ServeArgs {
     /// HTTP connections served at once; more wait to be accepted.
     #[arg(long, default_value_t = 256, value_parser = parse_positive)]
     pub max_connections: usize,
+    /// On Ctrl-C or SIGTERM: seconds to finish the frames in flight (and
+    /// send their replies) before the WebSockets are closed.
+    #[arg(long, default_value_t = 5)]
+    pub grace_secs: u64,
 }
 
 fn parse_token(s: &str) -> Result<String, String> {
@@ -116,6 +121,7 @@ impl ServeArgs {
                 request_timeout: Duration::from_secs(self.request_timeout_secs),
                 ws_idle: Duration::from_secs(self.ws_idle_secs),
                 max_connections: self.max_connections,
+                grace: Duration::from_secs(self.grace_secs),
                 allowed_hosts: self.allowed_host.clone(),
                 allowed_origins: self
                     .allow_origin

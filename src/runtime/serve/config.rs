@@ -34,6 +34,9 @@ pub struct ServeConfig {
     pub ws_idle: Duration,
     /// HTTP connections served at once.
     pub max_connections: usize,
+    /// How long a stopping server waits for frames in flight (and their
+    /// replies) before it closes what is left.
+    pub grace: Duration,
     /// Host names besides addresses and `localhost` that requests may name
     /// (what a DNS name of this machine resolves to).
     pub allowed_hosts: Vec<String>,
@@ -57,6 +60,7 @@ impl Default for ServeConfig {
             request_timeout: Duration::from_secs(10),
             ws_idle: Duration::from_secs(60),
             max_connections: 256,
+            grace: Duration::from_secs(5),
             allowed_hosts: Vec::new(),
             allowed_origins: Vec::new(),
         }

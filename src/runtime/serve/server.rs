@@ -27,7 +27,7 @@ pub async fn serve_on(
 
     let header_timeout = state.config.request_timeout;
     let permits = Arc::new(tokio::sync::Semaphore::new(state.config.max_connections));
-    let app = router(state);
+    let app = router(state.clone());
     let (closing_tx, closing_rx) = tokio::sync::watch::channel(false);
     let mut connections = tokio::task::JoinSet::new();
     tokio::pin!(shutdown);
@@ -73,8 +73,19 @@ pub async fn serve_on(
         });
         while connections.try_join_next().is_some() {}
     }
+    // Stop accepting; requests in flight and WebSockets finish their
+    // frames within the grace period, then what is left is closed.
+    drop(listener);
+    state.stopping.send_replace(true);
     let _ = closing_tx.send(true);
-    while connections.join_next().await.is_some() {}
+    let deadline = tokio::time::Instant::now() + state.config.grace + Duration::from_secs(1);
+    let drained = async {
+        while connections.join_next().await.is_some() {}
+        while state.open_sockets() > 0 {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    };
+    let _ = tokio::time::timeout_at(deadline, drained).await;
     Ok(())
 }
 
@@ -164,16 +175,40 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(SocketAddr)) -> Result<
             })?;
         let addr = listener.local_addr().map_err(ServeError::Server)?;
         listening(addr);
-        let shutdown = async {
-            // If the signal cannot be installed, serve until killed.
-            if tokio::signal::ctrl_c().await.is_err() {
-                std::future::pending::<()>().await;
-            }
-        };
+        let shutdown = stop_signal();
         serve_on(listener, state, shutdown)
             .await
             .map_err(ServeError::Server)
     })
+}
+
+/// Ctrl-C (SIGINT) or SIGTERM, the signal a service manager or a
+/// container runtime stops a service with. A signal that cannot be
+/// installed never comes: the server then runs until killed.
+async fn stop_signal() {
+    let interrupt = async {
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        let terminate = async {
+            match signal(SignalKind::terminate()) {
+                Ok(mut s) => {
+                    s.recv().await;
+                }
+                Err(_) => std::future::pending::<()>().await,
+            }
+        };
+        tokio::select! {
+            () = interrupt => {}
+            () = terminate => {}
+        }
+    }
+    #[cfg(not(unix))]
+    interrupt.await;
 }
 
 #[cfg(test)]

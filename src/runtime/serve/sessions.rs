@@ -91,6 +91,9 @@ pub struct ServerState {
     pub(super) config: ServeConfig,
     pub(super) backend: &'static str,
     pub(super) sessions: Mutex<BTreeMap<String, Arc<ClientSession>>>,
+    /// Set when the server stops: open WebSockets finish their frames and
+    /// close.
+    pub(super) stopping: tokio::sync::watch::Sender<bool>,
 }
 
 impl ServerState {
@@ -107,12 +110,31 @@ impl ServerState {
             config,
             backend,
             sessions: Mutex::new(BTreeMap::new()),
+            stopping: tokio::sync::watch::Sender::new(false),
         })
     }
 
     /// The detector pool (tests hold a detector to simulate a busy model).
     pub fn pool(&self) -> &Arc<DetectorPool> {
         &self.pool
+    }
+
+    /// Frames of `session` waiting or in the model.
+    pub(super) fn in_flight(session: &ClientSession) -> bool {
+        session.busy.load(Ordering::Acquire)
+            || !session
+                .queue
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .is_empty()
+    }
+
+    /// WebSockets open on any session.
+    pub(super) fn open_sockets(&self) -> usize {
+        self.lock_sessions()
+            .values()
+            .map(|s| s.sockets.load(Ordering::Acquire))
+            .sum()
     }
 
     pub(super) fn lock_sessions(

@@ -60,8 +60,15 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
     let limit = state.config.max_frame_bytes;
     let idle = tokio::time::sleep(state.config.ws_idle);
     tokio::pin!(idle);
+    let mut stopping = state.stopping.subscribe();
     loop {
+        if *stopping.borrow_and_update() {
+            finish(state, session, &mut socket, &mut rx).await;
+            break;
+        }
         tokio::select! {
+            // The sender lives in `state`, which outlives this loop.
+            _ = stopping.changed() => {}
             () = &mut idle => {
                 // Also ends a message that trickles in too slowly.
                 let reason = format!(
@@ -109,4 +116,41 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
             }
         }
     }
+}
+
+/// The server stops: no new frames are taken, the replies of those in
+/// flight are sent within the grace period, then a close frame ("going
+/// away") tells the client to reconnect later.
+async fn finish(
+    state: &ServerState,
+    session: &ClientSession,
+    socket: &mut WebSocket,
+    replies: &mut mpsc::Receiver<String>,
+) {
+    let deadline = tokio::time::Instant::now() + state.config.grace;
+    loop {
+        while let Ok(text) = replies.try_recv() {
+            if socket.send(Message::Text(text.into())).await.is_err() {
+                return;
+            }
+        }
+        if !ServerState::in_flight(session) || tokio::time::Instant::now() >= deadline {
+            break;
+        }
+        tokio::select! {
+            Some(text) = replies.recv() => {
+                if socket.send(Message::Text(text.into())).await.is_err() {
+                    return;
+                }
+            }
+            () = tokio::time::sleep_until(deadline) => {}
+            () = tokio::time::sleep(std::time::Duration::from_millis(20)) => {}
+        }
+    }
+    let _ = socket
+        .send(Message::Close(Some(axum::extract::ws::CloseFrame {
+            code: axum::extract::ws::close_code::AWAY,
+            reason: "the server is shutting down".into(),
+        })))
+        .await;
 }
