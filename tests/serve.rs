@@ -731,3 +731,65 @@ fn signals_stop_the_service_gracefully() {
         );
     }
 }
+
+/// New session ids must not lock clients out: when all sessions are in
+/// use, the least recently used idle one makes room at once.
+#[test]
+fn the_least_recently_used_idle_session_makes_room() {
+    let config = ServeConfig {
+        max_sessions: 2,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    for id in ["a", "b", "a"] {
+        assert_eq!(post_frame(addr, id, &frame(S0)).status, 200, "{id}");
+    }
+    // "b" is now the least recently used: "c" takes its place, not "a".
+    assert_eq!(post_frame(addr, "c", &frame(S0)).status, 200);
+    let state =
+        |id: &str| request(addr, "GET", &format!("/state?session={id}"), &[], b"", None).status;
+    assert_eq!((state("a"), state("b"), state("c")), (200, 404, 200));
+    // Sixty-three new ids in a row each get a session.
+    for i in 0..63 {
+        assert_eq!(
+            post_frame(addr, &format!("n{i}"), &frame(S0)).status,
+            200,
+            "n{i}"
+        );
+    }
+}
+
+/// One session slot, two clients taking it from each other as fast as they
+/// can: a frame queued to a session that is being closed must still be
+/// answered (it once waited for ever, 6 times in 12,000 requests).
+#[test]
+fn a_frame_racing_an_eviction_is_answered() {
+    let config = ServeConfig {
+        max_sessions: 1,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    let clients: Vec<_> = (0..2)
+        .map(|c| {
+            std::thread::spawn(move || {
+                let mut statuses = std::collections::BTreeMap::new();
+                for i in 0..150 {
+                    // `request` panics when no answer comes within 30 s.
+                    let r = post_frame(addr, &format!("c{c}-{}", i % 3), &frame(S0));
+                    *statuses.entry(r.status).or_insert(0) += 1;
+                }
+                statuses
+            })
+        })
+        .collect();
+    for client in clients {
+        let statuses = client.join().expect("every frame was answered");
+        assert!(
+            statuses.keys().all(|s| [200, 503].contains(s)),
+            "{statuses:?}"
+        );
+        assert!(statuses.get(&200).copied().unwrap_or(0) > 0, "{statuses:?}");
+    }
+}

@@ -52,9 +52,10 @@ pub struct ServeArgs {
     /// Most client sessions kept at once.
     #[arg(long, default_value_t = 64, value_parser = parse_positive)]
     pub max_sessions: usize,
-    /// Seconds a session must be idle before a new client may take its
-    /// place when all sessions are in use.
-    #[arg(long, default_value_t = 300)]
+    /// When all sessions are in use, the least recently used idle one (no
+    /// frames in flight, no open WebSocket) makes room for a new client;
+    /// this many seconds of idleness are needed first (default: none).
+    #[arg(long, default_value_t = 0)]
     pub session_idle_secs: u64,
     /// Seconds a client may take to send a request's headers, and again
     /// its body; slower connections are closed (slowloris).

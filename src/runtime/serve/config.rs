@@ -52,7 +52,7 @@ impl Default for ServeConfig {
             max_frame_bytes: 8 * 1024 * 1024,
             queue: 2,
             max_sessions: 64,
-            session_idle: Duration::from_secs(300),
+            session_idle: Duration::ZERO,
             token: None,
             post: PostprocessConfig::default(),
             window: None,

@@ -30,16 +30,22 @@ async fn post_frame(
     let id = session_id(&headers, &params)?;
     let bytes = read_body(&state.config, &headers, body).await?;
     precheck(&bytes, state.config.max_frame_bytes)?;
-    let session = state.session(&id)?;
     let (tx, rx) = oneshot::channel();
-    state.enqueue(
-        &session,
-        Job {
-            bytes,
-            received: Instant::now(),
-            reply: ReplyTo::Http(tx),
-        },
-    );
+    let job = Job {
+        bytes,
+        received: Instant::now(),
+        reply: ReplyTo::Http(tx),
+    };
+    // A session evicted between lookup and queueing gives the frame back:
+    // the next lookup makes the session anew.
+    if let Err(job) = state.enqueue(&*state.session(&id)?, job) {
+        state.enqueue(&*state.session(&id)?, job).map_err(|_| {
+            ApiError::new(
+                StatusCode::SERVICE_UNAVAILABLE,
+                "the session was closed twice while the frame arrived; send it again",
+            )
+        })?;
+    }
     match rx.await {
         Ok(Outcome::Done(r)) => Ok(Json(*r)),
         Ok(Outcome::Dropped { waiting }) => Err(ApiError::new(

@@ -82,6 +82,31 @@ impl ClientSession {
             .elapsed();
         (idle >= after).then_some(idle)
     }
+
+    /// Closes the session if it is still idle for `after`. Decided under
+    /// its queue lock, which [`ServerState::enqueue`] takes too: a frame is
+    /// either queued before (and the session stays) or refused after, never
+    /// left in the queue of a session whose worker has gone.
+    fn close_if_idle(&self, after: Duration) -> bool {
+        let queue = self.queue.lock().unwrap_or_else(|p| p.into_inner());
+        let idle = queue.is_empty()
+            && !self.busy.load(Ordering::Acquire)
+            && self.sockets.load(Ordering::Acquire) == 0
+            && self
+                .last_active
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .elapsed()
+                >= after;
+        if idle {
+            self.closed.store(true, Ordering::Release);
+        }
+        drop(queue);
+        if idle {
+            self.wake.notify_one();
+        }
+        idle
+    }
 }
 
 /// Shared state of the server.
@@ -154,15 +179,19 @@ impl ServerState {
             return Ok(s.clone());
         }
         if sessions.len() >= self.config.max_sessions {
-            let idlest = sessions
+            // The least recently used idle session makes room.
+            let after = self.config.session_idle;
+            let mut idle: Vec<(Duration, String)> = sessions
                 .iter()
-                .filter_map(|(k, s)| s.idle_for(self.config.session_idle).map(|d| (d, k.clone())))
-                .max();
-            if let Some((_, old)) = idlest {
-                if let Some(s) = sessions.remove(&old) {
-                    s.closed.store(true, Ordering::Release);
-                    s.wake.notify_one();
-                }
+                .filter_map(|(k, s)| s.idle_for(after).map(|d| (d, k.clone())))
+                .collect();
+            idle.sort_by(|a, b| b.cmp(a));
+            if let Some(old) = idle
+                .into_iter()
+                .map(|(_, k)| k)
+                .find(|k| sessions[k].close_if_idle(after))
+            {
+                sessions.remove(&old);
             }
         }
         if sessions.len() >= self.config.max_sessions {
@@ -204,11 +233,15 @@ impl ServerState {
         Ok(session)
     }
 
-    /// Queues a frame, dropping the oldest waiting one when full. Never
-    /// waits: the WebSocket loop calls it and must keep draining replies.
-    pub(super) fn enqueue(&self, session: &ClientSession, job: Job) {
+    /// Queues a frame, dropping the oldest waiting one when full; gives the
+    /// job back when the session was closed meanwhile. Never waits: the
+    /// WebSocket loop calls it and must keep draining replies.
+    pub(super) fn enqueue(&self, session: &ClientSession, job: Job) -> Result<(), Job> {
         let dropped = {
             let mut q = session.queue.lock().unwrap_or_else(|p| p.into_inner());
+            if session.closed.load(Ordering::Acquire) {
+                return Err(job);
+            }
             let dropped = if q.len() >= self.config.queue {
                 q.pop_front().map(|old| (old, q.len() + 1))
             } else {
@@ -232,6 +265,7 @@ impl ServerState {
                 }
             }
         }
+        Ok(())
     }
 }
 

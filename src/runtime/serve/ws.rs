@@ -90,7 +90,9 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
                     Message::Binary(bytes) => match precheck(&bytes, limit) {
                         Ok(()) => {
                             let job = Job { bytes, received: Instant::now(), reply: ReplyTo::Ws(tx.clone()) };
-                            state.enqueue(session, job);
+                            // An open socket keeps its session from being
+                            // closed, so the frame is always taken.
+                            let _ = state.enqueue(session, job);
                         }
                         Err(e) => {
                             let text = serde_json::json!({ "error": e.reason }).to_string();
