@@ -9,6 +9,7 @@ pub mod fmt;
 pub mod generate;
 pub mod geometry;
 pub mod graph;
+pub mod input;
 pub mod interpreter;
 pub mod model;
 pub mod packtest;

@@ -906,3 +906,37 @@ fn serve_refuses_an_unguarded_remote_listener_and_an_empty_token() {
     run.expect_code(2);
     assert!(run.stderr.contains("t.json"), "{}", run.stderr);
 }
+
+/// Files a pull request can contain must not hang asmc: a mesh that is a
+/// FIFO, links that lead a directory walk in circles, a previous build's
+/// manifest that is a link to `/dev/zero`.
+#[cfg(unix)]
+#[test]
+fn fifos_link_loops_and_endless_files_do_not_hang() {
+    let sb = Sandbox::new();
+    let dir = sb.dir.path();
+    sb.write(
+        "a/box.asm",
+        "assembly a {\n  units mm\n  part base { mesh \"base.stl\" }\n  start base\n}\n",
+    );
+    let fifo = std::ffi::CString::new(dir.join("a/base.stl").to_str().unwrap()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(fifo.as_ptr(), 0o600) }, 0);
+    std::os::unix::fs::symlink(dir.join("a"), dir.join("a/loop")).unwrap();
+    std::os::unix::fs::symlink(dir, dir.join("a/up")).unwrap();
+    let run = sb.run(&["check", "a"]);
+    run.expect_code(1);
+    assert!(run.stdout.contains("not a regular file"), "{}", run.stdout);
+    assert!(run.stderr.contains("checked 1 file"), "{}", run.stderr);
+    let run = sb.run(&["test", "a"]);
+    assert!(run.stdout.contains("BROKEN"), "{}", run.stdout);
+    // A build directory whose manifest is a link to an endless file.
+    sb.write(
+        "b.asm",
+        "assembly b {\n  units mm\n  part base { shape box(10, 10, 10) }\n  start base\n}\n",
+    );
+    fs::create_dir(dir.join("out")).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", dir.join("out/manifest.json")).unwrap();
+    let run = sb.run(&["build", "b.asm", "-o", "out", "--samples", "1"]);
+    assert!(run.code.is_some(), "{}", run.stderr);
+}

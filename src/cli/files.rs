@@ -10,16 +10,8 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, String> {
     for arg in args {
         let path = PathBuf::from(arg);
         let found: Vec<PathBuf> = if path.is_dir() {
-            let mut v = Vec::new();
-            for ext in ["asm", "rules"] {
-                let pattern = format!(
-                    "{}/**/*.{ext}",
-                    glob::Pattern::escape(arg.trim_end_matches('/'))
-                );
-                v.extend(matches(&pattern)?);
-            }
-            v.sort();
-            v
+            asmc::input::files_under(&path, &["asm", "rules"])
+                .map_err(|e| format!("cannot read `{arg}`: {e}"))?
         } else if path.exists() || !has_glob(arg) {
             vec![path]
         } else {

@@ -123,6 +123,9 @@ pub fn emit(
     out
 }
 
+/// A manifest lists a few hundred files; this is far beyond any.
+const MAX_MANIFEST_BYTES: u64 = 64 << 20;
+
 /// The files a build wrote, read from its manifest.
 pub const OWNED: crate::atomic::Owned = crate::atomic::Owned {
     list: owned,
@@ -132,7 +135,13 @@ pub const OWNED: crate::atomic::Owned = crate::atomic::Owned {
 /// The files of the build in `dir` (its manifest and the outputs it
 /// lists); empty without a readable manifest.
 fn owned(dir: &Path) -> BTreeSet<String> {
-    let Ok(text) = std::fs::read_to_string(dir.join(NAME)) else {
+    // A manifest that is a link (to `/dev/zero`, say) or a FIFO is not one
+    // a build wrote.
+    let path = dir.join(NAME);
+    if std::fs::symlink_metadata(&path).map_or(true, |m| !m.is_file()) {
+        return BTreeSet::new();
+    }
+    let Ok(text) = crate::input::read_text_capped(&path, MAX_MANIFEST_BYTES) else {
         return BTreeSet::new();
     };
     let Ok(doc) = serde_json::from_str::<serde_json::Value>(&text) else {

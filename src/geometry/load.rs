@@ -88,7 +88,7 @@ fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
         path: path.to_path_buf(),
         source,
     };
-    let file = std::fs::File::open(path).map_err(unreadable)?;
+    let file = crate::input::open_regular(path).map_err(unreadable)?;
     let size = file.metadata().map_err(unreadable)?.len();
     if size > MAX_MESH_BYTES {
         return Err(too_large_file(path, size));

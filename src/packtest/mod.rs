@@ -41,20 +41,7 @@ pub fn pending_path(fixture: &Path) -> PathBuf {
 
 /// Every `.asm` under `dir`, sorted.
 pub fn fixtures(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for entry in std::fs::read_dir(&d)? {
-            let path = entry?.path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if path.extension().is_some_and(|e| e == "asm") {
-                out.push(path);
-            }
-        }
-    }
-    out.sort();
-    Ok(out)
+    crate::input::files_under(dir, &["asm"])
 }
 
 /// Compiles one fixture to its snapshot text.

@@ -10,6 +10,9 @@ use std::path::{Path, PathBuf};
 pub const MAX_SIDE: u32 = 16_384;
 /// Most memory the decoder may allocate for one frame.
 pub const MAX_DECODE_BYTES: u64 = 256 * 1024 * 1024;
+/// The largest frame file read; compressed, a frame is far smaller than
+/// its decoded pixels.
+pub const MAX_FRAME_FILE_BYTES: u64 = MAX_DECODE_BYTES;
 
 /// Why a frame could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -78,10 +81,11 @@ pub fn decode_frame(bytes: &[u8]) -> Result<RgbImage, FrameError> {
 
 /// Reads and decodes one frame file.
 pub fn load_frame(path: &Path) -> Result<RgbImage, FrameError> {
-    let bytes = std::fs::read(path).map_err(|source| FrameError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes =
+        crate::input::read_capped(path, MAX_FRAME_FILE_BYTES).map_err(|source| FrameError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
     decode_frame(&bytes)
 }
 

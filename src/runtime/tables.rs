@@ -17,6 +17,8 @@ pub const FORMAT: &str = "asmc-runtime/1";
 pub const MAX_CLASSES: usize = 16_384;
 /// Longest vote window, in frames: five minutes at 30 fps.
 pub const MAX_VOTE_WINDOW: usize = 10_000;
+/// The largest `runtime.json` read: MAX_CLASSES classes of a few kB each.
+pub const MAX_TABLES_BYTES: u64 = 256 << 20;
 
 /// The whole `runtime.json` file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -216,9 +218,11 @@ impl ClassEntry {
 impl RuntimeTables {
     /// Reads and validates `runtime.json`.
     pub fn load(path: &Path) -> Result<Self, TablesError> {
-        let text = std::fs::read_to_string(path).map_err(|source| TablesError::Io {
-            path: path.to_path_buf(),
-            source,
+        let text = crate::input::read_text_capped(path, MAX_TABLES_BYTES).map_err(|source| {
+            TablesError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
         })?;
         Self::from_json(&text).map_err(|e| match e {
             TablesError::Parse { source, .. } => TablesError::Parse {
