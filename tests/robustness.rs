@@ -1177,3 +1177,30 @@ fn render_samples_are_limited_in_the_file_and_on_the_command_line() {
     let (code, stderr) = build_exit(&independent_steps(1, 0), &["--samples", "1000001"]);
     assert_eq!(code, Some(2), "{stderr}");
 }
+
+/// Numbers the parser takes but no assembly means: a length of 1e197 m
+/// once passed `check` and panicked in the collision code, one of 1e305 m
+/// wrote `null` poses and infinite STL coordinates, a subnormal size failed
+/// the build with no code. Every length and angle is checked where it is
+/// resolved, with its span.
+#[test]
+fn lengths_and_angles_out_of_range_are_diagnostics() {
+    let part = |body: &str| format!("  part base {{\n    {body}\n  }}\n  start base\n");
+    let step = "  part base {\n    shape box(1, 1, 1)\n    mount h: hole at (0, 0, 5) facing +z\n  }\n  \
+                part peg {\n    shape box(1, 1, 1)\n    mount p: peg at (0, 0, 0) facing -z\n  }\n  \
+                start base\n  step s { mount peg.p on base.h turned 1e300deg }\n";
+    for (items, value) in [
+        (part("shape box(1e200, 10, 10)"), "1e197 m"),
+        (part("shape box(1e-320, 1, 1)"), "1e-323 m"),
+        (
+            part("shape box(1, 1, 1)\n    mount h: hole at (1e308, 0, 5) facing +z"),
+            "1e305 m",
+        ),
+        (step.to_string(), "1e300 degrees"),
+    ] {
+        let text = format!("assembly a {{\n  units mm\n  connector peg fits hole\n{items}}}\n");
+        let outcome = check_within(&at("range.asm"), text.into());
+        assert_error(&outcome, "asm::number-out-of-range");
+        assert!(outcome.json.contains(value), "{value}: {}", outcome.json);
+    }
+}

@@ -15,6 +15,16 @@ pub fn length_scale(unit: &str) -> Option<f64> {
     }
 }
 
+/// Lengths lie within this many metres of zero: an assembly on a workbench
+/// is metres across, and squares and cubes of lengths (areas, volumes,
+/// distances) must stay far from overflow in every later stage.
+pub const MAX_LENGTH_M: f64 = 1000.0;
+/// A length that is not zero is at least this long (a nanometre): smaller
+/// ones are below every tolerance and their squares underflow.
+pub const MIN_LENGTH_M: f64 = 1e-9;
+/// Angles lie within this many degrees of zero (a hundred turns).
+pub const MAX_ANGLE_DEG: f64 = 36_000.0;
+
 /// A length in metres; a bare number is in the file's units.
 pub fn length(q: &Quantity, default_scale: f64) -> Result<f64, Diagnostic> {
     let scale = match q.unit.as_ref().map(|u| u.node) {
@@ -24,16 +34,41 @@ pub fn length(q: &Quantity, default_scale: f64) -> Result<f64, Diagnostic> {
         Some(Unit::M) => 1.0,
         Some(_) => return Err(wrong_unit(q, "a length", "mm, cm or m")),
     };
-    Ok(q.value * scale)
+    let m = q.value * scale;
+    let magnitude = m.abs();
+    if m.is_finite() && (magnitude == 0.0 || (MIN_LENGTH_M..=MAX_LENGTH_M).contains(&magnitude)) {
+        Ok(m)
+    } else {
+        Err(out_of_range(
+            q,
+            format!("a length of {m:e} m is out of range"),
+            format!("lengths are 0, or between {MIN_LENGTH_M:e} m and {MAX_LENGTH_M} m either way"),
+        ))
+    }
 }
 
 /// An angle in radians; a bare number is in degrees.
 pub fn angle(q: &Quantity) -> Result<f64, Diagnostic> {
-    match q.unit.as_ref().map(|u| u.node) {
-        None | Some(Unit::Deg) => Ok(q.value.to_radians()),
-        Some(Unit::Rad) => Ok(q.value),
-        Some(_) => Err(wrong_unit(q, "an angle", "deg or rad")),
+    let rad = match q.unit.as_ref().map(|u| u.node) {
+        None | Some(Unit::Deg) => q.value.to_radians(),
+        Some(Unit::Rad) => q.value,
+        Some(_) => return Err(wrong_unit(q, "an angle", "deg or rad")),
+    };
+    if rad.is_finite() && rad.abs().to_degrees() <= MAX_ANGLE_DEG {
+        Ok(rad)
+    } else {
+        Err(out_of_range(
+            q,
+            format!("an angle of {:e} degrees is out of range", rad.to_degrees()),
+            format!("angles lie between -{MAX_ANGLE_DEG} and {MAX_ANGLE_DEG} degrees"),
+        ))
     }
+}
+
+fn out_of_range(q: &Quantity, message: String, help: String) -> Diagnostic {
+    Diagnostic::error(codes::NUMBER_OUT_OF_RANGE, q.span, message)
+        .label("out of range")
+        .help(help)
 }
 
 /// A fraction 0..1 written as a percentage.
