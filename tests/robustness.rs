@@ -1204,3 +1204,28 @@ fn lengths_and_angles_out_of_range_are_diagnostics() {
         assert!(outcome.json.contains(value), "{value}: {}", outcome.json);
     }
 }
+
+/// A label past column 65,535 once panicked the human renderer (miette
+/// pads to the column with a format width): such a report names the place
+/// in words instead of drawing the line.
+#[test]
+fn a_diagnostic_far_to_the_right_is_reported_without_its_line() {
+    let text = format!(
+        "assembly a {{\n  part b {{ shape box(1, 1, 1) }}  {}start c\n}}\n",
+        " ".repeat(70_000)
+    );
+    let outcome = check_within(&at("wide.asm"), text.into_bytes());
+    assert_error(&outcome, "asm::unknown-part");
+    let loaded = asmc::project::load_text(
+        &at("wide.asm"),
+        format!(
+            "assembly a {{\n  part b {{ shape box(1, 1, 1) }}  {}start c\n}}\n",
+            "\t".repeat(20_000)
+        ),
+    );
+    let shown = human_report(&loaded.sorted(), &loaded.sources, false);
+    assert!(
+        shown.contains("wide.asm:2:20040; the line is too"),
+        "{shown}"
+    );
+}

@@ -14,6 +14,23 @@ use std::fmt;
 /// nobody, and `--format json` lists every one.
 pub const MAX_SHOWN_PER_FILE: usize = 200;
 
+/// Labels end before this column to be drawn under their line: miette pads
+/// to the column with a format width, which may not pass 65,535 (a label
+/// further right once panicked), and tabs widen a line up to four times.
+const MAX_DRAWN_COLUMN: usize = 16_000;
+
+/// Whether a span's line can be shown with its label; otherwise the report
+/// names the place in words.
+fn drawable(file: &SourceFile, start: usize, end: usize) -> bool {
+    file.line_col(start).1 <= MAX_DRAWN_COLUMN && file.line_col(end).1 <= MAX_DRAWN_COLUMN
+}
+
+/// `name:line:column`, for a place too far right to draw.
+fn place(file: &SourceFile, offset: usize) -> String {
+    let (line, column) = file.line_col(offset);
+    format!("{}:{line}:{column}", file.name)
+}
+
 /// Renders diagnostics as miette reports. `color` off gives the fixed,
 /// plain theme the snapshot tests use.
 pub fn human_report(diagnostics: &[Diagnostic], sources: &Sources, color: bool) -> String {
@@ -100,6 +117,9 @@ struct View<'a> {
     source: Indexed<'a>,
     labels: Vec<LabeledSpan>,
     related: Vec<View<'a>>,
+    /// False when a label lies too far right to draw: the report is then
+    /// its message, with the place in words, and no source lines.
+    drawn: bool,
 }
 
 impl<'a> View<'a> {
@@ -117,16 +137,33 @@ impl<'a> View<'a> {
                 labels.push(LabeledSpan::new_with_span(non_empty(&label.message), span));
             } else {
                 let other = sources.get(label.span.file);
+                let drawn = drawable(other, label.span.start, label.span.end);
+                let mut message = label.message.clone();
+                if !drawn {
+                    message.push_str(&format!(" (at {})", place(other, label.span.start)));
+                }
                 related.push(View {
                     code: String::new(),
                     severity: miette::Severity::Advice,
-                    message: label.message.clone(),
+                    message,
                     help: None,
                     source: Indexed(other),
                     labels: vec![LabeledSpan::new_primary_with_span(None, span)],
                     related: Vec::new(),
+                    drawn,
                 });
             }
+        }
+        let drawn = std::iter::once(&d.primary)
+            .chain(&d.secondary)
+            .filter(|l| l.span.file == d.primary.span.file)
+            .all(|l| drawable(file, l.span.start, l.span.end));
+        let mut message = d.message.clone();
+        if !drawn {
+            message.push_str(&format!(
+                " (at {}; the line is too long to show)",
+                place(file, d.primary.span.start)
+            ));
         }
         View {
             code: d.code.to_string(),
@@ -134,11 +171,12 @@ impl<'a> View<'a> {
                 Severity::Error => miette::Severity::Error,
                 Severity::Warning => miette::Severity::Warning,
             },
-            message: d.message.clone(),
+            message,
             help: d.help.clone(),
             source: Indexed(file),
             labels,
             related,
+            drawn,
         }
     }
 }
@@ -181,11 +219,13 @@ impl miette::Diagnostic for View<'_> {
     }
 
     fn source_code(&self) -> Option<&dyn miette::SourceCode> {
-        Some(&self.source)
+        self.drawn
+            .then_some(&self.source as &dyn miette::SourceCode)
     }
 
     fn labels(&self) -> Option<Box<dyn Iterator<Item = LabeledSpan> + '_>> {
-        Some(Box::new(self.labels.iter().cloned()))
+        self.drawn
+            .then(|| Box::new(self.labels.iter().cloned()) as Box<dyn Iterator<Item = LabeledSpan>>)
     }
 
     fn related<'a>(&'a self) -> Option<Box<dyn Iterator<Item = &'a dyn miette::Diagnostic> + 'a>> {
