@@ -1229,3 +1229,27 @@ fn a_diagnostic_far_to_the_right_is_reported_without_its_line() {
         "{shown}"
     );
 }
+
+/// Parts that name one mesh file share its mesh: 16 parts of one 25 MB
+/// mesh once loaded it 16 times (835 MB).
+#[test]
+fn parts_of_one_mesh_file_share_it() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        common::root().join("examples/drawer/meshes/front.stl"),
+        dir.path().join("front.stl"),
+    )
+    .unwrap();
+    let path = dir.path().join("two.asm");
+    let text = "assembly two {\n  units mm\n  part a { mesh \"front.stl\" }\n  part b { mesh \"front.stl\" }\n  start a\n}\n";
+    let loaded = asmc::project::load_text(&path, text.to_string());
+    let shown = loaded.render_plain();
+    let Some(asmc::resolve::Checked::Assembly(model)) = loaded.checked else {
+        panic!("{shown}");
+    };
+    let mesh = |i: usize| match &model.parts[i].geometry {
+        asmc::model::Geometry::Mesh { mesh, .. } => mesh.clone(),
+        other => panic!("not a mesh: {other:?}"),
+    };
+    assert!(std::sync::Arc::ptr_eq(&mesh(0), &mesh(1)));
+}

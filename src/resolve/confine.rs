@@ -55,11 +55,41 @@ impl Reach {
                 Outside::ClimbsOut
             });
         }
-        match std::fs::canonicalize(&joined) {
-            Ok(real) if !real.starts_with(root) => Err(Outside::Symlink),
-            _ => Ok(joined),
+        if leaves(root, &joined, 0) {
+            Err(Outside::Symlink)
+        } else {
+            Ok(joined)
         }
     }
+}
+
+/// Whether the real place of `path` is outside `root`. A missing file is
+/// judged by where it would be (its nearest existing folder, or where a
+/// dangling link points), so that a missing file behind a link out answers
+/// as an existing one does: the answer must not tell whether files exist
+/// outside the project.
+fn leaves(root: &Path, path: &Path, hops: usize) -> bool {
+    if let Ok(real) = std::fs::canonicalize(path) {
+        return !real.starts_with(root);
+    }
+    if let Ok(target) = std::fs::read_link(path) {
+        let base = real_dir(path.parent().unwrap_or(Path::new("")));
+        let target = lexical(&base.join(target));
+        // A chain longer than the kernel follows is refused as well.
+        return hops >= 40 || !target.starts_with(root) || leaves(root, &target, hops + 1);
+    }
+    let mut dir = path.parent();
+    while let Some(d) = dir {
+        if let Ok(real) = std::fs::canonicalize(if d.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            d
+        }) {
+            return !real.starts_with(root);
+        }
+        dir = d.parent();
+    }
+    false
 }
 
 impl Outside {
@@ -168,6 +198,19 @@ mod tests {
         let reach = confined(&proj);
         assert_eq!(reach.resolve(&proj, "link.stl"), Err(Outside::Symlink));
         assert_eq!(reach.resolve(&proj, "up/secret.stl"), Err(Outside::Symlink));
+        // A missing file out there answers the same: no existence oracle.
+        assert_eq!(
+            reach.resolve(&proj, "up/missing.stl"),
+            Err(Outside::Symlink)
+        );
+        assert_eq!(
+            reach.resolve(&proj, "up/no/such/dir.stl"),
+            Err(Outside::Symlink)
+        );
+        std::os::unix::fs::symlink(tmp.path().join("gone.stl"), proj.join("dangling.stl")).unwrap();
+        assert_eq!(reach.resolve(&proj, "dangling.stl"), Err(Outside::Symlink));
+        // A missing file inside is for the caller to report as missing.
+        assert!(reach.resolve(&proj, "missing.stl").is_ok());
         // A link that stays inside is fine.
         std::fs::write(proj.join("real.stl"), b"x").unwrap();
         std::os::unix::fs::symlink(proj.join("real.stl"), proj.join("alias.stl")).unwrap();

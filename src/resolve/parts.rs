@@ -1,6 +1,7 @@
 //! Parts, their geometry and mounts, and the expansion into instances.
 
 use super::confine::Reach;
+use super::meshes::MeshLoader;
 use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
@@ -37,13 +38,14 @@ pub fn resolve_parts(
     let mut parts = Vec::new();
     let mut instances = Vec::new();
     let mut too_many = false;
+    let mut meshes = MeshLoader::new(reach);
     for part in items {
         if let Some(first) = seen.get(part.name.node.as_str()) {
             diags.push(duplicate("part", &part.name, *first));
             continue;
         }
         seen.insert(&part.name.node, part.name.span);
-        let Some(def) = resolve_part(part, scale, dir, reach, diags) else {
+        let Some(def) = resolve_part(part, scale, dir, &mut meshes, diags) else {
             continue;
         };
         if instances.len() + def.count > MAX_INSTANCES {
@@ -86,7 +88,7 @@ fn resolve_part(
     part: &ast::Part,
     scale: f64,
     dir: &Path,
-    reach: &Reach,
+    meshes: &mut MeshLoader<'_>,
     diags: &mut Diagnostics,
 ) -> Option<PartDef> {
     let count = match &part.count {
@@ -117,7 +119,7 @@ fn resolve_part(
                 ok &= set_geometry(&mut geometry, g, s.span, diags);
             }
             PartItem::Mesh(m) => {
-                let g = super::meshes::mesh(m, dir, reach, scale, diags);
+                let g = meshes.mesh(m, dir, scale, diags);
                 ok &= set_geometry(&mut geometry, g, m.span, diags);
             }
             PartItem::Type(t) => {
