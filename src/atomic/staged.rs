@@ -58,11 +58,26 @@ impl StagedDir {
     /// Starts a run that will replace `target` (created empty if missing).
     /// `owned` tells which files of a finished folder are outputs.
     pub fn create(target: &Path, owned: Owned) -> std::io::Result<StagedDir> {
+        // A link would have the swap replace whatever it points at, which
+        // may be far from where the user looks.
+        if std::fs::symlink_metadata(target).is_ok_and(|m| m.is_symlink()) {
+            return Err(invalid(format!(
+                "`{}` is a symbolic link; give the directory it points to, or another folder",
+                target.display()
+            )));
+        }
         std::fs::create_dir_all(target)?;
         let target = std::fs::canonicalize(target)?;
-        if !std::fs::metadata(&target)?.is_dir() {
+        let meta = std::fs::metadata(&target)?;
+        if !meta.is_dir() {
             return Err(invalid(format!(
                 "`{}` is not a directory",
+                target.display()
+            )));
+        }
+        if read_only(&meta) {
+            return Err(invalid(format!(
+                "`{}` is read-only; make it writable or choose another output directory",
                 target.display()
             )));
         }
@@ -149,6 +164,11 @@ impl StagedDir {
             }
         }
         carry_over(&self.target, &self.staging, &previous)?;
+        // The folder keeps its mode (a private build stays private).
+        std::fs::set_permissions(
+            &self.staging,
+            std::fs::metadata(&self.target)?.permissions(),
+        )?;
         sync_dir(&self.staging)?;
         std::fs::remove_file(self.staging.join(MARKER))?;
         let retired = swap(&self.staging, &self.target)?;
@@ -201,10 +221,12 @@ fn walk(dir: &Path) -> std::io::Result<Vec<(String, std::fs::Metadata)>> {
 /// Links (or, across devices, copies) every file of `target` that is not
 /// a previous output into `staging`, so that it survives the swap.
 fn carry_over(target: &Path, staging: &Path, previous: &BTreeSet<String>) -> std::io::Result<()> {
+    let mut folders = Vec::new();
     for (rel, meta) in walk(target)? {
         let to = staging.join(&rel);
         if meta.is_dir() {
             std::fs::create_dir_all(&to)?;
+            folders.push((to, meta.permissions()));
         } else if !previous.contains(&rel) {
             if let Err(e) = std::fs::hard_link(target.join(&rel), &to) {
                 if meta.is_symlink() {
@@ -214,7 +236,25 @@ fn carry_over(target: &Path, staging: &Path, previous: &BTreeSet<String>) -> std
             }
         }
     }
+    // Modes last, deepest first: a folder without write permission must
+    // be filled before it gets its mode.
+    for (folder, mode) in folders.into_iter().rev() {
+        std::fs::set_permissions(folder, mode)?;
+    }
     Ok(())
+}
+
+/// A folder nobody may write to: no owner write bit (checked by mode, as
+/// root passes every permission check).
+#[cfg(unix)]
+fn read_only(meta: &std::fs::Metadata) -> bool {
+    use std::os::unix::fs::PermissionsExt;
+    meta.permissions().mode() & 0o200 == 0
+}
+
+#[cfg(not(unix))]
+fn read_only(meta: &std::fs::Metadata) -> bool {
+    meta.permissions().readonly()
 }
 
 /// Puts `staging` where `target` is; returns where the old folder went.
@@ -434,6 +474,58 @@ mod tests {
             .collect();
         v.sort();
         v
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn folder_modes_survive_a_run() {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("out");
+        run(&out, &[("a", "1")]);
+        std::fs::create_dir(out.join("private")).unwrap();
+        std::fs::write(out.join("private/key"), "mine").unwrap();
+        std::fs::set_permissions(out.join("private"), std::fs::Permissions::from_mode(0o700))
+            .unwrap();
+        std::fs::set_permissions(&out, std::fs::Permissions::from_mode(0o750)).unwrap();
+        run(&out, &[("a", "2")]);
+        assert_eq!((mode(&out), mode(&out.join("private"))), (0o750, 0o700));
+        assert_eq!(
+            std::fs::read_to_string(out.join("private/key")).unwrap(),
+            "mine"
+        );
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_linked_or_read_only_target_is_refused_before_anything_moves() {
+        use std::os::unix::fs::PermissionsExt;
+        let tmp = tempfile::tempdir().unwrap();
+        let victim = tmp.path().join("victim");
+        std::fs::create_dir(&victim).unwrap();
+        std::fs::write(victim.join("precious"), "x").unwrap();
+        let link = tmp.path().join("build");
+        std::os::unix::fs::symlink(&victim, &link).unwrap();
+        let err = StagedDir::create(&link, LISTED)
+            .err()
+            .expect("a link is refused");
+        assert!(err.to_string().contains("symbolic link"), "{err}");
+        let ro = tmp.path().join("ro");
+        run(&ro, &[("a", "1")]);
+        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o555)).unwrap();
+        let err = StagedDir::create(&ro, LISTED)
+            .err()
+            .expect("read-only is refused");
+        assert!(err.to_string().contains("read-only"), "{err}");
+        std::fs::set_permissions(&ro, std::fs::Permissions::from_mode(0o755)).unwrap();
+        assert_eq!(
+            tree(&ro),
+            [("a".into(), "1".into()), ("list".into(), "a".into())]
+        );
+        assert_eq!(tree(&victim), [("precious".into(), "x".into())]);
+        // Nothing was staged beside them.
+        assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 3);
     }
 
     #[test]
