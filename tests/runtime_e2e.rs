@@ -433,3 +433,22 @@ fn a_missing_onnxruntime_says_how_to_install_it() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("loading"), "{text}");
 }
+
+/// One flipped byte of a model once aborted the process (exit 134): tract
+/// panicked inside ort's C API. The model is built first where a panic
+/// can be caught, and refused with a reason.
+#[test]
+fn a_corrupted_model_is_an_error_not_an_abort() {
+    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .args(["run", "--tables"])
+        .arg(fixtures().join("runtime.json"))
+        .arg("--model")
+        .arg(fixtures().join("colour_yolo_one_byte_flipped.onnx"))
+        .arg(fixtures().join("frames"))
+        .output()
+        .expect("asmc runs");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("not a valid ONNX model"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}

@@ -203,6 +203,54 @@ impl Backend {
     }
 }
 
+/// The largest model file read: far above YOLOv9-E's 250 MB.
+pub const MAX_MODEL_BYTES: u64 = 2 << 30;
+
+/// Builds `model` the way ort-tract will, where a panic can be caught.
+/// tract panics on some malformed files (one flipped byte was enough), and
+/// a panic inside ort's C API aborts the process (exit 134); refused here,
+/// such a file is an error with a reason.
+fn check_for_tract(model: &Path) -> Result<(), String> {
+    use tract_onnx::prelude::{Framework, InferenceModelExt};
+    let bytes = crate::input::read_capped(model, MAX_MODEL_BYTES).map_err(|e| e.to_string())?;
+    let built = quietly(|| -> tract_onnx::prelude::TractResult<()> {
+        let onnx = tract_onnx::onnx();
+        let proto = onnx.proto_model_for_read(&mut &bytes[..])?;
+        let parsed = onnx.parse(&proto, model.parent().and_then(|p| p.to_str()))?;
+        parsed.model.into_optimized()?;
+        Ok(())
+    });
+    match built {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(format!("not a model tract can run: {e}")),
+        Err(_) => Err("not a valid ONNX model (reading it failed inside tract)".into()),
+    }
+}
+
+thread_local! {
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, catching a panic without printing it: the panic is the
+/// expected answer to a malformed model, reported as an error instead. The
+/// process's panic hook is wrapped once so that other threads' panics are
+/// printed as before.
+fn quietly<R>(f: impl FnOnce() -> R + std::panic::UnwindSafe) -> std::thread::Result<R> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(std::cell::Cell::get) {
+                previous(info);
+            }
+        }));
+    });
+    QUIET.with(|q| q.set(true));
+    let result = std::panic::catch_unwind(f);
+    QUIET.with(|q| q.set(false));
+    result
+}
+
 /// The raw output of one inference: the tensor's shape and values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RawOutput {
@@ -345,6 +393,9 @@ impl Detector {
         };
         if !model.is_file() {
             return Err(model_err("no such file".into()));
+        }
+        if backend.kind == BackendKind::Tract {
+            check_for_tract(model).map_err(model_err)?;
         }
         // tract runs the unoptimised graph unless asked; Level3 is what
         // ONNX Runtime would pick by default anyway.
