@@ -106,22 +106,18 @@ pub fn layout_graph(graph: &PreviewGraph) -> Result<Layout, PreviewError> {
         };
         n
     ];
-    for (&c, members) in &columns {
-        for (r, &i) in members.iter().enumerate() {
+    // Correct states in rows from the top, error states in the band below.
+    let correct = columns
+        .iter()
+        .map(|(&c, members)| (c, TOP, members.clone()));
+    let errors = error_cols
+        .iter()
+        .map(|(&c, members)| (c, error_top, members.iter().map(|&(_, i)| i).collect()));
+    for (c, top, members) in correct.chain(errors) {
+        for (r, i) in members.into_iter().enumerate() {
             nodes[i] = NodeBox {
                 x: col_x(c),
-                y: TOP + r as i64 * pitch,
-                w: NODE_W,
-                h: NODE_H,
-                column: c,
-            };
-        }
-    }
-    for (&c, members) in &error_cols {
-        for (r, &(_, i)) in members.iter().enumerate() {
-            nodes[i] = NodeBox {
-                x: col_x(c),
-                y: error_top + r as i64 * pitch,
+                y: top + r as i64 * pitch,
                 w: NODE_W,
                 h: NODE_H,
                 column: c,

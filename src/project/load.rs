@@ -72,23 +72,27 @@ pub fn load_files(
 /// As [`load`], for text already in memory; `path` places it for relative
 /// imports and meshes.
 pub fn load_text(path: &Path, text: String) -> Loaded {
-    let mut sources = Sources::new();
-    let mut diagnostics = Diagnostics::default();
-    let checked = resolve::load_text(path, text, &mut sources, &mut diagnostics);
-    Loaded {
-        sources,
-        diagnostics,
-        checked,
-        path: path.to_path_buf(),
-    }
+    loaded(path, |sources, diagnostics| {
+        resolve::load_text(path, text, sources, diagnostics)
+    })
 }
 
 /// As [`load`], for bytes already in memory (what a fuzzer feeds): text
 /// that is not UTF-8 is a diagnostic, as it is from a file.
 pub fn load_bytes(path: &Path, bytes: Vec<u8>) -> Loaded {
+    loaded(path, |sources, diagnostics| {
+        resolve::load_bytes(path, bytes, sources, diagnostics)
+    })
+}
+
+/// What `resolve` made of one file in memory, with fresh sources.
+fn loaded(
+    path: &Path,
+    resolve: impl FnOnce(&mut Sources, &mut Diagnostics) -> Option<Checked>,
+) -> Loaded {
     let mut sources = Sources::new();
     let mut diagnostics = Diagnostics::default();
-    let checked = resolve::load_bytes(path, bytes, &mut sources, &mut diagnostics);
+    let checked = resolve(&mut sources, &mut diagnostics);
     Loaded {
         sources,
         diagnostics,
