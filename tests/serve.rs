@@ -793,3 +793,78 @@ fn a_frame_racing_an_eviction_is_answered() {
         assert!(statuses.get(&200).copied().unwrap_or(0) > 0, "{statuses:?}");
     }
 }
+
+fn png(width: u32, height: u32) -> Vec<u8> {
+    let mut out = std::io::Cursor::new(Vec::new());
+    image::RgbImage::new(width, height)
+        .write_to(&mut out, image::ImageFormat::Png)
+        .expect("encode");
+    out.into_inner()
+}
+
+/// A small PNG can expand to hundreds of MB: decoded pixels count against
+/// one budget for the whole server, taken from the header before decoding.
+#[test]
+fn decoded_pixels_are_bounded_for_the_whole_server() {
+    let config = ServeConfig {
+        decode_budget: 8 << 20,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 2);
+    let addr = server.addr;
+    // 2000 x 2000 takes 28 MB decoded: more than the budget, refused.
+    let bomb = png(2000, 2000);
+    assert!(bomb.len() < 200_000, "{} bytes", bomb.len());
+    let r = post_frame(addr, "bomb", &bomb);
+    assert_eq!(r.status, 400, "{:?}", r.body);
+    assert!(r.body["error"]
+        .as_str()
+        .unwrap_or("")
+        .contains("decode budget"));
+    // 600 x 600 takes 2.5 MB: six in parallel share the budget (three at a
+    // time) and all are answered.
+    let frames: Vec<_> = (0..6)
+        .map(|i| {
+            std::thread::spawn(move || post_frame(addr, &format!("p{i}"), &png(600, 600)).status)
+        })
+        .collect();
+    for f in frames {
+        assert_eq!(f.join().expect("answered"), 200);
+    }
+}
+
+/// WebSockets count against --max-connections (they once did not, and
+/// each could buffer 16 MiB of an unfinished message): a socket holds a
+/// permit while open, and the accept loop holds one for the next client.
+#[test]
+fn websockets_count_as_connections() {
+    let config = ServeConfig {
+        max_connections: 4,
+        ..ServeConfig::default()
+    };
+    let server = start(config, 1);
+    let addr = server.addr;
+    let settle = || std::thread::sleep(Duration::from_millis(200));
+    let _a = connect_ws(addr, "same");
+    settle();
+    let b = connect_ws(addr, "same");
+    settle();
+    let stream = TcpStream::connect(addr).expect("connect");
+    let refused = tungstenite::client::client(
+        format!("ws://{addr}/ws?session=same"),
+        tungstenite::stream::MaybeTlsStream::Plain(stream),
+    );
+    match refused {
+        Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(resp))) => {
+            assert_eq!(resp.status(), 503)
+        }
+        other => panic!("a third WebSocket opened: {:?}", other.map(|_| ())),
+    }
+    drop(b);
+    settle();
+    let mut again = connect_ws(addr, "same");
+    again
+        .send(tungstenite::Message::Binary(frame(S0).into()))
+        .expect("send");
+    assert_eq!(read_json(&mut again)["session"], "same");
+}

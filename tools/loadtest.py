@@ -43,6 +43,27 @@ def frames():
     return out
 
 
+# The server's limits, and the peak memory SECURITY.md's formula gives for
+# them beyond what the server holds at rest: the decode budget, two frame
+# limits per connection or WebSocket (a message is read up to twice the
+# limit), and the queued frames of every session.
+QUEUE, FRAME_MB, SESSIONS, CONNECTIONS, DECODE_MB = 2, 1, 16, 64, 64
+FORMULA_MB = DECODE_MB + CONNECTIONS * 2 * FRAME_MB + SESSIONS * QUEUE * FRAME_MB
+
+
+def png(width, height):
+    """A black RGB PNG: tiny compressed, width x height x 3 bytes decoded."""
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack("!I", len(data)) + kind + data + struct.pack("!I", zlib.crc32(kind + data))
+
+    row = b"\x00" + bytes(width * 3)
+    raw = zlib.compress(row * height, 9)
+    head = struct.pack("!IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", head) + chunk(b"IDAT", raw) + chunk(b"IEND", b"")
+
+
 class Server:
     def __init__(self, args, token):
         cmd = [
@@ -52,8 +73,11 @@ class Server:
             "--backend", "tract",
             "--listen", "127.0.0.1:0",
             "--workers", str(args.workers),
-            "--queue", "2",
-            "--max-frame-bytes", str(1 << 20),
+            "--queue", str(QUEUE),
+            "--max-frame-bytes", str(FRAME_MB << 20),
+            "--max-sessions", str(SESSIONS),
+            "--max-connections", str(CONNECTIONS),
+            "--decode-budget-mb", str(DECODE_MB),
             "--request-timeout-secs", str(args.request_timeout),
             "--ws-idle-secs", str(args.ws_idle),
         ]
@@ -407,6 +431,53 @@ def attacks(port, token, image, args):
         got.append(http_raw(port, upgrade)[0])
         return all(g == 403 for g in got), f"statuses {got}"
 
+    def decompression_bombs():
+        # Frames of a few kB that expand to hundreds of MB, in parallel:
+        # beyond the decode budget they are refused from the header; within
+        # it they share the budget instead of multiplying it.
+        out = []
+        lock = threading.Lock()
+
+        def post(body, session):
+            status = http_raw(port, request("POST", "/frame", dict(auth, **{"X-Asmc-Session": session}), body), wait=60)[0]
+            with lock:
+                out.append((len(body), status))
+
+        big, fits = png(6000, 6000), png(1500, 1500)
+        ts = [threading.Thread(target=post, args=(big, f"bomb{i}")) for i in range(6)]
+        ts += [threading.Thread(target=post, args=(fits, f"fits{i}")) for i in range(6)]
+        for t in ts:
+            t.start()
+        for t in ts:
+            t.join()
+        refused = [s for n, s in out if n == len(big)]
+        served = [s for n, s in out if n == len(fits)]
+        ok = all(s == 400 for s in refused) and all(s in (200, 429) for s in served)
+        return ok, f"{len(big)} B bombs: {refused}; {len(fits)} B frames within the budget: {served}"
+
+    def crowd():
+        # Many WebSockets on one session: each is a connection, refused
+        # (503) beyond the limit, and every open one is answered.
+        opened, refused, answered = [], 0, 0
+        for _ in range(20):
+            try:
+                opened.append(Ws(port, f"/ws?session=crowd&access_token={token}"))
+            except ConnectionError as e:
+                if "503" not in str(e):
+                    raise
+                refused += 1
+        for ws in opened:
+            ws.send(0x2, image)
+        for ws in opened:
+            ws.sock.settimeout(30)
+            try:
+                op, payload = ws.recv()
+                answered += op == 0x1 and (b'"session"' in payload or b'"dropped"' in payload)
+            except (OSError, ConnectionError):
+                pass
+            ws.sock.close()
+        return answered == len(opened), f"{len(opened)} opened, {refused} refused, {answered} answered"
+
     def flood():
         # A noisy neighbour: one session sending far faster than it is
         # served. Its oldest waiting frames are dropped, and it is told.
@@ -431,6 +502,8 @@ def attacks(port, token, image, args):
             ("stalled WebSocket message", stalled_ws),
             ("DNS rebinding Host", rebinding),
             ("foreign page's Origin", foreign_origin),
+            ("parallel decompression bombs", decompression_bombs),
+            ("many WebSockets on one session", crowd),
         ]
     ]
     for t in ts:
@@ -513,6 +586,10 @@ def main():
                 "p99_under_attack": ms(percentile(lat_attack, 99)),
             },
             "server_peak_rss_mb": round(peak_kb / 1024, 1),
+            "server_rss_mb_at_start_and_formula_bound": [
+                round((server.rss[0][1] if server.rss else 0) / 1024, 1),
+                FORMULA_MB,
+            ],
             "server_rss_mb_at_one_third_and_end": [round(rss_third / 1024, 1), round(rss_last / 1024, 1)],
             "attacks": {k: {"handled": ok, "detail": d} for k, (ok, d) in results.items()},
             "client_errors": errors[:10],
@@ -532,6 +609,12 @@ def main():
             failures.append(f"{len(errors)} client errors, first: {errors[0]}")
         if peak_kb / 1024 > args.max_rss_mb:
             failures.append(f"server peak RSS {peak_kb / 1024:.0f} MB > {args.max_rss_mb} MB")
+        base_kb = server.rss[0][1] if server.rss else 0
+        if (peak_kb - base_kb) / 1024 > FORMULA_MB:
+            failures.append(
+                f"server peak RSS {peak_kb / 1024:.0f} MB is {(peak_kb - base_kb) / 1024:.0f} MB over its "
+                f"start, more than the formula's {FORMULA_MB} MB"
+            )
         figures["failures"] = failures
         print(json.dumps(figures, indent=2))
         if args.json:

@@ -65,9 +65,14 @@ pub struct ServeArgs {
     /// pings) before it is closed.
     #[arg(long, default_value_t = 60, value_parser = clap::value_parser!(u64).range(1..))]
     pub ws_idle_secs: u64,
-    /// HTTP connections served at once; more wait to be accepted.
+    /// HTTP connections and WebSockets served at once; more connections
+    /// wait to be accepted, more WebSockets get 503.
     #[arg(long, default_value_t = 256, value_parser = parse_positive)]
     pub max_connections: usize,
+    /// MiB of decoded pixels all frames together may hold; a frame waits
+    /// for its share, and one larger than the whole budget is refused.
+    #[arg(long, default_value_t = 512, value_parser = parse_positive)]
+    pub decode_budget_mb: usize,
     /// On Ctrl-C or SIGTERM: seconds to finish the frames in flight (and
     /// send their replies) before the WebSockets are closed.
     #[arg(long, default_value_t = 5)]
@@ -122,6 +127,7 @@ impl ServeArgs {
                 request_timeout: Duration::from_secs(self.request_timeout_secs),
                 ws_idle: Duration::from_secs(self.ws_idle_secs),
                 max_connections: self.max_connections,
+                decode_budget: (self.decode_budget_mb as u64) << 20,
                 grace: Duration::from_secs(self.grace_secs),
                 allowed_hosts: self.allowed_host.clone(),
                 allowed_origins: self

@@ -45,6 +45,24 @@ pub enum FrameError {
     NoFrames(String),
 }
 
+/// The bytes that decoding `bytes` holds at its peak, read from the image
+/// header without decoding: the decoder's RGBA pixels and their RGB copy.
+pub fn decode_cost(bytes: &[u8]) -> Result<u64, FrameError> {
+    let format =
+        image::guess_format(bytes).map_err(|_| FrameError::UnknownFormat(String::new()))?;
+    let (w, h) = image::ImageReader::with_format(Cursor::new(bytes), format)
+        .into_dimensions()
+        .map_err(|e| FrameError::Corrupt {
+            format: if format == ImageFormat::Png {
+                "PNG"
+            } else {
+                "JPEG"
+            },
+            reason: e.to_string(),
+        })?;
+    Ok(u64::from(w) * u64::from(h) * (4 + 3))
+}
+
 /// Decodes PNG or JPEG bytes into RGB, refusing other formats and frames
 /// beyond the limits.
 pub fn decode_frame(bytes: &[u8]) -> Result<RgbImage, FrameError> {

@@ -32,8 +32,10 @@ pub struct ServeConfig {
     pub request_timeout: Duration,
     /// A WebSocket without a complete message for this long is closed.
     pub ws_idle: Duration,
-    /// HTTP connections served at once.
+    /// HTTP connections and WebSockets served at once.
     pub max_connections: usize,
+    /// Bytes of decoded pixels all frames together may hold at once.
+    pub decode_budget: u64,
     /// How long a stopping server waits for frames in flight (and their
     /// replies) before it closes what is left.
     pub grace: Duration,
@@ -60,6 +62,7 @@ impl Default for ServeConfig {
             request_timeout: Duration::from_secs(10),
             ws_idle: Duration::from_secs(60),
             max_connections: 256,
+            decode_budget: 512 << 20,
             grace: Duration::from_secs(5),
             allowed_hosts: Vec::new(),
             allowed_origins: Vec::new(),

@@ -14,12 +14,14 @@
 //! are processed in order by one worker; at most `queue` frames wait, and
 //! under overload the oldest waiting frame is dropped and its sender told
 //! (HTTP 429, or a `dropped` notice on the WebSocket). Memory is bounded by
-//! sessions x queue x frame limit. Model sessions come from a pool because
+//! the formula in SECURITY.md (decode budget, connections, queued frames).
+//! Model sessions come from a pool because
 //! `Session::run` needs `&mut`.
 
 mod api_error;
 mod auth;
 mod config;
+mod decode_budget;
 mod http;
 mod intake;
 mod origin;

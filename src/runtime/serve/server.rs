@@ -26,7 +26,9 @@ pub async fn serve_on(
     use hyper_util::service::TowerToHyperService;
 
     let header_timeout = state.config.request_timeout;
-    let permits = Arc::new(tokio::sync::Semaphore::new(state.config.max_connections));
+    // Shared with the WebSockets, which take a permit of their own when
+    // their upgrade ends the HTTP connection.
+    let permits = state.connections.clone();
     let app = router(state.clone());
     let (closing_tx, closing_rx) = tokio::sync::watch::channel(false);
     let mut connections = tokio::task::JoinSet::new();

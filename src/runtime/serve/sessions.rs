@@ -3,10 +3,11 @@
 
 use super::api_error::ApiError;
 use super::config::ServeConfig;
+use super::decode_budget::DecodeBudget;
 use super::replies::{detection_out, drop_notice, FrameReply, Outcome};
 use crate::runtime::backend::DetectorPool;
 use crate::runtime::events::FrameRecord;
-use crate::runtime::frames::decode_frame;
+use crate::runtime::frames::{decode_cost, decode_frame};
 use crate::runtime::pipeline::FramePipeline;
 use crate::runtime::tables::RuntimeTables;
 use crate::runtime::tracker::Tracker;
@@ -119,6 +120,10 @@ pub struct ServerState {
     /// Set when the server stops: open WebSockets finish their frames and
     /// close.
     pub(super) stopping: tokio::sync::watch::Sender<bool>,
+    /// Decoded pixels of all frames together.
+    pub(super) decoding: DecodeBudget,
+    /// HTTP connections and open WebSockets.
+    pub(super) connections: Arc<tokio::sync::Semaphore>,
 }
 
 impl ServerState {
@@ -132,6 +137,8 @@ impl ServerState {
         Arc::new(ServerState {
             tables,
             pool,
+            decoding: DecodeBudget::new(config.decode_budget),
+            connections: Arc::new(tokio::sync::Semaphore::new(config.max_connections)),
             config,
             backend,
             sessions: Mutex::new(BTreeMap::new()),
@@ -325,6 +332,18 @@ fn process(
     bytes: &[u8],
     received: Instant,
 ) -> Outcome {
+    let cost = match decode_cost(bytes) {
+        Ok(c) => c,
+        Err(e) => return Outcome::BadFrame(e.to_string()),
+    };
+    // Held until the frame's detection is done: its pixels live that long.
+    let Some(_pixels) = state.decoding.take(cost) else {
+        return Outcome::BadFrame(format!(
+            "this frame would take {} MiB decoded, more than the server's decode budget of {} MiB",
+            cost >> 20,
+            state.config.decode_budget >> 20
+        ));
+    };
     let image = match decode_frame(bytes) {
         Ok(i) => i,
         Err(e) => return Outcome::BadFrame(e.to_string()),

@@ -6,7 +6,7 @@ use super::intake::precheck;
 use super::sessions::{ClientSession, Job, ReplyTo, ServerState};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
-use axum::http::HeaderMap;
+use axum::http::{HeaderMap, StatusCode};
 use axum::response::Response;
 use std::sync::atomic::Ordering;
 use std::sync::Arc;
@@ -21,13 +21,30 @@ pub(super) async fn ws_handler(
 ) -> Result<Response, ApiError> {
     authorize(&state, &headers, &params)?;
     let id = session_id(&headers, &params)?;
+    // An open WebSocket is a connection: its HTTP connection gives its
+    // permit back at the upgrade, so the socket takes one of its own and
+    // holds it until it closes.
+    let permit = state.connections.clone().try_acquire_owned().map_err(|_| {
+        ApiError::new(
+            StatusCode::SERVICE_UNAVAILABLE,
+            format!(
+                "too many connections ({}); close another WebSocket or try again later",
+                state.config.max_connections
+            ),
+        )
+    })?;
     let guard = SocketGuard::new(state.session(&id)?);
-    // Messages up to twice the limit are read so that an oversized frame
-    // gets an explanation instead of a dropped connection.
-    let limit = state.config.max_frame_bytes;
+    // Messages (and single WebSocket frames) up to twice the limit are
+    // read, so that an oversized frame gets an explanation; beyond that
+    // the reader stops before buffering more.
+    let limit = state.config.max_frame_bytes.saturating_mul(2);
     Ok(ws
-        .max_message_size(limit.saturating_mul(2))
-        .on_upgrade(move |socket| ws_session(state, guard, socket)))
+        .max_message_size(limit)
+        .max_frame_size(limit)
+        .on_upgrade(move |socket| async move {
+            ws_session(state, guard, socket).await;
+            drop(permit);
+        }))
 }
 
 /// Counts an open WebSocket on its session from the request on, so that
