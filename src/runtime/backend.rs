@@ -387,6 +387,13 @@ impl Detector {
         model: &Path,
         tables: &RuntimeTables,
     ) -> Result<Detector, BackendError> {
+        Self::check_file(backend, model)?;
+        Self::load_checked(backend, model, tables)
+    }
+
+    /// Whether `model` is a file the backend can be handed without
+    /// aborting the process; once per file, however many sessions load it.
+    fn check_file(backend: &Backend, model: &Path) -> Result<(), BackendError> {
         let model_err = |reason: String| BackendError::Model {
             path: model.to_path_buf(),
             reason,
@@ -397,6 +404,19 @@ impl Detector {
         if backend.kind == BackendKind::Tract {
             check_for_tract(model).map_err(model_err)?;
         }
+        Ok(())
+    }
+
+    /// As [`load`](Detector::load), for a file [`check_file`] passed.
+    fn load_checked(
+        backend: &Backend,
+        model: &Path,
+        tables: &RuntimeTables,
+    ) -> Result<Detector, BackendError> {
+        let model_err = |reason: String| BackendError::Model {
+            path: model.to_path_buf(),
+            reason,
+        };
         // tract runs the unoptimised graph unless asked; Level3 is what
         // ONNX Runtime would pick by default anyway.
         let mut builder = Session::builder(&backend.env)
@@ -525,8 +545,9 @@ impl DetectorPool {
         tables: &RuntimeTables,
         size: usize,
     ) -> Result<DetectorPool, BackendError> {
+        Detector::check_file(backend, model)?;
         let detectors = (0..size.max(1))
-            .map(|_| Detector::load(backend, model, tables))
+            .map(|_| Detector::load_checked(backend, model, tables))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(DetectorPool::from_detectors(detectors))
     }
