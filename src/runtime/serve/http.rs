@@ -86,11 +86,7 @@ async fn get_state(
             format!("no session `{id}`; it starts with its first frame"),
         )
     })?;
-    let queued = session
-        .queue
-        .lock()
-        .unwrap_or_else(|p| p.into_inner())
-        .len();
+    let queued = session.lock_queue().len();
     let snap = session
         .snapshot
         .lock()

@@ -65,23 +65,36 @@ impl ClientSession {
         *self.last_active.lock().unwrap_or_else(|p| p.into_inner()) = Instant::now();
     }
 
-    /// Idle for at least `after`, or `None` while it has work or a socket.
-    pub(super) fn idle_for(&self, after: Duration) -> Option<Duration> {
-        let waiting = !self
-            .queue
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .is_empty();
-        if waiting || self.busy.load(Ordering::Acquire) || self.sockets.load(Ordering::Acquire) > 0
+    pub(super) fn lock_queue(&self) -> std::sync::MutexGuard<'_, VecDeque<Job>> {
+        self.queue.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// How long the session has been idle, given its locked `queue`; `None`
+    /// while a frame waits or is in the model, or a WebSocket is open.
+    fn idle_time(&self, queue: &VecDeque<Job>) -> Option<Duration> {
+        if !queue.is_empty()
+            || self.busy.load(Ordering::Acquire)
+            || self.sockets.load(Ordering::Acquire) > 0
         {
             return None;
         }
-        let idle = self
-            .last_active
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .elapsed();
-        (idle >= after).then_some(idle)
+        Some(
+            self.last_active
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .elapsed(),
+        )
+    }
+
+    /// Idle for at least `after`, or `None` while it has work or a socket.
+    pub(super) fn idle_for(&self, after: Duration) -> Option<Duration> {
+        self.idle_time(&self.lock_queue())
+            .filter(|idle| *idle >= after)
+    }
+
+    /// Frames of the session waiting or in the model.
+    pub(super) fn in_flight(&self) -> bool {
+        self.busy.load(Ordering::Acquire) || !self.lock_queue().is_empty()
     }
 
     /// Closes the session if it is still idle for `after`. Decided under
@@ -89,16 +102,8 @@ impl ClientSession {
     /// either queued before (and the session stays) or refused after, never
     /// left in the queue of a session whose worker has gone.
     fn close_if_idle(&self, after: Duration) -> bool {
-        let queue = self.queue.lock().unwrap_or_else(|p| p.into_inner());
-        let idle = queue.is_empty()
-            && !self.busy.load(Ordering::Acquire)
-            && self.sockets.load(Ordering::Acquire) == 0
-            && self
-                .last_active
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .elapsed()
-                >= after;
+        let queue = self.lock_queue();
+        let idle = self.idle_time(&queue).is_some_and(|idle| idle >= after);
         if idle {
             self.closed.store(true, Ordering::Release);
         }
@@ -149,16 +154,6 @@ impl ServerState {
     /// The detector pool (tests hold a detector to simulate a busy model).
     pub fn pool(&self) -> &Arc<DetectorPool> {
         &self.pool
-    }
-
-    /// Frames of `session` waiting or in the model.
-    pub(super) fn in_flight(session: &ClientSession) -> bool {
-        session.busy.load(Ordering::Acquire)
-            || !session
-                .queue
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .is_empty()
     }
 
     /// WebSockets open on any session.
@@ -245,7 +240,7 @@ impl ServerState {
     /// WebSocket loop calls it and must keep draining replies.
     pub(super) fn enqueue(&self, session: &ClientSession, job: Job) -> Result<(), Job> {
         let dropped = {
-            let mut q = session.queue.lock().unwrap_or_else(|p| p.into_inner());
+            let mut q = session.lock_queue();
             if session.closed.load(Ordering::Acquire) {
                 return Err(job);
             }
@@ -301,7 +296,7 @@ async fn deliver(reply: ReplyTo, outcome: Outcome, dropped_total: u64) {
 async fn session_worker(state: Arc<ServerState>, session: Arc<ClientSession>) {
     while !session.closed.load(Ordering::Acquire) {
         let job = {
-            let mut q = session.queue.lock().unwrap_or_else(|p| p.into_inner());
+            let mut q = session.lock_queue();
             let job = q.pop_front();
             // Set under the queue lock so eviction never sees an empty
             // queue and an idle worker while a frame changes hands.

@@ -153,7 +153,7 @@ async fn finish(
                 return;
             }
         }
-        if !ServerState::in_flight(session) || tokio::time::Instant::now() >= deadline {
+        if !session.in_flight() || tokio::time::Instant::now() >= deadline {
             break;
         }
         tokio::select! {
