@@ -38,31 +38,13 @@ SCRIPT = str(Path(sys.executable).with_name("asmc-render"))  # the installed con
 HEAVY = ("bpy", "OpenEXR", "numpy")
 INSTALL = "pip install -c render/constraints.txt ./render, Python 3.11"
 
-# `python -c WITHOUT NAMES ENTRY ARGS...` runs ENTRY (`-m MODULE`, or a script's path) with the modules
-# in NAMES (comma-separated) refused by the import system, as if they were not installed.
-WITHOUT = """
-import importlib.abc, runpy, sys
-
-
-class Refuse(importlib.abc.MetaPathFinder):
-    def find_spec(self, name, path=None, target=None):
-        if name.partition(".")[0] in refused:
-            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
-
-
-refused = set(sys.argv[1].split(","))
-sys.meta_path.insert(0, Refuse())
-if sys.argv[2] == "-m":
-    sys.argv = sys.argv[3:]
-    runpy.run_module(sys.argv[0], run_name="__main__", alter_sys=True)
-else:
-    sys.argv = sys.argv[2:]
-    runpy.run_path(sys.argv[0], run_name="__main__")
-"""
+# tools/run_without.py runs an entry point (`-m MODULE`, or a script's path) with the named modules refused
+# by the import system, as if they were not installed.
+RUN_WITHOUT = str(Path(__file__).resolve().parents[2] / "tools" / "run_without.py")
 
 
 def run_without(refused, *entry_and_args: str, cwd=None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-c", WITHOUT, ",".join(refused), *entry_and_args]
+    cmd = [sys.executable, RUN_WITHOUT, ",".join(refused), *entry_and_args]
     return subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=cwd)
 
 
