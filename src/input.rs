@@ -30,19 +30,41 @@ pub fn open_regular(path: &Path) -> std::io::Result<File> {
     Ok(file)
 }
 
-/// The bytes of the regular file at `path`, refused past `cap` bytes (the
-/// file may also grow while it is read).
-pub fn read_capped(path: &Path, cap: u64) -> std::io::Result<Vec<u8>> {
+/// Why [`read_capped`] gave no bytes.
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// More bytes than the cap (at least `size`; the file may grow while
+    /// it is read).
+    #[error("{size} bytes, more than the {cap} this file may have")]
+    TooLarge { size: u64, cap: u64 },
+    /// Not a regular file, or the read failed.
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
+}
+
+impl From<ReadError> for std::io::Error {
+    fn from(e: ReadError) -> Self {
+        match e {
+            ReadError::Io(e) => e,
+            too_large => invalid(too_large.to_string()),
+        }
+    }
+}
+
+/// The bytes of the regular file at `path`, refused past `cap` bytes.
+pub fn read_capped(path: &Path, cap: u64) -> Result<Vec<u8>, ReadError> {
     let file = open_regular(path)?;
-    let too_large = |n: u64| invalid(format!("{n} bytes, more than the {cap} this file may have"));
     let size = file.metadata()?.len();
     if size > cap {
-        return Err(too_large(size));
+        return Err(ReadError::TooLarge { size, cap });
     }
     let mut bytes = Vec::with_capacity(size as usize);
     file.take(cap + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > cap {
-        return Err(too_large(bytes.len() as u64));
+        return Err(ReadError::TooLarge {
+            size: bytes.len() as u64,
+            cap,
+        });
     }
     Ok(bytes)
 }

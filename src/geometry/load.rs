@@ -84,26 +84,13 @@ impl MeshFormat {
 }
 
 fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
-    let unreadable = |source| MeshError::Unreadable {
-        path: path.to_path_buf(),
-        source,
-    };
-    let file = crate::input::open_regular(path).map_err(unreadable)?;
-    let size = file.metadata().map_err(unreadable)?.len();
-    if size > MAX_MESH_BYTES {
-        return Err(too_large_file(path, size));
-    }
-    let mut bytes = Vec::new();
-    // The file may grow between the size check and the read.
-    std::io::Read::read_to_end(
-        &mut std::io::Read::take(file, MAX_MESH_BYTES + 1),
-        &mut bytes,
-    )
-    .map_err(unreadable)?;
-    if bytes.len() as u64 > MAX_MESH_BYTES {
-        return Err(too_large_file(path, bytes.len() as u64));
-    }
-    Ok(bytes)
+    crate::input::read_capped(path, MAX_MESH_BYTES).map_err(|e| match e {
+        crate::input::ReadError::TooLarge { size, .. } => too_large_file(path, size),
+        crate::input::ReadError::Io(source) => MeshError::Unreadable {
+            path: path.to_path_buf(),
+            source,
+        },
+    })
 }
 
 fn too_large_file(path: &Path, size: u64) -> MeshError {

@@ -2,6 +2,7 @@
 
 use super::confine::Reach;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
+use crate::input::ReadError;
 use crate::source::{FileId, Sources, Span};
 use crate::syntax::ast::{self, Body, UseTarget};
 use crate::syntax::parse_file;
@@ -40,27 +41,16 @@ pub fn read_source(
     name: String,
     diags: &mut Diagnostics,
 ) -> std::io::Result<FileId> {
-    let meta = std::fs::metadata(path)?;
-    if !meta.is_file() {
-        return Err(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "not a regular file",
-        ));
-    }
-    if meta.len() > MAX_SOURCE_BYTES {
-        return Err(std::io::Error::new(
+    let bytes = crate::input::read_capped(path, MAX_SOURCE_BYTES).map_err(|e| match e {
+        ReadError::TooLarge { .. } => std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
             format!(
                 "larger than {} MiB; no source file is this big",
                 MAX_SOURCE_BYTES >> 20
             ),
-        ));
-    }
-    let mut bytes = Vec::new();
-    std::io::Read::read_to_end(
-        &mut std::io::Read::take(std::fs::File::open(path)?, MAX_SOURCE_BYTES + 1),
-        &mut bytes,
-    )?;
+        ),
+        ReadError::Io(e) => e,
+    })?;
     Ok(add_source(sources, path, name, bytes, diags))
 }
 

@@ -100,9 +100,9 @@ pub fn decode_frame(bytes: &[u8]) -> Result<RgbImage, FrameError> {
 /// Reads and decodes one frame file.
 pub fn load_frame(path: &Path) -> Result<RgbImage, FrameError> {
     let bytes =
-        crate::input::read_capped(path, MAX_FRAME_FILE_BYTES).map_err(|source| FrameError::Io {
+        crate::input::read_capped(path, MAX_FRAME_FILE_BYTES).map_err(|e| FrameError::Io {
             path: path.to_path_buf(),
-            source,
+            source: e.into(),
         })?;
     decode_frame(&bytes)
 }
