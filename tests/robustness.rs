@@ -1224,8 +1224,13 @@ fn a_diagnostic_far_to_the_right_is_reported_without_its_line() {
         ),
     );
     let shown = human_report(&loaded.sorted(), &loaded.sources, false);
+    // The report wraps at 80 columns, where the wrap falls depends on how
+    // long the checkout's path is: compare the words, not the layout.
+    let words: Vec<&str> = shown.split_whitespace().filter(|w| *w != "│").collect();
     assert!(
-        shown.contains("wide.asm:2:20040; the line is too"),
+        words
+            .join(" ")
+            .contains("wide.asm:2:20040; the line is too long to show)"),
         "{shown}"
     );
 }
