@@ -836,6 +836,9 @@ fn decoded_pixels_are_bounded_for_the_whole_server() {
 /// WebSockets count against --max-connections (they once did not, and
 /// each could buffer 16 MiB of an unfinished message): a socket holds a
 /// permit while open, and the accept loop holds one for the next client.
+/// Whether the last free permit goes to the accept loop or to a new
+/// socket's handler is a race, so the test counts how many sockets open
+/// before one is refused (503) or left waiting to be accepted.
 #[test]
 fn websockets_count_as_connections() {
     let config = ServeConfig {
@@ -845,22 +848,40 @@ fn websockets_count_as_connections() {
     let server = start(config, 1);
     let addr = server.addr;
     let settle = || std::thread::sleep(Duration::from_millis(200));
-    let _a = connect_ws(addr, "same");
-    settle();
-    let b = connect_ws(addr, "same");
-    settle();
-    let stream = TcpStream::connect(addr).expect("connect");
-    let refused = tungstenite::client::client(
-        format!("ws://{addr}/ws?session=same"),
-        tungstenite::stream::MaybeTlsStream::Plain(stream),
-    );
-    match refused {
-        Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(resp))) => {
-            assert_eq!(resp.status(), 503)
+    let mut open = Vec::new();
+    for _ in 0..6 {
+        let stream = TcpStream::connect(addr).expect("connect");
+        stream
+            .set_read_timeout(Some(Duration::from_secs(2)))
+            .expect("timeout");
+        match tungstenite::client::client(
+            format!("ws://{addr}/ws?session=same"),
+            tungstenite::stream::MaybeTlsStream::Plain(stream),
+        ) {
+            Ok((ws, _)) => open.push(ws),
+            Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(resp))) => {
+                assert_eq!(resp.status(), 503);
+                break;
+            }
+            // Not accepted: the connection waits in the backlog.
+            Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Io(e)))
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                break
+            }
+            Err(e) => panic!("unexpected handshake failure: {e}"),
         }
-        other => panic!("a third WebSocket opened: {:?}", other.map(|_| ())),
+        settle();
     }
-    drop(b);
+    assert!(
+        (2..=3).contains(&open.len()),
+        "{} WebSockets opened with --max-connections 4",
+        open.len()
+    );
+    drop(open.pop());
     settle();
     let mut again = connect_ws(addr, "same");
     again
