@@ -29,6 +29,9 @@ import sys
 import threading
 import time
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from asmc_client import HandshakeError, WebSocket, stop_child  # noqa: E402 - the WebSocket client, shared
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FIXTURES = os.path.join(ROOT, "tests", "fixtures", "runtime")
 
@@ -140,57 +143,9 @@ def read_until(sock, marker, limit=1 << 16):
     return buf
 
 
-class Ws:
-    """A minimal RFC 6455 client: binary frames out (masked), text in."""
-
-    def __init__(self, port, path):
-        self.sock = socket.create_connection(("127.0.0.1", port), timeout=30)
-        key = base64.b64encode(os.urandom(16)).decode()
-        self.sock.sendall(
-            (
-                f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-                f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
-            ).encode()
-        )
-        head = read_until(self.sock, b"\r\n\r\n")
-        status = head.split(b"\r\n", 1)[0]
-        if b" 101 " not in status:
-            raise ConnectionError(f"no WebSocket: {status!r}")
-        self.buf = head.split(b"\r\n\r\n", 1)[1]
-        self.send_lock = threading.Lock()
-
-    def send(self, opcode, data):
-        n = len(data)
-        mask = os.urandom(4)
-        if n < 126:
-            head = struct.pack("!BB", 0x80 | opcode, 0x80 | n)
-        elif n < 1 << 16:
-            head = struct.pack("!BBH", 0x80 | opcode, 0x80 | 126, n)
-        else:
-            head = struct.pack("!BBQ", 0x80 | opcode, 0x80 | 127, n)
-        key = (mask * (n // 4 + 1))[:n]
-        masked = (int.from_bytes(data, "big") ^ int.from_bytes(key, "big")).to_bytes(n, "big") if n else b""
-        with self.send_lock:
-            self.sock.sendall(head + mask + masked)
-
-    def _take(self, n):
-        while len(self.buf) < n:
-            chunk = self.sock.recv(65536)
-            if not chunk:
-                raise ConnectionError("closed")
-            self.buf += chunk
-        out, self.buf = self.buf[:n], self.buf[n:]
-        return out
-
-    def recv(self):
-        """(opcode, payload) of the next message."""
-        b0, b1 = self._take(2)
-        n = b1 & 0x7F
-        if n == 126:
-            (n,) = struct.unpack("!H", self._take(2))
-        elif n == 127:
-            (n,) = struct.unpack("!Q", self._take(8))
-        return b0 & 0x0F, self._take(n)
+def ws_open(port, path, token):
+    """A WebSocket to the server, the token in the handshake's header."""
+    return WebSocket.connect("127.0.0.1", port, path, {"Authorization": f"Bearer {token}"}, timeout=30)
 
 
 def percentile(values, p):
@@ -205,7 +160,7 @@ class Streamer:
     them), replies matched to frames by the server's `t_ms`."""
 
     def __init__(self, port, token, name, fps, seconds, images):
-        self.ws = Ws(port, f"/ws?session={name}&access_token={token}")
+        self.ws = ws_open(port, f"/ws?session={name}", token)
         self.name, self.fps, self.seconds, self.images = name, fps, seconds, images
         self.sent = []  # monotonic send times
         self.latencies = []  # (send time, seconds)
@@ -395,7 +350,7 @@ def attacks(port, token, image, args):
         return ok, f"answered {status} after {took:.1f} s"
 
     def stalled_ws():
-        ws = Ws(port, f"/ws?session=staller&access_token={token}")
+        ws = ws_open(port, "/ws?session=staller", token)
         t0 = time.monotonic()
         # A frame header for 100 kB, then a few bytes, then nothing.
         ws.sock.sendall(struct.pack("!BBQ", 0x82, 0x80 | 127, 100000) + os.urandom(4) + b"\x89PNG")
@@ -424,7 +379,7 @@ def attacks(port, token, image, args):
         got = [http_raw(port, request("POST", "/frame", dict(evil, **auth), image))[0] for _ in range(5)]
         key = base64.b64encode(os.urandom(16)).decode()
         upgrade = (
-            f"GET /ws?session=evil&access_token={token} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+            f"GET /ws?session=evil HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nAuthorization: Bearer {token}\r\n"
             f"Origin: http://evil.example\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
             f"Sec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n\r\n"
         ).encode()
@@ -461,9 +416,9 @@ def attacks(port, token, image, args):
         opened, refused, answered = [], 0, 0
         for _ in range(20):
             try:
-                opened.append(Ws(port, f"/ws?session=crowd&access_token={token}"))
-            except ConnectionError as e:
-                if "503" not in str(e):
+                opened.append(ws_open(port, "/ws?session=crowd", token))
+            except HandshakeError as e:
+                if e.status != 503:
                     raise
                 refused += 1
         for ws in opened:
@@ -622,12 +577,7 @@ def main():
                 json.dump(figures, f, indent=2)
     finally:
         server.stop.set()
-        if server.proc.poll() is None:
-            server.proc.terminate()
-            try:
-                server.proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                server.proc.kill()
+        stop_child(server.proc)
     if failures:
         print("FAILED:\n  " + "\n  ".join(failures), file=sys.stderr)
         sys.exit(1)
