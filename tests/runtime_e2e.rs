@@ -5,7 +5,7 @@
 //! Without ONNX Runtime the ONNX Runtime test prints why it was skipped;
 //! with ASMC_REQUIRE_ONNXRUNTIME=1 it fails instead.
 
-use asmc::runtime::backend::{find_onnxruntime, Backend, BackendError, BackendKind, Detector};
+use asmc::runtime::backend::{find_onnxruntime, Backend, BackendKind, Detector};
 use asmc::runtime::decode::PostprocessConfig;
 use asmc::runtime::frames::{expand_frames, load_frame};
 use asmc::runtime::pipeline::FramePipeline;
@@ -225,23 +225,33 @@ fn the_previous_state_input_is_fed() {
     assert!(wrong.to_string().contains("previous state"), "{wrong}");
 }
 
+/// Ultralytics exports at 640 px whatever the renders were: a model whose
+/// fixed input differs from the tables' is letterboxed to its own size.
 #[test]
-fn a_model_that_does_not_fit_the_tables_is_refused() {
+fn a_model_of_another_input_size_is_letterboxed_to_its_own() {
     let dir = tempfile::tempdir().expect("tempdir");
     let text = std::fs::read_to_string(fixtures().join("runtime.json")).expect("tables");
     let mut t: Value = serde_json::from_str(&text).expect("json");
-    // Input size differs from the model's fixed 64x64.
     t["input"]["width"] = 32.into();
     let p = dir.path().join("small.json");
     std::fs::write(&p, t.to_string()).expect("write");
     let mut opts = options("colour_yolo.onnx", BackendKind::Tract);
+    let mut same = Vec::new();
+    run(&opts, &mut same).expect("the tables' size");
     opts.tables = p;
-    let err = run(&opts, &mut Vec::new()).unwrap_err();
-    assert!(
-        matches!(err, RunError::Backend(BackendError::Mismatch { .. })),
-        "{err}"
+    let mut other = Vec::new();
+    run(&opts, &mut other).expect("the model's own size");
+    assert_eq!(
+        String::from_utf8_lossy(&other),
+        String::from_utf8_lossy(&same)
     );
-    assert!(err.to_string().contains("32"), "{err}");
+}
+
+#[test]
+fn a_model_that_does_not_fit_the_tables_is_refused() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = std::fs::read_to_string(fixtures().join("runtime.json")).expect("tables");
+    let mut opts = options("colour_yolo.onnx", BackendKind::Tract);
 
     // One class fewer than the model's output: the decode check says so.
     let mut t: Value = serde_json::from_str(&text).expect("json");

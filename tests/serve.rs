@@ -340,8 +340,197 @@ fn the_token_guards_everything_but_health() {
     assert_eq!(r.status, 200, "{:?}", r.body);
     assert_eq!(r.body["session"], "default");
     assert_eq!(request(addr, "GET", "/health", &[], b"", None).status, 200);
+    // A token in the URL lands in logs and history: it is not taken.
     let r = request(addr, "GET", "/state?access_token=s3cret", &[], b"", None);
-    assert_eq!(r.status, 200);
+    assert_eq!(r.status, 401);
+}
+
+fn ws_handshake(
+    addr: SocketAddr,
+    protocols: Option<&str>,
+) -> Result<(Ws, tungstenite::handshake::client::Response), u16> {
+    use tungstenite::client::IntoClientRequest;
+    let stream = TcpStream::connect(addr).expect("connect");
+    stream
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .expect("timeout");
+    let mut req = format!("ws://{addr}/ws?session=browser")
+        .into_client_request()
+        .expect("request");
+    if let Some(p) = protocols {
+        req.headers_mut()
+            .insert("Sec-WebSocket-Protocol", p.parse().expect("header"));
+    }
+    match tungstenite::client::client(req, tungstenite::stream::MaybeTlsStream::Plain(stream)) {
+        Ok(pair) => Ok(pair),
+        Err(tungstenite::HandshakeError::Failure(tungstenite::Error::Http(r))) => {
+            Err(r.status().as_u16())
+        }
+        Err(e) => panic!("handshake failed: {e}"),
+    }
+}
+
+/// A browser cannot set headers on a WebSocket: its token comes as the
+/// subprotocol `asmc.bearer.BASE64URL`, and the server picks `asmc.v2`.
+#[test]
+fn a_browser_sends_its_token_as_a_websocket_subprotocol() {
+    let server = start(
+        ServeConfig {
+            token: Some("s3cret/+token".into()),
+            ..ServeConfig::default()
+        },
+        1,
+    );
+    let addr = server.addr;
+    // base64url("s3cret/+token") without padding.
+    let good = "asmc.v2, asmc.bearer.czNjcmV0Lyt0b2tlbg";
+    let (mut ws, resp) = ws_handshake(addr, Some(good)).expect("the right token opens");
+    assert_eq!(
+        resp.headers()
+            .get("sec-websocket-protocol")
+            .and_then(|v| v.to_str().ok()),
+        Some("asmc.v2")
+    );
+    ws.send(tungstenite::Message::Binary(frame(S0).into()))
+        .expect("send");
+    assert_eq!(read_json(&mut ws)["session"], "browser");
+    assert_eq!(
+        ws_handshake(addr, Some("asmc.v2, asmc.bearer.d3Jvbmc")).err(),
+        Some(401),
+        "a wrong token"
+    );
+    assert_eq!(
+        ws_handshake(addr, Some("asmc.v2, asmc.bearer.!!!")).err(),
+        Some(401),
+        "an undecodable token"
+    );
+    assert_eq!(
+        ws_handshake(addr, Some("asmc.v2")).err(),
+        Some(401),
+        "no token"
+    );
+}
+
+/// "Start over": a reset puts the session back at the tables' start and
+/// counts its frames from 0 again, over HTTP and on the WebSocket.
+#[test]
+fn a_reset_starts_the_session_over() {
+    let server = start(ServeConfig::default(), 1);
+    let addr = server.addr;
+    for _ in 0..3 {
+        post_frame(addr, "bench", &frame(S1));
+    }
+    let state = request(addr, "GET", "/state?session=bench", &[], b"", None);
+    assert_eq!(state.body["confirmed"], "S1");
+    let r = request(addr, "POST", "/reset?session=bench", &[], b"", None);
+    assert_eq!(r.status, 200, "{:?}", r.body);
+    assert_eq!(
+        r.body,
+        serde_json::json!({"session": "bench", "confirmed": "S0", "reset": true})
+    );
+    let state = request(addr, "GET", "/state?session=bench", &[], b"", None);
+    assert_eq!(state.body["confirmed"], "S0");
+    assert_eq!(state.body["frames"], 0);
+    assert_eq!(post_frame(addr, "bench", &frame(S1)).body["frame"], 0);
+
+    let mut ws = connect_ws(addr, "bench");
+    ws.send(tungstenite::Message::Binary(frame(S1).into()))
+        .expect("send");
+    assert_eq!(read_json(&mut ws)["frame"], 1);
+    ws.send(tungstenite::Message::Text(r#"{"type":"reset"}"#.into()))
+        .expect("send reset");
+    assert_eq!(
+        read_json(&mut ws),
+        serde_json::json!({"reset": {"session": "bench", "confirmed": "S0"}})
+    );
+    ws.send(tungstenite::Message::Binary(frame(S1).into()))
+        .expect("send");
+    let after = read_json(&mut ws);
+    assert_eq!(
+        (after["frame"].clone(), after["confirmed"].clone()),
+        (0.into(), "S0".into())
+    );
+    ws.send(tungstenite::Message::Text("hello".into()))
+        .expect("send text");
+    assert!(read_json(&mut ws)["error"]
+        .as_str()
+        .unwrap_or("")
+        .contains("reset"));
+}
+
+/// The web client is served at `/` with a policy that keeps it to its own
+/// files, and the pictures the tables name are served behind the token.
+#[test]
+fn the_client_and_the_state_pictures_are_served() {
+    let server = start(
+        ServeConfig {
+            token: Some("s3cret".into()),
+            pictures: Some(fixtures()),
+            ..ServeConfig::default()
+        },
+        1,
+    );
+    let addr = server.addr;
+    let page = request(addr, "GET", "/", &[], b"", None);
+    assert_eq!(page.status, 200);
+    assert!(
+        page.head.contains("content-type: text/html"),
+        "{}",
+        page.head
+    );
+    assert!(
+        page.head
+            .contains("content-security-policy: default-src 'self'"),
+        "{}",
+        page.head
+    );
+    let page = page.body.as_str().unwrap_or("").to_string();
+    for asset in ["/client/app.js", "/client/app.css"] {
+        assert!(page.contains(asset), "the page loads {asset}");
+        let r = request(addr, "GET", asset, &[], b"", None);
+        assert_eq!(r.status, 200, "{asset}");
+        assert!(r.head.contains("x-content-type-options: nosniff"));
+    }
+    assert_eq!(
+        request(addr, "GET", "/client/other.js", &[], b"", None).status,
+        404
+    );
+    let health = request(addr, "GET", "/health", &[], b"", None).body;
+    assert_eq!(health["protocol"], 2);
+    assert_eq!(health["auth"], true);
+    assert_eq!(health["pictures"], true);
+    assert_eq!(
+        health["input"],
+        serde_json::json!({"width": 64, "height": 64})
+    );
+
+    let bearer = [("Authorization", "Bearer s3cret")];
+    assert_eq!(
+        request(addr, "GET", "/pictures/E0.png", &[], b"", None).status,
+        401
+    );
+    let mut s = TcpStream::connect(addr).expect("connect");
+    write!(
+        s,
+        "GET /pictures/E0.png HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer s3cret\r\nConnection: close\r\n\r\n"
+    )
+    .expect("request");
+    let mut raw = Vec::new();
+    s.read_to_end(&mut raw).expect("answer");
+    let on_disk = std::fs::read(fixtures().join("pictures/E0.png")).expect("fixture picture");
+    assert!(raw.starts_with(b"HTTP/1.1 200"));
+    assert!(raw.ends_with(&on_disk), "the picture's bytes");
+    for other in [
+        "/pictures/E9.png",
+        "/pictures/..%2Fruntime.json",
+        "/pictures/runtime.json",
+    ] {
+        assert_eq!(
+            request(addr, "GET", other, &bearer, b"", None).status,
+            404,
+            "{other}"
+        );
+    }
 }
 
 type Ws = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<TcpStream>>;

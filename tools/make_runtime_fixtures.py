@@ -48,24 +48,38 @@ NC = len(STATES)
 PROTOS = np.array([s[5] for s in STATES], dtype=np.float32) / 255.0
 
 
+TITLES = {"red": "Put the red block on the base", "green": "Put the green block on the red one",
+          "blue": "Put the blue block on top"}
+
+
+def step(name, to):
+    return {"step": name, "title": TITLES[name], "to": to}
+
+
 def tables():
     classes = [
         {"index": 0, "state": "S0", "kind": "correct", "name": "start",
-         "present": STATES[0][4], "next": [1], "errors": [4], "repair": None},
+         "present": STATES[0][4], "next": [1], "errors": [4], "repair": None,
+         "done": 0, "steps": [step("red", 1)]},
         {"index": 1, "state": "S1", "kind": "correct", "name": "red_on_base",
-         "present": STATES[1][4], "next": [2], "errors": [], "repair": None},
+         "present": STATES[1][4], "next": [2], "errors": [], "repair": None,
+         "done": 1, "steps": [step("green", 2)]},
         {"index": 2, "state": "S2", "kind": "correct", "name": "green_on_red",
-         "present": STATES[2][4], "next": [3], "errors": [], "repair": None},
+         "present": STATES[2][4], "next": [3], "errors": [], "repair": None,
+         "done": 2, "steps": [step("blue", 3)]},
         {"index": 3, "state": "S3", "kind": "correct", "name": "done",
-         "present": STATES[3][4], "next": [], "errors": [], "repair": None},
+         "present": STATES[3][4], "next": [], "errors": [], "repair": None, "done": 3},
         {"index": 4, "state": "E0", "kind": "error", "name": "wrong_location(red)",
          "present": STATES[4][4], "next": [], "errors": [],
          "repair": ["take red off base.b and mount it on base.a"],
          "return_to": 0, "then": 1,
          "cause": {"rule": "std.wrong_location", "category": "execution",
                    "step": "red", "part": "red", "site": "base.b", "expected": "base.a",
-                   "message": "red mounted on base.b instead of base.a"}},
+                   "message": "red mounted on base.b instead of base.a"},
+         "done": 0},
     ]
+    for c in classes:
+        c["picture"] = f"pictures/{c['state']}.png"
     return {
         "format": "asmc-runtime/1",
         "assembly": "blocks",
@@ -75,6 +89,7 @@ def tables():
         "prev_state_encoding": "one_hot",
         "vote": {"window": 3, "min_agreement": 0.6},
         "input": {"width": SIZE, "height": SIZE},
+        "steps_total": 3,
     }
 
 
@@ -199,6 +214,11 @@ def main():
     OUT.mkdir(parents=True, exist_ok=True)
     t = tables()
     (OUT / "runtime.json").write_text(json.dumps(t, indent=2) + "\n")
+    # Stand-ins for the build's state pictures: a swatch of each state's colour.
+    pictures = OUT / "pictures"
+    pictures.mkdir(exist_ok=True)
+    for _, sid, _, _, _, colour in STATES:
+        (pictures / f"{sid}.png").write_bytes(png_bytes(64, 64, colour))
     variants = {
         "colour_yolo.onnx": (False, False),
         "colour_yolo_anchors_first.onnx": (False, True),

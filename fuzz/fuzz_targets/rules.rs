@@ -72,7 +72,7 @@ fuzz_target!(|data: &[u8]| {
     };
     match project::generate(&model, &options, &mut Silent) {
         Ok(g) => {
-            let json = runtime_json::emit(&model, &g);
+            let json = runtime_json::emit(&model, &g, false);
             if let Err(e) = RuntimeTables::from_json(&json) {
                 panic!("the built runtime tables do not load: {e}\n{json}");
             }

@@ -33,6 +33,10 @@ pub struct BuildArgs {
     /// sees (fewer pixels than `min_visible`), drawn by the built-in renderer
     #[arg(long)]
     check_visibility: bool,
+    /// Do not draw a picture of every state into `pictures/` (the web
+    /// client of `asmc serve` shows them beside an error alert)
+    #[arg(long)]
+    no_pictures: bool,
 }
 
 fn parse_shard(s: &str) -> Result<Shard, String> {
@@ -111,6 +115,7 @@ pub fn build(args: BuildArgs) -> u8 {
         source: &args.file,
         samples: args.samples.unwrap_or(model.render.samples_per_state),
         shard: args.shard.unwrap_or(Shard::ALL),
+        pictures: !args.no_pictures,
     };
     match write_build(&assembly, &g, &request) {
         Ok(built) => {

@@ -44,9 +44,13 @@ pub fn parse_fps(s: &str) -> Result<f64, String> {
 /// Options shared by `run` and `serve`: what to load and how to decide.
 #[derive(Debug, Clone, clap::Args)]
 pub struct DetectorArgs {
-    /// The build's runtime tables (`runtime.json`).
-    #[arg(long, value_name = "T")]
-    pub tables: PathBuf,
+    /// The build directory (`asmc build -o DIR`): its `runtime.json` and
+    /// state pictures.
+    #[arg(long, value_name = "DIR", required_unless_present = "tables")]
+    pub build: Option<PathBuf>,
+    /// The runtime tables (`runtime.json`) by themselves, instead of --build.
+    #[arg(long, value_name = "T", conflicts_with = "build")]
+    pub tables: Option<PathBuf>,
     /// The ONNX state detector (YOLOv8/v9 export, optionally state-aware).
     #[arg(long, value_name = "M")]
     pub model: PathBuf,
@@ -69,6 +73,16 @@ pub struct DetectorArgs {
 }
 
 impl DetectorArgs {
+    /// `runtime.json`, named by --tables or found in --build.
+    pub fn tables_path(&self) -> PathBuf {
+        match (&self.tables, &self.build) {
+            (Some(t), _) => t.clone(),
+            (None, Some(dir)) => dir.join("runtime.json"),
+            // clap requires one of the two.
+            (None, None) => PathBuf::from("runtime.json"),
+        }
+    }
+
     /// The thresholds as the runtime takes them.
     pub fn post(&self) -> PostprocessConfig {
         PostprocessConfig {

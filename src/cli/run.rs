@@ -28,7 +28,7 @@ pub struct RunArgs {
 impl RunArgs {
     fn options(&self) -> RunOptions {
         RunOptions {
-            tables: self.detector.tables.clone(),
+            tables: self.detector.tables_path(),
             model: self.detector.model.clone(),
             frames: self.frames.clone(),
             backend: self.detector.backend,

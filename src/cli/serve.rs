@@ -5,7 +5,7 @@
 use super::detector_args::{parse_positive, DetectorArgs};
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::runtime::backend::BackendError;
-use asmc::runtime::serve::{serve, ServeConfig, ServeError, ServeOptions};
+use asmc::runtime::serve::{serve, Listening, ServeConfig, ServeError, ServeOptions};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
@@ -109,7 +109,7 @@ impl ServeArgs {
     fn options(&self, token: Option<String>) -> ServeOptions {
         let d = &self.detector;
         ServeOptions {
-            tables: d.tables.clone(),
+            tables: d.tables_path(),
             model: d.model.clone(),
             backend: d.backend,
             listen: self.listen,
@@ -135,15 +135,20 @@ impl ServeArgs {
                     .iter()
                     .map(|o| o.trim_end_matches('/').to_string())
                     .collect(),
+                pictures: None,
             },
         }
     }
 }
 
 pub fn serve_command(args: ServeArgs) -> u8 {
-    let listening = |addr: SocketAddr| {
+    let listening = |l: &Listening| {
+        for note in &l.notes {
+            eprintln!("warning: {note}");
+        }
         eprintln!(
-            "asmc serve: listening on http://{addr} (POST /frame, GET /ws, /state, /health, /graph)"
+            "asmc serve: listening on http://{} (the web client at /; POST /frame, GET /ws, /state, /health, /graph)",
+            l.addr
         );
     };
     let token = match args.token() {

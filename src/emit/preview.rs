@@ -13,13 +13,9 @@ use rayon::prelude::*;
 
 pub const THUMBNAIL_SIZE: u32 = 256;
 
-/// The report's graph and one thumbnail per state, in state order.
-pub fn scene(
-    model: &Model,
-    g: &ExtendedGraph,
-) -> Result<(PreviewGraph, Vec<RgbImage>), PreviewError> {
-    // One view for every state, framing even misplaced parts, so the
-    // thumbnails compare at a glance.
+/// One thumbnail per state, in state order, all from one view that
+/// frames even misplaced parts, so that they compare at a glance.
+pub fn thumbnails(model: &Model, g: &ExtendedGraph) -> Result<Vec<RgbImage>, PreviewError> {
     let bounds = g
         .states()
         .filter_map(|s| {
@@ -35,11 +31,18 @@ pub fn scene(
     // Thumbnails are independent: render them in parallel; `collect` keeps
     // state order, so the output does not depend on the thread count.
     let all: Vec<&crate::graph::State> = g.states().collect();
-    let images = all
-        .par_iter()
+    all.par_iter()
         .map(|s| preview::render_thumbnail(&draw_items(model, g, s), &view, palette::BACKGROUND))
-        .collect::<Result<Vec<RgbImage>, PreviewError>>()?;
-    let states = all.iter().map(|s| preview_state(s)).collect();
+        .collect()
+}
+
+/// The report's graph and one thumbnail per state, in state order.
+pub fn scene(
+    model: &Model,
+    g: &ExtendedGraph,
+) -> Result<(PreviewGraph, Vec<RgbImage>), PreviewError> {
+    let images = thumbnails(model, g)?;
+    let states = g.states().map(preview_state).collect();
     let edges = g
         .graph
         .edge_references()

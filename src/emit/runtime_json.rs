@@ -16,7 +16,9 @@ pub const DEFAULT_VOTE: VoteConfig = VoteConfig {
     min_agreement: 0.6,
 };
 
-pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
+/// The tables; `pictures` when the build writes a picture of every state
+/// ([`picture_path`]).
+pub fn tables(model: &Model, g: &ExtendedGraph, pictures: bool) -> RuntimeTables {
     let classes = g
         .states()
         .map(|s| {
@@ -33,6 +35,23 @@ pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
             errors.sort();
             errors.dedup();
             let first = s.causes.first();
+            let steps = g
+                .graph
+                .edges(NodeIndex::new(s.index))
+                .filter_map(|e| match e.weight() {
+                    EdgeKind::Step { step } => Some(tables::NextStep {
+                        step: step.clone(),
+                        title: model
+                            .steps
+                            .iter()
+                            .find(|d| &d.id == step)
+                            .and_then(|d| d.title.clone())
+                            .unwrap_or_else(|| step.clone()),
+                        to: e.target().index(),
+                    }),
+                    _ => None,
+                })
+                .collect::<Vec<_>>();
             let repair = (s.kind == StateKind::Error).then(|| s.repairs());
             ClassEntry {
                 index: s.index,
@@ -64,6 +83,9 @@ pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
                     message: Some(c.cause.message.clone()),
                     repair: Some(c.cause.repair.clone()),
                 }),
+                done: Some(s.steps_done.len()),
+                steps: sorted_by_class(steps),
+                picture: pictures.then(|| picture_path(&s.id)),
             }
         })
         .collect();
@@ -79,11 +101,24 @@ pub fn tables(model: &Model, g: &ExtendedGraph) -> RuntimeTables {
             width: model.render.image.0,
             height: model.render.image.1,
         },
+        steps_total: Some(model.steps.len()),
     }
+}
+
+/// Where a state's picture lies in the build directory.
+pub fn picture_path(state: &str) -> String {
+    format!("{}/{state}.png", tables::PICTURES_DIR)
+}
+
+/// petgraph lists a node's edges newest first; the file lists them in
+/// class order, which does not depend on how the graph was built.
+fn sorted_by_class(mut steps: Vec<tables::NextStep>) -> Vec<tables::NextStep> {
+    steps.sort_by(|a, b| (a.to, &a.step).cmp(&(b.to, &b.step)));
+    steps
 }
 
 /// `runtime.json`, a class per line: pretty printed to the last entry,
 /// the `present` lists made it 72 MB at 800 parts.
-pub fn emit(model: &Model, g: &ExtendedGraph) -> String {
-    String::from_utf8(laid_out(&tables(model, g), 2)).expect("serde_json writes UTF-8")
+pub fn emit(model: &Model, g: &ExtendedGraph, pictures: bool) -> String {
+    String::from_utf8(laid_out(&tables(model, g, pictures), 2)).expect("serde_json writes UTF-8")
 }

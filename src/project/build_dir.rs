@@ -20,6 +20,9 @@ pub struct BuildRequest<'a> {
     pub samples: u64,
     /// Which render jobs to write.
     pub shard: Shard,
+    /// Whether to draw a picture of every state into `pictures/` for the
+    /// runtime's client.
+    pub pictures: bool,
 }
 
 /// What a build wrote.
@@ -62,7 +65,7 @@ pub fn write_build(
         ("graph.dot".into(), graph_dot::emit(graph).into_bytes()),
         (
             "runtime.json".into(),
-            runtime_json::emit(model, graph).into_bytes(),
+            runtime_json::emit(model, graph, request.pictures).into_bytes(),
         ),
         (
             "dataset.yaml".into(),
@@ -70,6 +73,9 @@ pub fn write_build(
         ),
     ];
     files.extend(meshes::emit(model, graph));
+    if request.pictures {
+        files.extend(pictures(assembly, graph)?);
+    }
     for (name, bytes) in &files {
         dir.write(name, bytes)?;
         outputs.push(manifest::Entry::of(name.clone(), bytes));
@@ -98,6 +104,20 @@ pub fn write_build(
     dir.write(manifest::NAME, text.as_bytes())?;
     let kept = dir.commit()?.kept;
     Ok(BuiltDir { jobs, kept })
+}
+
+/// A PNG of every state, drawn as `asmc preview` draws its thumbnails.
+fn pictures(assembly: &Assembly, graph: &ExtendedGraph) -> std::io::Result<Vec<(String, Vec<u8>)>> {
+    let images = crate::emit::preview::thumbnails(&assembly.model, graph)
+        .map_err(|e| std::io::Error::other(format!("cannot draw the state pictures: {e}")))?;
+    graph
+        .states()
+        .zip(&images)
+        .map(|(s, img)| {
+            let png = crate::preview::encode_png(img).map_err(std::io::Error::other)?;
+            Ok((runtime_json::picture_path(&s.id), png))
+        })
+        .collect()
 }
 
 /// Streams the artifact `name` into the staged directory through `write`,

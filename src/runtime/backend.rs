@@ -305,18 +305,21 @@ fn discover_io(
             image.0, dims[1]
         ));
     }
-    let fixed = |d: i64, want: u32, what: &str| -> Result<(), String> {
-        if d >= 0 && d != want as i64 {
-            Err(format!(
-                "image input `{}` is {d} pixels {what} but the tables say {want}",
-                image.0
-            ))
-        } else {
-            Ok(())
+    // A fixed size other than the tables' (ultralytics exports at 640 by
+    // default) is the model's to choose: frames are letterboxed to it.
+    let side = |d: i64, tables_side: u32, what: &str| -> Result<u32, String> {
+        match d {
+            d if d <= 0 => Ok(tables_side),
+            d if d as u64 > u64::from(crate::runtime::frames::MAX_SIDE) => Err(format!(
+                "image input `{}` is {d} pixels {what}; at most {} are supported",
+                image.0,
+                crate::runtime::frames::MAX_SIDE
+            )),
+            d => Ok(d as u32),
         }
     };
-    fixed(dims[2], tables.input.height, "high")?;
-    fixed(dims[3], tables.input.width, "wide")?;
+    let height = side(dims[2], tables.input.height, "high")?;
+    let width = side(dims[3], tables.input.width, "wide")?;
 
     let others: Vec<_> = inputs.iter().filter(|(n, _)| n != &image.0).collect();
     let nc = tables.num_classes();
@@ -358,8 +361,19 @@ fn discover_io(
         prev_state_input,
         prev_state_shape,
         output,
-        width: tables.input.width,
-        height: tables.input.height,
+        width,
+        height,
+    })
+}
+
+/// Frames are letterboxed to the model's own input size; a size other
+/// than the tables' is worth a word, since the renders were made at theirs.
+fn input_size_note((w, h): (u32, u32), tables: &RuntimeTables) -> Option<String> {
+    ((w, h) != (tables.input.width, tables.input.height)).then(|| {
+        format!(
+            "the model takes {w} x {h} pixels and the tables say {} x {}; frames are letterboxed to {w} x {h}",
+            tables.input.width, tables.input.height
+        )
     })
 }
 
@@ -450,6 +464,12 @@ impl Detector {
         })
     }
 
+    /// A one-line warning when the model takes another input size than the
+    /// tables name, else `None`.
+    pub fn input_size_note(&self, tables: &RuntimeTables) -> Option<String> {
+        input_size_note((self.io.width, self.io.height), tables)
+    }
+
     /// The discovered inputs and outputs.
     pub fn io(&self) -> &ModelIo {
         &self.io
@@ -529,6 +549,7 @@ pub struct DetectorPool {
     free: Mutex<Vec<Detector>>,
     available: Condvar,
     size: usize,
+    input: (u32, u32),
 }
 
 /// A detector taken from the pool; returned when dropped.
@@ -554,7 +575,11 @@ impl DetectorPool {
 
     /// A pool of already loaded detectors.
     pub fn from_detectors(detectors: Vec<Detector>) -> DetectorPool {
+        let input = detectors
+            .first()
+            .map_or((0, 0), |d| (d.io.width, d.io.height));
         DetectorPool {
+            input,
             size: detectors.len(),
             free: Mutex::new(detectors),
             available: Condvar::new(),
@@ -564,6 +589,17 @@ impl DetectorPool {
     /// Number of sessions in the pool.
     pub fn size(&self) -> usize {
         self.size
+    }
+
+    /// The width and height of the model's image input.
+    pub fn input_size(&self) -> (u32, u32) {
+        self.input
+    }
+
+    /// A one-line warning when the model takes another input size than the
+    /// tables name, else `None`.
+    pub fn input_size_note(&self, tables: &RuntimeTables) -> Option<String> {
+        input_size_note(self.input, tables)
     }
 
     /// Waits for a free detector.
@@ -656,11 +692,33 @@ mod tests {
     }
 
     #[test]
+    fn a_model_of_another_fixed_size_keeps_its_own() {
+        let t = tables(3);
+        let got = discover_io(
+            &[io("images", &[1, 3, 640, 480])],
+            &[io("o", &[1, 7, 4])],
+            &t,
+        )
+        .expect("another size is letterboxed to");
+        assert_eq!((got.width, got.height), (480, 640));
+        let dynamic = discover_io(&[io("images", &[1, 3, -1, -1])], &[io("o", &[1, 7, 4])], &t)
+            .expect("dynamic");
+        assert_eq!(
+            (dynamic.width, dynamic.height),
+            (t.input.width, t.input.height)
+        );
+        let err = discover_io(
+            &[io("images", &[1, 3, 99_999, 64])],
+            &[io("o", &[1, 7, 4])],
+            &t,
+        )
+        .unwrap_err();
+        assert!(err.contains("99999 pixels high"), "{err}");
+    }
+
+    #[test]
     fn mismatches_are_explained() {
         let t = tables(3);
-        let err =
-            discover_io(&[io("images", &[1, 3, 64, 64])], &[io("o", &[1, 7, 4])], &t).unwrap_err();
-        assert!(err.contains("64 pixels high"), "{err}");
         let err = discover_io(
             &[io("images", &[1, 3, 32, 64]), io("prev_state", &[1, 5])],
             &[io("o", &[1, 7, 4])],

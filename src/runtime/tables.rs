@@ -42,6 +42,20 @@ pub struct RuntimeTables {
     pub vote: VoteConfig,
     /// The model's input size, from the `render` block.
     pub input: InputSize,
+    /// The number of steps of the assembly, for a client's progress bar.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps_total: Option<usize>,
+}
+
+/// A step that can be done next from a correct state.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct NextStep {
+    /// The step's id.
+    pub step: String,
+    /// The step's title, or its id when it has none.
+    pub title: String,
+    /// Class index of the state the step leads to.
+    pub to: usize,
 }
 
 /// Sliding-window majority vote settings.
@@ -126,6 +140,16 @@ pub struct ClassEntry {
     /// Error states: the rule application that produced the state.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cause: Option<CauseEntry>,
+    /// Steps completed in this state (an error state: in its `return_to`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub done: Option<usize>,
+    /// Correct states: the steps that can be done next, with their titles.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub steps: Vec<NextStep>,
+    /// A picture of the state, relative to the tables' directory, when the
+    /// build drew one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub picture: Option<String>,
 }
 
 /// Why an error state exists: which rule made it, at which step, on what.
@@ -337,6 +361,22 @@ impl RuntimeTables {
                     ));
                 }
             }
+            for step in &c.steps {
+                if step.to >= n || self.classes[step.to].is_error() {
+                    return Err(format!(
+                        "class {i} ({}): step `{}` leads to class {}, which is not a correct state",
+                        c.state, step.step, step.to
+                    ));
+                }
+            }
+            if let Some(picture) = &c.picture {
+                if !is_picture_path(picture) {
+                    return Err(format!(
+                        "class {i} ({}): picture `{picture}` must be `pictures/NAME.png`, NAME of letters, digits, `-`, `_` and `.`",
+                        c.state
+                    ));
+                }
+            }
             if c.is_error() && c.return_to.is_none() {
                 return Err(format!("error class {i} ({}) has no `return_to`", c.state));
             }
@@ -375,6 +415,24 @@ impl RuntimeTables {
         Ok(())
     }
 }
+
+/// A picture path the service may serve: one file, directly in
+/// `pictures/`, that cannot name anything outside it.
+pub fn is_picture_path(path: &str) -> bool {
+    path.strip_prefix(PICTURES_DIR)
+        .and_then(|p| p.strip_prefix('/'))
+        .and_then(|name| name.strip_suffix(".png"))
+        .is_some_and(|stem| {
+            !stem.is_empty()
+                && !stem.starts_with('.')
+                && stem
+                    .bytes()
+                    .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'-' | b'_' | b'.'))
+        })
+}
+
+/// The folder of the state pictures, beside `runtime.json`.
+pub const PICTURES_DIR: &str = "pictures";
 
 #[cfg(test)]
 mod tests {
@@ -432,6 +490,40 @@ mod tests {
         let text = EXAMPLE.replace("\"index\": 1,", "\"index\": 5,");
         let err = RuntimeTables::from_json(&text).unwrap_err().to_string();
         assert!(err.contains("index order"), "{err}");
+    }
+
+    #[test]
+    fn steps_must_lead_to_correct_states_and_pictures_stay_in_their_folder() {
+        let step = |to: usize| {
+            EXAMPLE.replace(
+                "\"next\": [1],",
+                &format!("\"next\": [1], \"steps\": [{{\"step\": \"left\", \"title\": \"Left\", \"to\": {to}}}],"),
+            )
+        };
+        let tables = RuntimeTables::from_json(&step(1)).expect("a step to S1");
+        assert_eq!(tables.classes[0].steps[0].title, "Left");
+        let err = RuntimeTables::from_json(&step(2)).unwrap_err().to_string();
+        assert!(err.contains("not a correct state"), "{err}");
+        let picture = |p: &str| {
+            EXAMPLE.replace(
+                "\"next\": [1],",
+                &format!("\"next\": [1], \"picture\": \"{p}\","),
+            )
+        };
+        assert!(RuntimeTables::from_json(&picture("pictures/S0.png")).is_ok());
+        for bad in [
+            "../S0.png",
+            "pictures/../x.png",
+            "/etc/S0.png",
+            "pictures/a/b.png",
+            "pictures/.png",
+            "pictures/S0.svg",
+        ] {
+            let err = RuntimeTables::from_json(&picture(bad))
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains("must be `pictures/NAME.png`"), "{bad}: {err}");
+        }
     }
 
     #[test]

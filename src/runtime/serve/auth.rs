@@ -5,24 +5,67 @@ use super::config::{DEFAULT_SESSION, SESSION_HEADER};
 use super::sessions::ServerState;
 use axum::extract::Query;
 use axum::http::{HeaderMap, StatusCode};
+use base64::engine::general_purpose::URL_SAFE_NO_PAD;
+use base64::Engine;
 use std::collections::BTreeMap;
 
 pub(super) type Params = Query<BTreeMap<String, String>>;
 
-pub(super) fn authorize(
-    state: &ServerState,
-    headers: &HeaderMap,
-    params: &Params,
-) -> Result<(), ApiError> {
-    let Some(expected) = &state.config.token else {
-        return Ok(());
+/// The WebSocket subprotocol of this protocol version; a client that
+/// offers subprotocols gets this one selected.
+pub(super) const SUBPROTOCOL: &str = "asmc.v2";
+/// Browsers cannot set headers on a WebSocket, so a browser's token comes
+/// as the subprotocol `asmc.bearer.BASE64URL(TOKEN)`: unlike a query
+/// parameter it lands in no log, history or `Referer`.
+const TOKEN_SUBPROTOCOL: &str = "asmc.bearer.";
+
+/// Checks the bearer token of a request: the `Authorization` header.
+pub(super) fn authorize(state: &ServerState, headers: &HeaderMap) -> Result<(), ApiError> {
+    check_token(state, bearer_header(headers))
+}
+
+/// Checks the token of a WebSocket handshake: the `Authorization` header,
+/// or else the token subprotocol.
+pub(super) fn authorize_ws(state: &ServerState, headers: &HeaderMap) -> Result<(), ApiError> {
+    let from_subprotocol = || {
+        offered_subprotocols(headers)
+            .find_map(|p| p.strip_prefix(TOKEN_SUBPROTOCOL).map(str::to_string))
+            .map(|encoded| {
+                URL_SAFE_NO_PAD
+                    .decode(encoded.trim_end_matches('='))
+                    .ok()
+                    .and_then(|b| String::from_utf8(b).ok())
+                    // Undecodable: a wrong token, not a missing one.
+                    .unwrap_or_default()
+            })
     };
-    // Browsers cannot set headers on a WebSocket, hence `access_token`.
-    let given = headers
+    match bearer_header(headers) {
+        Some(t) => check_token(state, Some(t)),
+        None => check_token(state, from_subprotocol().as_deref()),
+    }
+}
+
+/// The subprotocols a WebSocket handshake offers, in order.
+fn offered_subprotocols(headers: &HeaderMap) -> impl Iterator<Item = &str> {
+    headers
+        .get_all(axum::http::header::SEC_WEBSOCKET_PROTOCOL)
+        .into_iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .map(str::trim)
+}
+
+fn bearer_header(headers: &HeaderMap) -> Option<&str> {
+    headers
         .get(axum::http::header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "))
-        .or_else(|| params.get("access_token").map(String::as_str));
+}
+
+fn check_token(state: &ServerState, given: Option<&str>) -> Result<(), ApiError> {
+    let Some(expected) = &state.config.token else {
+        return Ok(());
+    };
     match given {
         Some(g) if constant_time_eq(g.as_bytes(), expected.as_bytes()) => Ok(()),
         Some(_) => Err(ApiError::new(

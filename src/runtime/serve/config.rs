@@ -1,8 +1,11 @@
 //! The settings of a running server and the names clients use.
 
 use crate::runtime::decode::PostprocessConfig;
+use std::path::PathBuf;
 use std::time::Duration;
 
+/// The protocol version `/health` reports (docs/protocol.md#versioning).
+pub const PROTOCOL_VERSION: u32 = 2;
 /// The header naming the client's session.
 pub const SESSION_HEADER: &str = "x-asmc-session";
 /// The session used when a client names none.
@@ -46,6 +49,8 @@ pub struct ServeConfig {
     /// frames and open WebSockets (`https://app.example:8443`); they get
     /// CORS headers.
     pub allowed_origins: Vec<String>,
+    /// The folder holding `pictures/`, when the tables name pictures.
+    pub pictures: Option<PathBuf>,
 }
 
 impl Default for ServeConfig {
@@ -66,6 +71,7 @@ impl Default for ServeConfig {
             grace: Duration::from_secs(5),
             allowed_hosts: Vec::new(),
             allowed_origins: Vec::new(),
+            pictures: None,
         }
     }
 }

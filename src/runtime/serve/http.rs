@@ -1,12 +1,15 @@
-//! The HTTP routes: `POST /frame`, `GET /state`, `/health`, `/graph`, and
-//! the router that joins them with `GET /ws`.
+//! The HTTP routes: `POST /frame`, `POST /reset`, `GET /state`, `/health`,
+//! `/graph`, and the router that joins them with `GET /ws` and the web
+//! client's files.
 
 use super::api_error::ApiError;
 use super::auth::{authorize, session_id, Params};
+use super::client;
+use super::config::PROTOCOL_VERSION;
 use super::intake::{precheck, read_body};
 use super::origin;
-use super::replies::{dropped_reason, FrameReply, Outcome};
-use super::sessions::{Job, ReplyTo, ServerState};
+use super::replies::{FrameReply, Outcome};
+use super::sessions::{Job, Payload, ReplyTo, ServerState};
 use super::ws::ws_handler;
 use crate::runtime::events::FrameRecord;
 use crate::runtime::tables::RuntimeTables;
@@ -26,39 +29,62 @@ async fn post_frame(
     params: Params,
     body: axum::body::Body,
 ) -> Result<Json<FrameReply>, ApiError> {
-    authorize(&state, &headers, &params)?;
+    authorize(&state, &headers)?;
     let id = session_id(&headers, &params)?;
     let bytes = read_body(&state.config, &headers, body).await?;
     precheck(&bytes, state.config.max_frame_bytes)?;
+    match queued(&state, &id, Payload::Frame(bytes)).await? {
+        Outcome::Done(r) => Ok(Json(*r)),
+        Outcome::Dropped(reason) => Err(ApiError::new(StatusCode::TOO_MANY_REQUESTS, reason)),
+        Outcome::BadFrame(e) => Err(ApiError::new(StatusCode::BAD_REQUEST, e)),
+        Outcome::Failed(e) => Err(ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e)),
+        Outcome::Reset { .. } => Err(worker_stopped()),
+    }
+}
+
+/// `POST /reset`: the session starts again from the tables' start, after
+/// the frames before it; frames still waiting are dropped.
+async fn post_reset(
+    State(state): State<Arc<ServerState>>,
+    headers: HeaderMap,
+    params: Params,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    authorize(&state, &headers)?;
+    let id = session_id(&headers, &params)?;
+    match queued(&state, &id, Payload::Reset).await? {
+        Outcome::Reset { session, confirmed } => Ok(Json(serde_json::json!({
+            "session": session, "confirmed": confirmed, "reset": true,
+        }))),
+        _ => Err(worker_stopped()),
+    }
+}
+
+fn worker_stopped() -> ApiError {
+    ApiError::new(
+        StatusCode::INTERNAL_SERVER_ERROR,
+        "the session worker stopped",
+    )
+}
+
+/// Queues `payload` on the session `id` and waits for what became of it.
+async fn queued(state: &Arc<ServerState>, id: &str, payload: Payload) -> Result<Outcome, ApiError> {
     let (tx, rx) = oneshot::channel();
     let job = Job {
-        bytes,
+        payload,
         received: Instant::now(),
         reply: ReplyTo::Http(tx),
     };
-    // A session evicted between lookup and queueing gives the frame back:
+    // A session evicted between lookup and queueing gives the job back:
     // the next lookup makes the session anew.
-    if let Err(job) = state.enqueue(&*state.session(&id)?, job) {
-        state.enqueue(&*state.session(&id)?, job).map_err(|_| {
+    if let Err(job) = state.enqueue(&*state.session(id)?, job) {
+        state.enqueue(&*state.session(id)?, job).map_err(|_| {
             ApiError::new(
                 StatusCode::SERVICE_UNAVAILABLE,
-                "the session was closed twice while the frame arrived; send it again",
+                "the session was closed twice while the request arrived; send it again",
             )
         })?;
     }
-    match rx.await {
-        Ok(Outcome::Done(r)) => Ok(Json(*r)),
-        Ok(Outcome::Dropped { waiting }) => Err(ApiError::new(
-            StatusCode::TOO_MANY_REQUESTS,
-            dropped_reason(waiting),
-        )),
-        Ok(Outcome::BadFrame(e)) => Err(ApiError::new(StatusCode::BAD_REQUEST, e)),
-        Ok(Outcome::Failed(e)) => Err(ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e)),
-        Err(_) => Err(ApiError::new(
-            StatusCode::INTERNAL_SERVER_ERROR,
-            "the session worker stopped",
-        )),
-    }
+    rx.await.map_err(|_| worker_stopped())
 }
 
 #[derive(Serialize)]
@@ -78,7 +104,7 @@ async fn get_state(
     headers: HeaderMap,
     params: Params,
 ) -> Result<Json<StateReply>, ApiError> {
-    authorize(&state, &headers, &params)?;
+    authorize(&state, &headers)?;
     let id = session_id(&headers, &params)?;
     let session = state.existing_session(&id).ok_or_else(|| {
         ApiError::new(
@@ -116,15 +142,19 @@ async fn get_health(State(state): State<Arc<ServerState>>) -> Json<serde_json::V
         "sessions": sessions,
         "max_frame_bytes": state.config.max_frame_bytes,
         "queue": state.config.queue,
+        "protocol": PROTOCOL_VERSION,
+        "asmc": env!("CARGO_PKG_VERSION"),
+        "auth": state.config.token.is_some(),
+        "input": { "width": state.pool.input_size().0, "height": state.pool.input_size().1 },
+        "pictures": state.config.pictures.is_some(),
     }))
 }
 
 async fn get_graph(
     State(state): State<Arc<ServerState>>,
     headers: HeaderMap,
-    params: Params,
 ) -> Result<Json<RuntimeTables>, ApiError> {
-    authorize(&state, &headers, &params)?;
+    authorize(&state, &headers)?;
     Ok(Json((*state.tables).clone()))
 }
 
@@ -134,6 +164,10 @@ pub fn router(state: Arc<ServerState>) -> Router {
     // layer, answers most oversized frames with the exact figure.
     let body_limit = state.config.max_frame_bytes.saturating_add(1);
     Router::new()
+        .route("/", get(client::index))
+        .route("/client/{asset}", get(client::asset))
+        .route("/pictures/{name}", get(client::picture))
+        .route("/reset", post(post_reset))
         .route("/frame", post(post_frame))
         .route("/ws", get(ws_handler))
         .route("/state", get(get_state))

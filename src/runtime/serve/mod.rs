@@ -6,7 +6,9 @@
 //! * `GET /ws` — WebSocket: binary messages are frames, text messages back
 //!   are [`FrameReply`]s, `{"dropped": …}` notices and `{"error": …}`s.
 //! * `GET /state`, `GET /health`, `GET /graph` (the runtime tables, for the
-//!   client's display of the graph).
+//!   client's display of the graph), `POST /reset` (start a session over).
+//! * `GET /` — the web client (`client/`), and `GET /pictures/NAME.png`,
+//!   the state pictures of the build it shows beside an error.
 //!
 //! Each client names its session with the `X-Asmc-Session` header or the
 //! `session` query parameter (default `default`); a session owns its
@@ -20,6 +22,7 @@
 
 mod api_error;
 mod auth;
+mod client;
 mod config;
 mod decode_budget;
 mod http;
@@ -31,8 +34,8 @@ mod sessions;
 mod ws;
 
 pub use api_error::ApiError;
-pub use config::{ServeConfig, DEFAULT_SESSION, SESSION_HEADER};
+pub use config::{ServeConfig, DEFAULT_SESSION, PROTOCOL_VERSION, SESSION_HEADER};
 pub use http::router;
 pub use replies::{DetectionOut, FrameReply};
-pub use server::{serve, serve_on, ServeError, ServeOptions};
+pub use server::{serve, serve_on, Listening, ServeError, ServeOptions};
 pub use sessions::ServerState;

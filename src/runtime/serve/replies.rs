@@ -38,14 +38,24 @@ pub struct FrameReply {
 #[derive(Debug)]
 pub(super) enum Outcome {
     Done(Box<FrameReply>),
-    Dropped { waiting: usize },
+    /// Dropped unprocessed, for the reason given.
+    Dropped(String),
+    /// The session was reset; it is in its start state again.
+    Reset {
+        session: String,
+        confirmed: String,
+    },
     BadFrame(String),
     Failed(String),
 }
 
-pub(super) fn drop_notice(waiting: usize, total: u64) -> String {
+/// Why frames waiting when their session was reset were dropped.
+pub(super) const RESET_REASON: &str =
+    "frame dropped: the session was reset before it was processed";
+
+pub(super) fn drop_notice(reason: &str, total: u64) -> String {
     serde_json::json!({
-        "dropped": { "frames": 1, "total": total, "reason": dropped_reason(waiting) }
+        "dropped": { "frames": 1, "total": total, "reason": reason }
     })
     .to_string()
 }

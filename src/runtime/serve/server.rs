@@ -143,9 +143,18 @@ pub enum ServeError {
     Server(std::io::Error),
 }
 
+/// What a started server tells its caller.
+#[derive(Debug, Clone)]
+pub struct Listening {
+    /// The bound address.
+    pub addr: SocketAddr,
+    /// One-line warnings about the setup (a model of another input size).
+    pub notes: Vec<String>,
+}
+
 /// Loads tables and model, listens on `opts.listen`, calls `listening`
-/// with the bound address, and serves until Ctrl-C.
-pub fn serve(opts: &ServeOptions, listening: impl FnOnce(SocketAddr)) -> Result<(), ServeError> {
+/// once it listens, and serves until Ctrl-C.
+pub fn serve(opts: &ServeOptions, listening: impl FnOnce(&Listening)) -> Result<(), ServeError> {
     let remote = !opts.listen.ip().is_loopback();
     if remote && !opts.allow_remote {
         return Err(ServeError::NotLoopback(opts.listen));
@@ -158,12 +167,17 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(SocketAddr)) -> Result<
     let tables = Arc::new(RuntimeTables::load(&opts.tables)?);
     let backend = Backend::init(opts.backend)?;
     let pool = DetectorPool::load(backend, &opts.model, &tables, opts.workers)?;
-    let state = ServerState::new(
-        tables,
-        Arc::new(pool),
-        opts.config.clone(),
-        backend.kind().as_str(),
-    );
+    let mut config = opts.config.clone();
+    if tables.classes.iter().any(|c| c.picture.is_some()) {
+        config.pictures = Some(
+            opts.tables
+                .parent()
+                .unwrap_or(std::path::Path::new("."))
+                .to_path_buf(),
+        );
+    }
+    let notes = pool.input_size_note(&tables).into_iter().collect();
+    let state = ServerState::new(tables, Arc::new(pool), config, backend.kind().as_str());
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
@@ -176,7 +190,7 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(SocketAddr)) -> Result<
                 source,
             })?;
         let addr = listener.local_addr().map_err(ServeError::Server)?;
-        listening(addr);
+        listening(&Listening { addr, notes });
         let shutdown = stop_signal();
         serve_on(listener, state, shutdown)
             .await

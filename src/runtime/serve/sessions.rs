@@ -4,7 +4,9 @@
 use super::api_error::ApiError;
 use super::config::ServeConfig;
 use super::decode_budget::DecodeBudget;
-use super::replies::{detection_out, drop_notice, FrameReply, Outcome};
+use super::replies::{
+    detection_out, drop_notice, dropped_reason, FrameReply, Outcome, RESET_REASON,
+};
 use crate::runtime::backend::DetectorPool;
 use crate::runtime::events::FrameRecord;
 use crate::runtime::frames::{decode_cost, decode_frame};
@@ -24,8 +26,15 @@ pub(super) enum ReplyTo {
     Ws(mpsc::Sender<String>),
 }
 
+/// What a client queued: a frame, or a reset of its session, which takes
+/// its turn after the frames before it.
+pub(super) enum Payload {
+    Frame(Bytes),
+    Reset,
+}
+
 pub(super) struct Job {
-    pub(super) bytes: Bytes,
+    pub(super) payload: Payload,
     pub(super) received: Instant,
     pub(super) reply: ReplyTo,
 }
@@ -207,20 +216,8 @@ impl ServerState {
         }
         let session = Arc::new(ClientSession {
             id: id.to_string(),
-            tracking: Mutex::new(Tracking {
-                tracker: Tracker::new(
-                    self.tables.clone(),
-                    self.config.window,
-                    self.config.min_agreement,
-                ),
-                pipeline: FramePipeline::new(self.tables.num_classes(), self.config.post),
-                first_frame: None,
-            }),
-            snapshot: Mutex::new(Snapshot {
-                confirmed: self.tables.start,
-                lost: false,
-                last: None,
-            }),
+            tracking: Mutex::new(self.fresh_tracking()),
+            snapshot: Mutex::new(self.fresh_snapshot()),
             queue: Mutex::new(VecDeque::new()),
             wake: Notify::new(),
             dropped: AtomicU64::new(0),
@@ -235,7 +232,30 @@ impl ServerState {
         Ok(session)
     }
 
-    /// Queues a frame, dropping the oldest waiting one when full; gives the
+    /// A tracker at the tables' start, as a new or reset session has.
+    fn fresh_tracking(&self) -> Tracking {
+        Tracking {
+            tracker: Tracker::new(
+                self.tables.clone(),
+                self.config.window,
+                self.config.min_agreement,
+            ),
+            pipeline: FramePipeline::new(self.tables.num_classes(), self.config.post),
+            first_frame: None,
+        }
+    }
+
+    fn fresh_snapshot(&self) -> Snapshot {
+        Snapshot {
+            confirmed: self.tables.start,
+            lost: false,
+            last: None,
+        }
+    }
+
+    /// Queues a frame, dropping the oldest waiting one when full (a reset
+    /// drops every waiting frame: they belong to the assembly before it);
+    /// gives the
     /// job back when the session was closed meanwhile. Never waits: the
     /// WebSocket loop calls it and must keep draining replies.
     pub(super) fn enqueue(&self, session: &ClientSession, job: Job) -> Result<(), Job> {
@@ -244,26 +264,33 @@ impl ServerState {
             if session.closed.load(Ordering::Acquire) {
                 return Err(job);
             }
-            let dropped = if q.len() >= self.config.queue {
-                q.pop_front().map(|old| (old, q.len() + 1))
-            } else {
-                None
+            let dropped: Vec<(Job, String)> = match job.payload {
+                Payload::Reset => q
+                    .drain(..)
+                    .map(|old| (old, RESET_REASON.to_string()))
+                    .collect(),
+                Payload::Frame(_) if q.len() >= self.config.queue => q
+                    .pop_front()
+                    .map(|old| (old, dropped_reason(q.len() + 1)))
+                    .into_iter()
+                    .collect(),
+                Payload::Frame(_) => Vec::new(),
             };
             q.push_back(job);
             dropped
         };
         session.touch();
         session.wake.notify_one();
-        if let Some((old, waiting)) = dropped {
+        for (old, reason) in dropped {
             let total = session.dropped.fetch_add(1, Ordering::Relaxed) + 1;
             match old.reply {
                 ReplyTo::Http(tx) => {
-                    let _ = tx.send(Outcome::Dropped { waiting });
+                    let _ = tx.send(Outcome::Dropped(reason));
                 }
                 // A full reply channel loses the notice, but `dropped_total`
                 // in the next reply still tells.
                 ReplyTo::Ws(tx) => {
-                    let _ = tx.try_send(drop_notice(waiting, total));
+                    let _ = tx.try_send(drop_notice(&reason, total));
                 }
             }
         }
@@ -280,7 +307,10 @@ async fn deliver(reply: ReplyTo, outcome: Outcome, dropped_total: u64) {
         ReplyTo::Ws(tx) => {
             let text = match outcome {
                 Outcome::Done(r) => serde_json::to_string(&r),
-                Outcome::Dropped { waiting } => Ok(drop_notice(waiting, dropped_total)),
+                Outcome::Dropped(reason) => Ok(drop_notice(&reason, dropped_total)),
+                Outcome::Reset { session, confirmed } => serde_json::to_string(
+                    &serde_json::json!({ "reset": { "session": session, "confirmed": confirmed } }),
+                ),
                 Outcome::BadFrame(e) | Outcome::Failed(e) => {
                     serde_json::to_string(&serde_json::json!({ "error": e }))
                 }
@@ -307,17 +337,34 @@ async fn session_worker(state: Arc<ServerState>, session: Arc<ClientSession>) {
             session.wake.notified().await;
             continue;
         };
-        let st = state.clone();
-        let se = session.clone();
-        let bytes = job.bytes;
-        let received = job.received;
-        let outcome = tokio::task::spawn_blocking(move || process(&st, &se, &bytes, received))
-            .await
-            .unwrap_or_else(|e| Outcome::Failed(format!("frame processing panicked: {e}")));
+        let outcome = match job.payload {
+            Payload::Frame(bytes) => {
+                let st = state.clone();
+                let se = session.clone();
+                let received = job.received;
+                tokio::task::spawn_blocking(move || process(&st, &se, &bytes, received))
+                    .await
+                    .unwrap_or_else(|e| Outcome::Failed(format!("frame processing panicked: {e}")))
+            }
+            Payload::Reset => reset(&state, &session),
+        };
         let total = session.dropped.load(Ordering::Relaxed);
         session.touch();
         session.busy.store(false, Ordering::Release);
         deliver(job.reply, outcome, total).await;
+    }
+}
+
+/// Starts the session again from the tables' start: a new assembly on the
+/// bench. Frame numbers and times count from 0 again.
+fn reset(state: &ServerState, session: &ClientSession) -> Outcome {
+    *session.tracking.lock().unwrap_or_else(|p| p.into_inner()) = state.fresh_tracking();
+    *session.snapshot.lock().unwrap_or_else(|p| p.into_inner()) = state.fresh_snapshot();
+    session.processed.store(0, Ordering::Relaxed);
+    session.dropped.store(0, Ordering::Relaxed);
+    Outcome::Reset {
+        session: session.id.clone(),
+        confirmed: state.tables.classes[state.tables.start].state.clone(),
     }
 }
 

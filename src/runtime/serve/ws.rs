@@ -1,9 +1,9 @@
 //! `GET /ws`: frames as binary messages in, replies as text messages out.
 
 use super::api_error::ApiError;
-use super::auth::{authorize, session_id, Params};
+use super::auth::{authorize_ws, session_id, Params, SUBPROTOCOL};
 use super::intake::precheck;
-use super::sessions::{ClientSession, Job, ReplyTo, ServerState};
+use super::sessions::{ClientSession, Job, Payload, ReplyTo, ServerState};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
@@ -19,7 +19,7 @@ pub(super) async fn ws_handler(
     params: Params,
     ws: WebSocketUpgrade,
 ) -> Result<Response, ApiError> {
-    authorize(&state, &headers, &params)?;
+    authorize_ws(&state, &headers)?;
     let id = session_id(&headers, &params)?;
     // An open WebSocket is a connection: its HTTP connection gives its
     // permit back at the upgrade, so the socket takes one of its own and
@@ -39,6 +39,7 @@ pub(super) async fn ws_handler(
     // the reader stops before buffering more.
     let limit = state.config.max_frame_bytes.saturating_mul(2);
     Ok(ws
+        .protocols([SUBPROTOCOL])
         .max_message_size(limit)
         .max_frame_size(limit)
         .on_upgrade(move |socket| async move {
@@ -106,7 +107,7 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
                 match msg {
                     Message::Binary(bytes) => match precheck(&bytes, limit) {
                         Ok(()) => {
-                            let job = Job { bytes, received: Instant::now(), reply: ReplyTo::Ws(tx.clone()) };
+                            let job = Job { payload: Payload::Frame(bytes), received: Instant::now(), reply: ReplyTo::Ws(tx.clone()) };
                             // An open socket keeps its session from being
                             // closed, so the frame is always taken.
                             let _ = state.enqueue(session, job);
@@ -118,8 +119,12 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
                             }
                         }
                     },
+                    Message::Text(text) if is_reset(&text) => {
+                        let job = Job { payload: Payload::Reset, received: Instant::now(), reply: ReplyTo::Ws(tx.clone()) };
+                        let _ = state.enqueue(session, job);
+                    }
                     Message::Text(_) => {
-                        let text = serde_json::json!({ "error": "send frames as binary messages (PNG or JPEG)" }).to_string();
+                        let text = serde_json::json!({ "error": "send frames as binary messages (PNG or JPEG); the only text message is {\"type\":\"reset\"}" }).to_string();
                         if socket.send(Message::Text(text.into())).await.is_err() {
                             break;
                         }
@@ -135,6 +140,12 @@ async fn ws_loop(state: &ServerState, session: &ClientSession, mut socket: WebSo
             }
         }
     }
+}
+
+/// `{"type":"reset"}`: the one command a client sends as text.
+fn is_reset(text: &str) -> bool {
+    serde_json::from_str::<serde_json::Value>(text)
+        .is_ok_and(|v| v.get("type").and_then(|t| t.as_str()) == Some("reset"))
 }
 
 /// The server stops: no new frames are taken, the replies of those in
