@@ -321,6 +321,42 @@ class AgainstServer(ServerCase):
         self.assert_events(lines, self.expected[:3], sid)
         self.assertIn("003.png` is not a PNG or JPEG image", err)
 
+    def test_protocol_2_handshake(self):
+        # What docs/protocol.md promises a client: the version in /health,
+        # the subprotocol, and the browser's token subprotocol.
+        import base64
+        import urllib.request
+
+        with urllib.request.urlopen(self.guarded.url + "/health", timeout=30) as r:
+            health = json.load(r)
+        self.assertEqual((health["protocol"], health["auth"]), (2, True))
+        self.assertEqual(set(health["input"]), {"width", "height"})
+
+        def connect(protocols, headers=None, query=""):
+            return asmc_client.WebSocket.connect("127.0.0.1", self.guarded.port, f"/ws?session={session()}{query}",
+                                                 headers or {}, protocols, timeout=30)
+
+        ws = connect(("asmc.v2",), {"Authorization": f"Bearer {TOKEN}"})
+        self.assertEqual(ws.protocol, "asmc.v2")
+        ws.close()
+        ws = connect((), {"Authorization": f"Bearer {TOKEN}"})
+        self.assertIsNone(ws.protocol, "a client that offers none gets none")
+        ws.close()
+        bearer = "asmc.bearer." + base64.urlsafe_b64encode(TOKEN.encode()).decode().rstrip("=")
+        ws = connect(("asmc.v2", bearer))
+        self.assertEqual(ws.protocol, "asmc.v2", "the token is never selected")
+        ws.send_text('{"type":"reset"}')
+        op, payload = ws.recv()
+        self.assertEqual(json.loads(payload)["reset"]["confirmed"], "S0")
+        ws.close()
+        for protocols, query, reason in [
+            (("asmc.v2", "asmc.bearer.d3Jvbmc"), "", "wrong bearer token"),
+            (("asmc.v2",), f"&access_token={TOKEN}", "missing `Authorization: Bearer <token>`"),
+        ]:
+            with self.assertRaises(asmc_client.HandshakeError) as e:
+                connect(protocols, query=query)
+            self.assertEqual((e.exception.status, e.exception.reason), (401, reason))
+
     def test_reset_starts_the_session_over(self):
         sid = session()
         code, first, err = client("--url", self.open.url, "--session", sid, FRAMES)
