@@ -407,7 +407,10 @@ def attacks(port, token, image, args):
             t.join()
         refused = [s for n, s in out if n == len(big)]
         served = [s for n, s in out if n == len(fits)]
-        ok = all(s == 400 for s in refused) and all(s in (200, 429) for s in served)
+        # Each frame is a session of its own, beside the streamers' and the
+        # other attackers' (--max-sessions 16): when every session is busy,
+        # a new one is refused with 503, as documented, and that is fine.
+        ok = all(s == 400 for s in refused) and all(s in (200, 429, 503) for s in served) and 200 in served
         return ok, f"{len(big)} B bombs: {refused}; {len(fits)} B frames within the budget: {served}"
 
     def crowd():
