@@ -11,6 +11,7 @@ use asmc::runtime::frames::{expand_frames, load_frame};
 use asmc::runtime::pipeline::FramePipeline;
 use asmc::runtime::run::{run, RunError, RunOptions};
 use asmc::runtime::tables::RuntimeTables;
+use asmc::runtime::video::VideoError;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -49,13 +50,20 @@ fn options(model: &str, backend: BackendKind) -> RunOptions {
         post: PostprocessConfig::default(),
         window: None,
         min_agreement: None,
-        fps: 30.0,
+        fps: None,
     }
+}
+
+fn run_quiet(
+    opts: &RunOptions,
+    out: &mut Vec<u8>,
+) -> Result<asmc::runtime::run::RunSummary, RunError> {
+    run(opts, out, &mut |_| {})
 }
 
 fn run_lines(opts: &RunOptions) -> Vec<Value> {
     let mut out = Vec::new();
-    run(opts, &mut out).unwrap_or_else(|e| panic!("run failed: {e}"));
+    run_quiet(opts, &mut out).unwrap_or_else(|e| panic!("run failed: {e}"));
     String::from_utf8(out)
         .expect("utf-8 output")
         .lines()
@@ -152,7 +160,7 @@ fn a_broken_frame_stops_the_run_after_the_frames_before_it() {
         good("002.png"),
     ];
     let mut out = Vec::new();
-    let err = run(&opts, &mut out).expect_err("the broken frame fails");
+    let err = run_quiet(&opts, &mut out).expect_err("the broken frame fails");
     assert!(
         matches!(&err, RunError::Frame { path, .. } if path == &bad),
         "{err}"
@@ -237,10 +245,15 @@ fn a_model_of_another_input_size_is_letterboxed_to_its_own() {
     std::fs::write(&p, t.to_string()).expect("write");
     let mut opts = options("colour_yolo.onnx", BackendKind::Tract);
     let mut same = Vec::new();
-    run(&opts, &mut same).expect("the tables' size");
+    run_quiet(&opts, &mut same).expect("the tables' size");
     opts.tables = p;
     let mut other = Vec::new();
-    run(&opts, &mut other).expect("the model's own size");
+    let mut warnings = Vec::new();
+    run(&opts, &mut other, &mut |w| warnings.push(w.to_string())).expect("the model's own size");
+    assert_eq!(
+        warnings,
+        ["the model takes 64 x 64 pixels and the tables say 32 x 64; frames are letterboxed to 64 x 64"]
+    );
     assert_eq!(
         String::from_utf8_lossy(&other),
         String::from_utf8_lossy(&same)
@@ -260,7 +273,7 @@ fn a_model_that_does_not_fit_the_tables_is_refused() {
     let p = dir.path().join("four.json");
     std::fs::write(&p, t.to_string()).expect("write");
     opts.tables = p;
-    let err = run(&opts, &mut Vec::new()).unwrap_err();
+    let err = run_quiet(&opts, &mut Vec::new()).unwrap_err();
     assert!(matches!(err, RunError::Pipeline { .. }), "{err}");
     assert!(
         err.to_string().contains("trained for these runtime tables"),
@@ -268,11 +281,11 @@ fn a_model_that_does_not_fit_the_tables_is_refused() {
     );
 
     opts.tables = dir.path().join("missing.json");
-    let err = run(&opts, &mut Vec::new()).unwrap_err();
+    let err = run_quiet(&opts, &mut Vec::new()).unwrap_err();
     assert!(matches!(err, RunError::Tables(_)), "{err}");
     let mut opts = options("colour_yolo.onnx", BackendKind::Tract);
     opts.frames = vec![dir.path().to_path_buf()];
-    let err = run(&opts, &mut Vec::new()).unwrap_err();
+    let err = run_quiet(&opts, &mut Vec::new()).unwrap_err();
     assert!(matches!(err, RunError::Frames(_)), "{err}");
     assert!(err.to_string().contains("no .png"), "{err}");
 }
@@ -461,4 +474,135 @@ fn a_corrupted_model_is_an_error_not_an_abort() {
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("not a valid ONNX model"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+/// Writes the fixture frames as a lossless H.264 MP4 with its index first
+/// (so that a cut-off copy still opens); `None` without ffmpeg, which CI
+/// installs (there its absence fails the test).
+fn fixture_video(dir: &Path) -> Option<PathBuf> {
+    let clip = dir.join("walk.mp4");
+    let made = std::process::Command::new("ffmpeg")
+        .args([
+            "-hide_banner",
+            "-loglevel",
+            "error",
+            "-y",
+            "-framerate",
+            "30",
+            "-i",
+        ])
+        .arg(fixtures().join("frames/%03d.png"))
+        .args([
+            "-c:v",
+            "libx264rgb",
+            "-qp",
+            "0",
+            "-pix_fmt",
+            "rgb24",
+            "-movflags",
+            "+faststart",
+        ])
+        .arg(&clip)
+        .status();
+    match made {
+        Ok(s) if s.success() => Some(clip),
+        other => {
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "ffmpeg is needed under CI: {other:?}"
+            );
+            eprintln!("skipped: ffmpeg cannot make the fixture video ({other:?})");
+            None
+        }
+    }
+}
+
+fn events_of(lines: &str) -> Vec<Value> {
+    lines
+        .lines()
+        .map(|l| {
+            let mut v: Value = serde_json::from_str(l).expect("json line");
+            v.as_object_mut().expect("object").remove("t_ms");
+            v
+        })
+        .collect()
+}
+
+/// A video of the frames gives the events of the frames; its events carry
+/// the video's own times.
+#[test]
+fn a_video_gives_the_events_of_its_frames() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let Some(clip) = fixture_video(dir.path()) else {
+        return;
+    };
+    let mut from_folder = Vec::new();
+    run_quiet(
+        &options("colour_stateyolo.onnx", BackendKind::Tract),
+        &mut from_folder,
+    )
+    .expect("folder");
+    let mut opts = options("colour_stateyolo.onnx", BackendKind::Tract);
+    opts.frames = vec![clip.clone()];
+    let mut from_video = Vec::new();
+    let summary = run_quiet(&opts, &mut from_video).expect("video");
+    let (folder, video) = (
+        String::from_utf8(from_folder).expect("utf-8"),
+        String::from_utf8(from_video).expect("utf-8"),
+    );
+    assert_eq!(events_of(&video), events_of(&folder));
+    assert_eq!(summary.frames as usize, folder.lines().count());
+    let times: Vec<f64> = video
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<Value>(l).expect("json")["t_ms"]
+                .as_f64()
+                .expect("t_ms")
+        })
+        .collect();
+    assert_eq!(&times[..3], &[0.0, 33.3, 66.7]);
+
+    // Every other frame at 15 fps.
+    opts.fps = Some(15.0);
+    let mut half = Vec::new();
+    run_quiet(&opts, &mut half).expect("subsampled");
+    let half = String::from_utf8(half).expect("utf-8");
+    assert_eq!(
+        half.lines().count(),
+        folder.lines().count().div_ceil(2),
+        "{half}"
+    );
+}
+
+/// A video cut off in the middle: the events of the frames before the
+/// cut, then an error that says where the video broke.
+#[test]
+fn a_truncated_video_reports_its_error_after_the_good_frames() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let Some(clip) = fixture_video(dir.path()) else {
+        return;
+    };
+    let bytes = std::fs::read(&clip).expect("read");
+    let cut = dir.path().join("cut.mp4");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).expect("write");
+    let mut opts = options("colour_stateyolo.onnx", BackendKind::Tract);
+    opts.frames = vec![cut];
+    let mut out = Vec::new();
+    let err = run_quiet(&opts, &mut out).expect_err("the cut video fails");
+    let lines = String::from_utf8(out).expect("utf-8");
+    let good = lines.lines().count();
+    assert!(good > 0, "frames before the cut are processed");
+    match &err {
+        RunError::Video(VideoError::Decode { frames, .. }) => assert_eq!(*frames as usize, good),
+        other => panic!("expected a video error, got {other}"),
+    }
+    assert!(err.to_string().contains("cut.mp4"), "{err}");
+
+    opts.frames = vec![dir.path().join("missing.mp4")];
+    std::fs::write(dir.path().join("missing.mp4"), b"not a video").expect("write");
+    let err = run_quiet(&opts, &mut Vec::new()).expect_err("not a video");
+    assert!(
+        matches!(err, RunError::Video(VideoError::Decode { frames: 0, .. })),
+        "{err}"
+    );
 }

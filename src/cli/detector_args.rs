@@ -119,7 +119,29 @@ mod tests {
         assert_eq!(r.detector.backend, BackendKind::Tract);
         assert_eq!((r.detector.conf, r.detector.iou), (0.25, 0.45));
         assert_eq!(r.detector.window, None);
-        assert_eq!(r.fps, 30.0);
+        assert_eq!(r.fps, None);
+        assert_eq!(r.detector.tables_path(), PathBuf::from("t.json"));
+        let Cli::Run(r) = Cli::try_parse_from([
+            "asmc", "run", "--build", "build/d", "--model", "m.onnx", "a.png",
+        ])
+        .expect("parses") else {
+            panic!("run expected")
+        };
+        assert_eq!(
+            r.detector.tables_path(),
+            PathBuf::from("build/d/runtime.json")
+        );
+        for both_or_none in [
+            &["asmc", "run", "--model", "m", "a.png"][..],
+            &[
+                "asmc", "run", "--build", "b", "--tables", "t", "--model", "m", "a.png",
+            ],
+        ] {
+            assert!(
+                Cli::try_parse_from(both_or_none).is_err(),
+                "{both_or_none:?}"
+            );
+        }
     }
 
     #[test]

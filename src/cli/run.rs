@@ -16,11 +16,14 @@ use std::path::PathBuf;
 pub struct RunArgs {
     #[command(flatten)]
     pub detector: DetectorArgs,
-    /// Frame rate of the frames, for `t_ms` in the events.
-    #[arg(long, default_value_t = 30.0, value_parser = parse_fps)]
-    pub fps: f64,
-    /// Image files (PNG/JPEG) in the order given, or folders of frames
-    /// (taken in name order).
+    /// Image frames: their frame rate, for `t_ms` in the events (default
+    /// 30). A video: take this many frames per second of it (default:
+    /// every frame; `t_ms` is then the video's own time).
+    #[arg(long, value_parser = parse_fps)]
+    pub fps: Option<f64>,
+    /// Image files (PNG/JPEG) in the order given, folders of frames (taken
+    /// in name order), or one video: a file (`clip.mp4`), a camera
+    /// (`/dev/video0`) or a stream (`rtsp://…`), decoded by `ffmpeg`.
     #[arg(required = true, value_name = "FRAMES")]
     pub frames: Vec<PathBuf>,
 }
@@ -52,7 +55,8 @@ fn exit_code(e: &RunError) -> u8 {
 pub fn run_command(args: RunArgs) -> u8 {
     let stdout = std::io::stdout();
     let mut lock = stdout.lock();
-    match run(&args.options(), &mut lock) {
+    let mut warn = |note: &str| eprintln!("warning: {note}");
+    match run(&args.options(), &mut lock, &mut warn) {
         Ok(_) => EXIT_OK,
         // The reader went away (`asmc run … | head`): not a failure.
         Err(RunError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => EXIT_OK,

@@ -2,7 +2,8 @@
 //! out (docs/design.md#inference-backends, docs/formats.md#runtimejson and run
 //! events).
 //!
-//! Stages, each its own module: [`frames`] reads images, [`preprocess`]
+//! Stages, each its own module: [`frames`] reads images and [`video`]
+//! videos, cameras and streams (through ffmpeg), [`preprocess`]
 //! letterboxes them, [`backend`] runs the ONNX model on tract or ONNX
 //! Runtime, [`decode`] turns the output into detections, [`vote`] confirms
 //! states over time and [`tracker`] classifies the changes into
@@ -24,4 +25,5 @@ pub mod run;
 pub mod serve;
 pub mod tables;
 pub mod tracker;
+pub mod video;
 pub mod vote;

@@ -7,8 +7,9 @@ use super::frames::{expand_frames, load_frame, FrameError};
 use super::pipeline::{FramePipeline, PipelineError};
 use super::tables::{RuntimeTables, TablesError};
 use super::tracker::Tracker;
+use super::video::{is_video_source, Video, VideoError};
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// Everything [`run`] needs, independent of any command line.
@@ -18,7 +19,8 @@ pub struct RunOptions {
     pub tables: PathBuf,
     /// The ONNX model.
     pub model: PathBuf,
-    /// Frame files or folders.
+    /// Frame files or folders, or one video source (a file, a camera
+    /// device, a stream URL).
     pub frames: Vec<PathBuf>,
     /// The backend to initialise for this process.
     pub backend: BackendKind,
@@ -28,9 +30,13 @@ pub struct RunOptions {
     pub window: Option<usize>,
     /// Vote agreement override.
     pub min_agreement: Option<f64>,
-    /// Frame rate for `t_ms`.
-    pub fps: f64,
+    /// Image frames: their frame rate, for `t_ms` (default 30). A video:
+    /// the rate to subsample it to (default: every frame).
+    pub fps: Option<f64>,
 }
+
+/// The frame rate image frames are taken at when none is given.
+pub const DEFAULT_FPS: f64 = 30.0;
 
 /// What a finished run did.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,6 +61,9 @@ pub enum RunError {
     /// Frame arguments that name nothing usable.
     #[error(transparent)]
     Frames(FrameError),
+    /// The video could not be decoded (further).
+    #[error(transparent)]
+    Video(#[from] VideoError),
     /// Backend setup or model loading failed.
     #[error(transparent)]
     Backend(#[from] BackendError),
@@ -69,14 +78,104 @@ pub enum RunError {
     Output(std::io::Error),
 }
 
+/// Image frames, or one video.
+enum Input {
+    Frames(Vec<PathBuf>),
+    Video(PathBuf),
+}
+
+fn input(args: &[PathBuf]) -> Result<Input, RunError> {
+    match args {
+        [one] if is_video_source(one) => Ok(Input::Video(one.clone())),
+        many => match many.iter().find(|a| is_video_source(a)) {
+            Some(video) => Err(RunError::Frames(FrameError::NoFrames(format!(
+                "`{}` is a video: give either image frames or one video",
+                video.display()
+            )))),
+            None => expand_frames(many)
+                .map(Input::Frames)
+                .map_err(RunError::Frames),
+        },
+    }
+}
+
 /// Initialises the backend, loads tables and model, and processes the
-/// frames, writing one JSON line per frame to `out`.
-pub fn run(opts: &RunOptions, out: &mut dyn Write) -> Result<RunSummary, RunError> {
+/// frames, writing one JSON line per frame to `out`; `warn` gets one-line
+/// warnings about the setup before the first frame.
+pub fn run(
+    opts: &RunOptions,
+    out: &mut dyn Write,
+    warn: &mut dyn FnMut(&str),
+) -> Result<RunSummary, RunError> {
     let tables = Arc::new(RuntimeTables::load(&opts.tables)?);
-    let frames = expand_frames(&opts.frames).map_err(RunError::Frames)?;
+    let input = input(&opts.frames)?;
     let backend = Backend::init(opts.backend)?;
     let mut detector = Detector::load(backend, &opts.model, &tables)?;
-    run_frames(tables, &mut detector, &frames, opts, out)
+    if let Some(note) = detector.input_size_note(&tables) {
+        warn(&note);
+    }
+    match input {
+        Input::Frames(frames) => run_frames(tables, &mut detector, &frames, opts, out),
+        Input::Video(source) => run_video(tables, &mut detector, &source, opts, out),
+    }
+}
+
+/// The tracker and its pipeline over one run, frame by frame.
+struct Steps<'a> {
+    tables: Arc<RuntimeTables>,
+    tracker: Tracker,
+    pipeline: FramePipeline,
+    events: u64,
+    frames: u64,
+    out: &'a mut dyn Write,
+}
+
+impl<'a> Steps<'a> {
+    fn new(tables: Arc<RuntimeTables>, opts: &RunOptions, out: &'a mut dyn Write) -> Self {
+        Steps {
+            tracker: Tracker::new(tables.clone(), opts.window, opts.min_agreement),
+            pipeline: FramePipeline::new(tables.num_classes(), opts.post),
+            tables,
+            events: 0,
+            frames: 0,
+            out,
+        }
+    }
+
+    /// One frame through detector and tracker, and its event line out.
+    fn step(
+        &mut self,
+        detector: &mut Detector,
+        image: &image::RgbImage,
+        t_ms: f64,
+        name: impl FnOnce() -> PathBuf,
+    ) -> Result<(), RunError> {
+        let prev = self.tracker.prev_state_one_hot();
+        let dets = self
+            .pipeline
+            .detect(detector, image, &prev)
+            .map_err(|source| RunError::Pipeline {
+                path: name(),
+                source,
+            })?;
+        let record = self
+            .tracker
+            .step(dets.first().map(|d| (d.class, d.conf)), t_ms);
+        if record.event.is_some() {
+            self.events += 1;
+        }
+        self.frames += 1;
+        writeln!(self.out, "{}", record.to_json_line()).map_err(RunError::Output)?;
+        self.out.flush().map_err(RunError::Output)
+    }
+
+    fn summary(&self) -> RunSummary {
+        RunSummary {
+            frames: self.frames,
+            events: self.events,
+            confirmed: self.tables.classes[self.tracker.confirmed()].state.clone(),
+        }
+    }
 }
 
 /// Processes `frames` with an already loaded detector.
@@ -87,9 +186,8 @@ pub fn run_frames(
     opts: &RunOptions,
     out: &mut dyn Write,
 ) -> Result<RunSummary, RunError> {
-    let mut tracker = Tracker::new(tables.clone(), opts.window, opts.min_agreement);
-    let mut pipeline = FramePipeline::new(tables.num_classes(), opts.post);
-    let mut events = 0;
+    let fps = opts.fps.unwrap_or(DEFAULT_FPS);
+    let mut steps = Steps::new(tables, opts, out);
     // A second thread reads and decodes the next frame while the model runs
     // on this one: decoding a 1280x720 JPEG costs about a twentieth of a
     // YOLOv8n inference on one thread, and overlapping it takes it out of
@@ -109,27 +207,33 @@ pub fn run_frames(
                 path: path.clone(),
                 source,
             })?;
-            let prev = tracker.prev_state_one_hot();
-            let dets =
-                pipeline
-                    .detect(detector, &image, &prev)
-                    .map_err(|source| RunError::Pipeline {
-                        path: path.clone(),
-                        source,
-                    })?;
-            let t_ms = (i as f64 * 1000.0 / opts.fps * 10.0).round() / 10.0;
-            let record = tracker.step(dets.first().map(|d| (d.class, d.conf)), t_ms);
-            if record.event.is_some() {
-                events += 1;
-            }
-            writeln!(out, "{}", record.to_json_line()).map_err(RunError::Output)?;
-            out.flush().map_err(RunError::Output)?;
+            let t_ms = (i as f64 * 1000.0 / fps * 10.0).round() / 10.0;
+            steps.step(detector, &image, t_ms, || path.clone())?;
         }
         Ok::<(), RunError>(())
     })?;
-    Ok(RunSummary {
-        frames: frames.len() as u64,
-        events,
-        confirmed: tables.classes[tracker.confirmed()].state.clone(),
-    })
+    Ok(steps.summary())
+}
+
+/// Processes the frames of a video, a camera or a stream, decoded by
+/// ffmpeg (which decodes ahead while the model runs); events carry the
+/// media time. An error of the video comes after the events of every
+/// frame decoded before it.
+fn run_video(
+    tables: Arc<RuntimeTables>,
+    detector: &mut Detector,
+    source: &Path,
+    opts: &RunOptions,
+    out: &mut dyn Write,
+) -> Result<RunSummary, RunError> {
+    let mut video = Video::open(source, opts.fps)?;
+    let mut steps = Steps::new(tables, opts, out);
+    while let Some(frame) = video.next_frame() {
+        let (image, t_ms) = frame?;
+        let n = steps.frames;
+        steps.step(detector, &image, t_ms, || {
+            PathBuf::from(format!("{} of {}", n, source.display()))
+        })?;
+    }
+    Ok(steps.summary())
 }
