@@ -55,6 +55,7 @@ stop_server() {
     fi
 }
 trap 'stop_server; rm -rf "$work"' EXIT
+trap 'exit 130' INT TERM
 
 # The clip: the fixture's frames in expected.json's order, each state held
 # long enough for the vote (the page sends up to 15 frames/s; the vote needs
@@ -88,12 +89,13 @@ ffmpeg -nostdin -loglevel error -y -f concat -safe 0 -i "$work/clip.txt" \
 # Starts the server on a free port with extra flags; sets $base.
 start_server() {
     local name=$1; shift
+    : >"$work/serve-$name.log"  # there before the server opens it: read below at once
     "$asmc" serve --tables "$fixture/runtime.json" --model "$fixture/colour_stateyolo.onnx" \
         --listen 127.0.0.1:0 "$@" 2>"$work/serve-$name.log" &
     server_pid=$!
     local port="" i
     for i in $(seq 1 300); do
-        port=$(sed -n 's|^asmc serve: listening on http://127\.0\.0\.1:\([0-9]*\).*|\1|p' "$work/serve-$name.log" | head -1)
+        port=$(sed -n 's|^asmc serve: listening on http://127\.0\.0\.1:\([0-9]*\).*|\1|p;T;q' "$work/serve-$name.log")
         [ -n "$port" ] && break
         kill -0 "$server_pid" 2>/dev/null || break
         sleep 0.1
