@@ -70,7 +70,7 @@ fn start(config: ServeConfig, workers: usize) -> Server {
             addr_tx
                 .send(listener.local_addr().expect("addr"))
                 .expect("send addr");
-            serve_on(listener, st, async {
+            serve_on(listener, st, None, async {
                 let _ = stop_rx.await;
             })
             .await

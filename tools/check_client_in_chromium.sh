@@ -9,7 +9,9 @@
 # Run 1 (no token): the error message, its repair and then the "Fixed"
 # confirmation appear in that order; SCREENSHOT.png (1000x700) shows the
 # error alert. Run 2 (--token-file): the page asks for the token, refuses a
-# wrong one, and streams once the right one is typed in.
+# wrong one, and streams once the right one is typed in. Run 3 (--tls): run 1
+# again over HTTPS and wss:// with the self-signed certificate the server
+# makes on its first start (kept in a scratch XDG_CONFIG_HOME).
 #
 # Needs node + npm (puppeteer-core, pinned in tools/browser/package-lock.json,
 # is installed with `npm ci` into tools/browser/node_modules), chromium and
@@ -95,7 +97,7 @@ start_server() {
     server_pid=$!
     local port="" i
     for i in $(seq 1 300); do
-        port=$(sed -n 's|^asmc serve: listening on http://127\.0\.0\.1:\([0-9]*\).*|\1|p;T;q' "$work/serve-$name.log")
+        port=$(sed -n 's|^asmc serve: listening on https\{0,1\}://127\.0\.0\.1:\([0-9]*\).*|\1|p;T;q' "$work/serve-$name.log")
         [ -n "$port" ] && break
         kill -0 "$server_pid" 2>/dev/null || break
         sleep 0.1
@@ -103,12 +105,16 @@ start_server() {
     if [ -z "$port" ]; then
         echo "FAIL: asmc serve did not start:" >&2; cat "$work/serve-$name.log" >&2; exit 1
     fi
-    base=http://127.0.0.1:$port
+    local scheme=http
+    grep -q '^asmc serve: listening on https://' "$work/serve-$name.log" && scheme=https
+    base=$scheme://127.0.0.1:$port
     python3 - "$base/health" <<'PY' || { echo "FAIL: $base/health did not answer" >&2; exit 1; }
-import sys, time, urllib.request
+import ssl, sys, time, urllib.request
+# The server's own self-signed certificate: the check is that it answers.
+insecure = ssl._create_unverified_context()
 for _ in range(100):
     try:
-        urllib.request.urlopen(sys.argv[1], timeout=2).read()
+        urllib.request.urlopen(sys.argv[1], timeout=2, context=insecure).read()
         sys.exit(0)
     except OSError:
         time.sleep(0.1)
@@ -132,4 +138,10 @@ start_server token --token-file "$work/token"
 run_check token --mode token --token "$token"
 stop_server
 
-echo "ok: the workbench client works in chromium (error, repair, fixed; token prompt)"
+XDG_CONFIG_HOME=$work/config start_server tls --tls
+grep -q '^asmc serve: certificate SHA-256 ' "$work/serve-tls.log" || {
+    echo "FAIL: asmc serve --tls printed no certificate fingerprint" >&2; cat "$work/serve-tls.log" >&2; exit 1; }
+run_check tls --mode plain
+stop_server
+
+echo "ok: the workbench client works in chromium (error, repair, fixed; token prompt; over HTTPS)"

@@ -5,6 +5,7 @@
 use super::detector_args::{parse_positive, DetectorArgs};
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::runtime::backend::BackendError;
+use asmc::runtime::serve::tls::{self, TlsSource};
 use asmc::runtime::serve::{serve, Listening, ServeConfig, ServeError, ServeOptions};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -19,9 +20,25 @@ pub struct ServeArgs {
     #[arg(long, default_value = "127.0.0.1:8765")]
     pub listen: SocketAddr,
     /// Allow a non-loopback `--listen` address (e.g. 0.0.0.0 for a headset
-    /// on the LAN); it needs a token (--token-file or ASMC_SERVE_TOKEN).
+    /// on the LAN); it needs a token (--token-file or ASMC_SERVE_TOKEN),
+    /// and serves HTTPS (a browser grants the camera only to a secure page).
     #[arg(long)]
     pub allow_remote: bool,
+    /// Serve HTTPS also on loopback. Without --tls-cert, a self-signed
+    /// certificate is made on first start and kept in
+    /// `$XDG_CONFIG_HOME/asmc/tls` (else `~/.config/asmc/tls`).
+    #[arg(long)]
+    pub tls: bool,
+    /// The certificate chain (PEM) to serve HTTPS with, e.g. from your CA.
+    #[arg(long, value_name = "PEM", requires = "tls_key")]
+    pub tls_cert: Option<PathBuf>,
+    /// The private key (PEM) of --tls-cert.
+    #[arg(long, value_name = "PEM", requires = "tls_cert")]
+    pub tls_key: Option<PathBuf>,
+    /// Serve plain HTTP even with --allow-remote: only behind a TLS proxy,
+    /// since other devices' browsers refuse the camera to a plain page.
+    #[arg(long, conflicts_with_all = ["tls", "tls_cert"])]
+    pub plain_http: bool,
     /// Require `Authorization: Bearer TOKEN` on every request but
     /// `/health`. Prefer --token-file or ASMC_SERVE_TOKEN: an argument
     /// shows in the process list.
@@ -106,7 +123,25 @@ impl ServeArgs {
             .filter(|t| !t.trim().is_empty()))
     }
 
-    fn options(&self, token: Option<String>) -> ServeOptions {
+    /// The certificate to serve HTTPS with, or `None` for plain HTTP.
+    fn tls(&self) -> Result<Option<TlsSource>, String> {
+        if let (Some(cert), Some(key)) = (&self.tls_cert, &self.tls_key) {
+            return Ok(Some(TlsSource::Files {
+                cert: cert.clone(),
+                key: key.clone(),
+            }));
+        }
+        if self.plain_http || !(self.tls || self.allow_remote) {
+            return Ok(None);
+        }
+        tls::default_dir()
+            .map(|dir| Some(TlsSource::SelfSigned { dir }))
+            .ok_or_else(|| {
+                "no configuration folder for the self-signed certificate (neither XDG_CONFIG_HOME nor HOME is set); pass --tls-cert and --tls-key".to_string()
+            })
+    }
+
+    fn options(&self, token: Option<String>, tls: Option<TlsSource>) -> ServeOptions {
         let d = &self.detector;
         ServeOptions {
             tables: d.tables_path(),
@@ -115,6 +150,7 @@ impl ServeArgs {
             listen: self.listen,
             allow_remote: self.allow_remote,
             workers: self.workers,
+            tls,
             config: ServeConfig {
                 max_frame_bytes: self.max_frame_bytes,
                 queue: self.queue,
@@ -141,24 +177,52 @@ impl ServeArgs {
     }
 }
 
-pub fn serve_command(args: ServeArgs) -> u8 {
-    let listening = |l: &Listening| {
-        for note in &l.notes {
-            eprintln!("warning: {note}");
+/// What a person at the terminal needs once the service runs: where to
+/// point the device, and how to know the certificate is this server's.
+fn announce(l: &Listening) {
+    for note in &l.notes {
+        eprintln!("warning: {note}");
+    }
+    let scheme = if l.tls.is_some() { "https" } else { "http" };
+    eprintln!(
+        "asmc serve: listening on {scheme}://{} (the web client at /; POST /frame, GET /ws, /state, /health, /graph)",
+        l.addr
+    );
+    if let Some(tls) = &l.tls {
+        if let Some(dir) = &tls.created {
+            eprintln!(
+                "asmc serve: made a self-signed certificate in {} (kept for the next starts)",
+                dir.display()
+            );
         }
-        eprintln!(
-            "asmc serve: listening on http://{} (the web client at /; POST /frame, GET /ws, /state, /health, /graph)",
-            l.addr
-        );
-    };
-    let token = match args.token() {
-        Ok(t) => t,
-        Err(e) => {
+        eprintln!("asmc serve: certificate SHA-256 {}", tls.fingerprint);
+    }
+    eprintln!("asmc serve: open {} on the device with the camera", l.url);
+    if !l.addr.ip().is_loopback() {
+        if let Ok(code) = qrcode::QrCode::new(l.url.as_bytes()) {
+            eprintln!(
+                "{}",
+                // Terminals draw light text on dark: the code's light
+                // modules are the glyphs, so scanners see dark on light.
+                code.render::<qrcode::render::unicode::Dense1x2>()
+                    .dark_color(qrcode::render::unicode::Dense1x2::Light)
+                    .light_color(qrcode::render::unicode::Dense1x2::Dark)
+                    .quiet_zone(true)
+                    .build()
+            );
+        }
+    }
+}
+
+pub fn serve_command(args: ServeArgs) -> u8 {
+    let (token, tls) = match (args.token(), args.tls()) {
+        (Ok(t), Ok(tls)) => (t, tls),
+        (Err(e), _) | (_, Err(e)) => {
             eprintln!("error: {e}");
             return EXIT_USAGE;
         }
     };
-    match serve(&args.options(token), listening) {
+    match serve(&args.options(token, tls), announce) {
         Ok(()) => EXIT_OK,
         Err(e) => {
             eprintln!("error: {e}");

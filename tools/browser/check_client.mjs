@@ -14,6 +14,8 @@
 // Starts nothing but Chromium (CHROMIUM, default /usr/bin/chromium). Prints
 // one line per phase; on failure, what the page showed. Exit 0 ok, 1 failed.
 
+import http from 'node:http';
+import https from 'node:https';
 import { mkdtempSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -36,7 +38,7 @@ if (!opt.base || !opt.clip || !['plain', 'token'].includes(opt.mode) || (opt.mod
 }
 const base = opt.base.replace(/\/+$/, '');
 const deadlineS = Number(opt.timeout);
-const label = `client (${opt.mode})`;
+const label = `client (${opt.mode}, ${new URL(opt.base).protocol.replace(':', '')})`;
 const EVENTS = ['progress', 'skip', 'back', 'error', 'repaired', 'unknown'];
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
@@ -44,11 +46,27 @@ const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 class Failure extends Error {}
 function fail(msg) { throw new Failure(msg); }
 
-async function getJson(path, token) {
+// node:http(s) rather than fetch: over HTTPS the server presents its own
+// self-signed certificate, which this check accepts as the browser does
+// (--ignore-certificate-errors).
+function getJson(path, token) {
+  const url = new URL(path, base);
+  const client = url.protocol === 'https:' ? https : http;
   const headers = token ? { Authorization: `Bearer ${token}` } : {};
-  const res = await fetch(base + path, { headers });
-  if (!res.ok) fail(`GET ${path} answered HTTP ${res.status}`);
-  return res.json();
+  return new Promise((resolve, reject) => {
+    const req = client.get(url, { headers, rejectUnauthorized: false }, (res) => {
+      let body = '';
+      res.setEncoding('utf8');
+      res.on('data', (chunk) => { body += chunk; });
+      res.on('end', () => {
+        if (res.statusCode !== 200) reject(new Failure(`GET ${path} answered HTTP ${res.statusCode}`));
+        else {
+          try { resolve(JSON.parse(body)); } catch (e) { reject(e); }
+        }
+      });
+    });
+    req.on('error', reject);
+  });
 }
 
 // What the page shows, as plain data (only what the checks need).

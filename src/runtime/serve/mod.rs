@@ -31,6 +31,7 @@ mod origin;
 mod replies;
 mod server;
 mod sessions;
+pub mod tls;
 mod ws;
 
 pub use api_error::ApiError;

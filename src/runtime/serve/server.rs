@@ -4,6 +4,7 @@
 use super::config::ServeConfig;
 use super::http::router;
 use super::sessions::ServerState;
+use super::tls::{load as load_tls, reachable_address, Tls, TlsError, TlsSource};
 use crate::runtime::backend::{Backend, BackendError, BackendKind, DetectorPool};
 use crate::runtime::tables::{RuntimeTables, TablesError};
 use std::future::Future;
@@ -12,13 +13,15 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-/// Serves `state` on `listener` until `shutdown` completes. Each
+/// Serves `state` on `listener` (over TLS with `tls`) until `shutdown`
+/// completes. Each
 /// connection has `request_timeout` to send its request headers (hyper's
 /// header timer) and the body reader has it again for the body; at most
 /// `max_connections` are served at once, the rest wait in the backlog.
 pub async fn serve_on(
     listener: tokio::net::TcpListener,
     state: Arc<ServerState>,
+    tls: Option<Arc<rustls::ServerConfig>>,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> std::io::Result<()> {
     use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
@@ -30,6 +33,7 @@ pub async fn serve_on(
     // their upgrade ends the HTTP connection.
     let permits = state.connections.clone();
     let app = router(state.clone());
+    let acceptor = tls.map(tokio_rustls::TlsAcceptor::from);
     let (closing_tx, closing_rx) = tokio::sync::watch::channel(false);
     let mut connections = tokio::task::JoinSet::new();
     tokio::pin!(shutdown);
@@ -55,8 +59,18 @@ pub async fn serve_on(
         let _ = stream.set_nodelay(true);
         let service = TowerToHyperService::new(app.clone());
         let mut closing = closing_rx.clone();
+        let acceptor = acceptor.clone();
         connections.spawn(async move {
             let _permit = permit;
+            // The handshake counts against the header timeout too: a client
+            // that stalls in it is a slowloris as well.
+            let stream: Box<dyn Io> = match acceptor {
+                None => Box::new(stream),
+                Some(a) => match tokio::time::timeout(header_timeout, a.accept(stream)).await {
+                    Ok(Ok(tls)) => Box::new(tls),
+                    _ => return,
+                },
+            };
             let mut builder = Builder::new(TokioExecutor::new());
             builder
                 .http1()
@@ -91,6 +105,10 @@ pub async fn serve_on(
     Ok(())
 }
 
+/// A connection's byte stream, plain or TLS.
+trait Io: tokio::io::AsyncRead + tokio::io::AsyncWrite + Send + Unpin {}
+impl<T: tokio::io::AsyncRead + tokio::io::AsyncWrite + Send + Unpin> Io for T {}
+
 /// Everything [`serve`] needs, independent of any command line.
 #[derive(Debug, Clone)]
 pub struct ServeOptions {
@@ -108,6 +126,8 @@ pub struct ServeOptions {
     pub workers: usize,
     /// The running server's settings.
     pub config: ServeConfig,
+    /// Serve HTTPS with this certificate; plain HTTP without.
+    pub tls: Option<TlsSource>,
 }
 
 /// Why the service did not start, or stopped.
@@ -141,6 +161,9 @@ pub enum ServeError {
     /// The server failed while running.
     #[error("server failed: {0}")]
     Server(std::io::Error),
+    /// No certificate for HTTPS.
+    #[error(transparent)]
+    Tls(#[from] TlsError),
 }
 
 /// What a started server tells its caller.
@@ -150,6 +173,11 @@ pub struct Listening {
     pub addr: SocketAddr,
     /// One-line warnings about the setup (a model of another input size).
     pub notes: Vec<String>,
+    /// The address of the web client for a person to open (the LAN
+    /// address when listening on every interface).
+    pub url: String,
+    /// The certificate, when serving HTTPS.
+    pub tls: Option<Tls>,
 }
 
 /// Loads tables and model, listens on `opts.listen`, calls `listening`
@@ -164,6 +192,12 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(&Listening)) -> Result<
         None if remote => return Err(ServeError::RemoteWithoutToken(opts.listen)),
         _ => {}
     }
+    // Before the model loads: a bad certificate is found at once.
+    let reachable = reachable_address(opts.listen);
+    let tls = match &opts.tls {
+        Some(source) => Some(load_tls(source, &[reachable.ip().to_string()])?),
+        None => None,
+    };
     let tables = Arc::new(RuntimeTables::load(&opts.tables)?);
     let backend = Backend::init(opts.backend)?;
     let pool = DetectorPool::load(backend, &opts.model, &tables, opts.workers)?;
@@ -190,9 +224,16 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(&Listening)) -> Result<
                 source,
             })?;
         let addr = listener.local_addr().map_err(ServeError::Server)?;
-        listening(&Listening { addr, notes });
+        let shown = SocketAddr::new(reachable.ip(), addr.port());
+        let scheme = if tls.is_some() { "https" } else { "http" };
+        listening(&Listening {
+            addr,
+            notes,
+            url: format!("{scheme}://{shown}/"),
+            tls: tls.clone(),
+        });
         let shutdown = stop_signal();
-        serve_on(listener, state, shutdown)
+        serve_on(listener, state, tls.map(|t| t.config), shutdown)
             .await
             .map_err(ServeError::Server)
     })
@@ -242,6 +283,7 @@ mod tests {
             allow_remote: false,
             workers: 1,
             config: ServeConfig::default(),
+            tls: None,
         };
         let err = serve(&opts, |_| {}).unwrap_err();
         assert!(matches!(err, ServeError::NotLoopback(_)), "{err}");
@@ -263,5 +305,14 @@ mod tests {
         with_token.config.token = Some("s3cret".into());
         let err = serve(&with_token, |_| {}).unwrap_err();
         assert!(err.to_string().contains("runtime.json"), "{err}");
+        // A certificate that cannot be read stops it before the model loads.
+        let mut bad_tls = with_token;
+        bad_tls.tls = Some(TlsSource::Files {
+            cert: PathBuf::from("/nonexistent/cert.pem"),
+            key: PathBuf::from("/nonexistent/key.pem"),
+        });
+        let err = serve(&bad_tls, |_| {}).unwrap_err();
+        assert!(matches!(err, ServeError::Tls(_)), "{err}");
+        assert!(err.to_string().contains("cert.pem"), "{err}");
     }
 }
