@@ -13,6 +13,18 @@ python3 -m venv .venv-test
 ORT_DYLIB_PATH="$(.venv-test/bin/python -c 'import onnxruntime, os; print(os.path.join(os.path.dirname(onnxruntime.__file__), "capi", "libonnxruntime.so.1.31.1"))')"
 export ORT_DYLIB_PATH ASMC_REQUIRE_ONNXRUNTIME=1
 
+# Debian's packages the tests drive: Chromium (the preview report and the
+# web client in a real browser) and ffmpeg (videos for `asmc run`, the
+# Python client and the browser's fake camera).
+missing=""
+command -v chromium >/dev/null 2>&1 || missing="$missing chromium"
+command -v ffmpeg >/dev/null 2>&1 || missing="$missing ffmpeg"
+if [ -n "$missing" ]; then
+  sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
+  # shellcheck disable=SC2086
+  $sudo apt-get update -qq && $sudo apt-get install -y -qq $missing >/dev/null
+fi
+
 cargo test --all-targets
 
 # The service under load: 8 streaming clients, slow and hostile ones beside them.
@@ -29,11 +41,15 @@ bash tools/ci_render_drawer.sh target/debug/asmc .venv-render
 # Training: build -> render -> asmc-train -> asmc run / eval, tiny, on the CPU.
 bash tools/ci_train.sh target/debug/asmc .venv-render .venv-train
 
+# The reference Python client against the real server: a folder, a
+# video, a cut-off video, a token.
+ASMC_BINARY=target/debug/asmc python3 -m unittest discover -s tools/tests
+
+# The workbench web client in headless Chromium with a fake camera: the
+# error, its repair and the fix appear in order; the token prompt; HTTPS.
+bash tools/check_client_in_chromium.sh target/debug/asmc target/client-error.png
+
 # The preview report opens in a real browser (Debian's headless Chromium).
-if ! command -v chromium >/dev/null 2>&1; then
-  sudo=""; [ "$(id -u)" -eq 0 ] || sudo="sudo"
-  $sudo apt-get update -qq && $sudo apt-get install -y -qq chromium >/dev/null
-fi
 target/debug/asmc preview examples/drawer/drawer.asm -o target/preview-drawer
 bash tools/check_report_in_chromium.sh target/preview-drawer target/preview-drawer/screenshot.png
 

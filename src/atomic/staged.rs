@@ -226,7 +226,8 @@ fn carry_over(target: &Path, staging: &Path, previous: &BTreeSet<String>) -> std
         let to = staging.join(&rel);
         if meta.is_dir() {
             std::fs::create_dir_all(&to)?;
-            folders.push((to, meta.permissions()));
+            let was_empty = std::fs::read_dir(target.join(&rel))?.next().is_none();
+            folders.push((to, meta.permissions(), was_empty));
         } else if !previous.contains(&rel) {
             if let Err(e) = std::fs::hard_link(target.join(&rel), &to) {
                 if meta.is_symlink() {
@@ -237,8 +238,14 @@ fn carry_over(target: &Path, staging: &Path, previous: &BTreeSet<String>) -> std
         }
     }
     // Modes last, deepest first: a folder without write permission must
-    // be filled before it gets its mode.
-    for (folder, mode) in folders.into_iter().rev() {
+    // be filled before it gets its mode. A folder that held only previous
+    // outputs, none of them written again (`pictures/` after a build with
+    // --no-pictures), goes with them; an empty one of the user's stays.
+    for (folder, mode, was_empty) in folders.into_iter().rev() {
+        if !was_empty && std::fs::read_dir(&folder)?.next().is_none() {
+            std::fs::remove_dir(&folder)?;
+            continue;
+        }
         std::fs::set_permissions(folder, mode)?;
     }
     Ok(())
@@ -549,6 +556,12 @@ mod tests {
         );
         // Nothing is left beside the target.
         assert_eq!(std::fs::read_dir(tmp.path()).unwrap().count(), 1);
+        // `sub/`, which held only an output not written again, went with
+        // it; an empty folder of the user's stays.
+        assert!(!out.join("sub").exists());
+        std::fs::create_dir(out.join("empty")).unwrap();
+        run(&out, &[("a", "3")]);
+        assert!(out.join("empty").is_dir());
     }
 
     #[test]
