@@ -157,6 +157,27 @@ impl Sandbox {
             .expect("run asmc");
         Run::new(args, output)
     }
+
+    /// As [`Sandbox::run`], with `input` on standard input.
+    fn run_with_stdin(&self, args: &[&str], input: &str) -> Run {
+        use std::io::Write;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .args(args)
+            .current_dir(self.dir.path())
+            .env("NO_COLOR", "1")
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("run asmc");
+        // A usage error exits before reading: a broken pipe then is fine.
+        let _ = child
+            .stdin
+            .take()
+            .expect("stdin")
+            .write_all(input.as_bytes());
+        Run::new(args, child.wait_with_output().expect("wait for asmc"))
+    }
 }
 
 /// One finished run of the binary.
@@ -665,6 +686,110 @@ fn github_lines_are_workflow_commands_with_the_position() {
     );
 }
 
+// ---- standard input, short and SARIF output ------------------------------
+
+/// An editor checks its unsaved buffer: `-` reads standard input, and
+/// `--stdin-filename` names it in the diagnostics and places its imports.
+#[test]
+fn check_reads_standard_input_under_the_name_given() {
+    let sb = Sandbox::new();
+    sb.write(
+        "sub/shelf.rules",
+        "rule upside_down {\n  category execution\n  message \"{part} upside down\"\n  repair \"turn {part} over\"\n  place part on expected flipped about +x\n}\n",
+    );
+    let run = sb.run_with_stdin(
+        &[
+            "check",
+            "-",
+            "--stdin-filename",
+            "sub/edited.asm",
+            "--format",
+            "short",
+        ],
+        UNKNOWN_PART,
+    );
+    run.expect_code(1);
+    assert_eq!(
+        run.stdout,
+        "sub/edited.asm:12:20: error[asm::unknown-part]: there is no part `pni`\n"
+    );
+    // Imports are found beside the name given, not beside the shell.
+    let importing = CLEAN.replace("use std", "use std\nuse \"shelf.rules\"");
+    let placed = sb.run_with_stdin(
+        &["check", "-", "--stdin-filename", "sub/edited.asm"],
+        &importing,
+    );
+    placed.expect_code(0);
+    let unplaced = sb.run_with_stdin(&["check", "-"], &importing);
+    unplaced.expect_code(1);
+    assert!(
+        unplaced.stdout.contains("asm::use-missing"),
+        "{}",
+        unplaced.stdout
+    );
+    let clean = sb.run_with_stdin(&["check", "-"], CLEAN);
+    clean.expect_code(0);
+    let mixed = sb.run_with_stdin(&["check", "-", "sub/shelf.rules"], CLEAN);
+    mixed.expect_code(2);
+    assert!(
+        mixed.stderr.contains("must be the only file"),
+        "{}",
+        mixed.stderr
+    );
+}
+
+/// SARIF for code scanning: one result per diagnostic at its exact region,
+/// each rule described once.
+#[test]
+fn check_writes_sarif() {
+    let sb = Sandbox::new();
+    sb.write("bad.asm", UNKNOWN_PART);
+    let run = sb.run(&["check", "bad.asm", "--format", "sarif"]);
+    run.expect_code(1);
+    let log: Value = serde_json::from_str(&run.stdout).expect("SARIF is JSON");
+    assert_eq!(log["version"], "2.1.0");
+    let sarif_run = &log["runs"][0];
+    assert_eq!(sarif_run["tool"]["driver"]["name"], "asmc");
+    assert_eq!(
+        sarif_run["tool"]["driver"]["rules"][0]["id"],
+        "asm::unknown-part"
+    );
+    let result = &sarif_run["results"][0];
+    assert_eq!(result["ruleId"], "asm::unknown-part");
+    assert_eq!(result["level"], "error");
+    let loc = &result["locations"][0]["physicalLocation"];
+    assert_eq!(loc["artifactLocation"]["uri"], "bad.asm");
+    assert_eq!(
+        (
+            loc["region"]["startLine"].clone(),
+            loc["region"]["startColumn"].clone(),
+            loc["region"]["endColumn"].clone()
+        ),
+        (12.into(), 20.into(), 23.into())
+    );
+    assert!(result["message"]["text"]
+        .as_str()
+        .unwrap_or("")
+        .contains("help: did you mean `pin`?"));
+}
+
+#[test]
+fn completions_and_man_pages_come_from_the_real_flags() {
+    let sb = Sandbox::new();
+    let bash = sb.run(&["completions", "bash"]);
+    bash.expect_code(0);
+    assert!(
+        bash.stdout.contains("--stdin-filename"),
+        "the check flags are completed"
+    );
+    sb.run(&["completions", "tcsh"]).expect_code(2);
+    let man = sb.run(&["man"]);
+    man.expect_code(0);
+    assert!(man.stdout.contains(".TH asmc 1"), "{}", man.stdout);
+    sb.run(&["man", "--out", "pages"]).expect_code(0);
+    assert!(sb.dir.path().join("pages/asmc-check.1").is_file());
+}
+
 // ---- explain -----------------------------------------------------------
 
 #[test]
@@ -686,10 +811,10 @@ fn explain_prints_the_markdown_with_or_without_the_prefix() {
 }
 
 #[test]
-fn explain_unknown_code_exits_1_with_a_suggestion() {
+fn explain_unknown_code_exits_2_with_a_suggestion() {
     let sb = Sandbox::new();
     let run = sb.run(&["explain", "unknown-prat"]);
-    run.expect_code(1);
+    run.expect_code(2);
     assert!(
         run.stderr.contains("did you mean `unknown-part`?"),
         "{}",
@@ -697,7 +822,7 @@ fn explain_unknown_code_exits_1_with_a_suggestion() {
     );
     assert!(run.stdout.is_empty());
     let far = sb.run(&["explain", "asm::no-such-thing-at-all"]);
-    far.expect_code(1);
+    far.expect_code(2);
     assert!(
         far.stderr.contains("--list"),
         "points at --list: {}",

@@ -19,7 +19,7 @@ use std::path::Path;
 const MAX_RENDERED: usize = 200;
 
 fn check(path: &Path, bytes: Vec<u8>) -> (Option<Checked>, Diagnostics, Sources) {
-    let loaded = project::load_bytes(path, bytes);
+    let loaded = project::load_bytes(path, bytes, &Default::default());
     let (checked, diags, sources) = (loaded.checked, loaded.diagnostics, loaded.sources);
     for d in &diags.items {
         for label in std::iter::once(&d.primary).chain(&d.secondary) {

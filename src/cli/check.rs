@@ -2,16 +2,25 @@
 
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use super::{compile, files};
-use asmc::diagnostics::{github_annotations, human_report, json_report, Severity};
+use asmc::diagnostics::{
+    github_annotations, human_report, json_report, sarif_report, short_report, Severity,
+};
 use asmc::project;
 use clap::{Args, ValueEnum};
 use std::io::IsTerminal;
+use std::path::PathBuf;
 
 #[derive(Args)]
 pub struct CheckArgs {
-    /// Files, directories or glob patterns (e.g. `examples/*/*.asm`)
+    /// Files, directories or glob patterns (e.g. `examples/*/*.asm`), or
+    /// `-` for the text on standard input (an editor's unsaved buffer)
     #[arg(required = true)]
     files: Vec<String>,
+    /// With `-`: the path the text is checked as, for its diagnostics and
+    /// its relative imports and meshes (default `<stdin>.asm` in the
+    /// current folder)
+    #[arg(long, value_name = "PATH")]
+    stdin_filename: Option<PathBuf>,
     /// How to print diagnostics
     #[arg(long, value_enum, default_value_t = OutputFormat::Human)]
     format: OutputFormat,
@@ -30,6 +39,11 @@ pub enum OutputFormat {
     Json,
     /// GitHub Actions annotations (`::error file=…`)
     Github,
+    /// One line each, `file:line:col: severity[code]: message` (editors'
+    /// problem matchers)
+    Short,
+    /// A SARIF 2.1.0 log, for code-scanning upload
+    Sarif,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -38,17 +52,31 @@ pub enum DenyLevel {
 }
 
 pub fn run(args: CheckArgs) -> u8 {
-    let paths = match files::expand(&args.files) {
-        Ok(p) => p,
+    let loaded = if args.files == ["-"] {
+        let path = args
+            .stdin_filename
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("<stdin>.asm"));
+        match files::read_stdin() {
+            Ok(bytes) => Ok((
+                vec![path.clone()],
+                project::load_bytes(&path, bytes, &args.sources.options()),
+            )),
+            Err(e) => Err(format!("cannot read standard input: {e}")),
+        }
+    } else if args.files.iter().any(|f| f == "-") {
+        Err("`-` (standard input) must be the only file".to_string())
+    } else {
+        files::expand(&args.files).and_then(|paths| {
+            project::load_files(&paths, &args.sources.options())
+                .map(|l| (paths, l))
+                .map_err(|(path, e)| format!("cannot read `{}`: {e}", path.display()))
+        })
+    };
+    let (paths, loaded) = match loaded {
+        Ok(l) => l,
         Err(e) => {
             eprintln!("error: {e}");
-            return EXIT_USAGE;
-        }
-    };
-    let loaded = match project::load_files(&paths, &args.sources.options()) {
-        Ok(l) => l,
-        Err((path, e)) => {
-            eprintln!("error: cannot read `{}`: {e}", path.display());
             return EXIT_USAGE;
         }
     };
@@ -58,6 +86,8 @@ pub fn run(args: CheckArgs) -> u8 {
         OutputFormat::Human => human_report(&sorted, sources, std::io::stdout().is_terminal()),
         OutputFormat::Json => json_report(&sorted, sources),
         OutputFormat::Github => github_annotations(&sorted, sources),
+        OutputFormat::Short => short_report(&sorted, sources),
+        OutputFormat::Sarif => sarif_report(&sorted, sources),
     };
     print!("{out}");
     let errors = sorted

@@ -1,6 +1,6 @@
 //! `asmc explain CODE`.
 
-use super::exit_codes::{EXIT_FAILED, EXIT_OK};
+use super::exit_codes::{EXIT_OK, EXIT_USAGE};
 use asmc::diagnostics::{codes, suggest};
 use clap::Args;
 
@@ -18,11 +18,7 @@ pub struct ExplainArgs {
 pub fn run(args: ExplainArgs) -> u8 {
     if args.list {
         for (code, text) in codes::ALL {
-            let summary = text
-                .lines()
-                .find(|l| !l.starts_with('#') && !l.trim().is_empty())
-                .unwrap_or("");
-            println!("{:<28} {summary}", code.to_string());
+            println!("{:<28} {}", code.to_string(), codes::summary(text));
         }
         return EXIT_OK;
     }
@@ -38,7 +34,7 @@ pub fn run(args: ExplainArgs) -> u8 {
                 .map(|h| format!(" ({h})"))
                 .unwrap_or_default();
             eprintln!("error: there is no diagnostic code `{name}`{hint}; `asmc explain --list` shows them all");
-            EXIT_FAILED
+            EXIT_USAGE
         }
     }
 }

@@ -1,4 +1,5 @@
-//! Expanding the FILES arguments: plain paths, directories and globs.
+//! Expanding the FILES arguments: plain paths, directories and globs, and
+//! reading `-` (standard input).
 
 use std::path::PathBuf;
 
@@ -27,6 +28,24 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, String> {
         }
     }
     Ok(out)
+}
+
+/// Standard input (`-`), up to the size of the largest source file.
+pub fn read_stdin() -> std::io::Result<Vec<u8>> {
+    use std::io::Read;
+    let cap = asmc::resolve::MAX_SOURCE_BYTES;
+    let mut bytes = Vec::new();
+    std::io::stdin()
+        .lock()
+        .take(cap + 1)
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > cap {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("larger than {} MiB; no source file is this big", cap >> 20),
+        ));
+    }
+    Ok(bytes)
 }
 
 fn has_glob(arg: &str) -> bool {

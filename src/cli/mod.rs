@@ -4,6 +4,7 @@
 mod build;
 mod check;
 mod compile;
+mod completions;
 mod detector_args;
 mod eval;
 mod exit_codes;
@@ -15,7 +16,7 @@ mod run;
 mod serve;
 mod test;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::process::ExitCode;
 
 use exit_codes::{EXIT_OK, EXIT_USAGE};
@@ -59,6 +60,10 @@ enum Command {
     Run(run::RunArgs),
     /// Serve the detector and tracker to an AR client (HTTP + WebSocket)
     Serve(serve::ServeArgs),
+    /// Print a shell completion script (bash, zsh, fish, powershell, elvish)
+    Completions(completions::CompletionsArgs),
+    /// Print the man page (or write all of them with --out DIR)
+    Man(completions::ManArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -77,6 +82,8 @@ pub fn main() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Fmt(args) => format::run(args),
         Command::Explain(args) => explain::run(args),
+        Command::Completions(args) => completions::completions(args, Cli::command()),
+        Command::Man(args) => completions::man(args, Cli::command()),
         Command::Build(args) => build::build(args),
         Command::Graph(args) => build::graph(args),
         Command::Preview(args) => preview::run(args),

@@ -82,6 +82,15 @@ codes! {
 }
 
 /// The code named `asm::NAME` or `NAME`, with its explanation.
+/// The first line of a code's explanation that is not its heading: what
+/// `asmc explain --list` and SARIF rule descriptions show.
+pub fn summary(text: &str) -> &str {
+    text.lines()
+        .find(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .unwrap_or("")
+        .trim()
+}
+
 pub fn lookup(name: &str) -> Option<(Code, &'static str)> {
     let bare = name.strip_prefix("asm::").unwrap_or(name);
     ALL.iter().copied().find(|(code, _)| code.0 == bare)

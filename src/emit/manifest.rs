@@ -75,6 +75,14 @@ pub struct Options {
     /// `I/N` when only one shard of the render jobs was written.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub shard: Option<String>,
+    /// `false` when the build drew no state pictures (`--no-pictures`);
+    /// left out when it did, so that ids of builds before pictures hold.
+    #[serde(skip_serializing_if = "is_true")]
+    pub pictures: bool,
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 #[derive(Serialize)]

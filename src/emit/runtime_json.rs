@@ -31,6 +31,7 @@ pub fn tables(model: &Model, g: &ExtendedGraph, pictures: bool) -> RuntimeTables
                     EdgeKind::Repair { .. } => {}
                 }
             }
+            next.sort();
             next.dedup();
             errors.sort();
             errors.dedup();

@@ -99,6 +99,7 @@ pub fn write_build(
     let options = manifest::Options {
         samples: request.samples,
         shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count)),
+        pictures: request.pictures,
     };
     let text = manifest::emit(&model.name, &options, &mut input_entries, &mut outputs);
     dir.write(manifest::NAME, text.as_bytes())?;

@@ -79,9 +79,9 @@ pub fn load_text(path: &Path, text: String) -> Loaded {
 
 /// As [`load`], for bytes already in memory (what a fuzzer feeds): text
 /// that is not UTF-8 is a diagnostic, as it is from a file.
-pub fn load_bytes(path: &Path, bytes: Vec<u8>) -> Loaded {
+pub fn load_bytes(path: &Path, bytes: Vec<u8>, options: &LoadOptions) -> Loaded {
     loaded(path, |sources, diagnostics| {
-        resolve::load_bytes(path, bytes, sources, diagnostics)
+        resolve::load_bytes(path, bytes, options, sources, diagnostics)
     })
 }
 

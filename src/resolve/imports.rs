@@ -31,7 +31,7 @@ pub struct Pack {
 }
 
 /// Source files larger than this are refused rather than read.
-const MAX_SOURCE_BYTES: u64 = 64 << 20;
+pub const MAX_SOURCE_BYTES: u64 = 64 << 20;
 
 /// Reads a file into `sources`. Text that is not UTF-8 is kept (lossily)
 /// so the diagnostic can point at the first bad byte.

@@ -8,7 +8,7 @@ mod confine;
 pub use confine::{project_dir, LoadOptions, PROJECT_MARKER};
 mod exprs;
 mod imports;
-pub use imports::{builtin_source, STD_RULES};
+pub use imports::{builtin_source, MAX_SOURCE_BYTES, STD_RULES};
 mod meshes;
 mod parts;
 mod render;
@@ -67,6 +67,7 @@ pub fn load_with(
 pub fn load_bytes(
     path: &Path,
     bytes: Vec<u8>,
+    options: &LoadOptions,
     sources: &mut Sources,
     diags: &mut Diagnostics,
 ) -> Option<Checked> {
@@ -75,7 +76,7 @@ pub fn load_bytes(
     if diags.count(crate::diagnostics::Severity::Error) > errors_before {
         return None;
     }
-    resolve_file(id, path, &LoadOptions::default(), sources, diags)
+    resolve_file(id, path, options, sources, diags)
 }
 
 /// As `load`, for text already in memory; `path` places it for relative

@@ -202,13 +202,13 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(&Listening)) -> Result<
     let backend = Backend::init(opts.backend)?;
     let pool = DetectorPool::load(backend, &opts.model, &tables, opts.workers)?;
     let mut config = opts.config.clone();
-    if tables.classes.iter().any(|c| c.picture.is_some()) {
-        config.pictures = Some(
-            opts.tables
-                .parent()
-                .unwrap_or(std::path::Path::new("."))
-                .to_path_buf(),
-        );
+    // Tables copied away from their build (asmc-train keeps one beside the
+    // model) name pictures that are not there: then there are none.
+    let beside = opts.tables.parent().unwrap_or(std::path::Path::new("."));
+    if tables.classes.iter().any(|c| c.picture.is_some())
+        && beside.join(crate::runtime::tables::PICTURES_DIR).is_dir()
+    {
+        config.pictures = Some(beside.to_path_buf());
     }
     let notes = pool.input_size_note(&tables).into_iter().collect();
     let state = ServerState::new(tables, Arc::new(pool), config, backend.kind().as_str());
