@@ -928,11 +928,37 @@ fn fmt_leaves_a_file_that_does_not_parse_untouched() {
     sb.write("broken.asm", broken);
     let run = sb.run(&["fmt", "broken.asm"]);
     run.expect_code(1);
-    assert!(run.stdout.contains("asm::syntax-error"), "{}", run.stdout);
+    assert!(run.stderr.contains("asm::syntax-error"), "{}", run.stderr);
     assert_eq!(sb.read("broken.asm"), broken.as_bytes());
     sb.write("latin1.asm", b"assembly a { title \"caf\xe9\" }\n");
     sb.run(&["fmt", "latin1.asm"]).expect_code(1);
     assert_eq!(sb.read("latin1.asm"), b"assembly a { title \"caf\xe9\" }\n");
+}
+
+/// Format-on-save: `fmt -` prints the canonical text of standard input; a
+/// buffer that does not parse gives its diagnostic and no text, so the
+/// editor keeps what it has.
+#[test]
+fn fmt_formats_standard_input_to_standard_output() {
+    let sb = Sandbox::new();
+    sb.write("messy.asm", UNFORMATTED);
+    sb.run(&["fmt", "messy.asm"]).expect_code(0);
+    let canonical = String::from_utf8(sb.read("messy.asm")).expect("UTF-8");
+    let run = sb.run_with_stdin(&["fmt", "-"], UNFORMATTED);
+    run.expect_code(0);
+    assert_eq!(run.stdout, canonical);
+    let check = sb.run_with_stdin(
+        &["fmt", "--check", "-", "--stdin-filename", "m.asm"],
+        UNFORMATTED,
+    );
+    check.expect_code(1);
+    assert_eq!(check.stdout, "would reformat m.asm\n");
+    sb.run_with_stdin(&["fmt", "--check", "-"], &canonical)
+        .expect_code(0);
+    let broken = sb.run_with_stdin(&["fmt", "-", "--stdin-filename", "b.asm"], "assembly {\n");
+    broken.expect_code(1);
+    assert!(broken.stdout.is_empty(), "{}", broken.stdout);
+    assert!(broken.stderr.contains("b.asm"), "{}", broken.stderr);
 }
 
 // ---- help --------------------------------------------------------------

@@ -8,19 +8,31 @@ use asmc::fmt::format_source;
 use asmc::source::Sources;
 use asmc::syntax::parse_file;
 use clap::Args;
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct FmtArgs {
-    /// Files, directories or glob patterns
+    /// Files, directories or glob patterns, or `-` to format standard input
+    /// to standard output (format-on-save in an editor)
     #[arg(required = true)]
     files: Vec<String>,
     /// Change nothing; list the files that are not formatted and exit 1
     #[arg(long)]
     check: bool,
+    /// With `-`: the path the text is reported as
+    #[arg(long, value_name = "PATH")]
+    stdin_filename: Option<PathBuf>,
 }
 
 pub fn run(args: FmtArgs) -> u8 {
+    if args.files == ["-"] {
+        return stdin(&args);
+    }
+    if args.files.iter().any(|f| f == "-") {
+        eprintln!("error: `-` (standard input) must be the only file");
+        return EXIT_USAGE;
+    }
     let paths = match files::expand(&args.files) {
         Ok(p) => p,
         Err(e) => {
@@ -31,45 +43,16 @@ pub fn run(args: FmtArgs) -> u8 {
     let mut sources = Sources::new();
     let mut status = EXIT_OK;
     for path in &paths {
-        let text = match std::fs::read(path) {
-            Ok(bytes) => match String::from_utf8(bytes) {
-                Ok(t) => t,
-                Err(_) => {
-                    eprintln!(
-                        "error: `{}` is not UTF-8 text; `asmc check` shows where",
-                        path.display()
-                    );
-                    status = EXIT_FAILED;
-                    continue;
-                }
-            },
+        let bytes = match asmc::input::read_capped(path, asmc::resolve::MAX_SOURCE_BYTES) {
+            Ok(b) => b,
             Err(e) => {
                 eprintln!("error: cannot read `{}`: {e}", path.display());
                 return EXIT_USAGE;
             }
         };
-        let id = sources.add(path.display().to_string(), path, text.clone());
-        if let Err(d) = parse_file(id, &text) {
-            let mut diags = Diagnostics::default();
-            diags.push(d);
-            print!(
-                "{}",
-                human_report(&diags.items, &sources, std::io::stdout().is_terminal())
-            );
-            eprintln!(
-                "error: `{}` left unformatted: it does not parse",
-                path.display()
-            );
+        let Some((text, formatted)) = formatted(path, bytes, &mut sources) else {
             status = EXIT_FAILED;
             continue;
-        }
-        let formatted = match format_source(&text) {
-            Ok(f) => f,
-            Err(e) => {
-                eprintln!("error: `{}` left unformatted: {e}", path.display());
-                status = EXIT_FAILED;
-                continue;
-            }
         };
         if formatted == text {
             continue;
@@ -85,4 +68,77 @@ pub fn run(args: FmtArgs) -> u8 {
         }
     }
     status
+}
+
+/// `asmc fmt -`: the formatted text on stdout (the input unchanged when it
+/// does not parse, so an editor never loses its buffer), or with --check
+/// only whether it would change.
+fn stdin(args: &FmtArgs) -> u8 {
+    let path = args
+        .stdin_filename
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("<stdin>"));
+    let bytes = match files::read_stdin() {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("error: cannot read standard input: {e}");
+            return EXIT_USAGE;
+        }
+    };
+    let mut sources = Sources::new();
+    let Some((text, formatted)) = formatted(&path, bytes, &mut sources) else {
+        return EXIT_FAILED;
+    };
+    if args.check {
+        if formatted == text {
+            return EXIT_OK;
+        }
+        println!("would reformat {}", path.display());
+        return EXIT_FAILED;
+    }
+    let mut out = std::io::stdout().lock();
+    match out
+        .write_all(formatted.as_bytes())
+        .and_then(|()| out.flush())
+    {
+        Ok(()) => EXIT_OK,
+        Err(e) => {
+            eprintln!("error: cannot write the formatted text: {e}");
+            EXIT_USAGE
+        }
+    }
+}
+
+/// The text and its canonical form; `None`, with the reason printed, when
+/// it is not UTF-8 or does not parse.
+fn formatted(path: &Path, bytes: Vec<u8>, sources: &mut Sources) -> Option<(String, String)> {
+    let Ok(text) = String::from_utf8(bytes) else {
+        eprintln!(
+            "error: `{}` is not UTF-8 text; `asmc check` shows where",
+            path.display()
+        );
+        return None;
+    };
+    let id = sources.add(path.display().to_string(), path, text.clone());
+    if let Err(d) = parse_file(id, &text) {
+        let mut diags = Diagnostics::default();
+        diags.push(d);
+        // On stderr: with `-`, stdout is the formatted text.
+        eprint!(
+            "{}",
+            human_report(&diags.items, sources, std::io::stderr().is_terminal())
+        );
+        eprintln!(
+            "error: `{}` left unformatted: it does not parse",
+            path.display()
+        );
+        return None;
+    }
+    match format_source(&text) {
+        Ok(f) => Some((text, f)),
+        Err(e) => {
+            eprintln!("error: `{}` left unformatted: {e}", path.display());
+            None
+        }
+    }
 }
