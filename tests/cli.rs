@@ -738,6 +738,35 @@ fn check_reads_standard_input_under_the_name_given() {
     );
 }
 
+/// A pack checked beside the assembly that imports it is read twice, as
+/// `shelf.rules` and `tests/../shelf.rules`: its errors are reported once,
+/// under its own name.
+#[test]
+fn a_pack_checked_with_its_importer_is_reported_once() {
+    let sb = Sandbox::new();
+    sb.write("asmc.project", "");
+    sb.write(
+        "shelf.rules",
+        "rule upside_down {\n  category execution\n  message \"{part} upside down on {nowhere}\"\n  repair \"turn {part} over\"\n  place part on expected flipped about +x\n}\n",
+    );
+    sb.write(
+        "tests/a.asm",
+        CLEAN.replace("use std", "use std\nuse \"../shelf.rules\""),
+    );
+    for order in [
+        ["tests/a.asm", "shelf.rules"],
+        ["shelf.rules", "tests/a.asm"],
+    ] {
+        let run = sb.run(&["check", order[0], order[1], "--format", "short"]);
+        run.expect_code(1);
+        assert_eq!(
+            run.stdout,
+            "shelf.rules:3:35: error[asm::unknown-placeholder]: placeholder `{nowhere}`: `nowhere` names nothing in this rule\n",
+            "{order:?}"
+        );
+    }
+}
+
 /// SARIF for code scanning: one result per diagnostic at its exact region,
 /// each rule described once.
 #[test]

@@ -5,6 +5,7 @@ use crate::diagnostics::{Diagnostic, Diagnostics};
 use crate::model::{Geometry, Model};
 use crate::resolve::{self, Checked, LoadOptions};
 use crate::source::Sources;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// What loading found: the sources read (for rendering diagnostics), the
@@ -61,12 +62,52 @@ pub fn load_files(
         checked = resolve::load_with(path, options, &mut sources, &mut diagnostics)
             .map_err(|e| (path.clone(), e))?;
     }
+    diagnostics.items = without_repeats(&sources, diagnostics.items);
     Ok(Loaded {
         sources,
         diagnostics,
         checked,
         path: paths.last().cloned().unwrap_or_default(),
     })
+}
+
+/// A file checked by itself and imported by another one checked with it
+/// (`asmc check shelf.rules tests/a.asm`) is read twice, under two names
+/// (`shelf.rules`, `tests/../shelf.rules`): its diagnostics are kept once,
+/// under the plainer name.
+fn without_repeats(sources: &Sources, items: Vec<Diagnostic>) -> Vec<Diagnostic> {
+    let key = |d: &Diagnostic| {
+        let file = sources.get(d.primary.span.file);
+        let path = std::fs::canonicalize(&file.path).unwrap_or_else(|_| file.path.clone());
+        (
+            path,
+            d.primary.span.start,
+            d.primary.span.end,
+            d.code,
+            d.message.clone(),
+        )
+    };
+    let plainness = |d: &Diagnostic| {
+        let name = &sources.get(d.primary.span.file).name;
+        (name.contains(".."), name.len())
+    };
+    let mut best: BTreeMap<_, usize> = BTreeMap::new();
+    for (i, d) in items.iter().enumerate() {
+        best.entry(key(d))
+            .and_modify(|kept| {
+                if plainness(d) < plainness(&items[*kept]) {
+                    *kept = i;
+                }
+            })
+            .or_insert(i);
+    }
+    let keep: BTreeSet<usize> = best.into_values().collect();
+    items
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| keep.contains(i))
+        .map(|(_, d)| d)
+        .collect()
 }
 
 /// As [`load`], for text already in memory; `path` places it for relative

@@ -360,7 +360,13 @@ fn check_fit(
         .filter(|(from, _)| *from == a.kind)
         .map(|(_, to)| format!("`{to}`"))
         .collect();
-    let help = if fits.is_empty() {
+    let reversed = model.connectors.contains(&(b.kind.clone(), a.kind.clone()));
+    let help = if reversed {
+        format!(
+            "`connector {} fits {}` is declared the other way round: the moving mount's kind comes first, so it should read `connector {} fits {}`",
+            b.kind, a.kind, a.kind, b.kind
+        )
+    } else if fits.is_empty() {
         format!(
             "add `connector {} fits {}` if these really fit",
             a.kind, b.kind

@@ -38,6 +38,11 @@ pub fn syntax_diagnostic(error: &pest::error::Error<Rule>, file: FileId, text: &
         .iter()
         .filter_map(|r| rule_word(*r).strip_prefix('`')?.strip_suffix('`'))
         .collect();
+    if let Some((message, help)) = positional_arguments(&words, text, pos, found) {
+        return Diagnostic::error(codes::SYNTAX_ERROR, span, message)
+            .label("a value without its name")
+            .help(help);
+    }
     let help = if found.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') && !found.is_empty()
     {
         suggest(found, keywords.iter().copied())
@@ -53,6 +58,53 @@ pub fn syntax_diagnostic(error: &pest::error::Error<Rule>, file: FileId, text: &
             "unexpected here".to_string()
         })
         .maybe_help(help)
+}
+
+/// The argument names of the shapes whose arguments are named.
+const NAMED_SHAPES: [(&str, &[&str]); 2] = [("cylinder", &["r", "h"]), ("sphere", &["r"])];
+
+/// `cylinder(2, 30)`: a number where an argument's name belongs. Says that
+/// the arguments are named and shows the call with the names, instead of
+/// suggesting the name as a spelling of the number.
+fn positional_arguments(
+    words: &[&str],
+    text: &str,
+    pos: usize,
+    found: &str,
+) -> Option<(String, String)> {
+    if !matches!(words, ["`r`"] | ["`h`"])
+        || !found.starts_with(|c: char| c.is_ascii_digit() || c == '-' || c == '+' || c == '.')
+    {
+        return None;
+    }
+    let line_start = text[..pos].rfind('\n').map_or(0, |i| i + 1);
+    let open = line_start + text[line_start..pos].rfind('(')?;
+    let shape = text[..open]
+        .trim_end()
+        .rsplit(|c: char| !(c.is_ascii_alphanumeric() || c == '_'))
+        .next()?;
+    let (_, names) = NAMED_SHAPES.iter().find(|(s, _)| *s == shape)?;
+    let message = format!("the arguments of `{shape}` are named");
+    let inside = &text[open + 1..];
+    let args: Vec<&str> = inside[..inside.find([')', '\n']).unwrap_or(inside.len())]
+        .split(',')
+        .map(str::trim)
+        .collect();
+    // The user's values under their names, where every value is there.
+    let named: Vec<String> = if args.len() == names.len() && args.iter().all(|a| !a.is_empty()) {
+        names
+            .iter()
+            .zip(&args)
+            .map(|(n, a)| match a.split_once(':') {
+                Some(_) => a.to_string(),
+                None => format!("{n}: {a}"),
+            })
+            .collect()
+    } else {
+        names.iter().map(|n| format!("{n}: …")).collect()
+    };
+    let help = format!("write `{shape}({})`", named.join(", "));
+    Some((message, help))
 }
 
 /// The word or symbol starting at `pos`: an identifier, a number, or one
