@@ -153,6 +153,55 @@ fn builds_are_byte_identical_and_shards_partition_the_jobs() {
     assert_eq!(sharded, all_sorted);
 }
 
+/// Every state has a picture the tables name and the manifest lists; the
+/// pictures are byte-identical between builds; `--no-pictures` leaves them
+/// out, says so in the manifest (another build id) and the tables name none.
+#[test]
+fn state_pictures_are_named_by_the_tables_and_can_be_left_out() {
+    let (a, b, c) = (
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+        tempfile::tempdir().unwrap(),
+    );
+    let example = "examples/drawer/drawer.asm";
+    build(example, a.path(), &[]);
+    build(example, b.path(), &[]);
+    let tables = RuntimeTables::load(&a.path().join("runtime.json")).unwrap();
+    let manifest = read_json(&a.path().join("manifest.json")).to_string();
+    for class in &tables.classes {
+        let picture = class.picture.as_deref().expect("every state has a picture");
+        assert_eq!(picture, format!("pictures/{}.png", class.state));
+        let bytes = std::fs::read(a.path().join(picture)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG"), "{picture} is a PNG");
+        assert_eq!(
+            bytes,
+            std::fs::read(b.path().join(picture)).unwrap(),
+            "{picture} differs"
+        );
+        assert!(manifest.contains(picture), "the manifest lists {picture}");
+    }
+    let correct = tables
+        .classes
+        .iter()
+        .filter(|c| c.kind == ClassKind::Correct);
+    assert!(correct.clone().all(|c| c.done.is_some()));
+    assert_eq!(tables.steps_total, Some(10));
+    assert!(tables.classes[tables.start]
+        .steps
+        .iter()
+        .all(|s| !s.title.is_empty()));
+
+    build(example, c.path(), &["--no-pictures"]);
+    assert!(!c.path().join("pictures").exists());
+    let bare = RuntimeTables::load(&c.path().join("runtime.json")).unwrap();
+    assert!(bare.classes.iter().all(|c| c.picture.is_none()));
+    let id = |d: &Path| read_json(&d.join("manifest.json"))["build_id"].clone();
+    assert_ne!(id(a.path()), id(c.path()));
+    // Built again with pictures into the same folder, they are back.
+    build(example, c.path(), &[]);
+    assert_eq!(id(a.path()), id(c.path()));
+}
+
 #[test]
 fn toy_car_has_the_industreal_state_codes() {
     let dir = tempfile::tempdir().unwrap();
