@@ -24,12 +24,13 @@ object-src 'none'; base-uri 'none'; frame-ancestors 'none'; form-action 'self'";
 /// A state picture is a thumbnail of a few kB; this bounds a damaged one.
 const MAX_PICTURE_BYTES: u64 = 16 << 20;
 
-fn file(body: &'static str, content_type: &'static str) -> Response {
+/// `body` as `content_type`, never sniffed as anything else, with the
+/// given caching and no `Referer` sent from the page.
+fn typed(body: impl IntoResponse, content_type: &'static str, cache: &'static str) -> Response {
     let mut r = body.into_response();
     let h = r.headers_mut();
     h.insert(header::CONTENT_TYPE, HeaderValue::from_static(content_type));
-    // Always asked again: a new asmc must not run an old cached page.
-    h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+    h.insert(header::CACHE_CONTROL, HeaderValue::from_static(cache));
     h.insert(
         header::X_CONTENT_TYPE_OPTIONS,
         HeaderValue::from_static("nosniff"),
@@ -39,6 +40,12 @@ fn file(body: &'static str, content_type: &'static str) -> Response {
         HeaderValue::from_static("no-referrer"),
     );
     r
+}
+
+/// A file of the page: always asked again, so that a new asmc never runs
+/// an old cached page.
+fn file(body: &'static str, content_type: &'static str) -> Response {
+    typed(body, content_type, "no-cache")
 }
 
 /// `GET /`: the page. It needs no token: it holds no data, and asks for
@@ -98,16 +105,5 @@ pub(super) async fn picture(
             format!("the picture `{name}` cannot be read: {e}"),
         )
     })?;
-    let mut r = bytes.into_response();
-    let h = r.headers_mut();
-    h.insert(header::CONTENT_TYPE, HeaderValue::from_static("image/png"));
-    h.insert(
-        header::CACHE_CONTROL,
-        HeaderValue::from_static("private, max-age=300"),
-    );
-    h.insert(
-        header::X_CONTENT_TYPE_OPTIONS,
-        HeaderValue::from_static("nosniff"),
-    );
-    Ok(r)
+    Ok(typed(bytes, "image/png", "private, max-age=300"))
 }
