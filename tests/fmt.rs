@@ -63,17 +63,17 @@ assembly drawer {
   part back {
     shape box(300, 12, 100) // or: mesh "meshes/back.stl" (STL, OBJ, PLY)
     mount l1: hole at (-144, 6, -25) facing +y
-    mount l2: hole at (-144, 6, 25) facing +y
-    mount r1: hole at (144, 6, -25) facing +y
-    mount r2: hole at (144, 6, 25) facing +y
+    mount l2: hole at (-144, 6,  25) facing +y
+    mount r1: hole at ( 144, 6, -25) facing +y
+    mount r2: hole at ( 144, 6,  25) facing +y
   }
 
   part side[2] { // two identical instances: side[0], side[1]
     shape box(12, 250, 100)
     type panel // parts of one type are interchangeable
-    mount p1: peg at (0, -125, -25) facing -y
-    mount p2: peg at (0, -125, 25) facing -y
-    mount s1: hole at (6, 0, 0) facing +x
+    mount p1: peg  at (0, -125, -25) facing -y
+    mount p2: peg  at (0, -125,  25) facing -y
+    mount s1: hole at (6,    0,   0) facing +x
   }
 
   part screw[2] {
@@ -83,9 +83,9 @@ assembly drawer {
 
   start back // the first state holds `back` at the origin
 
-  step left "Attach the left side" { mount side[0].p1 on back.l1 occupies back.l2 }
+  step left  "Attach the left side"  { mount side[0].p1 on back.l1 occupies back.l2 }
   step right "Attach the right side" { mount side[1].p1 on back.r1 occupies back.r2 }
-  step screw_left after left { mount screw[0].tip on side[0].s1 }
+  step screw_left  after left  { mount screw[0].tip on side[0].s1 }
   step screw_right after right { mount screw[1].tip on side[1].s1 }
 }
 "#;
@@ -141,8 +141,9 @@ const STD_RULES_FORMATTED: &str = r#"rule wrong_location {
   category execution
   param radius = 20%
   message "{part} mounted on {site} instead of {expected}"
-  repair "take {part} off {site} and mount it on {expected}"
-  for site in sites where site != expected and free(site) and compatible(own, site) and distance(site, expected) <= radius
+  repair  "take {part} off {site} and mount it on {expected}"
+  for site in sites where site != expected and free(site)
+      and compatible(own, site) and distance(site, expected) <= radius
   place part on site
 }
 
@@ -150,7 +151,7 @@ rule wrong_orientation {
   category execution
   param angles = [180deg]
   message "{part} mounted on {expected} turned by {angle}"
-  repair "turn {part} back by {angle}"
+  repair  "turn {part} back by {angle}"
   for angle in angles
   place part on expected turned angle
 }
@@ -158,17 +159,17 @@ rule wrong_orientation {
 rule omission {
   category omission
   message "{part} was skipped"
-  repair "take {next.part} off and mount {part} first"
+  repair  "take {next.part} off and mount {part} first"
   omit
 }
 
 rule similar_part {
   category confusion
-  param size = 30% // largest bounding-box side may differ this much
+  param size = 30%   // largest bounding-box side may differ this much
   param surface = 5% // mean bidirectional surface distance after
                      // alignment / bounding-box diagonal of the larger part
   message "{other} mounted instead of {part}"
-  repair "replace {other} with {part}"
+  repair  "replace {other} with {part}"
   for other in spares where similar(other, part)
   place other on expected
 }
@@ -177,7 +178,7 @@ rule symmetric_location {
   category confusion
   param tolerance = 2%
   message "{part} mounted on the mirrored mount {site}"
-  repair "move {part} from {site} to {expected}"
+  repair  "move {part} from {site} to {expected}"
   for site in mirrored(expected) where free(site) and compatible(own, site)
   place part on site
 }
@@ -223,7 +224,7 @@ const RENDER_FORMATTED: &str = r#"assembly a {
     samples 1500 per state
     split 70% train, 10% val, 20% test
     backgrounds "backgrounds/"
-    min_visible 400px // drop frames where the newest part shows fewer pixels
+    min_visible 400 px  // drop frames where the newest part shows fewer pixels
     seed 7
   }
 }
@@ -261,8 +262,8 @@ assembly toy {
     mesh "meshes/base.stl"
     type body
     mount a: hole at (0, 0, 1.5e3mm) facing (0, 0, 1) roll 90deg
-    mount b: hole at (1, 0, 0) facing +x
-    mount c: hole at (2, 0, 0) facing +x
+    mount b: hole at (1, 0,       0) facing +x
+    mount c: hole at (2, 0,       0) facing +x
   }
 
   part wheel[4] {
@@ -277,7 +278,6 @@ assembly toy {
     mount wheel[0].m on base.a turned 180deg occupies base.b, base.c
     label 3
   }
-
   step s2 after s1 { mount wheel[1].m on base.b }
   step s3 {}
 
@@ -551,7 +551,7 @@ fn blank_lines_collapse_and_never_open_a_block() {
 
 #[test]
 fn multi_line_items_are_set_apart() {
-    let src = "assembly a { units mm part p { type t } part q { type t } start p step s { mount q.a on p.b } }";
+    let src = "assembly a { units mm part p {\n type t } part q { type t\n } start p step s { mount q.a on p.b } }";
     assert_eq!(
         fmt(src),
         "assembly a {\n  units mm\n\n  part p {\n    type t\n  }\n\n  part q {\n    type t\n  }\n\n  \
@@ -603,7 +603,7 @@ fn quantities_and_strings_are_kept_as_written() {
     assert!(out.contains("shape box(1.5e3mm, -0.25cm, 2E-3m)"), "{out}");
     assert!(out.contains("at (1mm, 2, 3) facing +z roll 1rad"), "{out}");
     assert!(out.contains("split 70% train"), "{out}");
-    assert!(out.contains("min_visible 40px"), "{out}");
+    assert!(out.contains("min_visible 40 px"), "{out}");
     assert!(out.contains(r#"title "tab\t \\ \" {{x}}""#), "{out}");
 }
 

@@ -15,38 +15,38 @@ assembly drawer {
   title "IKEA-style drawer"
   units mm
 
-  connector peg   fits hole      // a side's pre-set pegs into the back
-  connector edge  fits groove    // the bottom's rear edge into the back's groove
-  connector dowel fits bore      // a loose dowel into a side's front end
-  connector socket fits dowel    // the front's blind holes onto the dowels
-  connector tip   fits pilot     // a screw into a pre-drilled pilot hole
+  connector peg    fits hole   // a side's pre-set pegs into the back
+  connector edge   fits groove // the bottom's rear edge into the back's groove
+  connector dowel  fits bore   // a loose dowel into a side's front end
+  connector socket fits dowel  // the front's blind holes onto the dowels
+  connector tip    fits pilot  // a screw into a pre-drilled pilot hole
 
   symmetry plane x = 0
 
   part back {
     shape box(300, 12, 100)
-    mount l1: hole at (-144, 6, -25) facing +y      // inner face, left pegs
-    mount l2: hole at (-144, 6,  25) facing +y
-    mount r1: hole at ( 144, 6, -25) facing +y      // inner face, right pegs
-    mount r2: hole at ( 144, 6,  25) facing +y
-    mount groove: groove at (0, 6, -41) facing +y   // along the inner face
-    mount sl: pilot at (-144, -6, 0) facing -y      // outer face, into the sides
-    mount sr: pilot at ( 144, -6, 0) facing -y
+    mount l1:     hole   at (-144,  6, -25) facing +y // inner face, left pegs
+    mount l2:     hole   at (-144,  6,  25) facing +y
+    mount r1:     hole   at ( 144,  6, -25) facing +y // inner face, right pegs
+    mount r2:     hole   at ( 144,  6,  25) facing +y
+    mount groove: groove at (   0,  6, -41) facing +y // along the inner face
+    mount sl:     pilot  at (-144, -6,   0) facing -y // outer face, into the sides
+    mount sr:     pilot  at ( 144, -6,   0) facing -y
   }
 
   // the two sides are the same board; either one can be left or right
   part side[2] {
     shape box(12, 250, 100)
-    mount p1: peg  at (0, -125, -25) facing -y      // rear end
+    mount p1: peg  at (0, -125, -25) facing -y // rear end
     mount p2: peg  at (0, -125,  25) facing -y
-    mount f:  bore at (0,  125, -18) facing +y      // front end
+    mount f:  bore at (0,  125, -18) facing +y // front end
   }
 
   part bottom {
     shape box(276, 250, 6)
-    mount rear: edge at (0, -125, 0) facing -y
-    mount el:   edge at (-138, 0, 0) facing -x      // runs in the left side's groove
-    mount er:   edge at ( 138, 0, 0) facing +x
+    mount rear: edge at (   0, -125, 0) facing -y
+    mount el:   edge at (-138,    0, 0) facing -x // runs in the left side's groove
+    mount er:   edge at ( 138,    0, 0) facing +x
   }
 
   // a dowel is 30 mm long; the half that stands out of the side is modelled
@@ -57,11 +57,11 @@ assembly drawer {
   }
 
   part front {
-    mesh "meshes/front.stl"                         // tools/make_drawer_meshes.py
-    mount hl: socket at (-144, 6, -18) facing -y    // floors of the blind holes
+    mesh "meshes/front.stl"                      // tools/make_drawer_meshes.py
+    mount hl: socket at (-144, 6, -18) facing -y // floors of the blind holes
     mount hr: socket at ( 144, 6, -18) facing -y
-    mount sl: pilot  at (-144, 9, 0) facing +y      // outer face, into the sides
-    mount sr: pilot  at ( 144, 9, 0) facing +y
+    mount sl: pilot  at (-144, 9,   0) facing +y // outer face, into the sides
+    mount sr: pilot  at ( 144, 9,   0) facing +y
   }
 
   // screws: only the head shows once a screw is in, so only the head is
@@ -118,7 +118,7 @@ assembly drawer {
 
   errors {
     use std.wrong_location with radius = 15%
-    use std.wrong_orientation                       // a panel flipped by 180 degrees
+    use std.wrong_orientation // a panel flipped by 180 degrees
     use std.omission
     use std.similar_part with size = 25%
     use std.symmetric_location

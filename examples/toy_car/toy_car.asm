@@ -16,71 +16,71 @@ assembly toy_car {
   title "IndustReal toy car (STEMFIE)"
   units mm
 
-  connector beam  fits plate     // a beam's underside onto a hole of the base
-  connector pin   fits hole      // a pin into a beam's or brace's hole
+  connector beam  fits plate   // a beam's underside onto a hole of the base
+  connector pin   fits hole    // a pin into a beam's or brace's hole
   connector screw fits hole
-  connector brace fits hole      // the bracket's underside onto a beam's hole
-  connector stub  fits fork      // the front wheel unit's stub under the bracket
-  connector axle  fits bearing   // the rear axle into a rear chassis' cross hole
+  connector brace fits hole    // the bracket's underside onto a beam's hole
+  connector stub  fits fork    // the front wheel unit's stub under the bracket
+  connector axle  fits bearing // the rear axle into a rear chassis' cross hole
 
   // 12 x 3 hole brace, 6.25 mm thick; the middle row of holes is named
   part base {
     mesh "meshes/base.stl"
-    mount h0: plate at (-68.75, 0, 3.125) facing +z
-    mount h1: plate at (-56.25, 0, 3.125) facing +z
-    mount h2: plate at (-43.75, 0, 3.125) facing +z
-    mount h3: plate at (-31.25, 0, 3.125) facing +z
-    mount h4: plate at (-18.75, 0, 3.125) facing +z
-    mount h5: plate at (-6.25, 0, 3.125) facing +z
-    mount h6: plate at (6.25, 0, 3.125) facing +z
-    mount h7: plate at (18.75, 0, 3.125) facing +z
-    mount h8: plate at (31.25, 0, 3.125) facing +z
-    mount h9: plate at (43.75, 0, 3.125) facing +z
-    mount h10: plate at (56.25, 0, 3.125) facing +z
-    mount h11: plate at (68.75, 0, 3.125) facing +z
+    mount h0:  plate at (-68.75, 0, 3.125) facing +z
+    mount h1:  plate at (-56.25, 0, 3.125) facing +z
+    mount h2:  plate at (-43.75, 0, 3.125) facing +z
+    mount h3:  plate at (-31.25, 0, 3.125) facing +z
+    mount h4:  plate at (-18.75, 0, 3.125) facing +z
+    mount h5:  plate at ( -6.25, 0, 3.125) facing +z
+    mount h6:  plate at (  6.25, 0, 3.125) facing +z
+    mount h7:  plate at ( 18.75, 0, 3.125) facing +z
+    mount h8:  plate at ( 31.25, 0, 3.125) facing +z
+    mount h9:  plate at ( 43.75, 0, 3.125) facing +z
+    mount h10: plate at ( 56.25, 0, 3.125) facing +z
+    mount h11: plate at ( 68.75, 0, 3.125) facing +z
   }
 
   // 5-hole beam on the front half of the base
   part front_chassis {
     mesh "meshes/front_chassis.stl"
-    mount seat: beam at (-25, 0, -6.25) facing -z
-    mount t0: hole at (-25, 0, 6.25) facing +z
-    mount t1: hole at (-12.5, 0, 6.25) facing +z
-    mount t2: hole at (0, 0, 6.25) facing +z
-    mount t3: hole at (12.5, 0, 6.25) facing +z
-    mount t4: hole at (25, 0, 6.25) facing +z
+    mount seat: beam at (  -25, 0, -6.25) facing -z
+    mount t0:   hole at (  -25, 0,  6.25) facing +z
+    mount t1:   hole at (-12.5, 0,  6.25) facing +z
+    mount t2:   hole at (    0, 0,  6.25) facing +z
+    mount t3:   hole at ( 12.5, 0,  6.25) facing +z
+    mount t4:   hole at (   25, 0,  6.25) facing +z
   }
 
   part front_chassis_pin {
     mesh "meshes/pin.stl"
-    type pin                     // the three chassis pins are the same pin
+    type pin // the three chassis pins are the same pin
     mount shoulder: pin at (0, 0, 0) facing -z
   }
 
   // 7-hole beam on the rear half; its second cell holds the rear axle
   part rear_chassis {
     mesh "meshes/rear_chassis.stl"
-    mount seat: beam at (-37.5, 0, -6.25) facing -z
-    mount t0: hole at (-37.5, 0, 6.25) facing +z
-    mount t2: hole at (-12.5, 0, 6.25) facing +z
-    mount t3: hole at (0, 0, 6.25) facing +z
-    mount t4: hole at (12.5, 0, 6.25) facing +z
-    mount t5: hole at (25, 0, 6.25) facing +z
-    mount t6: hole at (37.5, 0, 6.25) facing +z
-    mount axle_l: bearing at (-25, -6.25, 0) facing -y
-    mount axle_r: bearing at (-25,  6.25, 0) facing +y
+    mount seat:   beam    at (-37.5,     0, -6.25) facing -z
+    mount t0:     hole    at (-37.5,     0,  6.25) facing +z
+    mount t2:     hole    at (-12.5,     0,  6.25) facing +z
+    mount t3:     hole    at (    0,     0,  6.25) facing +z
+    mount t4:     hole    at ( 12.5,     0,  6.25) facing +z
+    mount t5:     hole    at (   25,     0,  6.25) facing +z
+    mount t6:     hole    at ( 37.5,     0,  6.25) facing +z
+    mount axle_l: bearing at (  -25, -6.25,     0) facing -y
+    mount axle_r: bearing at (  -25,  6.25,     0) facing +y
   }
 
   // the alternative rear chassis: 5 holes, on the same base holes
   part short_rear_chassis {
     mesh "meshes/short_rear_chassis.stl"
-    mount seat: beam at (-25, 0, -6.25) facing -z
-    mount t0: hole at (-25, 0, 6.25) facing +z
-    mount t2: hole at (0, 0, 6.25) facing +z
-    mount t3: hole at (12.5, 0, 6.25) facing +z
-    mount t4: hole at (25, 0, 6.25) facing +z
-    mount axle_l: bearing at (-12.5, -6.25, 0) facing -y
-    mount axle_r: bearing at (-12.5,  6.25, 0) facing +y
+    mount seat:   beam    at (  -25,     0, -6.25) facing -z
+    mount t0:     hole    at (  -25,     0,  6.25) facing +z
+    mount t2:     hole    at (    0,     0,  6.25) facing +z
+    mount t3:     hole    at ( 12.5,     0,  6.25) facing +z
+    mount t4:     hole    at (   25,     0,  6.25) facing +z
+    mount axle_l: bearing at (-12.5, -6.25,     0) facing -y
+    mount axle_r: bearing at (-12.5,  6.25,     0) facing +y
   }
 
   part front_rear_chassis_pin {
@@ -124,7 +124,7 @@ assembly toy_car {
   partition front_group   { front_chassis, front_chassis_pin }
   partition bracket_group { front_bracket, front_bracket_screw }
 
-  start base                                                    // state 1
+  start base // state 1
 
   // `label N` carries IndustReal's class id; it names the state in which
   // this step and the steps it comes after are done, and nothing else.
@@ -178,7 +178,7 @@ assembly toy_car {
   }
 
   render {
-    camera hololens2_pv               // IndustReal recorded with the HoloLens 2
+    camera hololens2_pv // IndustReal recorded with the HoloLens 2
     image 640 x 640
     samples 1500 per state
     split 70% train, 10% val, 20% test

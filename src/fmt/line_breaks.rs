@@ -1,12 +1,11 @@
 //! Puts items on lines: blocks and their bodies, blank lines, and where
 //! each comment goes (the rules are in the module doc of `fmt`).
 
-use super::lex::{Comment, Lexed, TokKind};
+use super::align::{render, Kind, Line};
+use super::lex::{Comment, Lexed, Tok, TokKind};
 use super::spacing::join;
 use crate::syntax::parser::Rule;
 use pest::iterators::Pair;
-
-const INDENT: &str = "  ";
 
 /// Rules printed as `HEADER {`, one item per line, `}`.
 fn is_block(rule_kind: Rule) -> bool {
@@ -19,7 +18,9 @@ fn is_block(rule_kind: Rule) -> bool {
 /// One item, printed: its own lines, and the comments from between its
 /// tokens that are printed on their own lines before it.
 struct ItemOut<'l> {
-    lines: Vec<String>,
+    lines: Vec<Line>,
+    /// Printed as a block: header, body, `}`.
+    block: bool,
     inner_comments: &'l [Comment],
     rule_kind: Rule,
 }
@@ -32,15 +33,15 @@ struct Leading {
 
 /// The lines of one block body (or of the file) as they are written.
 struct Body<'o> {
-    out: &'o mut Vec<String>,
+    out: &'o mut Vec<Line>,
     /// Something is written: a blank line may now separate entries.
     started: bool,
 }
 
 impl Body<'_> {
-    fn put(&mut self, blank_before: bool, lines: impl IntoIterator<Item = String>) {
+    fn put(&mut self, blank_before: bool, lines: impl IntoIterator<Item = Line>) {
         if blank_before && self.started {
-            self.out.push(String::new());
+            self.out.push(Line::blank());
         }
         self.out.extend(lines);
         self.started = true;
@@ -65,12 +66,7 @@ impl<'s> Layout<'s> {
             .collect();
         let mut lines = Vec::new();
         self.items(0, self.src.len(), items, 0, false, &mut lines);
-        if lines.is_empty() {
-            return String::new();
-        }
-        let mut text = lines.join("\n");
-        text.push('\n');
-        text
+        render(lines)
     }
 
     /// Where the last token of `pair` ends. A rule's span runs on over the
@@ -88,8 +84,8 @@ impl<'s> Layout<'s> {
         self.src[from..to].matches('\n').count() >= 2
     }
 
-    fn push_line(out: &mut Vec<String>, depth: usize, text: &str) {
-        out.push(format!("{}{}", INDENT.repeat(depth), text));
+    fn push_line(out: &mut Vec<Line>, depth: usize, text: &str) {
+        out.push(Line::new(depth, text.to_string(), Kind::Other));
     }
 
     /// The items of a block body (`lo..hi` lies between its braces) or of
@@ -102,16 +98,16 @@ impl<'s> Layout<'s> {
         items: Vec<Pair<'s, Rule>>,
         depth: usize,
         after_header: bool,
-        out: &mut Vec<String>,
+        out: &mut Vec<Line>,
     ) {
         let mut body = Body {
             out,
             started: false,
         };
-        let indented = |text: &str| format!("{}{text}", INDENT.repeat(depth));
+        let indented = |text: &str| Line::new(depth, text.to_string(), Kind::Other);
         let mut prev_end = lo;
         let mut line_open = after_header;
-        let mut prev: Option<(Rule, bool)> = None; // rule, printed on several lines
+        let mut prev: Option<(Rule, bool)> = None; // rule, printed as a block
         let mut items = items.into_iter();
         loop {
             let item = items.next();
@@ -128,7 +124,7 @@ impl<'s> Layout<'s> {
 
             let item_end = self.end_of(&item);
             let printed = self.item(item, depth);
-            let multiline = printed.lines.len() > 1;
+            let multiline = printed.block;
             // Comments from inside the item join the ones before it, glued
             // to the item: a blank line the author left before the item goes
             // before them.
@@ -141,9 +137,10 @@ impl<'s> Layout<'s> {
             }
             // The blank line the style asks for goes before the item's
             // leading comments.
+            // Steps may be grouped without blank lines.
             let mut forced = prev.is_some_and(|(prev_rule, prev_multi)| {
-                prev_multi
-                    || multiline
+                let steps = prev_rule == Rule::step && printed.rule_kind == Rule::step;
+                (!steps && (prev_multi || multiline))
                     || (prev_rule == Rule::use_line && printed.rule_kind != Rule::use_line)
             });
             for c in leading {
@@ -168,27 +165,25 @@ impl<'s> Layout<'s> {
         from: usize,
         to: usize,
         line_open: bool,
-        out: &mut Vec<String>,
+        out: &mut Vec<Line>,
     ) -> (Vec<Leading>, usize) {
         let mut leading = Vec::new();
         let mut cursor = from;
-        // The trailing comment written last: its column in the source and
-        // in the output, and where it ends in the source.
+        // The trailing comment written last: its column in the source, its
+        // line's depth, and where it ends in the source.
         let mut trailing: Option<(usize, usize, usize)> = None;
         for c in self.lexed.comments_in(from, to) {
             let text = c.text(self.src);
             let same_line = !self.src[from..c.start].contains('\n');
             match out.last_mut() {
-                Some(last) if same_line && !c.block && line_open => {
-                    let out_col = last.chars().count() + 1;
-                    last.push(' ');
-                    last.push_str(&text);
-                    trailing = Some((self.column(c.start), out_col, c.end));
+                Some(last) if same_line && !c.block && line_open && last.comment.is_none() => {
+                    last.comment = Some(text);
+                    trailing = Some((self.column(c.start), last.depth, c.end));
                 }
                 _ => match trailing {
-                    Some((src_col, out_col, end)) if self.continues(end, c, src_col) => {
-                        out.push(format!("{}{text}", " ".repeat(out_col)));
-                        trailing = Some((src_col, out_col, c.end));
+                    Some((src_col, depth, end)) if self.continues(end, c, src_col) => {
+                        out.push(Line::continuation(depth, text));
+                        trailing = Some((src_col, depth, c.end));
                     }
                     _ => {
                         leading.push(Leading {
@@ -239,7 +234,7 @@ impl<'s> Layout<'s> {
             .into_inner()
             .filter(|p| p.as_span().start() >= open_tok.end)
             .collect();
-        if rule_kind == Rule::step && self.stays_on_one_line(&body, start, end) {
+        if self.stays_on_one_line(rule_kind, &body, start, end) {
             return self.line_item(rule_kind, start, end, depth);
         }
 
@@ -247,7 +242,8 @@ impl<'s> Layout<'s> {
         let body_comments = self.lexed.comments_in(open_tok.end, close_tok.start);
         let mut lines = Vec::new();
         if body.is_empty() && body_comments.is_empty() {
-            Self::push_line(&mut lines, depth, &format!("{header} {{}}"));
+            let line = Line::new(depth, format!("{header} {{}}"), Kind::Item(rule_kind));
+            lines.push(line);
         } else {
             Self::push_line(&mut lines, depth, &format!("{header} {{"));
             self.items(
@@ -261,30 +257,67 @@ impl<'s> Layout<'s> {
             Self::push_line(&mut lines, depth, "}");
         }
         ItemOut {
+            block: lines.len() > 1,
             lines,
             inner_comments: self.lexed.comments_in(start, open_tok.start),
             rule_kind,
         }
     }
 
-    /// A step keeps the one-line form `step s { mount a.m on b.n }` when it
-    /// holds exactly one mating, was written on one line, and has no comment
-    /// inside.
-    fn stays_on_one_line(&self, body: &[Pair<'s, Rule>], start: usize, end: usize) -> bool {
-        matches!(body, [only] if only.as_rule() == Rule::mating)
-            && !self.src[start..end].contains('\n')
-            && self.lexed.comments_in(start, end).is_empty()
+    /// A `step` or `part` keeps the one-line form `step s { mount a.m on
+    /// b.n }`, `part p { shape sphere(r: 1) }` when it holds exactly one
+    /// item (for a step: a mating), was written on one line, and has no
+    /// comment inside.
+    fn stays_on_one_line(
+        &self,
+        rule_kind: Rule,
+        body: &[Pair<'s, Rule>],
+        start: usize,
+        end: usize,
+    ) -> bool {
+        let one = match (rule_kind, body) {
+            (Rule::step, [only]) => only.as_rule() == Rule::mating,
+            (Rule::part, [_]) => true,
+            _ => false,
+        };
+        one && !self.src[start..end].contains('\n') && self.lexed.comments_in(start, end).is_empty()
     }
 
+    /// An item on one line; a `for` clause that the author broke before
+    /// `where`, `and` or `or` keeps those breaks, its further lines two
+    /// levels deeper.
     fn line_item(&self, rule_kind: Rule, start: usize, end: usize, depth: usize) -> ItemOut<'s> {
-        let mut lines = Vec::new();
-        Self::push_line(
-            &mut lines,
-            depth,
-            &join(self.src, self.lexed.toks_in(start, end)),
-        );
+        let toks = self.lexed.toks_in(start, end);
+        let mut pieces: Vec<&[Tok]> = Vec::new();
+        let mut from = 0;
+        if rule_kind == Rule::for_clause {
+            for k in 1..toks.len() {
+                let breaks = matches!(
+                    toks[k].kind,
+                    TokKind::Atom(Rule::kw_where | Rule::op_and | Rule::op_or)
+                ) && self.src[toks[k - 1].end..toks[k].start].contains('\n');
+                if breaks {
+                    pieces.push(&toks[from..k]);
+                    from = k;
+                }
+            }
+        }
+        pieces.push(&toks[from..]);
+        let lines: Vec<Line> = if let [one] = pieces[..] {
+            vec![Line::new(depth, join(self.src, one), Kind::Item(rule_kind))]
+        } else {
+            pieces
+                .iter()
+                .enumerate()
+                .map(|(k, piece)| {
+                    let depth = if k == 0 { depth } else { depth + 2 };
+                    Line::new(depth, join(self.src, piece), Kind::Other)
+                })
+                .collect()
+        };
         ItemOut {
             lines,
+            block: false,
             inner_comments: self.lexed.comments_in(start, end),
             rule_kind,
         }

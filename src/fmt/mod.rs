@@ -15,23 +15,33 @@
 //!   `step s "Title" after a { mount p.m on q.n }`. Every other step is
 //!   written as a block. (So the author chooses, and the choice survives
 //!   reformatting.)
-//! * Everything else is one line, however long: a `for ... in ... where
-//!   ...` clause that the author broke over several lines is joined.
+//! * Everything else is one line, however long, except a `for` clause
+//!   broken before `where`, `and` or `or` (below).
 //!   `partition g { a, b }` and `camera { fx 1000 ... }` stay inline.
 //! * Blank lines: the file's `use` lines come first and are followed by one
 //!   blank line. Two items of one block are separated by one blank line
-//!   when either of them is printed on several lines (parts, rules, block
-//!   steps ...). Elsewhere a blank line is kept where the author left one
+//!   when either of them is a multi-line block (parts, rules, block
+//!   steps ...), except two steps, which may be grouped. Elsewhere a blank line is kept where the author left one
 //!   or more, and none is added. A block never starts or ends with a
 //!   blank line.
 //! * Spacing within a line: one space between tokens, except none before
 //!   `,` `.` `:` `)` `]`, none after `(` `[` `.`, none between a name and
 //!   its `(` or `[` (`box(300, 12, 100)`, `distance(a, b)`, `side[0].p1`),
-//!   and none between a number and its unit. So `mount l1: hole at (-144,
-//!   6, -25) facing +y`, `param radius = 20%`, `a == b`, `after a, b`.
+//!   and none between a number and its unit, except `px` (`400 px`). So
+//!   `param radius = 20%`, `a == b`, `after a, b`.
+//! * Alignment (docs/language.md#formatting): in a run of consecutive
+//!   one-line items of one block (no blank line, comment line or
+//!   multi-line item between), trailing comments start in one column, one
+//!   space after the longest commented code; `connector`, `partition`,
+//!   `message`/`repair`, `mount` and one-line `step` lines pad their cells
+//!   to common widths (mount coordinates right-aligned), see `align`.
+//! * A `part` with one item, or a `step` with one mating, written on one
+//!   line without comments stays on one line. A `for` clause broken before
+//!   `where`, `and` or `or` keeps those breaks, two levels deeper.
 //! * Numbers, units and strings are printed exactly as written (`1.5e3mm`,
 //!   `-125`, `"a \"quoted\" {{word}}"`); only the space between a number
-//!   and its unit goes (`15 mm` becomes `15mm`).
+//!   and its unit goes (`15 mm` becomes `15mm`), except before `px`,
+//!   which gets one (`400px` becomes `400 px`).
 //! * Line ends are `\n`; the text ends with one, unless it is empty (a
 //!   file of only whitespace formats to nothing). A byte-order mark goes.
 //!
@@ -57,6 +67,7 @@
 //! are compared with the input's; on a mismatch (a formatter bug) the result
 //! is an error and the caller keeps the file as it was.
 
+mod align;
 mod lex;
 mod line_breaks;
 mod spacing;

@@ -20,7 +20,8 @@ fn space_between(prev: TokKind, next: TokKind) -> bool {
         (Punct('(' | '[' | '.'), _) => false,
         (Punct('{'), Punct('}')) => false,
         (p, Punct('(' | '[')) => !is_name(p),
-        // A quantity's unit follows its number directly: `20%`, `15mm`.
+        // A quantity's unit follows its number directly: `20%`, `15mm`;
+        // only `px` is a word apart (`400 px`), see `join`.
         (_, Atom(Rule::unit)) => false,
         _ => true,
     }
@@ -31,10 +32,12 @@ pub fn join(src: &str, toks: &[Tok]) -> String {
     let mut line = String::new();
     let mut prev: Option<TokKind> = None;
     for tok in toks {
-        if prev.is_some_and(|p| space_between(p, tok.kind)) {
+        let text = &src[tok.start..tok.end];
+        let px = tok.kind == TokKind::Atom(Rule::unit) && text == "px";
+        if prev.is_some_and(|p| px || space_between(p, tok.kind)) {
             line.push(' ');
         }
-        line.push_str(&src[tok.start..tok.end]);
+        line.push_str(text);
         prev = Some(tok.kind);
     }
     line

@@ -5,12 +5,12 @@ use std
 
 assembly bolts {
   connector shank fits hole
-  connector ring fits hole
+  connector ring  fits hole
 
   part plate {
     shape box(100, 100, 10)
-    mount a: hole at (-25, 0, 5) facing +z
-    mount b: hole at ( 25, 0, 5) facing +z
+    mount a: hole at (-25,  0, 5) facing +z
+    mount b: hole at ( 25,  0, 5) facing +z
     mount c: hole at (  0, 30, 5) facing +z
   }
 
@@ -32,5 +32,5 @@ assembly bolts {
   start plate
   step long  "Insert the long bolt"  { mount long_bolt.end on plate.a }
   step short "Insert the short bolt" { mount short_bolt.end on plate.b }
-  step ring  "Put the washer on c" after long { mount washer.face on plate.c }
+  step ring "Put the washer on c" after long { mount washer.face on plate.c }
 }

@@ -5,7 +5,7 @@ use std
 
 assembly frame {
   connector foot fits socket
-  connector tip fits thread
+  connector tip  fits thread
 
   part base {
     shape box(200, 40, 10)
@@ -15,8 +15,8 @@ assembly frame {
 
   part bracket {
     shape box(40, 20, 30)
-    mount foot: foot at (-10, 0, -15) facing -z
-    mount hole: thread at (10, 0, 15) facing +z
+    mount foot: foot   at (-10, 0, -15) facing -z
+    mount hole: thread at ( 10, 0,  15) facing +z
   }
 
   part screw {
@@ -27,6 +27,7 @@ assembly frame {
   partition bracket_set { bracket, screw }
 
   start base
+
   step fix "Screw the bracket on" {
     mount bracket.foot on base.s1
     mount screw.tip on bracket.hole
