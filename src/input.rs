@@ -58,8 +58,14 @@ pub fn read_capped(path: &Path, cap: u64) -> Result<Vec<u8>, ReadError> {
     if size > cap {
         return Err(ReadError::TooLarge { size, cap });
     }
-    let mut bytes = Vec::with_capacity(size as usize);
-    file.take(cap + 1).read_to_end(&mut bytes)?;
+    read_capped_from(file, cap, size)
+}
+
+/// The bytes of `reader` (a pipe, standard input), refused past `cap`
+/// bytes; `size_hint` is what to reserve.
+pub fn read_capped_from(reader: impl Read, cap: u64, size_hint: u64) -> Result<Vec<u8>, ReadError> {
+    let mut bytes = Vec::with_capacity(size_hint.min(cap) as usize);
+    reader.take(cap + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > cap {
         return Err(ReadError::TooLarge {
             size: bytes.len() as u64,

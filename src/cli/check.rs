@@ -52,27 +52,23 @@ pub enum DenyLevel {
 }
 
 pub fn run(args: CheckArgs) -> u8 {
-    let loaded = if args.files == ["-"] {
-        let path = args
-            .stdin_filename
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("<stdin>.asm"));
-        match files::read_stdin() {
-            Ok(bytes) => Ok((
-                vec![path.clone()],
-                project::load_bytes(&path, bytes, &args.sources.options()),
-            )),
-            Err(e) => Err(format!("cannot read standard input: {e}")),
-        }
-    } else if args.files.iter().any(|f| f == "-") {
-        Err("`-` (standard input) must be the only file".to_string())
-    } else {
-        files::expand(&args.files).and_then(|paths| {
+    let loaded = files::is_stdin(&args.files).and_then(|stdin| {
+        if stdin {
+            let path = args
+                .stdin_filename
+                .clone()
+                .unwrap_or_else(|| PathBuf::from("<stdin>.asm"));
+            let bytes =
+                files::read_stdin().map_err(|e| format!("cannot read standard input: {e}"))?;
+            let loaded = project::load_bytes(&path, bytes, &args.sources.options());
+            Ok((vec![path], loaded))
+        } else {
+            let paths = files::expand(&args.files)?;
             project::load_files(&paths, &args.sources.options())
                 .map(|l| (paths, l))
                 .map_err(|(path, e)| format!("cannot read `{}`: {e}", path.display()))
-        })
-    };
+        }
+    });
     let (paths, loaded) = match loaded {
         Ok(l) => l,
         Err(e) => {

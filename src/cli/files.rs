@@ -32,20 +32,26 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, String> {
 
 /// Standard input (`-`), up to the size of the largest source file.
 pub fn read_stdin() -> std::io::Result<Vec<u8>> {
-    use std::io::Read;
     let cap = asmc::resolve::MAX_SOURCE_BYTES;
-    let mut bytes = Vec::new();
-    std::io::stdin()
-        .lock()
-        .take(cap + 1)
-        .read_to_end(&mut bytes)?;
-    if bytes.len() as u64 > cap {
-        return Err(std::io::Error::new(
+    asmc::input::read_capped_from(std::io::stdin().lock(), cap, 0).map_err(|e| match e {
+        asmc::input::ReadError::TooLarge { .. } => std::io::Error::new(
             std::io::ErrorKind::InvalidInput,
             format!("larger than {} MiB; no source file is this big", cap >> 20),
-        ));
+        ),
+        asmc::input::ReadError::Io(e) => e,
+    })
+}
+
+/// Whether the FILES arguments are `-` alone (standard input); `-` beside
+/// other files is an error.
+pub fn is_stdin(args: &[String]) -> Result<bool, String> {
+    match args {
+        [one] if one == "-" => Ok(true),
+        many if many.iter().any(|f| f == "-") => {
+            Err("`-` (standard input) must be the only file".to_string())
+        }
+        _ => Ok(false),
     }
-    Ok(bytes)
 }
 
 fn has_glob(arg: &str) -> bool {

@@ -26,12 +26,13 @@ pub struct FmtArgs {
 }
 
 pub fn run(args: FmtArgs) -> u8 {
-    if args.files == ["-"] {
-        return stdin(&args);
-    }
-    if args.files.iter().any(|f| f == "-") {
-        eprintln!("error: `-` (standard input) must be the only file");
-        return EXIT_USAGE;
+    match files::is_stdin(&args.files) {
+        Ok(true) => return stdin(&args),
+        Ok(false) => {}
+        Err(e) => {
+            eprintln!("error: {e}");
+            return EXIT_USAGE;
+        }
     }
     let paths = match files::expand(&args.files) {
         Ok(p) => p,

@@ -107,7 +107,8 @@ pub fn load_frame(path: &Path) -> Result<RgbImage, FrameError> {
     decode_frame(&bytes)
 }
 
-fn is_frame_file(p: &Path) -> bool {
+/// A PNG or JPEG file, by its extension.
+pub fn is_frame_file(p: &Path) -> bool {
     p.is_file()
         && p.extension()
             .and_then(|e| e.to_str())

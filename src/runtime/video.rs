@@ -7,7 +7,7 @@
 //! frame's presentation time on stderr, in frame order, which gives the
 //! events their media timestamps.
 
-use super::frames::{MAX_DECODE_BYTES, MAX_SIDE};
+use super::frames::{is_frame_file, MAX_DECODE_BYTES, MAX_SIDE};
 use image::RgbImage;
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader};
@@ -54,14 +54,7 @@ pub fn is_video_source(arg: &Path) -> bool {
     if text.starts_with("/dev/") {
         return true;
     }
-    arg.is_file()
-        && !matches!(
-            arg.extension()
-                .and_then(|e| e.to_str())
-                .map(str::to_ascii_lowercase)
-                .as_deref(),
-            Some("png" | "jpg" | "jpeg")
-        )
+    arg.is_file() && !is_frame_file(arg)
 }
 
 /// A running ffmpeg and the frames it has not yet given.
