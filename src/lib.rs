@@ -11,6 +11,7 @@ pub mod geometry;
 pub mod graph;
 pub mod input;
 pub mod interpreter;
+pub mod lsp;
 pub mod model;
 pub mod packtest;
 pub mod preview;

@@ -1,5 +1,6 @@
 //! Source files and byte spans. Every AST node points back into one of these.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
@@ -94,11 +95,32 @@ fn floor_char_boundary(text: &str, mut offset: usize) -> usize {
 #[derive(Debug, Default, Clone)]
 pub struct Sources {
     files: Vec<SourceFile>,
+    /// Text to read in place of a file on disk, by the file's canonical
+    /// path: an editor's unsaved buffers (`asmc lsp`).
+    overlay: BTreeMap<PathBuf, String>,
 }
 
 impl Sources {
     pub fn new() -> Self {
         Sources::default()
+    }
+
+    /// Sources that read `overlay`'s text for those paths instead of the
+    /// files on disk; the keys are canonical paths where the file exists.
+    pub fn with_overlay(overlay: BTreeMap<PathBuf, String>) -> Self {
+        Sources {
+            files: Vec::new(),
+            overlay,
+        }
+    }
+
+    /// The overlay's text for `path`, however the path is spelled.
+    pub fn overlaid(&self, path: &Path) -> Option<&str> {
+        if self.overlay.is_empty() {
+            return None;
+        }
+        let key = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+        self.overlay.get(&key).map(String::as_str)
     }
 
     pub fn add(&mut self, name: String, path: &Path, text: String) -> FileId {

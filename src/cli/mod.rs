@@ -11,6 +11,7 @@ mod exit_codes;
 mod explain;
 mod files;
 mod format;
+mod lsp;
 mod preview;
 mod run;
 mod serve;
@@ -46,6 +47,10 @@ enum Command {
     Fmt(format::FmtArgs),
     /// Print the long explanation of a diagnostic code
     Explain(explain::ExplainArgs),
+    /// Language server for editors (LSP over stdin/stdout): diagnostics as
+    /// you type, hover, go to definition, references, completion, outline,
+    /// formatting, quick fixes
+    Lsp(lsp::LspArgs),
     /// Compile an assembly: graph.json, graph.dot and the other artifacts
     Build(build::BuildArgs),
     /// Print the extended graph (DOT, Mermaid or JSON)
@@ -82,6 +87,7 @@ pub fn main() -> ExitCode {
         Command::Check(args) => check::run(args),
         Command::Fmt(args) => format::run(args),
         Command::Explain(args) => explain::run(args),
+        Command::Lsp(args) => lsp::run(args),
         Command::Completions(args) => completions::completions(args, Cli::command()),
         Command::Man(args) => completions::man(args, Cli::command()),
         Command::Build(args) => build::build(args),

@@ -12,6 +12,12 @@ pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
         .map(|(_, c)| format!("did you mean `{c}`?"))
 }
 
+/// The name a "did you mean" help proposes, read back from its text (an
+/// editor offers it as a fix).
+pub fn suggested_name(help: &str) -> Option<&str> {
+    help.strip_prefix("did you mean `")?.strip_suffix("`?")
+}
+
 /// Edit distance where swapping two neighbours counts once (`prat` is one
 /// edit from `part`).
 fn edit_distance(a: &str, b: &str) -> usize {

@@ -38,7 +38,18 @@ pub enum NotAnAssembly {
 /// Reads, parses and resolves `path` and what it imports. An I/O failure
 /// on the file itself is the only `Err`; everything else is a diagnostic.
 pub fn load(path: &Path, options: &LoadOptions) -> std::io::Result<Loaded> {
-    let mut sources = Sources::new();
+    load_overlaid(path, options, BTreeMap::new())
+}
+
+/// As [`load`], reading `overlay`'s text in place of those files (by
+/// canonical path), the root file's included: what an editor has open
+/// and unsaved.
+pub fn load_overlaid(
+    path: &Path,
+    options: &LoadOptions,
+    overlay: BTreeMap<PathBuf, String>,
+) -> std::io::Result<Loaded> {
+    let mut sources = Sources::with_overlay(overlay);
     let mut diagnostics = Diagnostics::default();
     let checked = resolve::load_with(path, options, &mut sources, &mut diagnostics)?;
     Ok(Loaded {

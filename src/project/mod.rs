@@ -9,7 +9,9 @@ mod load;
 mod progress;
 
 pub use build_dir::{write_build, BuildRequest, BuiltDir};
-pub use load::{load, load_bytes, load_files, load_text, Assembly, Loaded, NotAnAssembly};
+pub use load::{
+    load, load_bytes, load_files, load_overlaid, load_text, Assembly, Loaded, NotAnAssembly,
+};
 pub use progress::{Progress, Silent};
 
 use crate::generate::{BuildError, BuildOptions};

@@ -33,7 +33,7 @@ pub struct Pack {
 /// Source files larger than this are refused rather than read.
 pub const MAX_SOURCE_BYTES: u64 = 64 << 20;
 
-/// Reads a file into `sources`. Text that is not UTF-8 is kept (lossily)
+/// Reads a file into `sources` (the overlay's text where it has one). Text that is not UTF-8 is kept (lossily)
 /// so the diagnostic can point at the first bad byte.
 pub fn read_source(
     sources: &mut Sources,
@@ -41,6 +41,10 @@ pub fn read_source(
     name: String,
     diags: &mut Diagnostics,
 ) -> std::io::Result<FileId> {
+    if let Some(text) = sources.overlaid(path) {
+        let bytes = text.as_bytes().to_vec();
+        return Ok(add_source(sources, path, name, bytes, diags));
+    }
     let bytes = crate::input::read_capped(path, MAX_SOURCE_BYTES).map_err(|e| match e {
         ReadError::TooLarge { .. } => std::io::Error::new(
             std::io::ErrorKind::InvalidInput,

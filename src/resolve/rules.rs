@@ -18,25 +18,31 @@ const DEFAULT_REPAIR: &str = "take {part} off and mount it on {expected}";
 pub struct ResolvedPack {
     pub name: String,
     pub rules: Vec<RuleDef>,
+    /// Rules the pack defines that have errors of their own (reported in
+    /// the pack): selecting one is not a second mistake.
+    pub broken: Vec<String>,
     pub used_at: Span,
 }
 
 pub fn resolve_pack(pack: &Pack, sources: &Sources, diags: &mut Diagnostics) -> ResolvedPack {
     let mut seen: BTreeMap<&str, Span> = BTreeMap::new();
     let mut rules = Vec::new();
+    let mut broken = Vec::new();
     for rule in &pack.rules {
         if let Some(first) = seen.get(rule.name.node.as_str()) {
             diags.push(duplicate("rule", &rule.name, *first));
             continue;
         }
         seen.insert(&rule.name.node, rule.name.span);
-        if let Some(def) = resolve_rule(&pack.name, rule, sources, diags) {
-            rules.push(def);
+        match resolve_rule(&pack.name, rule, sources, diags) {
+            Some(def) => rules.push(def),
+            None => broken.push(rule.name.node.clone()),
         }
     }
     ResolvedPack {
         name: pack.name.clone(),
         rules,
+        broken,
         used_at: pack.used_at,
     }
 }
@@ -464,6 +470,9 @@ pub fn select(
             continue;
         };
         let Some(rule) = pack.rules.iter().find(|r| r.name == u.rule.node) else {
+            if pack.broken.contains(&u.rule.node) {
+                continue;
+            }
             let names: Vec<&str> = pack.rules.iter().map(|r| r.name.as_str()).collect();
             diags.push(
                 Diagnostic::error(
@@ -473,8 +482,13 @@ pub fn select(
                 )
                 .label("unknown rule")
                 .help(
-                    suggest(&u.rule.node, names.iter().copied())
-                        .unwrap_or_else(|| format!("its rules are {}", names.join(", "))),
+                    suggest(&u.rule.node, names.iter().copied()).unwrap_or_else(|| {
+                        if names.is_empty() {
+                            format!("`{}` defines no rules", pack.name)
+                        } else {
+                            format!("its rules are {}", names.join(", "))
+                        }
+                    }),
                 ),
             );
             continue;

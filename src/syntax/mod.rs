@@ -6,4 +6,4 @@ mod convert;
 mod errors;
 pub mod parser;
 
-pub use convert::{parse_file, too_deep, MAX_NESTING};
+pub use convert::{parse_file, too_deep, walk_code, MAX_NESTING};

@@ -81,7 +81,7 @@ pub fn too_deep(text: &str) -> Option<usize> {
 
 /// Calls `visit` with each byte outside strings and comments and its
 /// offset, until it returns false.
-fn walk_code(text: &str, mut visit: impl FnMut(usize, u8) -> bool) {
+pub fn walk_code(text: &str, mut visit: impl FnMut(usize, u8) -> bool) {
     let bytes = text.as_bytes();
     let mut i = 0;
     while i < bytes.len() {
