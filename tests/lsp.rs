@@ -357,7 +357,7 @@ fn the_drawer_is_navigated_hovered_completed_and_outlined() {
         labels(&completion).contains(&"px".to_string()),
         "{completion}"
     );
-    editor.change(&uri, 5, &text);
+    editor.change(&uri, 7, &text);
 
     let symbols = editor.request(
         "textDocument/documentSymbol",
@@ -547,6 +547,10 @@ fn mistakes_are_reported_as_asmc_check_reports_them_and_fixed_by_their_quick_fix
     );
     assert_eq!(def["uri"], "file://$TMP/shop.rules");
     assert_eq!(def["range"]["start"], json!({ "line": 0, "character": 5 }));
+    // And from the `use` line to the file it imports.
+    let def = editor.at("textDocument/definition", &uri, (0, 6));
+    assert_eq!(def["uri"], "file://$TMP/shop.rules");
+    assert_eq!(def["range"]["start"], json!({ "line": 0, "character": 0 }));
     // A rule's references, asked in its own file, include the assembly's use.
     let refs = editor.at("textDocument/references", &pack_uri, (0, 6));
     let files: Vec<&str> = refs
