@@ -2,8 +2,8 @@
 //! each comment goes (the rules are in the module doc of `fmt`).
 
 use super::align::{render, Kind, Line};
-use super::lex::{Comment, Lexed, Tok, TokKind};
 use super::spacing::join;
+use super::tokens::{Comment, Tok, TokKind, Tokens};
 use crate::syntax::parser::Rule;
 use pest::iterators::Pair;
 
@@ -50,12 +50,12 @@ impl Body<'_> {
 
 pub struct Layout<'s> {
     src: &'s str,
-    lexed: &'s Lexed,
+    tokens: &'s Tokens,
 }
 
 impl<'s> Layout<'s> {
-    pub fn new(src: &'s str, lexed: &'s Lexed) -> Self {
-        Layout { src, lexed }
+    pub fn new(src: &'s str, tokens: &'s Tokens) -> Self {
+        Layout { src, tokens }
     }
 
     /// The whole file, from its `file` pair.
@@ -74,7 +74,7 @@ impl<'s> Layout<'s> {
     /// not there (`start back // note` spans the comment).
     fn end_of(&self, pair: &Pair<'s, Rule>) -> usize {
         let span = pair.as_span();
-        self.lexed
+        self.tokens
             .toks_in(span.start(), span.end())
             .last()
             .map_or(span.start(), |t| t.end)
@@ -172,7 +172,7 @@ impl<'s> Layout<'s> {
         // The trailing comment written last: its column in the source, its
         // line's depth, and where it ends in the source.
         let mut trailing: Option<(usize, usize, usize)> = None;
-        for c in self.lexed.comments_in(from, to) {
+        for c in self.tokens.comments_in(from, to) {
             let text = c.text(self.src);
             let same_line = !self.src[from..c.start].contains('\n');
             match out.last_mut() {
@@ -223,7 +223,7 @@ impl<'s> Layout<'s> {
     fn item(&self, pair: Pair<'s, Rule>, depth: usize) -> ItemOut<'s> {
         let rule_kind = pair.as_rule();
         let (start, end) = (pair.as_span().start(), self.end_of(&pair));
-        let toks = self.lexed.toks_in(start, end);
+        let toks = self.tokens.toks_in(start, end);
         let open = toks.iter().position(|t| t.kind == TokKind::Punct('{'));
         let close_is_brace = toks.last().is_some_and(|t| t.kind == TokKind::Punct('}'));
         let (Some(open), true, true) = (open, close_is_brace, is_block(rule_kind)) else {
@@ -239,7 +239,7 @@ impl<'s> Layout<'s> {
         }
 
         let header = join(self.src, &toks[..open]);
-        let body_comments = self.lexed.comments_in(open_tok.end, close_tok.start);
+        let body_comments = self.tokens.comments_in(open_tok.end, close_tok.start);
         let mut lines = Vec::new();
         if body.is_empty() && body_comments.is_empty() {
             let line = Line::new(depth, format!("{header} {{}}"), Kind::Item(rule_kind));
@@ -259,7 +259,7 @@ impl<'s> Layout<'s> {
         ItemOut {
             block: lines.len() > 1,
             lines,
-            inner_comments: self.lexed.comments_in(start, open_tok.start),
+            inner_comments: self.tokens.comments_in(start, open_tok.start),
             rule_kind,
         }
     }
@@ -280,14 +280,15 @@ impl<'s> Layout<'s> {
             (Rule::part, [_]) => true,
             _ => false,
         };
-        one && !self.src[start..end].contains('\n') && self.lexed.comments_in(start, end).is_empty()
+        one && !self.src[start..end].contains('\n')
+            && self.tokens.comments_in(start, end).is_empty()
     }
 
     /// An item on one line; a `for` clause that the author broke before
     /// `where`, `and` or `or` keeps those breaks, its further lines two
     /// levels deeper.
     fn line_item(&self, rule_kind: Rule, start: usize, end: usize, depth: usize) -> ItemOut<'s> {
-        let toks = self.lexed.toks_in(start, end);
+        let toks = self.tokens.toks_in(start, end);
         let mut pieces: Vec<&[Tok]> = Vec::new();
         let mut from = 0;
         if rule_kind == Rule::for_clause {
@@ -318,7 +319,7 @@ impl<'s> Layout<'s> {
         ItemOut {
             lines,
             block: false,
-            inner_comments: self.lexed.comments_in(start, end),
+            inner_comments: self.tokens.comments_in(start, end),
             rule_kind,
         }
     }

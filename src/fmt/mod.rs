@@ -68,13 +68,16 @@
 //! is an error and the caller keeps the file as it was.
 
 mod align;
-mod lex;
+#[cfg(test)]
+mod grammar_tests;
 mod line_breaks;
 mod spacing;
+mod tokens;
 
 use crate::syntax::parser::{AsmParser, Rule};
 use pest::iterators::Pair;
 use pest::Parser;
+use tokens::Tokens;
 
 pub use crate::syntax::MAX_NESTING;
 
@@ -95,9 +98,9 @@ pub enum FormatError {
 /// The canonical form of a `.asm` or `.rules` file.
 pub fn format_source(text: &str) -> Result<String, FormatError> {
     let root = parse(text)?;
-    let lexed = lex::lex(text, root.clone());
-    let formatted = line_breaks::Layout::new(text, &lexed).file(root);
-    verify(text, &lexed, &formatted)?;
+    let tokens = Tokens::of(text, root.clone())?;
+    let formatted = line_breaks::Layout::new(text, &tokens).file(root);
+    verify(text, &tokens, &formatted)?;
     Ok(formatted)
 }
 
@@ -119,11 +122,11 @@ fn check_nesting(text: &str) -> Result<(), FormatError> {
 }
 
 /// Checks that `formatted` has the tokens and comments of `text`.
-fn verify(text: &str, lexed: &lex::Lexed, formatted: &str) -> Result<(), FormatError> {
+fn verify(text: &str, tokens: &Tokens, formatted: &str) -> Result<(), FormatError> {
     let root = parse(formatted)
         .map_err(|e| FormatError::Internal(format!("the formatted text does not parse: {e}")))?;
-    let again = lex::lex(formatted, root);
-    let (before, after) = (lexed.token_texts(text), again.token_texts(formatted));
+    let again = Tokens::of(formatted, root)?;
+    let (before, after) = (tokens.token_texts(text), again.token_texts(formatted));
     if before != after {
         let at = before
             .iter()
@@ -136,12 +139,12 @@ fn verify(text: &str, lexed: &lex::Lexed, formatted: &str) -> Result<(), FormatE
             after.get(at)
         )));
     }
-    let comments = |src: &str, l: &lex::Lexed| {
+    let comments = |src: &str, l: &Tokens| {
         let mut all: Vec<String> = l.comments.iter().map(|c| c.text(src)).collect();
         all.sort();
         all
     };
-    if comments(text, lexed) != comments(formatted, &again) {
+    if comments(text, tokens) != comments(formatted, &again) {
         return Err(FormatError::Internal(
             "a comment was lost or changed".into(),
         ));

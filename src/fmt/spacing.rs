@@ -1,7 +1,7 @@
 //! Lays a run of tokens out on one line with the canonical spacing: one
 //! space between tokens, except where the style glues them together.
 
-use super::lex::{Tok, TokKind};
+use super::tokens::{Tok, TokKind};
 use crate::syntax::parser::Rule;
 
 /// A token that names what follows in parentheses or brackets: a call
