@@ -1,49 +1,54 @@
 //! Every `.asm` and `.rules` file of the repository is in the canonical
-//! form (what `asmc fmt --check` tests). Fixtures that exist for their
-//! diagnostics are left out: a file that `asmc check` does not pass
-//! cleanly (an error or a warning) is pinned by a snapshot that quotes its
-//! lines, spacing included, so it keeps the layout its diagnostic shows.
+//! form: `format_source`, which `asmc fmt --check` compares each file
+//! with, gives it back unchanged. The only files it cannot format are the
+//! fixtures of diagnostics about text that does not parse (a syntax error,
+//! nesting too deep) or is not UTF-8; they are listed by that reason, and
+//! the parser must refuse them too.
 
 mod common;
 
-use asmc::fmt::format_source;
-use asmc::project;
-use asmc::resolve::LoadOptions;
-use std::path::Path;
+use asmc::fmt::{format_source, FormatError};
+use asmc::source::FileId;
 
 /// The folders that hold source files.
 const FOLDERS: &[&str] = &["examples", "rules", "tests/fixtures", "fuzz/corpus"];
 
-/// `asmc check` passes with no diagnostic at all.
-fn checks_cleanly(rel: &str) -> bool {
-    std::env::set_current_dir(common::root()).expect("cd to the crate root");
-    match project::load(Path::new(rel), &LoadOptions::default()) {
-        Ok(loaded) => loaded.checked.is_some() && loaded.diagnostics.items.is_empty(),
-        Err(_) => false,
-    }
-}
-
 #[test]
-fn every_clean_source_file_is_formatted() {
+fn every_source_file_that_parses_is_formatted() {
     let mut files = Vec::new();
     for dir in FOLDERS {
         files.extend(common::files(dir, &["asm", "rules"]));
     }
     files.sort();
-    let mut checked = Vec::new();
+    let mut formatted = Vec::new();
     let mut unformatted = Vec::new();
+    let mut unparsed = Vec::new();
     for rel in files {
-        if !checks_cleanly(&rel) {
+        let bytes = std::fs::read(common::root().join(&rel)).expect("readable source");
+        let Ok(text) = String::from_utf8(bytes) else {
+            unparsed.push(format!("{rel}: not UTF-8"));
             continue;
-        }
-        let text = std::fs::read_to_string(common::root().join(&rel)).expect("UTF-8 source");
+        };
         match format_source(&text) {
-            Ok(formatted) if formatted == text => {}
+            Ok(out) if out == text => formatted.push(rel),
             Ok(_) => unformatted.push(format!("{rel}: would reformat")),
+            Err(e @ (FormatError::Syntax(_) | FormatError::TooDeep { .. })) => {
+                assert!(
+                    asmc::syntax::parse_file(FileId(0), &text).is_err(),
+                    "{rel}: the formatter refuses it ({e}), yet it parses"
+                );
+                // pest's report ends with what it expected.
+                let reason = e.to_string();
+                let last = reason.lines().last().unwrap_or_default();
+                unparsed.push(format!("{rel}: {}", last.trim_start_matches([' ', '='])));
+            }
             Err(e) => unformatted.push(format!("{rel}: {e}")),
         }
-        checked.push(rel);
     }
+    eprintln!(
+        "left as they are, as they do not parse:\n{}",
+        unparsed.join("\n")
+    );
     assert!(
         unformatted.is_empty(),
         "not in the canonical form (run `asmc fmt FILE`):\n{}",
@@ -55,7 +60,14 @@ fn every_clean_source_file_is_formatted() {
         "rules/std.rules",
         "rules/extra.rules",
     ] {
-        assert!(checked.iter().any(|c| c == must), "{must} was not checked");
+        assert!(
+            formatted.iter().any(|c| c == must),
+            "{must} was not checked"
+        );
     }
-    assert!(checked.len() >= 12, "only {} files checked", checked.len());
+    assert!(
+        formatted.len() >= 60,
+        "only {} files formatted",
+        formatted.len()
+    );
 }
