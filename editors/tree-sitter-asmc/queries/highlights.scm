@@ -1,0 +1,77 @@
+; Highlights for asmc (.asm assemblies, .rules packs). Capture names are the
+; common ones of nvim-treesitter, Helix and Zed, so the file works unchanged
+; in each; `tree-sitter test` checks them against test/highlight/.
+
+(comment) @comment
+
+; ---- keywords -----------------------------------------------------------
+
+["use" "assembly" "rule"] @keyword
+
+[
+  "title" "units" "connector" "fits" "symmetry" "plane"
+  "part" "shape" "mesh" "type" "mount" "at" "facing" "roll"
+  "partition" "start" "rotated" "about"
+  "step" "after" "on" "turned" "occupies" "label"
+  "errors" "with"
+  "render" "camera" "size" "image" "samples" "per" "state"
+  "split" "backgrounds" "min_visible" "seed"
+  "category" "param" "message" "repair" "allow" "overlap"
+  "place" "flipped"
+] @keyword
+
+["for" "in" "where"] @keyword.repeat
+
+(omit) @keyword
+
+["not" "and" "or"] @keyword.operator
+
+["==" "!=" "<=" ">=" "<" ">" "="] @operator
+
+; shapes and camera settings read as built-ins
+["box" "cylinder" "sphere"] @function.builtin
+["r" "h"] @property
+(camera_key) @property
+(std) @module
+
+; ---- definitions and references -----------------------------------------
+
+(assembly name: (identifier) @type.definition)
+(part name: (identifier) @type.definition)
+(partition name: (identifier) @type.definition)
+(rule name: (identifier) @function)
+(step name: (identifier) @label)
+(after step: (identifier) @label)
+(mount name: (identifier) @property)
+(mount kind: (identifier) @type)
+(connector kind: (identifier) @type)
+(connector fits: (identifier) @type)
+(type_decl type: (identifier) @type)
+(category name: (identifier) @constant)
+(camera name: (identifier) @constant)
+(split_part name: (identifier) @constant)
+(param name: (identifier) @variable.parameter)
+(param_set name: (identifier) @variable.parameter)
+(rule_use pack: (identifier) @module)
+(rule_use rule: (identifier) @function)
+(for_clause variable: (identifier) @variable)
+(call function: (identifier) @function.call)
+(instance part: (identifier) @type)
+(mount_ref member: (identifier) @property)
+
+; ---- literals ------------------------------------------------------------
+
+[(string) (template)] @string
+(escape_sequence) @string.escape
+(placeholder) @string.special
+[(number) (integer)] @number
+(unit) @type.builtin
+(length_unit) @type.builtin
+[(axis) (plane_axis)] @constant.builtin
+(image "x" @punctuation.delimiter)
+(camera_size "x" @punctuation.delimiter)
+
+; ---- punctuation -------------------------------------------------------------
+
+["{" "}" "(" ")" "[" "]"] @punctuation.bracket
+["," "." ":"] @punctuation.delimiter
