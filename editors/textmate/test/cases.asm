@@ -1,0 +1,41 @@
+// SYNTAX TEST "source.asmc" "assemblies: definitions, quantities, blocks"
+use std
+// <--- keyword.control.import.asmc
+//  ^^^ entity.name.namespace.asmc
+assembly shelf {
+// <-------- keyword.other.assembly.asmc
+//       ^^^^^ entity.name.type.assembly.asmc
+  title "Shelf \"2\"" /* block */
+//^^^^^ keyword.other.asmc
+//      ^^^^^^ string.quoted.double.asmc
+//             ^^ constant.character.escape.asmc
+//                    ^^ comment.block.asmc
+  part peg[2] {
+//^^^^ keyword.other.asmc
+//     ^^^ entity.name.type.part.asmc
+//         ^ constant.numeric.asmc
+    shape cylinder(r: 4, h: 30 mm)
+//        ^^^^^^^^ support.function.shape.asmc
+//                 ^ variable.parameter.asmc
+//                             ^^ keyword.other.unit.asmc
+    mount foot: peg at (0, 0, -15) facing -z roll 1.5e1deg
+//  ^^^^^ keyword.other.asmc
+//        ^^^^ variable.other.property.mount.asmc
+//              ^^^ entity.name.type.kind.asmc
+//                            ^^^ constant.numeric.asmc
+//                                        ^^ constant.language.axis.asmc
+//                                                ^^^^^ constant.numeric.asmc
+//                                                     ^^^ keyword.other.unit.asmc
+  }
+  step left "Insert" after base { mount peg[0].foot on board.h1 }
+//^^^^ keyword.other.asmc
+//     ^^^^ entity.name.function.step.asmc
+//                   ^^^^^ keyword.other.asmc
+//                                                  ^^ keyword.other.asmc
+  errors { use std.omission with radius = 15% }
+//             ^^^ entity.name.namespace.asmc
+//                 ^^^^^^^^ entity.name.function.rule.asmc
+//                               ^^^^^^ variable.parameter.asmc
+  render { image 640 x 480 }
+//                   ^ keyword.operator.times.asmc
+}
