@@ -80,6 +80,33 @@ for src in examples/drawer/drawer.asm rules/std.rules; do
   fi
 done
 
+# Helix names some captures differently (its themes know constant.numeric,
+# not number); its copy of the query is derived here and kept in step.
+phase "tree-sitter: Helix's copy of the highlight query"
+helix_query="$grammar/queries/helix/highlights.scm"
+{
+  echo "; Generated from ../highlights.scm by tools/check_editors.sh, with Helix's capture names."
+  sed -e 's/@number\b/@constant.numeric/g' \
+      -e 's/@string\.escape\b/@constant.character.escape/g' \
+      -e 's/@module\b/@namespace/g' \
+      -e 's/@property\b/@variable.other.member/g' \
+      -e 's/@type\.definition\b/@type/g' \
+      -e 's/@keyword\.repeat\b/@keyword.control.repeat/g' \
+      -e 's/@function\.call\b/@function/g' \
+      "$grammar/queries/highlights.scm"
+} >"$work/helix-highlights.scm"
+if [ -n "$update" ]; then
+  mkdir -p "$(dirname "$helix_query")"
+  cp "$work/helix-highlights.scm" "$helix_query"
+  echo "  updated $helix_query"
+elif ! diff -u "$helix_query" "$work/helix-highlights.scm" >"$work/diff" 2>&1; then
+  head -30 "$work/diff"
+  fail "${helix_query#"$repo"/} is not derived from highlights.scm (UPDATE_SNAPSHOTS=1 rewrites it)"
+fi
+# Each node name of the copy exists in the grammar: the query compiles.
+(cd "$grammar" && "$ts" query --config-path "$ts_config" --quiet "$helix_query" "$repo/examples/drawer/drawer.asm" >/dev/null) \
+  || fail "Helix's query does not compile"
+
 # Which files must parse is the compiler's word: one that asmc check finds a
 # syntax error in must give an ERROR or MISSING node, any other none. A file
 # that is not UTF-8 has no text to parse for the compiler; either is fine.
@@ -153,6 +180,15 @@ phase "VS Code extension: npm ci"
 
 phase "VS Code extension: node --test"
 (cd editors/vscode && node --test --test-reporter=spec test/)
+
+# The server is younger than the extension: a binary without the lsp
+# subcommand skips this phase, loudly, rather than failing it.
+if "$asmc" help lsp >/dev/null 2>&1; then
+  phase "VS Code extension: the command it starts, asmc lsp, answers over stdio"
+  node editors/vscode/scripts/lsp-smoke.js "$asmc"
+else
+  phase "VS Code extension: SKIPPED the asmc lsp check: $1 has no lsp subcommand"
+fi
 
 phase "VS Code extension: vsce package"
 vsix="$repo/target/asmc.vsix"

@@ -33,6 +33,9 @@ bash tools/loadtest-ci.sh target/debug/asmc
 # The rule-pack snapshot tests, as users run them.
 target/debug/asmc test rules/tests
 
+# Editor support: tree-sitter and TextMate grammars over every source, the VS Code .vsix.
+bash tools/check_editors.sh target/debug/asmc
+
 # The Blender renderer: its own tests, then a small real dataset of the drawer.
 bash render/setup.sh .venv-render
 .venv-render/bin/python -m unittest discover -s render/tests

@@ -1,6 +1,8 @@
-; Highlights for asmc (.asm assemblies, .rules packs). Capture names are the
-; common ones of nvim-treesitter, Helix and Zed, so the file works unchanged
-; in each; `tree-sitter test` checks them against test/highlight/.
+; Highlights for asmc (.asm assemblies, .rules packs), with the capture
+; names of nvim-treesitter and Zed; helix/highlights.scm is this file with
+; Helix's names, derived by tools/check_editors.sh. `tree-sitter test` checks
+; the captures against test/highlight/. No two patterns capture one node, so
+; the editors' different rules for which pattern wins do not matter.
 
 (comment) @comment
 
