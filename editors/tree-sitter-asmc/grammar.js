@@ -158,8 +158,12 @@ module.exports = grammar({
     camera_block: ($) => seq('{', repeat(choice($.camera_param, $.camera_size)), '}'),
     camera_param: ($) => seq($.camera_key, $.number),
     camera_key: (_) => choice('fx', 'fy', 'cx', 'cy'),
-    camera_size: ($) => seq('size', $.integer, 'x', $.integer),
-    image: ($) => seq('image', $.integer, 'x', $.integer),
+    camera_size: ($) => seq('size', $.integer, $._by_integer),
+    image: ($) => seq('image', $.integer, $._by_integer),
+    // `640 x 480`, or `640x480` (pest's kw_x has no word boundary), where
+    // the lexer sees `x480` as one word.
+    _by_integer: ($) => choice(seq('x', $.integer), $.x_integer),
+    x_integer: (_) => token.immediate(prec(1, /x[0-9]+/)),
     samples: ($) => seq('samples', $.integer, 'per', 'state'),
     split: ($) => seq('split', commaSep1($.split_part)),
     split_part: ($) => seq($.quantity, field('name', $.identifier)),

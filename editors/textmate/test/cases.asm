@@ -36,6 +36,9 @@ assembly shelf {
 //             ^^^ entity.name.namespace.asmc
 //                 ^^^^^^^^ entity.name.function.rule.asmc
 //                               ^^^^^^ variable.parameter.asmc
-  render { image 640 x 480 }
+  render { image 640 x 480 camera { size 1280x720 } }
 //                   ^ keyword.operator.times.asmc
+//                                       ^^^^ constant.numeric.asmc
+//                                           ^ keyword.operator.times.asmc
+//                                            ^^^ constant.numeric.asmc
 }

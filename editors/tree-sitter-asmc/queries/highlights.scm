@@ -66,7 +66,7 @@
 [(string) (template)] @string
 (escape_sequence) @string.escape
 (placeholder) @string.special
-[(number) (integer)] @number
+[(number) (integer) (x_integer)] @number
 (unit) @type.builtin
 (length_unit) @type.builtin
 [(axis) (plane_axis)] @constant.builtin

@@ -67,7 +67,7 @@
 [(string) (template)] @string
 (escape_sequence) @constant.character.escape
 (placeholder) @string.special
-[(number) (integer)] @constant.numeric
+[(number) (integer) (x_integer)] @constant.numeric
 (unit) @type.builtin
 (length_unit) @type.builtin
 [(axis) (plane_axis)] @constant.builtin

@@ -68,6 +68,10 @@ assembly shelf {
   render {
     camera hololens2_pv
     //     ^ constant
+    camera { fx 1000 size 1280x720 }
+    //       ^ property
+    //                    ^ number
+    //                        ^ number
     image 640 x 640
     //        ^ punctuation.delimiter
     samples 1500 per state
