@@ -38,7 +38,12 @@ fail() { echo "check_editors: FAIL: $*" >&2; exit 1; }
 # crates.io. Pinned; reused while the installed one is that version.
 ts_version=0.27.1
 ts="$repo/target/tree-sitter-cli/bin/tree-sitter"
-if ! { [ -x "$ts" ] && "$ts" --version 2>/dev/null | grep -qF "tree-sitter $ts_version"; }; then
+ts_ok() { [ -x "$1" ] && "$1" --version 2>/dev/null | grep -qF "tree-sitter $ts_version"; }
+# One already on PATH serves as well when it is the pinned version.
+if ! ts_ok "$ts" && ts_ok "$(command -v tree-sitter || true)"; then
+  ts="$(command -v tree-sitter)"
+fi
+if ! ts_ok "$ts"; then
   phase "installing tree-sitter-cli $ts_version with cargo (once, a few minutes)"
   cargo install --quiet --locked --version "$ts_version" --root "$repo/target/tree-sitter-cli" tree-sitter-cli
 fi

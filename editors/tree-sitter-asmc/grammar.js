@@ -284,7 +284,9 @@ module.exports = grammar({
     _template_content: (_) => token.immediate(prec(1, /[^"\\\n{}]+/)),
     // A lone brace is text; `{name}`, `{{` and `}}` are longer and win.
     _template_brace: (_) => token.immediate(prec(1, /[{}]/)),
-    escape_sequence: (_) => token.immediate(/\\[^\n]/),
+    // Any character may follow a backslash, a line break too; which escapes
+    // mean something is the compiler's business (asm::invalid-escape).
+    escape_sequence: (_) => token.immediate(/\\(.|\n)/),
     placeholder: (_) => token.immediate(prec(1, /\{[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*\}/)),
 
     identifier: (_) => /[A-Za-z_][A-Za-z0-9_]*/,
