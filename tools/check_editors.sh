@@ -87,7 +87,7 @@ done
 
 # Helix names some captures differently (its themes know constant.numeric,
 # not number); its copy of the query is derived here and kept in step.
-phase "tree-sitter: Helix's copy of the highlight query"
+phase "tree-sitter: the queries compile; Helix's copy of the highlight query"
 helix_query="$grammar/queries/helix/highlights.scm"
 {
   echo "; Generated from ../highlights.scm by tools/check_editors.sh, with Helix's capture names."
@@ -108,9 +108,11 @@ elif ! diff -u "$helix_query" "$work/helix-highlights.scm" >"$work/diff" 2>&1; t
   head -30 "$work/diff"
   fail "${helix_query#"$repo"/} is not derived from highlights.scm (UPDATE_SNAPSHOTS=1 rewrites it)"
 fi
-# Each node name of the copy exists in the grammar: the query compiles.
-(cd "$grammar" && "$ts" query --config-path "$ts_config" --quiet "$helix_query" "$repo/examples/drawer/drawer.asm" >/dev/null) \
-  || fail "Helix's query does not compile"
+# Every query names only nodes the grammar has: each compiles.
+for query in "$grammar"/queries/*.scm "$grammar"/queries/*/*.scm; do
+  (cd "$grammar" && "$ts" query --config-path "$ts_config" --quiet "$query" "$repo/examples/drawer/drawer.asm" >/dev/null) \
+    || fail "${query#"$repo"/} does not compile"
+done
 
 # Which files must parse is the compiler's word: one that asmc check finds a
 # syntax error in must give an ERROR or MISSING node, any other none. A file

@@ -1,0 +1,11 @@
+; Folds (Neovim): each braced block.
+[
+  (assembly)
+  (part)
+  (partition)
+  (step)
+  (errors)
+  (render)
+  (camera_block)
+  (rule)
+] @fold
