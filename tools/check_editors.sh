@@ -121,14 +121,17 @@ phase "tree-sitter parse: every .asm and .rules file of the repository"
 git ls-files '*.asm' '*.rules' >"$work/files"
 : >"$work/expect"
 while IFS= read -r f; do
-  report="$("$asmc" check "$f" --format short 2>&1 || true)"
-  if grep -qF "$f:" <<<"$report" && grep -F "$f:" <<<"$report" | grep -qF '[asm::syntax-error]'; then
-    echo "error $f"
-  elif grep -F "$f:" <<<"$report" | grep -qF '[asm::not-utf8]'; then
-    echo "any $f"
-  else
-    echo "clean $f"
-  fi >>"$work/expect"
+  # Only the file's own diagnostics (`FILE:LINE:COL: error[asm::CODE]: ...`),
+  # not those of the files it imports.
+  own=""
+  while IFS= read -r line; do
+    if [[ "$line" == "$f:"* ]]; then own+="$line"$'\n'; fi
+  done < <("$asmc" check "$f" --format short 2>&1 || true)
+  case "$own" in
+    *'[asm::syntax-error]'*) echo "error $f" ;;
+    *'[asm::not-utf8]'*) echo "any $f" ;;
+    *) echo "clean $f" ;;
+  esac >>"$work/expect"
 done <"$work/files"
 sed "s|^|$repo/|" "$work/files" >"$work/paths"
 (cd "$grammar" && "$ts" parse --config-path "$ts_config" --quiet --json-summary --paths "$work/paths") \
