@@ -57,6 +57,7 @@
 (rule_use pack: (identifier) @module)
 (rule_use rule: (identifier) @function)
 (for_clause variable: (identifier) @variable)
+(path (identifier) @variable)
 (call function: (identifier) @function.call)
 (instance part: (identifier) @type)
 (mount_ref member: (identifier) @property)

@@ -58,6 +58,7 @@
 (rule_use pack: (identifier) @namespace)
 (rule_use rule: (identifier) @function)
 (for_clause variable: (identifier) @variable)
+(path (identifier) @variable)
 (call function: (identifier) @function)
 (instance part: (identifier) @type)
 (mount_ref member: (identifier) @variable.other.member)
