@@ -54,9 +54,9 @@ function closed(doc) {
 }
 
 async function fallbackLanguage(doc) {
-  const configured = vscode.workspace.getConfiguration('asmc').get('assemblyLanguage');
-  if (configured) return configured;
   if (doc.fileName.toLowerCase().endsWith('.asm')) {
+    const configured = vscode.workspace.getConfiguration('asmc').get('assemblyLanguage');
+    if (configured) return configured;
     const known = new Set(await vscode.languages.getLanguages());
     const found = ASSEMBLY_LANGUAGES.find((id) => known.has(id));
     if (found) return found;

@@ -119,10 +119,13 @@ test('asmc.assemblyLanguage wins; no assembly extension means plaintext', async 
     const { vscode, calls } = fakeVscode({
       config: { assemblyLanguage: 'x86' },
       languages: ['nasm'],
-      documents: [doc('/w/a.asm', 'mov ax, 1\n')],
+      documents: [doc('/w/a.asm', 'mov ax, 1\n'), doc('/w/70-u.rules', 'KERNEL=="sd*"\n')],
     });
     await loadExtension(vscode).ext.activate(context());
-    assert.deepEqual(calls.setLanguage, [['/w/a.asm', 'x86']]);
+    assert.deepEqual(calls.setLanguage, [
+      ['/w/a.asm', 'x86'],
+      ['/w/70-u.rules', 'plaintext'],
+    ]);
   }
   {
     const { vscode, calls } = fakeVscode({ documents: [doc('/w/a.asm', 'mov ax, 1\n')] });
