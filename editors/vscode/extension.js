@@ -5,7 +5,7 @@
 
 const vscode = require('vscode');
 const { LanguageClient } = require('vscode-languageclient/node');
-const { isAsmc } = require('./classify');
+const { classify } = require('./classify');
 
 // Language ids that assembly-language extensions give `.asm` files, in the
 // order tried when a `.asm` file turns out not to be asmc (asmc.assemblyLanguage
@@ -32,6 +32,9 @@ let client;
 // file closed and opened again later is looked at again.
 const inspected = new Set();
 const closing = new Map();
+// Documents that were empty (or only comments) when looked at: the first
+// save with something in them decides.
+const undecided = new Set();
 const FORGET_AFTER_MS = 2000;
 
 function opened(doc) {
@@ -49,6 +52,7 @@ function closed(doc) {
     setTimeout(() => {
       closing.delete(key);
       inspected.delete(key);
+      undecided.delete(key);
     }, FORGET_AFTER_MS),
   );
 }
@@ -70,10 +74,21 @@ async function inspect(doc) {
   const key = doc.uri.toString();
   if (inspected.has(key)) return;
   inspected.add(key);
+  await decide(doc);
+}
+
+async function decide(doc) {
+  const key = doc.uri.toString();
   // The first 64 KiB decide; comments longer than that are not asmc's style.
-  const head = doc.getText(new vscode.Range(0, 0, 2000, 0)).slice(0, 65536);
-  if (isAsmc(head)) return;
+  const verdict = classify(doc.getText(new vscode.Range(0, 0, 2000, 0)).slice(0, 65536));
+  if (verdict === 'empty') undecided.add(key);
+  else undecided.delete(key);
+  if (verdict !== 'other') return;
   await vscode.languages.setTextDocumentLanguage(doc, await fallbackLanguage(doc));
+}
+
+function saved(doc) {
+  if (doc.languageId === 'asmc' && undecided.has(doc.uri.toString())) return decide(doc);
 }
 
 function startClient() {
@@ -108,6 +123,7 @@ async function activate(context) {
   context.subscriptions.push(
     vscode.workspace.onDidOpenTextDocument(opened),
     vscode.workspace.onDidCloseTextDocument(closed),
+    vscode.workspace.onDidSaveTextDocument(saved),
     vscode.commands.registerCommand('asmc.restartServer', restartClient),
     vscode.workspace.onDidChangeConfiguration((e) => {
       if (e.affectsConfiguration('asmc.path')) restartClient();

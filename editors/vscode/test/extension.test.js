@@ -26,6 +26,7 @@ function fakeVscode({ config = {}, languages = ['plaintext'], documents = [] }) 
       getConfiguration: () => ({ get: (key) => config[key] }),
       onDidOpenTextDocument: on('open'),
       onDidCloseTextDocument: on('close'),
+      onDidSaveTextDocument: on('save'),
       onDidChangeConfiguration: on('config'),
     },
     languages: {
@@ -68,12 +69,14 @@ function loadExtension(vscode) {
 }
 
 function doc(fileName, text, languageId = 'asmc') {
-  return {
+  const d = {
     fileName,
     languageId,
+    text,
     uri: { toString: () => `file://${fileName}` },
-    getText: () => text,
+    getText: () => d.text,
   };
+  return d;
 }
 
 const context = () => ({ subscriptions: [] });
@@ -145,4 +148,19 @@ test('asmc chosen by hand after a hand-back is kept', async () => {
   await calls.handlers.open(nasm);
   assert.equal(calls.setLanguage.length, 1);
   assert.equal(nasm.languageId, 'asmc');
+});
+
+test('a file empty when opened is decided at its first save with content', async () => {
+  const fresh = doc('/w/new.asm', '');
+  const other = doc('/w/other.asm', '// just a comment\n');
+  const { vscode, calls } = fakeVscode({ languages: ['nasm'], documents: [fresh, other] });
+  await loadExtension(vscode).ext.activate(context());
+  assert.deepEqual(calls.setLanguage, []);
+  fresh.text = 'section .text\n';
+  await calls.handlers.save(fresh);
+  other.text = '// just a comment\nassembly shelf {\n}\n';
+  await calls.handlers.save(other);
+  other.text = 'mov ax, 1\n'; // decided: asmc stays, whatever comes later
+  await calls.handlers.save(other);
+  assert.deepEqual(calls.setLanguage, [['/w/new.asm', 'nasm']]);
 });
