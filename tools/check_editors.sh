@@ -115,50 +115,74 @@ for query in "$grammar"/queries/*.scm "$grammar"/queries/*/*.scm; do
 done
 
 # Which files must parse is the compiler's word: one that asmc check finds a
-# syntax error in must give an ERROR or MISSING node, any other none. A file
-# that is not UTF-8 has no text to parse for the compiler; either is fine.
-phase "tree-sitter parse: every .asm and .rules file of the repository"
-git ls-files '*.asm' '*.rules' >"$work/files"
-: >"$work/expect"
-while IFS= read -r f; do
-  # Only the file's own diagnostics (`FILE:LINE:COL: error[asm::CODE]: ...`),
-  # not those of the files it imports.
-  own=""
-  while IFS= read -r line; do
-    if [[ "$line" == "$f:"* ]]; then own+="$line"$'\n'; fi
-  done < <("$asmc" check "$f" --format short 2>&1 || true)
-  case "$own" in
-    *'[asm::syntax-error]'*) echo "error $f" ;;
-    *'[asm::not-utf8]'*) echo "any $f" ;;
-    *) echo "clean $f" ;;
-  esac >>"$work/expect"
-done <"$work/files"
-sed "s|^|$repo/|" "$work/files" >"$work/paths"
-(cd "$grammar" && "$ts" parse --config-path "$ts_config" --quiet --json-summary --paths "$work/paths") \
-  >"$work/parse.json" 2>"$work/parse.err" || true
-[ -s "$work/parse.json" ] || { cat "$work/parse.err"; fail "tree-sitter parse"; }
-node - "$work/expect" "$work/parse.json" "$repo" <<'JS' || fail "tree-sitter parse of the repository's files"
+# syntax error in must give an ERROR or MISSING node, any other none. Three
+# codes say the compiler refused the file before parsing it (not UTF-8, a
+# name too long, brackets nested too deep: src/syntax/convert/mod.rs), so it
+# has no verdict on the syntax there; either is fine.
+# classify LIST EXPECT: "error|any|clean FILE" for each file of LIST.
+classify() {
+  local f line own
+  : >"$2"
+  while IFS= read -r f; do
+    # Only the file's own diagnostics (`FILE:LINE:COL: error[asm::CODE]: ...`),
+    # not those of the files it imports.
+    own=""
+    while IFS= read -r line; do
+      if [[ "$line" == "$f:"* ]]; then own+="$line"$'\n'; fi
+    done < <("$asmc" check "$f" --format short 2>&1 || true)
+    case "$own" in
+      *'[asm::syntax-error]'*) echo "error $f" ;;
+      *'[asm::not-utf8]'* | *'[asm::name-too-long]'* | *'[asm::nesting-too-deep]'*) echo "any $f" ;;
+      *) echo "clean $f" ;;
+    esac >>"$2"
+  done <"$1"
+}
+
+# agree LIST EXPECT WHAT: tree-sitter parses the files of LIST (paths from
+# the repository's root) and must agree with EXPECT.
+agree() {
+  sed "s|^\([^/]\)|$repo/\1|" "$1" >"$work/paths"
+  (cd "$grammar" && "$ts" parse --config-path "$ts_config" --quiet --json-summary --paths "$work/paths") \
+    >"$work/parse.json" 2>"$work/parse.err" || true
+  [ -s "$work/parse.json" ] || { cat "$work/parse.err"; fail "tree-sitter parse"; }
+  node - "$2" "$work/parse.json" "$repo" <<'JS' || fail "tree-sitter parse of $3"
 const fs = require('fs');
 const path = require('path');
 const [expectFile, parseFile, repo] = process.argv.slice(2);
 // --quiet still prints a line per file with errors before the JSON.
 const out = fs.readFileSync(parseFile, 'utf8');
 const summaries = JSON.parse(out.slice(out.search(/^\{/m))).parse_summaries;
-const ok = new Map(summaries.map((s) => [path.relative(repo, s.file), s.successful]));
+const ok = new Map(summaries.map((s) => [path.resolve(repo, s.file), s.successful]));
 const counts = { clean: 0, error: 0, any: 0 };
 let bad = 0;
 for (const line of fs.readFileSync(expectFile, 'utf8').split('\n').filter(Boolean)) {
   const [want, file] = [line.slice(0, line.indexOf(' ')), line.slice(line.indexOf(' ') + 1)];
+  const abs = path.resolve(repo, file);
   counts[want]++;
-  if (!ok.has(file)) { console.error(`  ${file}: not parsed`); bad++; continue; }
-  if (want === 'clean' && !ok.get(file)) { console.error(`  ${file}: asmc parses it, tree-sitter has ERROR/MISSING nodes`); bad++; }
-  if (want === 'error' && ok.get(file)) { console.error(`  ${file}: asmc finds a syntax error, tree-sitter none`); bad++; }
+  if (!ok.has(abs)) { console.error(`  ${file}: not parsed`); bad++; continue; }
+  if (want === 'clean' && !ok.get(abs)) { console.error(`  ${file}: asmc parses it, tree-sitter has ERROR/MISSING nodes`); bad++; }
+  if (want === 'error' && ok.get(abs)) { console.error(`  ${file}: asmc finds a syntax error, tree-sitter none`); bad++; }
 }
-// Guard against a vacuous check: the repository has syntax-error fixtures.
+// Guard against a vacuous check: there are files with syntax errors.
 if (counts.error === 0) { console.error('  no file with a syntax error: the error half checked nothing'); bad++; }
-console.log(`  ${counts.clean} files asmc parses (no ERROR node allowed), ${counts.error} with a syntax error (ERROR or MISSING required), ${counts.any} not UTF-8`);
+console.log(`  ${counts.clean} files asmc parses (no ERROR node allowed), ${counts.error} with a syntax error (ERROR or MISSING required), ${counts.any} refused before parsing (either)`);
 process.exit(bad ? 1 : 0);
 JS
+}
+
+phase "tree-sitter parse: every .asm and .rules file of the repository"
+git ls-files '*.asm' '*.rules' >"$work/files"
+classify "$work/files" "$work/expect"
+agree "$work/files" "$work/expect" "the repository's files"
+
+# The same question on broken text: mutated copies of the files asmc
+# parses, most of them syntax errors (a few seconds).
+phase "tree-sitter parse: mutated copies of those files, compared with asmc"
+awk '$1 == "clean" { print $2 }' "$work/expect" >"$work/clean"
+# shellcheck disable=SC2046
+node "$grammar/test/mutants.js" "$work/mutants" 8 $(cat "$work/clean") >"$work/mutant-files"
+classify "$work/mutant-files" "$work/mutant-expect"
+agree "$work/mutant-files" "$work/mutant-expect" "mutated copies"
 
 # ---- TextMate ------------------------------------------------------------
 

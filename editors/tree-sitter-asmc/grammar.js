@@ -8,7 +8,10 @@
  *    identifier only where the parse state expects that keyword, so `part`,
  *    `state` or `next` stay names inside rule expressions;
  *  - expressions get and/or/comparison precedence (pest keeps them flat);
- *  - a camera block takes its settings in any order.
+ *  - an axis (`+x`) needs no word boundary after it; the next token fails
+ *    instead where pest's `!ident_char` would.
+ * tools/check_editors.sh holds it to the compiler: every repository file,
+ * and mutated copies of them, parse here exactly when they parse there.
  */
 
 /// <reference types="tree-sitter-cli/dsl" />
@@ -155,7 +158,10 @@ module.exports = grammar({
         '}',
       ),
     camera: ($) => seq('camera', choice($.camera_block, field('name', $.identifier))),
-    camera_block: ($) => seq('{', repeat(choice($.camera_param, $.camera_size)), '}'),
+    // camera_block = "{" ~ cam_param* ~ cam_size? ~ cam_param* ~ "}", written
+    // so that one token of lookahead decides.
+    camera_block: ($) =>
+      seq('{', repeat($.camera_param), optional(seq($.camera_size, repeat($.camera_param))), '}'),
     camera_param: ($) => seq($.camera_key, $.number),
     camera_key: (_) => choice('fx', 'fy', 'cx', 'cy'),
     camera_size: ($) => seq('size', $.integer, $._by_integer),
