@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# The editor support's checks (docs/editors.md): the tree-sitter grammar
-# (generated, corpus and highlight tests, highlight snapshots, and every
-# .asm/.rules file of the repository parsed), the TextMate grammar (assertion
-# and snapshot tests) and the VS Code extension (unit tests, packaged to a
-# .vsix whose contents are checked).
+# The editor support's checks (docs/editors.md#checks): the tree-sitter
+# grammar (generated, corpus and highlight tests, highlight snapshots, and
+# every .asm/.rules file of the repository and mutated copies of them parsed
+# and compared with the compiler), the TextMate grammar (assertion and
+# snapshot tests) and the VS Code extension (unit tests, its command
+# `asmc lsp` started, packaged to a .vsix whose contents are checked).
 #
 # Usage: tools/check_editors.sh ASMC_BINARY
 #   UPDATE_SNAPSHOTS=1 rewrites the highlight snapshots instead of comparing
