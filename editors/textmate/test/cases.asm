@@ -32,10 +32,31 @@ assembly shelf {
 //     ^^^^ entity.name.function.step.asmc
 //                   ^^^^^ keyword.other.asmc
 //                                                  ^^ keyword.other.asmc
+//                                      ^^^ entity.name.type.part.asmc
+//                                          ^ constant.numeric.asmc
+//                                             ^^^^ variable.other.property.mount.asmc
+//                                                     ^^^^^ entity.name.type.part.asmc
+//                                                           ^^ variable.other.property.mount.asmc
+  step right after left, base {
+//                 ^^^^ entity.name.function.step.asmc
+//                       ^^^^ entity.name.function.step.asmc
+    mount peg[1].foot on stand.peg.top occupies board.h2, board.h3
+//                       ^^^^^ entity.name.type.part.asmc
+//                                 ^^^ variable.other.property.mount.asmc
+//                                                              ^^ variable.other.property.mount.asmc
+  }
   errors { use std.omission with radius = 15% }
 //             ^^^ entity.name.namespace.asmc
 //                 ^^^^^^^^ entity.name.function.rule.asmc
 //                               ^^^^^^ variable.parameter.asmc
+  errors {
+    use std.wrong_location with radius = 15%, size = 2, extra.quarter_turn
+//  ^^^ keyword.control.import.asmc
+//                         ^^^^ keyword.other.asmc
+//                                            ^^^^ variable.parameter.asmc
+//                                                      ^^^^^ entity.name.namespace.asmc
+//                                                            ^^^^^^^^^^^^ entity.name.function.rule.asmc
+  }
   render { image 640 x 480 camera { size 1280x720 } }
 //                   ^ keyword.operator.times.asmc
 //                                       ^^^^ constant.numeric.asmc
