@@ -216,14 +216,8 @@ phase "VS Code extension: npm ci"
 phase "VS Code extension: node --test"
 (cd editors/vscode && node --test --test-reporter=spec test/)
 
-# The server is younger than the extension: a binary without the lsp
-# subcommand skips this phase, loudly, rather than failing it.
-if "$asmc" help lsp >/dev/null 2>&1; then
-  phase "VS Code extension: the command it starts, asmc lsp, answers over stdio"
-  node editors/vscode/scripts/lsp-smoke.js "$asmc"
-else
-  phase "VS Code extension: SKIPPED the asmc lsp check: $1 has no lsp subcommand"
-fi
+phase "VS Code extension: the command it starts, asmc lsp, answers over stdio"
+node editors/vscode/scripts/lsp-smoke.js "$asmc"
 
 phase "VS Code extension: vsce package"
 vsix="$repo/target/asmc.vsix"
