@@ -61,6 +61,8 @@ codes! {
     TOO_MANY_INSTANCES = "too-many-instances";
     // mounting and steps
     UNKNOWN_KIND = "unknown-kind";
+    MOUNT_OFF_SURFACE = "mount-off-surface";
+    IMPLAUSIBLE_SIZE = "implausible-size";
     KINDS_DO_NOT_FIT = "kinds-do-not-fit";
     MISSING_START = "missing-start";
     AFTER_CYCLE = "after-cycle";

@@ -68,6 +68,7 @@
 //! is an error and the caller keeps the file as it was.
 
 mod align;
+mod error;
 #[cfg(test)]
 mod grammar_tests;
 mod line_breaks;
@@ -79,21 +80,9 @@ use pest::iterators::Pair;
 use pest::Parser;
 use tokens::Tokens;
 
-pub use crate::syntax::MAX_NESTING;
+pub use error::FormatError;
 
-#[derive(Debug, thiserror::Error)]
-pub enum FormatError {
-    /// The input does not parse.
-    #[error("{0}")]
-    Syntax(Box<pest::error::Error<Rule>>),
-    /// The input nests brackets deeper than [`MAX_NESTING`].
-    #[error("brackets nest deeper than {MAX_NESTING} levels at byte {offset}")]
-    TooDeep { offset: usize },
-    /// The formatted text would not mean what the input meant: a bug in the
-    /// formatter. The input should be left untouched.
-    #[error("internal formatter error, file left unformatted: {0}")]
-    Internal(String),
-}
+pub use crate::syntax::MAX_NESTING;
 
 /// The canonical form of a `.asm` or `.rules` file.
 pub fn format_source(text: &str) -> Result<String, FormatError> {

@@ -11,7 +11,7 @@
 //! take whole means the grammar changed in a way this module does not
 //! follow, and formatting fails instead of guessing.
 
-use super::FormatError;
+use super::error::FormatError;
 use crate::syntax::parser::{AsmParser, Rule};
 use pest::iterators::Pair;
 use pest::Parser;

@@ -8,6 +8,7 @@ mod confine;
 pub use confine::{project_dir, LoadOptions, PROJECT_MARKER};
 mod exprs;
 mod imports;
+mod lints;
 pub use imports::{builtin_source, MAX_SOURCE_BYTES, STD_RULES};
 mod meshes;
 mod parts;

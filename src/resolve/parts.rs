@@ -160,10 +160,11 @@ fn resolve_part(
     // A part whose geometry is broken is still declared, so that the steps
     // naming it are checked too; the errors already reported keep the
     // model from being built.
+    let checked_geometry = geometry.as_ref().filter(|_| ok).map(|(_, span)| *span);
     let geometry = geometry
         .map(|(g, _)| g)
         .unwrap_or(Geometry::Box { size: [0.0; 3] });
-    Some(PartDef {
+    let def = PartDef {
         name: part.name.node.clone(),
         type_name: type_name
             .map(|t| t.node.clone())
@@ -172,7 +173,11 @@ fn resolve_part(
         geometry,
         mounts,
         span: part.span,
-    })
+    };
+    if let Some(shape_span) = checked_geometry {
+        super::lints::lint_part(&def, shape_span, scale, diags);
+    }
+    Some(def)
 }
 
 fn set_geometry(
