@@ -1,10 +1,16 @@
-//! One fixture per diagnostic code (tests/fixtures/check), each rendered
-//! with the plain theme and snapshotted. Every code has a fixture.
+//! One fixture per diagnostic code, each rendered with the plain theme and
+//! snapshotted: tests/fixtures/check for what `asmc check` reports,
+//! tests/fixtures/generate for what generating the error states reports
+//! (`asmc build`). Every code has a fixture.
 
 mod common;
 
 use asmc::diagnostics::codes;
+use asmc::generate::BuildOptions;
+use asmc::project::{self, Silent};
+use asmc::resolve::LoadOptions;
 use std::collections::BTreeSet;
+use std::path::Path;
 
 #[test]
 fn every_check_fixture_renders_its_diagnostic() {
@@ -26,12 +32,44 @@ fn every_check_fixture_renders_its_diagnostic() {
             insta::assert_snapshot!(name, text);
         });
     }
+    for f in common::files("tests/fixtures/generate", &["asm"]) {
+        let warnings = generation_warnings(&f);
+        assert!(
+            !warnings.is_empty(),
+            "{f} produced no warning while generating"
+        );
+        seen.extend(warnings.iter().map(|d| d.code.0.to_string()));
+        let loaded = project::load(Path::new(&f), &LoadOptions::default()).unwrap();
+        let text = asmc::diagnostics::human_report(&warnings, &loaded.sources, false);
+        let name = Path::new(&f)
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .replace('.', "_");
+        insta::with_settings!({ snapshot_path => "snapshots/generate", prepend_module_to_snapshot => false }, {
+            insta::assert_snapshot!(name, text);
+        });
+    }
     let missing: Vec<&str> = codes::ALL
         .iter()
         .map(|(c, _)| c.0)
         .filter(|c| !seen.contains(*c))
         .collect();
     assert!(missing.is_empty(), "codes without a fixture: {missing:?}");
+}
+
+/// What generating `rel`'s error states warns about.
+fn generation_warnings(rel: &str) -> Vec<asmc::diagnostics::Diagnostic> {
+    std::env::set_current_dir(common::root()).expect("cd to the crate root");
+    let loaded = project::load(Path::new(rel), &LoadOptions::default()).expect("fixture readable");
+    let assembly = loaded.into_assembly().expect("a generate fixture checks");
+    let graph = project::generate(
+        &assembly.model,
+        &BuildOptions { max_states: 10_000 },
+        &mut Silent,
+    )
+    .expect("a generate fixture generates");
+    project::steps_without_errors(&assembly.model, &graph)
 }
 
 #[test]

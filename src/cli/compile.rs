@@ -3,11 +3,12 @@
 //! a progress bar.
 
 use super::exit_codes::{EXIT_FAILED, EXIT_USAGE};
-use asmc::diagnostics::human_report;
+use asmc::diagnostics::{human_report, Diagnostic};
 use asmc::generate::BuildOptions;
 use asmc::graph::ExtendedGraph;
 use asmc::project::{self, Assembly, NotAnAssembly, Progress};
 use asmc::resolve::LoadOptions;
+use asmc::source::Sources;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
@@ -31,30 +32,28 @@ impl SourceArgs {
     }
 }
 
-/// The assembly of an `.asm` file, or the exit code to stop with.
-/// Diagnostics (warnings too) go to stderr.
-pub fn assembly(path: &Path, src: SourceArgs) -> Result<Assembly, u8> {
+/// The assembly of an `.asm` file and the sources it was read from, or
+/// the exit code to stop with. Diagnostics (warnings too) go to stderr.
+fn assembly(path: &Path, src: SourceArgs) -> Result<(Assembly, Sources), u8> {
     let loaded = project::load(path, &src.options()).map_err(|e| {
         eprintln!("error: cannot read `{}`: {e}", path.display());
         EXIT_USAGE
     })?;
-    let sorted = loaded.sorted();
-    if !sorted.is_empty() {
-        eprint!(
-            "{}",
-            human_report(&sorted, &loaded.sources, std::io::stderr().is_terminal())
-        );
-    }
-    loaded.into_assembly().map_err(|e| match e {
-        NotAnAssembly::Pack(_) => {
-            eprintln!("error: {e}");
-            EXIT_USAGE
-        }
-        NotAnAssembly::Errors(_) => {
-            eprintln!("error: {e} (`asmc check` lists them)");
-            EXIT_FAILED
-        }
-    })
+    report(&loaded.sorted(), &loaded.sources);
+    let sources = loaded.sources.clone();
+    loaded
+        .into_assembly()
+        .map(|a| (a, sources))
+        .map_err(|e| match e {
+            NotAnAssembly::Pack(_) => {
+                eprintln!("error: {e}");
+                EXIT_USAGE
+            }
+            NotAnAssembly::Errors(_) => {
+                eprintln!("error: {e} (`asmc check` lists them)");
+                EXIT_FAILED
+            }
+        })
 }
 
 /// The assembly of `path` and its extended graph.
@@ -63,7 +62,7 @@ pub fn built(
     max_states: usize,
     src: SourceArgs,
 ) -> Result<(Assembly, ExtendedGraph), u8> {
-    let assembly = assembly(path, src)?;
+    let (assembly, sources) = assembly(path, src)?;
     let g = project::generate(
         &assembly.model,
         &BuildOptions { max_states },
@@ -73,7 +72,20 @@ pub fn built(
         eprintln!("error: {e}");
         EXIT_FAILED
     })?;
+    report(
+        &project::steps_without_errors(&assembly.model, &g),
+        &sources,
+    );
     Ok((assembly, g))
+}
+
+fn report(diagnostics: &[Diagnostic], sources: &Sources) {
+    if !diagnostics.is_empty() {
+        eprint!(
+            "{}",
+            human_report(diagnostics, sources, std::io::stderr().is_terminal())
+        );
+    }
 }
 
 /// A progress bar on stderr when it is a terminal, nothing otherwise.

@@ -63,6 +63,7 @@ codes! {
     UNKNOWN_KIND = "unknown-kind";
     MOUNT_OFF_SURFACE = "mount-off-surface";
     IMPLAUSIBLE_SIZE = "implausible-size";
+    STEP_WITHOUT_ERRORS = "step-without-errors";
     KINDS_DO_NOT_FIT = "kinds-do-not-fit";
     MISSING_START = "missing-start";
     AFTER_CYCLE = "after-cycle";

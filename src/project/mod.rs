@@ -7,12 +7,14 @@
 mod build_dir;
 mod load;
 mod progress;
+mod step_warnings;
 
 pub use build_dir::{write_build, BuildRequest, BuiltDir};
 pub use load::{
     load, load_bytes, load_files, load_overlaid, load_text, Assembly, Loaded, NotAnAssembly,
 };
 pub use progress::{Progress, Silent};
+pub use step_warnings::steps_without_errors;
 
 use crate::generate::{BuildError, BuildOptions};
 use crate::graph::ExtendedGraph;
