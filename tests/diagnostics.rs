@@ -69,7 +69,7 @@ fn generation_warnings(rel: &str) -> Vec<asmc::diagnostics::Diagnostic> {
         &mut Silent,
     )
     .expect("a generate fixture generates");
-    project::steps_without_errors(&assembly.model, &graph)
+    project::generation_warnings(&assembly.model, &graph)
 }
 
 #[test]

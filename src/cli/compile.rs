@@ -72,10 +72,7 @@ pub fn built(
         eprintln!("error: {e}");
         EXIT_FAILED
     })?;
-    report(
-        &project::steps_without_errors(&assembly.model, &g),
-        &sources,
-    );
+    report(&project::generation_warnings(&assembly.model, &g), &sources);
     Ok((assembly, g))
 }
 

@@ -64,6 +64,7 @@ codes! {
     MOUNT_OFF_SURFACE = "mount-off-surface";
     IMPLAUSIBLE_SIZE = "implausible-size";
     STEP_WITHOUT_ERRORS = "step-without-errors";
+    PARTS_INTERPENETRATE = "parts-interpenetrate";
     KINDS_DO_NOT_FIT = "kinds-do-not-fit";
     MISSING_START = "missing-start";
     AFTER_CYCLE = "after-cycle";

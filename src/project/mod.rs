@@ -14,7 +14,7 @@ pub use load::{
     load, load_bytes, load_files, load_overlaid, load_text, Assembly, Loaded, NotAnAssembly,
 };
 pub use progress::{Progress, Silent};
-pub use step_warnings::steps_without_errors;
+pub use step_warnings::generation_warnings;
 
 use crate::generate::{BuildError, BuildOptions};
 use crate::graph::ExtendedGraph;
