@@ -40,12 +40,37 @@ fn read_json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
+/// The images of a build's jobs file, each as its record with the fields
+/// of its state's scene added, after checking the header names the
+/// manifest's build and every image follows the scene of its own state.
 fn jobs(dir: &Path) -> Vec<Value> {
-    std::fs::read_to_string(dir.join("render/jobs.jsonl"))
-        .unwrap()
+    let text = std::fs::read_to_string(dir.join("render/jobs.jsonl")).unwrap();
+    let mut lines = text
         .lines()
-        .map(|l| serde_json::from_str(l).unwrap())
-        .collect()
+        .map(|l| serde_json::from_str::<Value>(l).unwrap());
+    let header = lines.next().expect("a header line");
+    assert_eq!(header["format"], "asmc-render-job/2");
+    assert_eq!(
+        header["build_id"],
+        read_json(&dir.join("manifest.json"))["build_id"]
+    );
+    let mut scene: Option<Value> = None;
+    let mut images = Vec::new();
+    for line in lines {
+        if let Some(s) = line.get("scene") {
+            scene = Some(s.clone());
+            continue;
+        }
+        let scene = scene.as_ref().expect("a scene before the first image");
+        assert_eq!(line["state"], scene["state"], "{line} after another scene");
+        let mut image = scene.clone();
+        image
+            .as_object_mut()
+            .unwrap()
+            .extend(line.as_object().unwrap().clone());
+        images.push(image);
+    }
+    images
 }
 
 #[test]
@@ -90,7 +115,6 @@ fn artifacts_agree_for_every_example() {
         let jobs = jobs(dir.path());
         let mut per_state: BTreeMap<String, usize> = BTreeMap::new();
         for j in &jobs {
-            assert_eq!(j["format"], "asmc-render-job/1");
             let state = j["state"].as_str().unwrap().to_string();
             let class = j["class"].as_u64().unwrap() as usize;
             assert_eq!(tables.classes[class].state, state);
@@ -129,19 +153,19 @@ fn builds_are_byte_identical_and_shards_partition_the_jobs() {
             "{f} differs between two builds"
         );
     }
-    let all: Vec<String> = jobs(a.path())
-        .iter()
-        .map(|j| j["job"].as_str().unwrap().to_string())
-        .collect();
+    // Each image whole (its record and its scene), so that a shard must
+    // give it the same split, seed and objects as the full file.
+    let all: Vec<String> = jobs(a.path()).iter().map(Value::to_string).collect();
     let mut sharded = Vec::new();
     for i in 0..3 {
         let dir = tempfile::tempdir().unwrap();
         build(example, dir.path(), &["--shard", &format!("{i}/3")]);
-        sharded.extend(
-            jobs(dir.path())
-                .iter()
-                .map(|j| j["job"].as_str().unwrap().to_string()),
-        );
+        let images = jobs(dir.path());
+        // Image k of the full list is in shard k mod 3.
+        let expected: Vec<&String> = all.iter().skip(i).step_by(3).collect();
+        let got: Vec<String> = images.iter().map(Value::to_string).collect();
+        assert_eq!(got.iter().collect::<Vec<_>>(), expected, "shard {i}/3");
+        sharded.extend(got);
         assert_eq!(
             read_json(&dir.path().join("manifest.json"))["shard"],
             format!("{i}/3")

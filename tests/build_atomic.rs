@@ -30,9 +30,10 @@ fn drawer() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/drawer/drawer.asm")
 }
 
-/// Render jobs per state of the new build: some 50 MB of jobs, so that
-/// writing takes long enough to be interrupted at chosen points.
-const SAMPLES: u32 = 300;
+/// Render jobs per state of the new build: some 100 MB of jobs (about 75
+/// bytes an image), so that writing takes long enough to be interrupted at
+/// chosen points.
+const SAMPLES: u32 = 15000;
 
 fn build(out: &Path, samples: u32) -> std::process::Child {
     Command::new(env!("CARGO_BIN_EXE_asmc"))

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # A small real dataset from the drawer with the Blender renderer: build the
-# jobs, render a few 64x64 frames, check the labels (issue 4's CI check).
+# jobs, render a few 64x64 frames, killed half-way and run again, check the
+# labels and that the second run went on where the first stopped (issues 4
+# and 18's CI check).
 # Usage: tools/ci_render_drawer.sh ASMC_BINARY VENV_DIR
 set -euo pipefail
 asmc="$1"
@@ -9,8 +11,18 @@ out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 
 "$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 1
-"$venv/bin/asmc-render" --jobs "$out/build/render/jobs.jsonl" --build-dir "$out/build" \
-  --out "$out/build/dataset" --shard 0/11 --size 64x64 --samples 4 --no-shadows
+render=("$venv/bin/asmc-render" --jobs "$out/build/render/jobs.jsonl" --build-dir "$out/build"
+  --out "$out/build/dataset" --shard 0/11 --size 64x64 --samples 4 --no-shadows)
+# Killed once two jobs are done, then run again: it goes on from there.
+"${render[@]}" 2>/dev/null &
+pid=$!
+for _ in $(seq 600); do
+  [ "$(find "$out/build/dataset/done" -name '*.json' 2>/dev/null | wc -l)" -ge 2 ] && break
+  sleep 0.1
+done
+kill -9 "$pid"
+wait "$pid" || true
+"${render[@]}"
 "$venv/bin/python" - "$out/build" <<'PY'
 import json, pathlib, sys
 build = pathlib.Path(sys.argv[1])
@@ -18,6 +30,8 @@ report = next((build / "dataset").glob("render_report*.json"))
 r = json.loads(report.read_text())
 rendered = r["rendered"]
 assert rendered, "no frame was kept"
+assert r["jobs_resumed"] >= 2 and r["jobs_done"] == r["jobs_planned"], (r["jobs_resumed"], r["jobs_done"])
+assert not list(build.rglob("*.tmp")), "a temporary file left behind"
 classes = json.loads((build / "runtime.json").read_text())["classes"]
 for job in rendered:
     label = build / "dataset" / job["label"]
@@ -29,5 +43,6 @@ for job in rendered:
     assert w > 0 and h > 0, label
     for lo, hi in ((cx - w / 2, cx + w / 2), (cy - h / 2, cy + h / 2)):
         assert -1e-6 <= lo and hi <= 1 + 1e-6, (label, lo, hi)
-print(f"drawer dataset: {len(rendered)} frames rendered, {len(r['dropped'])} dropped, labels inside the image")
+print(f"drawer dataset: {len(rendered)} frames rendered, {len(r['dropped'])} dropped, labels inside the image, "
+      f"{r['jobs_resumed']} done before the kill not rendered again")
 PY

@@ -30,11 +30,10 @@ echo "unit tests in $((SECONDS - start)) s"
 "$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 10 >/dev/null
 # The start, the first steps and errors made in them: the dataset keeps all 88 classes, 8 have images.
 "$render_venv/bin/python" - "$out/build/render" <<'PY'
-import json, pathlib, sys
+import pathlib, sys
+from asmc_render.jobs import keep_classes
 render = pathlib.Path(sys.argv[1])
-keep = {0, 1, 2, 3, 4, 42, 44, 46}
-lines = [l for l in (render / "jobs.jsonl").read_text().splitlines() if l and json.loads(l)["class"] in keep]
-(render / "ci-jobs.jsonl").write_text("\n".join(lines) + "\n")
+keep_classes(render / "jobs.jsonl", render / "ci-jobs.jsonl", {0, 1, 2, 3, 4, 42, 44, 46})
 PY
 "$render_venv/bin/asmc-render" --jobs "$out/build/render/ci-jobs.jsonl" --build-dir "$out/build" \
   --out "$out/build/dataset" --size 64x64 --samples 4 --no-shadows 2>"$out/render.log" \

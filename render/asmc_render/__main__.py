@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from .deps import EXIT_MISSING_DEPENDENCY, missing_dependency
-from .jobs import JobError, default_build_dir, parse_shard, parse_size, read_jobs, resized
+from .jobs import JobError, count_images, default_build_dir, iter_jobs, parse_shard, parse_size, read_header
 
 EPILOG = (
     "Exit status: 0 done (dropped frames included), 1 rendering failed, 2 usage error or bad jobs file, "
@@ -31,14 +31,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--out",
         required=True,
         type=Path,
-        help="dataset folder: images/SPLIT/JOB.png, labels/SPLIT/JOB.txt, render_report.json",
+        help="dataset folder: images/SPLIT/JOB.png, labels/SPLIT/JOB.txt, done/SPLIT/JOB.json, render_report.json; "
+        "a rerun into it skips the jobs already done with the same build, seed and settings",
     )
     p.add_argument(
         "--build-dir",
         type=Path,
         help="folder the job's mesh and background paths are relative to (default: the folder above render/)",
     )
-    p.add_argument("--shard", help="I/N: render only the jobs whose 0-based index is I modulo N (0 <= I < N)")
+    p.add_argument(
+        "--shard", help="I/N: render only the images whose 0-based index in the file is I modulo N (0 <= I < N)"
+    )
     p.add_argument("--limit", type=int, help="render at most K jobs (after sharding)")
     p.add_argument(
         "--size",
@@ -85,9 +88,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     build_dir = a.build_dir or default_build_dir(a.jobs)
     try:
-        jobs = read_jobs(a.jobs, build_dir, a.shard, a.limit)
-        if a.size:
-            jobs = [resized(j, *a.size) for j in jobs]
+        # The header and the number of images only: the images themselves are
+        # read as they are rendered, so memory stays that of one scene.
+        header = read_header(a.jobs)
+        planned = count_images(a.jobs, a.shard, a.limit)
     except JobError as e:
         print(f"asmc-render: error: {a.jobs}: {e}", file=sys.stderr)
         return 2
@@ -109,28 +113,29 @@ def main(argv: list[str] | None = None) -> int:
         report_path = a.out / "render_report.json"
     meta = {
         "jobs_file": str(a.jobs),
+        "build_id": header.build_id,
         "build_dir": str(build_dir),
         "shard": f"{a.shard[0]}/{a.shard[1]}" if a.shard else None,
         "limit": a.limit,
         "size": f"{a.size[0]}x{a.size[1]}" if a.size else None,
     }
     shard = f" (shard {meta['shard']})" if a.shard else ""
-    print(f"asmc-render: {len(jobs)} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
+    print(f"asmc-render: {planned} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
+    jobs = iter_jobs(a.jobs, build_dir, a.shard, a.limit, a.size)
+    opts = Options(
+        out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose, shadows=a.shadows, masks=a.masks
+    )
     try:
-        report = run(
-            jobs,
-            Options(
-                out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose, shadows=a.shadows, masks=a.masks
-            ),
-            meta,
-            report_path,
-        )
-    except (OSError, RuntimeError) as e:
+        report = run(jobs, planned, opts, meta, report_path, header.build_id)
+    except JobError as e:
+        print(f"asmc-render: error: {a.jobs}: {e}", file=sys.stderr)
+        return 2
+    except (OSError, RuntimeError, UnicodeDecodeError) as e:
         print(f"asmc-render: error: {e}", file=sys.stderr)
         return 1
     print(
         f"asmc-render: rendered {len(report['rendered'])}, dropped {len(report['dropped'])} "
-        f"in {report['timing']['total_s']:.1f}s; report {report_path}",
+        f"({report['jobs_resumed']} done before) in {report['timing']['total_s']:.1f}s; report {report_path}",
         file=sys.stderr,
     )
     for split, n in sorted(report["splits"].items()):

@@ -7,6 +7,7 @@ the PNG bytes depend only on the render and the seed.
 
 from __future__ import annotations
 
+import os
 import struct
 import zlib
 from pathlib import Path
@@ -60,10 +61,14 @@ def write_png(path: Path, pixels: np.ndarray) -> None:
 
 
 def write_atomic(path: Path, data: bytes) -> None:
+    """Write to a temporary name in the same folder, then rename: a reader, or a
+    rerun after a kill, sees the old file or the new one, never half of one.
+    The temporary name is the process's own, so two renderers writing the same
+    file (a retried cluster task) do not write into each other's."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_bytes(data)
-    tmp.replace(path)
+    os.replace(tmp, path)
 
 
 def list_backgrounds(folder: Path | None) -> list[Path]:

@@ -1,7 +1,9 @@
-"""Reading and checking `asmc-render-job/1` lines (see docs/formats.md#render-jobs).
+"""Reading and checking `asmc-render-job/2` files (see docs/formats.md#render-jobs).
 
-Everything here is plain Python so that a broken jobs file is reported before
-Blender is even imported.
+A header line, then each state's scene once, followed by its images as short
+records. The file is read as a stream, scene by scene: memory does not grow
+with the number of images. Everything here is plain Python so that a broken
+jobs file is reported before Blender is even imported.
 """
 
 from __future__ import annotations
@@ -12,8 +14,12 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
-JOB_FORMAT = "asmc-render-job/1"
+JOB_FORMAT = "asmc-render-job/2"
+# asmc writes every scene line starting so; the other lines are then images
+# and are told apart without parsing the scene (megabytes at hundreds of parts).
+SCENE_START = '{"scene"'
 ROLES = ("assembly", "newest", "spare")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
 # Job ids and split names become file names: keep them to one safe path component.
@@ -21,7 +27,12 @@ _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-\[\]]*$")
 
 
 class JobError(ValueError):
-    """A job line that does not follow the contract; the message names the line."""
+    """A jobs file that does not follow the contract; the message names the line."""
+
+
+@dataclass(frozen=True)
+class Header:
+    build_id: str  # the manifest's: equal ids, equal jobs
 
 
 @dataclass(frozen=True)
@@ -45,13 +56,12 @@ class Randomize:
 
 
 @dataclass(frozen=True)
-class Job:
+class Scene:
+    """What all the images of a state share: one scene line."""
+
     line: int  # 1-based line in the jobs file, for messages
-    job: str
     state: str
     cls: int
-    split: str
-    seed: int
     width: int
     height: int
     K: tuple[tuple[float, float, float], ...]
@@ -64,6 +74,17 @@ class Job:
 
     def by_role(self, *roles: str) -> list[JobObject]:
         return [o for o in self.objects if o.role in roles]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One image: its record and its state's scene (shared by all its images, not copied)."""
+
+    line: int  # 1-based line of the image record in the jobs file, for messages
+    job: str
+    split: str
+    seed: int
+    scene: Scene
 
 
 def default_build_dir(jobs_path: Path) -> Path:
@@ -156,32 +177,53 @@ def _parse_randomize(r, line: int, build_dir: Path) -> Randomize:
     return Randomize(bool(r.get("object_pose", False)), bg_path, (lo, hi), bool(r.get("hands", False)))
 
 
-def parse_job(text: str, line: int, build_dir: Path) -> Job:
+def _object_of(text: str, line: int) -> dict:
     try:
         d = json.loads(text)
     except json.JSONDecodeError as e:
         raise _fail(line, f"not JSON: {e}") from None
     if not isinstance(d, dict):
         raise _fail(line, "must be a JSON object")
+    return d
+
+
+def _plain_name(v, line: int, what: str) -> str:
+    if not isinstance(v, str) or not _SAFE_NAME.match(v) or ".." in v:
+        raise _fail(line, f"{what} {v!r} must be a plain name (letters, digits, _ . - [ ])")
+    return v
+
+
+def parse_header(text: str, line: int = 1) -> Header:
+    d = _object_of(text, line)
     fmt = d.get("format")
+    if fmt == "asmc-render-job/1":
+        raise _fail(
+            line,
+            f"this is an {fmt} file (one line per image), which this renderer no longer reads: "
+            f"rebuild with this asmc (asmc build), which writes {JOB_FORMAT}",
+        )
     if fmt != JOB_FORMAT:
-        raise _fail(line, f"format is {fmt!r}, this renderer reads {JOB_FORMAT!r}")
-    job_id = _require(d, "job", line)
-    split = _require(d, "split", line)
-    for what, v in (("job", job_id), ("split", split)):
-        if not isinstance(v, str) or not _SAFE_NAME.match(v) or ".." in v:
-            raise _fail(line, f"{what} {v!r} must be a plain name (letters, digits, _ . - [ ])")
-    state = _require(d, "state", line)
-    if not isinstance(state, str):
-        raise _fail(line, "state must be a string")
-    cls = _int(_require(d, "class", line), line, "class", 0)
-    seed = _int(_require(d, "seed", line), line, "seed", 0)
-    image = _require(d, "image", line)
+        raise _fail(line, f"format is {fmt!r}, this renderer reads {JOB_FORMAT!r} (the first line is the header)")
+    build_id = _require(d, "build_id", line, "header")
+    if not isinstance(build_id, str) or not build_id:
+        raise _fail(line, "header.build_id must be a non-empty string")
+    return Header(build_id)
+
+
+def parse_scene(text: str, line: int, build_dir: Path) -> Scene:
+    """A scene line, `{"scene": {...}}`; every mesh it names must exist."""
+    outer = _object_of(text, line)
+    d = _require(outer, "scene", line, "scene line")
+    if not isinstance(d, dict):
+        raise _fail(line, "scene must be an object")
+    state = _plain_name(_require(d, "state", line, "scene"), line, "state")
+    cls = _int(_require(d, "class", line, "scene"), line, "class", 0)
+    image = _require(d, "image", line, "scene")
     if not isinstance(image, dict):
         raise _fail(line, "image must be an object with width and height")
     width = _int(_require(image, "width", line, "image"), line, "image.width", 1)
     height = _int(_require(image, "height", line, "image"), line, "image.height", 1)
-    cam = _require(d, "camera", line)
+    cam = _require(d, "camera", line, "scene")
     if not isinstance(cam, dict):
         raise _fail(line, "camera must be an object with K, width and height")
     K = _matrix(_require(cam, "K", line, "camera"), 3, 3, line, "camera.K")
@@ -189,7 +231,7 @@ def parse_job(text: str, line: int, build_dir: Path) -> Job:
         raise _fail(line, "camera.K must be [[fx,0,cx],[0,fy,cy],[0,0,1]] with fx, fy > 0 (no skew)")
     cam_w = _int(_require(cam, "width", line, "camera"), line, "camera.width", 1)
     cam_h = _int(_require(cam, "height", line, "camera"), line, "camera.height", 1)
-    objs = _require(d, "objects", line)
+    objs = _require(d, "objects", line, "scene")
     if not isinstance(objs, list) or not objs:
         raise _fail(line, "objects must be a non-empty list")
     objects = tuple(_parse_object(o, line, build_dir, i) for i, o in enumerate(objs))
@@ -198,19 +240,19 @@ def parse_job(text: str, line: int, build_dir: Path) -> Job:
         raise _fail(line, "objects repeat an instance name")
     if not any(o.role in ("assembly", "newest") for o in objects):
         raise _fail(line, "no object has role assembly or newest: nothing to label")
+    for o in objects:
+        if not o.mesh.is_file():
+            raise _fail(line, f"mesh of {o.instance} not found: {o.mesh}")
     min_vis = _int(d.get("min_visible_px", 0), line, "min_visible_px", 0)
     up = (0.0, 0.0, 1.0)
     if "up" in d:
         (up,) = _matrix([d["up"]], 1, 3, line, "up")
         if math.sqrt(sum(x * x for x in up)) < 1e-9:
             raise _fail(line, "up must be a non-zero vector")
-    return Job(
+    return Scene(
         line=line,
-        job=job_id,
         state=state,
         cls=cls,
-        split=split,
-        seed=seed,
         width=width,
         height=height,
         K=K,
@@ -223,6 +265,23 @@ def parse_job(text: str, line: int, build_dir: Path) -> Job:
     )
 
 
+def parse_image(text: str, line: int, scene: Scene) -> Job:
+    """An image record of `scene`, the scene line above it."""
+    d = _object_of(text, line)
+    job_id = _plain_name(_require(d, "job", line, "image"), line, "job")
+    split = _plain_name(_require(d, "split", line, "image"), line, "split")
+    state = _require(d, "state", line, "image")
+    if state != scene.state:
+        raise _fail(line, f"image of state {state!r} follows the scene of {scene.state!r} (line {scene.line})")
+    # STATE-NNNN: with each state's scene once, ids are then unique in the file
+    # without remembering every one read.
+    number = job_id[len(state) + 1 :]
+    if not job_id.startswith(f"{state}-") or not number.isdigit():
+        raise _fail(line, f"job {job_id!r} must be STATE-NNNN, here {state}-NNNN")
+    seed = _int(_require(d, "seed", line, "image"), line, "seed", 0)
+    return Job(line=line, job=job_id, split=split, seed=seed, scene=scene)
+
+
 def parse_size(text: str) -> tuple[int, int]:
     m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
     if not m or int(m.group(1)) < 1 or int(m.group(2)) < 1:
@@ -230,14 +289,16 @@ def parse_size(text: str) -> tuple[int, int]:
     return int(m.group(1)), int(m.group(2))
 
 
-def resized(job: Job, width: int, height: int) -> Job:
-    """The job at another output size: K follows by itself; the visibility threshold scales with the area."""
-    area = (width * height) / (job.width * job.height)
-    return dataclasses.replace(job, width=width, height=height, min_visible_px=math.ceil(job.min_visible_px * area))
+def resized(scene: Scene, width: int, height: int) -> Scene:
+    """The scene at another output size: K follows by itself; the visibility threshold scales with the area."""
+    area = (width * height) / (scene.width * scene.height)
+    return dataclasses.replace(
+        scene, width=width, height=height, min_visible_px=math.ceil(scene.min_visible_px * area)
+    )
 
 
 def parse_shard(text: str) -> tuple[int, int]:
-    """`I/N` with 0 <= I < N: shard I holds the jobs whose 0-based line index is I mod N."""
+    """`I/N` with 0 <= I < N: shard I holds the images whose 0-based index in the file is I mod N."""
     m = re.fullmatch(r"\s*(\d+)\s*/\s*(\d+)\s*", text)
     if not m:
         raise ValueError(f"--shard wants I/N (e.g. 0/4), got {text!r}")
@@ -247,34 +308,86 @@ def parse_shard(text: str) -> tuple[int, int]:
     return i, n
 
 
-def read_jobs(
-    jobs_path: Path, build_dir: Path, shard: tuple[int, int] | None = None, limit: int | None = None
-) -> list[Job]:
-    """Parse the jobs of one shard (all lines without one), at most `limit` of them.
+def read_header(jobs_path: Path) -> Header:
+    with open(jobs_path, encoding="utf-8") as f:
+        return parse_header(f.readline())
 
-    Lines outside the shard are not parsed, so a cluster task pays only for its own.
-    Every mesh a selected job names must exist: a build that forgot one is an
+
+def _lines(f) -> Iterator[tuple[int, str, bool]]:
+    """The non-empty lines after the header: (line number, text, whether a scene line)."""
+    for lineno, text in enumerate(f, start=2):
+        if text.strip():
+            yield lineno, text, text.startswith(SCENE_START)
+
+
+def iter_jobs(
+    jobs_path: Path,
+    build_dir: Path,
+    shard: tuple[int, int] | None = None,
+    limit: int | None = None,
+    size: tuple[int, int] | None = None,
+) -> Iterator[Job]:
+    """The images of one shard (all without one), at most `limit`, in file order, at `size` if given.
+
+    A generator: it holds one scene at a time. A scene is parsed (and its
+    meshes checked) only when one of its images is selected, so a cluster
+    task pays only for its own; a build that forgot a mesh is then an
     error, not a silently dropped frame.
     """
-    jobs: list[Job] = []
-    seen: dict[str, int] = {}
-    index = 0
     with open(jobs_path, encoding="utf-8") as f:
-        for lineno, text in enumerate(f, start=1):
-            if not text.strip():
+        parse_header(f.readline())
+        states: set[str] = set()
+        scene_text: tuple[int, str] | None = None
+        scene: Scene | None = None
+        index = taken = 0
+        for lineno, text, is_scene in _lines(f):
+            if is_scene:
+                scene_text, scene = (lineno, text), None
                 continue
+            if scene_text is None:
+                raise _fail(lineno, "an image before the first scene line")
             mine = shard is None or index % shard[1] == shard[0]
             index += 1
             if not mine:
                 continue
-            if limit is not None and len(jobs) >= limit:
-                break
-            job = parse_job(text, lineno, build_dir)
-            if job.job in seen:
-                raise _fail(lineno, f"job id {job.job!r} already used on line {seen[job.job]}")
-            seen[job.job] = lineno
-            for o in job.objects:
-                if not o.mesh.is_file():
-                    raise _fail(lineno, f"mesh of {o.instance} not found: {o.mesh}")
-            jobs.append(job)
-    return jobs
+            if limit is not None and taken >= limit:
+                return
+            if scene is None:
+                scene = parse_scene(scene_text[1], scene_text[0], build_dir)
+                if size is not None:
+                    scene = resized(scene, *size)
+                if scene.state in states:
+                    raise _fail(scene.line, f"a second scene of state {scene.state!r}")
+                states.add(scene.state)
+            taken += 1
+            yield parse_image(text, lineno, scene)
+
+
+def count_images(jobs_path: Path, shard: tuple[int, int] | None = None, limit: int | None = None) -> int:
+    """How many images `iter_jobs` yields, from the lines alone (for progress and the report)."""
+    with open(jobs_path, encoding="utf-8") as f:
+        parse_header(f.readline())
+        total = sum(1 for _, _, is_scene in _lines(f) if not is_scene)
+    mine = total if shard is None else len(range(shard[0], total, shard[1]))
+    return mine if limit is None else min(mine, limit)
+
+
+def keep_classes(jobs_path: Path, out_path: Path, classes: set[int]) -> int:
+    """Write a jobs file of only the images of `classes` (a small experiment's subset); returns how many.
+
+    The header is kept, so the images keep their build id; the other scenes go with their images.
+    """
+    written = 0
+    with open(jobs_path, encoding="utf-8") as f, open(out_path, "w", encoding="utf-8") as out:
+        header = f.readline()
+        parse_header(header)
+        out.write(header)
+        keep = False
+        for lineno, text, is_scene in _lines(f):
+            if is_scene:
+                scene = _require(_object_of(text, lineno), "scene", lineno, "scene line")
+                keep = isinstance(scene, dict) and scene.get("class") in classes
+            if keep:
+                out.write(text)
+                written += not is_scene
+    return written

@@ -1,4 +1,4 @@
-"""One job from its JSON line to an image, a label and a line of the report."""
+"""One job from its record to an image, a label, a record of it being done and an entry of the report."""
 
 from __future__ import annotations
 
@@ -8,10 +8,12 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
 from . import __version__, sampling
+from .blender import import_bpy
 from .camera import Intrinsics, look_at, project, scale_intrinsics
 from .imageio import (
     colour_background,
@@ -50,6 +52,46 @@ def mask_path(out: Path, job: Job) -> Path:
     return out / "masks" / job.split / f"{job.job}.png"
 
 
+def done_path(out: Path, job: Job) -> Path:
+    """The record that a job is done (kept or dropped), written after its image and label."""
+    return out / "done" / job.split / f"{job.job}.json"
+
+
+def _settings(job: Job, opts: Options) -> dict:
+    """What besides the build and the seed decides a job's files: a rerun with other settings renders again."""
+    return {
+        "width": job.scene.width,
+        "height": job.scene.height,
+        "samples": opts.samples,
+        "shadows": opts.shadows,
+        "masks": opts.masks,
+    }
+
+
+def _record(job: Job, opts: Options, build_id: str) -> dict:
+    return {"build_id": build_id, "seed": job.seed, "settings": _settings(job, opts)}
+
+
+def already_done(job: Job, opts: Options, build_id: str) -> dict | None:
+    """The report entry of a job an earlier run finished with this build, seed and settings, if its files are there."""
+    try:
+        done = json.loads(done_path(opts.out, job).read_text(encoding="utf-8"))
+        entry = done.pop("entry")
+    except (OSError, ValueError, KeyError, AttributeError):
+        return None
+    if done != _record(job, opts, build_id):
+        return None
+    files = [entry.get(key) for key in ("image", "label", "mask") if key in entry]
+    if entry.get("kept") and not all(isinstance(f, str) and (opts.out / f).is_file() for f in files):
+        return None
+    return entry
+
+
+def mark_done(job: Job, opts: Options, build_id: str, entry: dict) -> None:
+    record = {**_record(job, opts, build_id), "entry": entry}
+    write_atomic(done_path(opts.out, job), (json.dumps(record) + "\n").encode("utf-8"))
+
+
 def index_image(index: np.ndarray) -> np.ndarray:
     """The object-index pass as integers: 8-bit while the ids fit, else 16-bit."""
     ids = np.rint(index).astype(np.int64)
@@ -78,40 +120,40 @@ class Layout:
 
 def lay_out(job: Job, scene, shadows: bool) -> Layout:
     """Place the parts, spares, hands, camera, lights and table of a job in the Blender scene."""
-    align = sampling.up_alignment(job.up)
-    labelled = job.by_role("assembly", "newest")
-    verts = {o.instance: scene.mesh_vertices(o.mesh) for o in job.objects}
+    align = sampling.up_alignment(job.scene.up)
+    labelled = job.scene.by_role("assembly", "newest")
+    verts = {o.instance: scene.mesh_vertices(o.mesh) for o in job.scene.objects}
 
     world = {o.instance: align @ _np(o.pose) for o in labelled}
     pts = np.concatenate([sampling.transform(world[o.instance], verts[o.instance]) for o in labelled])
-    motion = sampling.assembly_motion(job.seed, sampling.bounding_sphere(pts).center, job.randomize.object_pose)
+    motion = sampling.assembly_motion(job.seed, sampling.bounding_sphere(pts).center, job.scene.randomize.object_pose)
     world = {name: motion @ m for name, m in world.items()}
     pts = sampling.transform(motion, pts)
     sphere = sampling.bounding_sphere(pts)
     ground_z = float(pts[:, 2].min())
 
-    spares = job.by_role("spare")
+    spares = job.scene.by_role("spare")
     placed = sampling.place_spares(
         job.seed, sphere, ground_z, [(align @ _np(o.pose), verts[o.instance]) for o in spares]
     )
     world.update({o.instance: pose for o, pose in zip(spares, placed)})
 
     rough = sampling.stream(job.seed, "materials")
-    pass_index = {o.instance: i + 1 for i, o in enumerate(job.objects)}
-    for o in job.objects:
+    pass_index = {o.instance: i + 1 for i, o in enumerate(job.scene.objects)}
+    for o in job.scene.objects:
         scene.add_part(
             o.instance, o.mesh, world[o.instance], pass_index[o.instance], o.look_key, rough.uniform(0.3, 0.8)
         )
-    hands = sampling.hands(job.seed, sphere, ground_z, job.randomize.hands)
+    hands = sampling.hands(job.seed, sphere, ground_z, job.scene.randomize.hands)
     for i, h in enumerate(hands):
-        scene.add_hand(f"hand{i}", h, len(job.objects) + 1 + i)
+        scene.add_hand(f"hand{i}", h, len(job.scene.objects) + 1 + i)
 
-    k = scale_intrinsics(job.K, job.cam_width, job.cam_height, job.width, job.height)
-    view = sampling.viewpoint(job.seed, sphere, k.half_fov(), job.randomize.object_pose)
+    k = scale_intrinsics(job.scene.K, job.scene.cam_width, job.scene.cam_height, job.scene.width, job.scene.height)
+    view = sampling.viewpoint(job.seed, sphere, k.half_fov(), job.scene.randomize.object_pose)
     world_from_cam = look_at(view.eye, view.target, [0.0, 0.0, 1.0], view.roll)
     extent = max(sphere.radius * 6, 1.0)
     scene.set_camera(k, world_from_cam, clip_start=min(0.01, view.distance / 100), clip_end=view.distance + extent)
-    scene.set_lighting(sampling.lighting(job.seed, job.randomize.light_color))
+    scene.set_lighting(sampling.lighting(job.seed, job.scene.randomize.light_color))
     if shadows:
         scene.add_table(sphere.center, ground_z, extent * 2)
     return Layout(world, pass_index, sphere, k, world_from_cam, len(hands))
@@ -123,7 +165,12 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
 
     t0 = time.monotonic()
     scene = Scene(
-        width=job.width, height=job.height, samples=opts.samples, seed=job.seed, threads=opts.threads, quiet=opts.quiet
+        width=job.scene.width,
+        height=job.scene.height,
+        samples=opts.samples,
+        seed=job.seed,
+        threads=opts.threads,
+        quiet=opts.quiet,
     )
     lay = lay_out(job, scene, opts.shadows)
     background, bg_kind = _background(scene, job)
@@ -135,13 +182,13 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
     exr.unlink(missing_ok=True)
 
     counts = visible_counts(index, lay.pass_index)
-    labelled = [o.instance for o in job.by_role("assembly", "newest")]
-    verdict = judge(counts, [o.instance for o in job.by_role("newest")], labelled, job.min_visible_px)
+    labelled = [o.instance for o in job.scene.by_role("assembly", "newest")]
+    verdict = judge(counts, [o.instance for o in job.scene.by_role("newest")], labelled, job.scene.min_visible_px)
     k = lay.intrinsics
     entry = {
         "job": job.job,
-        "state": job.state,
-        "class": job.cls,
+        "state": job.scene.state,
+        "class": job.scene.cls,
         "split": job.split,
         "seed": job.seed,
         "visible_px": counts,
@@ -167,7 +214,7 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
     else:
         box = union_box(index, [lay.pass_index[n] for n in labelled])
         write_png(img, composite(rgba, background))
-        line = yolo_line(job.cls, box, job.width, job.height)
+        line = yolo_line(job.scene.cls, box, job.scene.width, job.scene.height)
         write_atomic(lbl, line.encode("ascii"))
         entry.update(
             image=str(img.relative_to(opts.out)),
@@ -184,7 +231,7 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
 
 
 def _background(scene, job: Job) -> tuple[np.ndarray, str]:
-    files = list_backgrounds(job.randomize.background)
+    files = list_backgrounds(job.scene.randomize.background)
     if files:
         pick = files[sampling.stream(job.seed, "background-file").randrange(len(files))]
         try:
@@ -193,44 +240,60 @@ def _background(scene, job: Job) -> tuple[np.ndarray, str]:
             # One unreadable photo in a folder of thousands should cost a background, not the shard.
             print(f"asmc-render: warning: {job.job}: {e}: using a colour", file=sys.stderr)
         else:
-            img = resize_bilinear(crop_to_aspect(img, job.width, job.height, job.seed), job.width, job.height)
+            w, h = job.scene.width, job.scene.height
+            img = resize_bilinear(crop_to_aspect(img, w, h, job.seed), w, h)
             return img, f"image:{pick.name}"
-    return colour_background(job.seed, job.width, job.height)
+    return colour_background(job.seed, job.scene.width, job.scene.height)
 
 
-def run(jobs: list[Job], opts: Options, meta: dict, report_path: Path) -> dict:
-    """Render the jobs one after another.
+# The report is rewritten at most this often (and at the end): a killed shard
+# still says how far it got, and a resumed one skipping thousands of done
+# jobs does not rewrite it thousands of times.
+REPORT_EVERY_S = 1.0
 
-    The report is rewritten after each job, so a killed shard still says how far it got.
+
+def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_path: Path, build_id: str) -> dict:
+    """Render the jobs one after another, skipping those already done (see `already_done`).
+
+    `jobs` is consumed as it comes (a generator from `iter_jobs`); `planned` is how many it yields.
     """
-    from .blender import import_bpy
-
     bpy = import_bpy()
     t0 = time.monotonic()
     rendered, dropped = [], []
+    resumed = 0
     warned: set[Path] = set()
-    report = _report(rendered, dropped, opts, meta, bpy.app.version_string, 0.0, len(jobs))
+
+    def report() -> dict:
+        return _report(rendered, dropped, resumed, opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
+
+    last_write = t0
     with tempfile.TemporaryDirectory(prefix="asmc-render-") as tmp:
         for n, job in enumerate(jobs, start=1):
-            bg = job.randomize.background
-            if bg is not None and bg not in warned and not list_backgrounds(bg):
-                warned.add(bg)
-                print(
-                    f"asmc-render: background folder {bg} is missing or has no images: using colours", file=sys.stderr
-                )
-            entry = render_job(job, opts, Path(tmp))
+            entry = already_done(job, opts, build_id)
+            if entry is not None:
+                resumed += 1
+                what = "already done"
+            else:
+                bg = job.scene.randomize.background
+                if bg is not None and bg not in warned and not list_backgrounds(bg):
+                    warned.add(bg)
+                    print(
+                        f"asmc-render: background folder {bg} is missing or has no images: using colours",
+                        file=sys.stderr,
+                    )
+                entry = render_job(job, opts, Path(tmp))
+                mark_done(job, opts, build_id, entry)
+                what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
+                what += f" in {entry['seconds']:.2f}s"
+            entry = dict(entry)
             (rendered if entry.pop("kept") else dropped).append(entry)
-            what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
-            print(
-                f"[{n}/{len(jobs)}] {job.job} {job.split}: {what} in {entry['seconds']:.2f}s",
-                file=sys.stderr,
-                flush=True,
-            )
-            report = _report(rendered, dropped, opts, meta, bpy.app.version_string, time.monotonic() - t0, len(jobs))
-            _write_report(report_path, report)
-    if not jobs:
-        _write_report(report_path, report)
-    return report
+            print(f"[{n}/{planned}] {job.job} {job.split}: {what}", file=sys.stderr, flush=True)
+            if time.monotonic() - last_write >= REPORT_EVERY_S:
+                _write_report(report_path, report())
+                last_write = time.monotonic()
+    final = report()
+    _write_report(report_path, final)
+    return final
 
 
 def _write_report(path: Path, report: dict) -> None:
@@ -238,7 +301,7 @@ def _write_report(path: Path, report: dict) -> None:
 
 
 def _report(
-    rendered: list, dropped: list, opts: Options, meta: dict, blender: str, total_s: float, planned: int
+    rendered: list, dropped: list, resumed: int, opts: Options, meta: dict, blender: str, total_s: float, planned: int
 ) -> dict:
     splits: dict[str, dict] = {}
     for e in rendered:
@@ -260,6 +323,7 @@ def _report(
         "masks": opts.masks,
         "jobs_planned": planned,
         "jobs_done": len(done),
+        "jobs_resumed": resumed,
         "rendered": rendered,
         "dropped": dropped,
         "drop_reasons": reasons,

@@ -1,13 +1,18 @@
-"""End-to-end test of the Blender renderer on a hand-written jobs file (docs/formats.md#render-jobs, asmc-render-job/1).
+"""End-to-end test of the Blender renderer on a hand-written jobs file (docs/formats.md#render-jobs, asmc-render-job/2).
 
 Runs the real CLI (`python -m asmc_render`) twice on three 64x64 jobs of a
 box on a box: one kept plain, one kept with a spare part and hands, one
-whose `min_visible_px` cannot be met. Needs the render venv (render/setup.sh):
+whose `min_visible_px` cannot be met; then once more into the first
+dataset, which finds every job done. The reader's streaming, sharding and
+resuming after a kill are tested without Blender, with a stand-in render. Needs the render venv (render/setup.sh):
 the tests import the installed package, and check it is this checkout's.
 """
 
 from __future__ import annotations
 
+import contextlib
+import inspect
+import io
 import json
 import math
 import os
@@ -17,11 +22,14 @@ import sys
 import tempfile
 import unittest
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 
 from asmc_render.camera import Intrinsics, blender_intrinsics, look_at, project, scale_intrinsics
-from asmc_render.jobs import JobError, parse_job, read_jobs, resized
+from asmc_render import pipeline
+from asmc_render.imageio import write_atomic
+from asmc_render.jobs import JobError, count_images, iter_jobs, keep_classes, parse_scene, read_header, resized
 from asmc_render.labels import Box, judge, union_box, yolo_line
 from asmc_render.sampling import (
     Sphere,
@@ -103,22 +111,33 @@ def pose(tx=0.0, ty=0.0, tz=0.0, yaw_deg=0.0):
 BASE, TOP, SPARE = (0.12, 0.08, 0.04), (0.06, 0.05, 0.03), (0.03, 0.03, 0.03)
 
 
-def job_line(job, state, cls, split, seed, objects, randomize, min_visible, K=HOLO_K):
-    return json.dumps(
-        {
-            "format": "asmc-render-job/1",
-            "job": job,
-            "state": state,
-            "class": cls,
-            "split": split,
-            "seed": seed,
-            "image": {"width": 64, "height": 64},
-            "camera": {"K": K, "width": 1280, "height": 720},
-            "objects": objects,
-            "randomize": randomize,
-            "min_visible_px": min_visible,
-        }
-    )
+BUILD_ID = "b" * 64
+
+
+def header_line(build_id=BUILD_ID, fmt="asmc-render-job/2"):
+    return json.dumps({"format": fmt, "build_id": build_id})
+
+
+def scene_line(state, cls, objects, randomize, min_visible, K=HOLO_K):
+    scene = {
+        "state": state,
+        "class": cls,
+        "image": {"width": 64, "height": 64},
+        "camera": {"K": K, "width": 1280, "height": 720},
+        "objects": objects,
+        "randomize": randomize,
+        "min_visible_px": min_visible,
+    }
+    # As asmc writes it: no space after the first brace (jobs.SCENE_START).
+    return json.dumps({"scene": scene}, separators=(",", ":"))
+
+
+def image_line(job, state, split, seed):
+    return json.dumps({"job": job, "state": state, "split": split, "seed": seed})
+
+
+def read_jobs(path: Path, build: Path, shard=None, limit=None) -> list:
+    return list(iter_jobs(path, build, shard, limit))
 
 
 def write_build(build: Path) -> None:
@@ -144,13 +163,35 @@ def write_build(build: Path) -> None:
         "hands": True,
     }
     lines = [
+        header_line(),
         # The principal point off the centre puts the assembly in the upper left.
-        job_line("S1-0000", "S1", 1, "train", 11, [base, top], plain, 20, K=OFF_CENTRE_K),
-        job_line("S0-0001", "S0", 0, "val", 22, [base, dict(top, role="spare"), peg], busy, 20),
+        scene_line("S1", 1, [base, top], plain, 20, K=OFF_CENTRE_K),
+        image_line("S1-0000", "S1", "train", 11),
+        scene_line("S0", 0, [base, dict(top, role="spare"), peg], busy, 20),
+        image_line("S0-0001", "S0", "val", 22),
         # 64x64 has 4096 pixels: no frame can show more, so this one must be dropped.
-        job_line("S1-0002", "S1", 1, "test", 33, [base, top], plain, 64 * 64 + 1),
+        scene_line("S2", 2, [base, top], plain, 64 * 64 + 1),
+        image_line("S2-0002", "S2", "test", 33),
     ]
     (build / "render" / "jobs.jsonl").write_text("\n".join(lines) + "\n")
+
+
+def write_many(build: Path, states: int, per_state: int) -> list[tuple]:
+    """A jobs file of `states` scenes of `per_state` images each, as asmc lays it out; returns what each image is."""
+    (build / "meshes").mkdir(parents=True)
+    (build / "render").mkdir()
+    write_stl(build / "meshes" / "base.stl", BASE)
+    base = {"instance": "base", "mesh": "meshes/base.stl", "pose": pose(), "role": "newest"}
+    lines, images = [header_line()], []
+    for c in range(states):
+        state = f"S{c}"
+        lines.append(scene_line(state, c, [base], None, c))
+        for n in range(per_state):
+            image = (f"{state}-{n:04}", state, c, ("train", "val", "test")[n % 3], 1000 * c + n)
+            images.append(image)
+            lines.append(image_line(image[0], state, image[3], image[4]))
+    (build / "render" / "jobs.jsonl").write_text("\n".join(lines) + "\n")
+    return images
 
 
 def run_renderer(build: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
@@ -270,42 +311,183 @@ class PureTests(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             build = Path(d)
             write_build(build)
-            good = (build / "render" / "jobs.jsonl").read_text().splitlines()[0]
-            bad = json.loads(good)
-            bad["objects"][0]["role"] = "decor"
+            path = build / "render" / "jobs.jsonl"
+            lines = path.read_text().splitlines()
+            good = json.loads(lines[1])
+            bad = json.loads(lines[1])
+            bad["scene"]["objects"][0]["role"] = "decor"
             with self.assertRaisesRegex(JobError, "line 7: .*role"):
-                parse_job(json.dumps(bad), 7, build)
-            bad = json.loads(good)
-            bad["format"] = "asmc-render-job/9"
-            with self.assertRaisesRegex(JobError, "format"):
-                parse_job(json.dumps(bad), 1, build)
-            bad = json.loads(good)
-            bad["job"] = "../escape"
-            with self.assertRaisesRegex(JobError, "plain name"):
-                parse_job(json.dumps(bad), 1, build)
+                parse_scene(json.dumps(bad), 7, build)
+            for header, message in (
+                (header_line(fmt="asmc-render-job/9"), "format"),
+                (header_line(build_id=""), "build_id"),
+            ):
+                path.write_text("\n".join([header, *lines[1:]]) + "\n")
+                with self.assertRaisesRegex(JobError, f"line 1: .*{message}"):
+                    read_header(path)
+            for image, message in (
+                (image_line("../escape", "S1", "train", 1), "plain name"),
+                (image_line("S0-0000", "S0", "train", 1), "line 3: image of state 'S0' follows the scene of 'S1'"),
+                (image_line("S1-x", "S1", "train", 1), "STATE-NNNN"),
+            ):
+                path.write_text("\n".join([lines[0], lines[1], image]) + "\n")
+                with self.assertRaisesRegex(JobError, message):
+                    read_jobs(path, build)
+            path.write_text("\n".join([lines[0], lines[2]]) + "\n")
+            with self.assertRaisesRegex(JobError, "line 2: an image before the first scene"):
+                read_jobs(path, build)
+            path.write_text("\n".join([*lines[:3], json.dumps(good, separators=(",", ":")), lines[2]]) + "\n")
+            with self.assertRaisesRegex(JobError, "line 4: a second scene of state 'S1'"):
+                read_jobs(path, build)
+            path.write_text("\n".join(lines) + "\n")
             (build / "meshes" / "top.obj").unlink()
-            with self.assertRaisesRegex(JobError, "mesh of top not found"):
-                read_jobs(build / "render" / "jobs.jsonl", build)
+            with self.assertRaisesRegex(JobError, "line 2: mesh of top not found"):
+                read_jobs(path, build)
+
+    def test_a_v1_file_is_refused_with_what_to_do(self):
+        with tempfile.TemporaryDirectory() as d:
+            path = Path(d) / "jobs.jsonl"
+            v1 = {"format": "asmc-render-job/1", "job": "S0-0000", "state": "S0", "class": 0, "split": "train"}
+            path.write_text(json.dumps(v1) + "\n")
+            with self.assertRaisesRegex(JobError, "asmc-render-job/1 .*rebuild with this asmc"):
+                read_header(path)
 
     def test_resized_job_keeps_the_visibility_fraction(self):
         with tempfile.TemporaryDirectory() as d:
             build = Path(d)
             write_build(build)
-            job = read_jobs(build / "render" / "jobs.jsonl", build)[0]
-            small = resized(job, 32, 16)
+            path = build / "render" / "jobs.jsonl"
+            scene = read_jobs(path, build)[0].scene
+            small = resized(scene, 32, 16)
             self.assertEqual((small.width, small.height, small.min_visible_px), (32, 16, 3))  # ceil(20 / 8)
-            self.assertEqual(small.K, job.K)
+            self.assertEqual(small.K, scene.K)
+            self.assertEqual(next(iter_jobs(path, build, size=(32, 16))).scene, small)
 
-    def test_shards_partition_the_jobs(self):
+    def test_every_image_of_every_state_is_read_back(self):
         with tempfile.TemporaryDirectory() as d:
             build = Path(d)
-            write_build(build)
+            written = write_many(build, 4, 5)
+            path = build / "render" / "jobs.jsonl"
+            jobs = read_jobs(path, build)
+            self.assertEqual([(j.job, j.scene.state, j.scene.cls, j.split, j.seed) for j in jobs], written)
+            self.assertEqual([j.scene.min_visible_px for j in jobs], [c for c in range(4) for _ in range(5)])
+            # The images of a state share its scene's objects rather than copies of them.
+            self.assertIs(jobs[0].scene, jobs[4].scene)
+            self.assertEqual(read_header(path).build_id, BUILD_ID)
+            self.assertEqual(count_images(path), 20)
+
+    def test_shards_partition_the_images_exactly(self):
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d)
+            write_many(build, 4, 5)
             path = build / "render" / "jobs.jsonl"
             every = [j.job for j in read_jobs(path, build)]
-            parts = [[j.job for j in read_jobs(path, build, (i, 2))] for i in range(2)]
-            self.assertEqual(sorted(parts[0] + parts[1]), sorted(every))
-            self.assertEqual(parts[0], ["S1-0000", "S1-0002"])
-            self.assertEqual([j.job for j in read_jobs(path, build, None, 1)], ["S1-0000"])
+            for n in (1, 2, 3, 7, 25):
+                parts = [[j.job for j in read_jobs(path, build, (i, n))] for i in range(n)]
+                for i, part in enumerate(parts):
+                    # Image k of the file is in shard k mod n, in file order.
+                    self.assertEqual(part, every[i::n], f"shard {i}/{n}")
+                    self.assertEqual(count_images(path, (i, n)), len(part))
+                self.assertEqual(sorted(sum(parts, [])), sorted(every))
+            self.assertEqual([j.job for j in read_jobs(path, build, (1, 3), 2)], [every[1], every[4]])
+            self.assertEqual(count_images(path, (1, 3), 2), 2)
+
+    def test_a_subset_of_classes_keeps_their_images_and_the_build(self):
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d)
+            written = write_many(build, 4, 5)
+            subset = build / "render" / "subset.jsonl"
+            self.assertEqual(keep_classes(build / "render" / "jobs.jsonl", subset, {1, 3}), 10)
+            jobs = [(j.job, j.scene.state, j.scene.cls, j.split, j.seed) for j in read_jobs(subset, build)]
+            self.assertEqual(jobs, [w for w in written if w[2] in (1, 3)])
+            self.assertEqual(read_header(subset).build_id, BUILD_ID)
+
+    def test_the_reader_streams(self):
+        """A generator that reads as it is consumed: the jobs before a broken line come out before the error."""
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d)
+            write_many(build, 3, 2)
+            path = build / "render" / "jobs.jsonl"
+            self.assertTrue(inspect.isgenerator(iter_jobs(path, build)))
+            with open(path, "a") as f:
+                f.write("not json\n")
+            jobs = iter_jobs(path, build)
+            self.assertEqual([next(jobs).job for _ in range(6)][-1], "S2-0001")
+            with self.assertRaisesRegex(JobError, "line 11: not JSON"):
+                next(jobs)
+            # A scene none of whose images a shard takes is not even parsed.
+            lines = path.read_text().splitlines()
+            lines[1] = '{"scene": broken'
+            path.write_text("\n".join(lines[:-1]) + "\n")
+            self.assertEqual([j.job for j in read_jobs(path, build, (2, 3))], ["S1-0000", "S2-0001"])
+
+
+class Killed(Exception):
+    """Stands for the render being killed."""
+
+
+def stand_in_render(calls: list, kill_after: int | None = None):
+    """A render_job that writes an image and a label as the real one does, without Blender."""
+
+    def render(job, opts, tmp):
+        if kill_after is not None and len(calls) == kill_after:
+            raise Killed
+        calls.append(job.job)
+        img, lbl = pipeline.image_path(opts.out, job), pipeline.label_path(opts.out, job)
+        write_atomic(img, f"png of {job.job}".encode())
+        write_atomic(lbl, f"{job.scene.cls} 0.5 0.5 0.1 0.1\n".encode())
+        return {
+            "job": job.job,
+            "state": job.scene.state,
+            "class": job.scene.cls,
+            "split": job.split,
+            "seed": job.seed,
+            "image": str(img.relative_to(opts.out)),
+            "label": str(lbl.relative_to(opts.out)),
+            "seconds": 0.0,
+            "render_s": 0.0,
+            "kept": True,
+        }
+
+    return render
+
+
+class ResumeTests(unittest.TestCase):
+    def run_stand_in(self, build: Path, out: Path, render, build_id=BUILD_ID, samples=4) -> dict:
+        path = build / "render" / "jobs.jsonl"
+        fake_bpy = mock.Mock()
+        fake_bpy.app.version_string = "stand-in"
+        opts = pipeline.Options(out=out, samples=samples)
+        # The progress lines go to stderr; keep them out of the test output.
+        with mock.patch.object(pipeline, "render_job", render), mock.patch.object(
+            pipeline, "import_bpy", return_value=fake_bpy
+        ), contextlib.redirect_stderr(io.StringIO()):
+            return pipeline.run(iter_jobs(path, build), count_images(path), opts, {}, out / "report.json", build_id)
+
+    def test_a_killed_render_continues_where_it_stopped(self):
+        with tempfile.TemporaryDirectory() as d:
+            build, out = Path(d) / "build", Path(d) / "out"
+            every = [image[0] for image in write_many(build, 3, 4)]
+            first: list = []
+            with self.assertRaises(Killed):
+                self.run_stand_in(build, out, stand_in_render(first, kill_after=5))
+            self.assertEqual(first, every[:5])
+            # A file half written when the kill came is not there to be taken for done.
+            self.assertEqual(list(out.rglob("*.tmp")), [])
+            again: list = []
+            report = self.run_stand_in(build, out, stand_in_render(again))
+            self.assertEqual(again, every[5:], "only the jobs not done are rendered")
+            self.assertEqual((report["jobs_resumed"], report["jobs_done"]), (5, 12))
+            self.assertEqual(sorted(e["job"] for e in report["rendered"]), sorted(every))
+            # An image lost since is rendered again; a job done with another build, or other settings, too.
+            (out / "images" / "val" / f"{every[1]}.png").unlink()
+            lost: list = []
+            self.run_stand_in(build, out, stand_in_render(lost))
+            self.assertEqual(lost, [every[1]])
+            for changed in ({"build_id": "c" * 64}, {"samples": 8}):
+                calls: list = []
+                self.run_stand_in(build, out, stand_in_render(calls), **changed)
+                self.assertEqual(calls, every, changed)
 
 
 class CliErrorTests(unittest.TestCase):
@@ -315,11 +497,15 @@ class CliErrorTests(unittest.TestCase):
             write_build(build)
             jobs = build / "render" / "jobs.jsonl"
             lines = jobs.read_text().splitlines()
-            lines[1] = lines[1].replace('"class": 0', '"class": "zero"')
+            lines[1] = lines[1].replace('"class":1', '"class":"one"')
             jobs.write_text("\n".join(lines) + "\n")
             r = run_renderer(build, Path(d) / "out")
             self.assertEqual(r.returncode, 2, r.stderr)
             self.assertIn("jobs line 2: class must be an integer", r.stderr)
+            jobs.write_text(json.dumps({"format": "asmc-render-job/1", "job": "S0-0000"}) + "\n")
+            r = run_renderer(build, Path(d) / "out")
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn("rebuild with this asmc", r.stderr)
             r = run_renderer(build, Path(d) / "out", "--shard", "2/2")
             self.assertEqual(r.returncode, 2)
             self.assertIn("0 <= I < N", r.stderr)
@@ -456,7 +642,7 @@ class RenderTests(unittest.TestCase):
             lines = (self.outs[0] / "labels" / job.split / f"{job.job}.txt").read_text().splitlines()
             self.assertEqual(len(lines), 1)
             fields = lines[0].split()
-            self.assertEqual(int(fields[0]), job.cls)
+            self.assertEqual(int(fields[0]), job.scene.cls)
             cx, cy, w, h = map(float, fields[1:])
             x0, x1, y0, y1 = cx - w / 2, cx + w / 2, cy - h / 2, cy + h / 2
             for v in (x0, x1, y0, y1):
@@ -471,7 +657,7 @@ class RenderTests(unittest.TestCase):
                 64,
             )
             corners = []
-            for o in job.by_role("assembly", "newest"):
+            for o in job.scene.by_role("assembly", "newest"):
                 size = BASE if o.instance == "base" else TOP
                 m = np.array(e["poses"][o.instance])
                 corners += [m[:3, :3] @ np.array(c) + m[:3, 3] for c in box_corners(*size)]
@@ -489,7 +675,7 @@ class RenderTests(unittest.TestCase):
             self.assertGreaterEqual(hi[0], x1 * 64 - 1)
             self.assertLessEqual(lo[1], y0 * 64 + 1)
             self.assertGreaterEqual(hi[1], y1 * 64 - 1)
-            if not job.by_role("spare") and not job.randomize.hands:
+            if not job.scene.by_role("spare") and not job.scene.randomize.hands:
                 # Nothing can hide a part: the box is the projected silhouette's, up to the pixel filter.
                 np.testing.assert_allclose([x0 * 64, y0 * 64, x1 * 64, y1 * 64], [*lo, *hi], atol=1.5, err_msg=job.job)
 
@@ -507,7 +693,7 @@ class RenderTests(unittest.TestCase):
             ids = np.rint(px.reshape(h, w, 4)[::-1, :, 0] * 255).astype(int)
             for name, i in e["pass_index"].items():
                 self.assertEqual(int((ids == i).sum()), e["visible_px"][name], f"{job.job}: pixels of {name}")
-            labelled = [e["pass_index"][o.instance] for o in job.by_role("assembly", "newest")]
+            labelled = [e["pass_index"][o.instance] for o in job.scene.by_role("assembly", "newest")]
             ys, xs = np.nonzero(np.isin(ids, labelled))
             self.assertGreater(len(xs), 0)
             cx, cy, bw, bh = map(float, (self.outs[0] / e["label"]).read_text().split()[1:])
@@ -518,10 +704,10 @@ class RenderTests(unittest.TestCase):
 
     def test_dropped_job_is_reported_with_reason(self):
         dropped = {e["job"]: e for e in self.report["dropped"]}
-        self.assertEqual(list(dropped), ["S1-0002"])
-        self.assertEqual(dropped["S1-0002"]["reason"], "newest_occluded")
-        self.assertIn("min_visible_px 4097", dropped["S1-0002"]["detail"])
-        self.assertGreater(dropped["S1-0002"]["visible_px"]["top"], 0)
+        self.assertEqual(list(dropped), ["S2-0002"])
+        self.assertEqual(dropped["S2-0002"]["reason"], "newest_occluded")
+        self.assertIn("min_visible_px 4097", dropped["S2-0002"]["detail"])
+        self.assertGreater(dropped["S2-0002"]["visible_px"]["top"], 0)
         self.assertFalse((self.outs[0] / "images" / "test" / "S1-0002.png").exists())
         self.assertFalse((self.outs[0] / "labels" / "test" / "S1-0002.txt").exists())
         self.assertEqual(self.report["splits"]["test"], {"rendered": 0, "dropped": 1, "per_class": {}})
@@ -532,6 +718,18 @@ class RenderTests(unittest.TestCase):
         spare_at = np.array(e["poses"]["peg[0]"])[:3, 3]
         base_at = np.array(e["poses"]["base"])[:3, 3]
         self.assertGreater(np.linalg.norm((spare_at - base_at)[:2]), 0.07)
+
+    def test_a_rerun_finds_every_job_done(self):
+        """Into the same dataset with the same build, seeds and settings: nothing is rendered or written again."""
+        files = sorted(p for p in self.outs[0].rglob("*") if p.is_file() and p.name != "render_report.json")
+        before = {p: p.stat().st_mtime_ns for p in files}
+        r = run_renderer(self.build, self.outs[0], "--masks")
+        self.assertEqual(r.returncode, 0, r.stderr)
+        report = json.loads((self.outs[0] / "render_report.json").read_text())
+        self.assertEqual((report["jobs_resumed"], report["jobs_done"]), (3, 3))
+        self.assertEqual(report["rendered"], self.report["rendered"])
+        self.assertEqual(report["dropped"], self.report["dropped"])
+        self.assertEqual({p: p.stat().st_mtime_ns for p in files}, before)
 
     def test_two_runs_give_identical_files(self):
         for e in self.report["rendered"]:

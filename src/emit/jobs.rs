@@ -1,10 +1,11 @@
-//! `render/jobs.jsonl`: one render job per image (docs/formats.md#render-jobs). Splits are
+//! `render/jobs.jsonl` (docs/formats.md#render-jobs): a header, then each
+//! state's scene once, followed by its images as short records. Splits are
 //! assigned per state by a seeded shuffle, so the shares are exact and the
-//! same on every machine; each job has its own seed.
+//! same on every machine; each image has its own seed.
 
 use super::json_layout::{compact, compact_open};
 use super::meshes;
-use super::ordered::write_in_order;
+use super::ordered::{plain, write_in_order};
 use super::pose_text::write_pose;
 use crate::graph::{ExtendedGraph, State};
 use crate::model::Model;
@@ -12,7 +13,7 @@ use nalgebra::Isometry3;
 use serde::Serialize;
 use std::io::Write;
 
-pub const FORMAT: &str = "asmc-render-job/1";
+pub const FORMAT: &str = "asmc-render-job/2";
 const SPLITS: [&str; 3] = ["train", "val", "test"];
 
 /// Which jobs to write: all, or every `count`-th from `index` (a shard a
@@ -31,20 +32,33 @@ impl Shard {
     }
 }
 
-/// The fields of a job that differ from image to image.
+/// The first line: what the file is and which build wrote it, so that the
+/// renderer can tell the images of this build from those of another.
 #[derive(Serialize)]
-struct JobHead<'a> {
+struct Header<'a> {
     format: &'static str,
+    build_id: &'a str,
+}
+
+/// The line of one image: what differs from image to image of a state.
+#[derive(Serialize)]
+struct ImageRecord<'a> {
     job: &'a str,
     state: &'a str,
-    class: usize,
     split: &'static str,
     seed: u64,
 }
 
-/// The fields that all the jobs of a state share, written once per state:
-/// at hundreds of parts the objects are most of a job. Serialised with no
-/// objects, as the text around them.
+/// Which state a scene line is, before the fields all its images share.
+#[derive(Serialize)]
+struct SceneHead<'a> {
+    state: &'a str,
+    class: usize,
+}
+
+/// The fields that all the images of a state share, written once per
+/// state: at hundreds of parts the objects are most of a scene. Serialised
+/// with no objects, as the text around them.
 #[derive(Serialize)]
 struct JobScene<'a> {
     image: Size,
@@ -137,8 +151,8 @@ struct Randomize {
     hands: bool,
 }
 
-/// A job's scene without its objects, as the text before and after the
-/// objects' place: the same for every job of a build.
+/// A scene without its state and objects, as the text before and after the
+/// objects' place: the same for every state of a build.
 fn scene_around_objects(model: &Model, background: Option<String>) -> (Vec<u8>, Vec<u8>) {
     let r = &model.render;
     let camera = Camera {
@@ -185,62 +199,94 @@ fn scene_around_objects(model: &Model, background: Option<String>) -> (Vec<u8>, 
     (before.to_vec(), after.to_vec())
 }
 
-/// Writes the jobs of `shard` as JSON lines; returns how many.
-/// `background` is the backgrounds folder as the renderer should find it,
-/// relative to the build directory.
+/// Writes the jobs of `shard`: the header, then, for every state with an
+/// image in the shard, its scene line and the lines of those images.
+/// Returns how many images. `background` is the backgrounds folder as the
+/// renderer should find it, relative to the build directory.
 pub fn write(
     model: &Model,
     g: &ExtendedGraph,
     samples_per_state: u64,
     background: Option<String>,
+    build_id: &str,
     shard: Shard,
     out: &mut (impl Write + Send),
 ) -> std::io::Result<usize> {
     let r = &model.render;
     let (before, after) = scene_around_objects(model, background);
     let texts = ObjectTexts::new(model);
-    let scene = |s: &&State, out: &mut Vec<u8>| {
-        let newest = g.newest(s.index);
-        out.extend_from_slice(&before);
-        for (i, pose) in s.config.poses.iter().enumerate() {
-            if i > 0 {
-                out.push(b',');
-            }
-            texts.write(out, i, pose.as_ref().map(|p| (p, newest.contains(&i))));
-        }
-        out.extend_from_slice(&after);
-    };
-    let states: Vec<&State> = g.states().collect();
     let per_state = samples_per_state as usize;
-    let mut written = 0;
-    let mut line = Vec::new();
-    write_in_order(&states, out, scene, |out, s, scene| {
+    // A state's lines, its scene and its images, made together on one core:
+    // at 1,500 images per state the image lines are most of the lines.
+    let state_lines = |s: &&State, out: &mut Vec<u8>| {
         let splits = split_assignment(samples_per_state, r.split, mix(r.seed, &s.id));
-        for (n, split) in splits.into_iter().enumerate() {
-            if !shard.takes(s.index * per_state + n) {
-                continue;
-            }
-            let head = JobHead {
-                format: FORMAT,
+        let mine: Vec<(usize, &'static str)> = splits
+            .into_iter()
+            .enumerate()
+            .filter(|(n, _)| shard.takes(s.index * per_state + n))
+            .collect();
+        // A shard leaves out the scenes of states it has no image of.
+        if mine.is_empty() {
+            return;
+        }
+        write_scene(out, s, &g.newest(s.index), &texts, (&before, &after));
+        for (n, split) in mine {
+            let record = ImageRecord {
                 job: &format!("{}-{n:04}", s.id),
                 state: &s.id,
-                class: s.index,
                 split,
                 seed: mix(r.seed, &format!("{}-{n}", s.id)),
             };
-            line.clear();
-            // Two objects made one: the head left open, the scene without
-            // its `{`.
-            compact_open(&mut line, &head);
-            line.push(b',');
-            line.extend_from_slice(&scene[1..]);
-            line.push(b'\n');
-            out.write_all(&line)?;
-            written += 1;
+            compact(out, &record);
+            out.push(b'\n');
         }
-        Ok(())
-    })?;
-    Ok(written)
+    };
+    let mut header = Vec::new();
+    compact(
+        &mut header,
+        &Header {
+            format: FORMAT,
+            build_id,
+        },
+    );
+    header.push(b'\n');
+    out.write_all(&header)?;
+    let states: Vec<&State> = g.states().collect();
+    write_in_order(&states, out, state_lines, plain)?;
+    Ok((0..states.len() * per_state)
+        .filter(|&k| shard.takes(k))
+        .count())
+}
+
+/// The scene line of state `s`: `{"scene":{"state":…,"class":…,` and the
+/// scene's fields around its objects.
+fn write_scene(
+    out: &mut Vec<u8>,
+    s: &State,
+    newest: &[usize],
+    texts: &ObjectTexts,
+    (before, after): (&[u8], &[u8]),
+) {
+    out.extend_from_slice(b"{\"scene\":");
+    // Two objects made one: the state's head left open, the scene without
+    // its `{`.
+    compact_open(
+        out,
+        &SceneHead {
+            state: &s.id,
+            class: s.index,
+        },
+    );
+    out.push(b',');
+    out.extend_from_slice(&before[1..]);
+    for (i, pose) in s.config.poses.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        texts.write(out, i, pose.as_ref().map(|p| (p, newest.contains(&i))));
+    }
+    out.extend_from_slice(after);
+    out.extend_from_slice(b"}\n");
 }
 
 /// `n` splits with exact shares (rounded, the rest to test), in an order

@@ -110,15 +110,9 @@ pub fn emit(
 ) -> String {
     inputs.sort_by(|a, b| a.path.cmp(&b.path));
     outputs.sort_by(|a, b| a.path.cmp(&b.path));
-    let identity = serde_json::json!({
-        "asmc_version": env!("CARGO_PKG_VERSION"),
-        "assembly": assembly,
-        "options": options,
-        "inputs": inputs,
-    });
     let m = Manifest {
         format: FORMAT,
-        build_id: hex(&Sha256::digest(identity.to_string().as_bytes())),
+        build_id: build_id(assembly, options, inputs),
         assembly,
         asmc_version: env!("CARGO_PKG_VERSION"),
         shard: &options.shard,
@@ -129,6 +123,21 @@ pub fn emit(
     let mut out = serde_json::to_string_pretty(&m).expect("manifest serialises");
     out.push('\n');
     out
+}
+
+/// SHA-256 of the version, the options and the inputs (in path order):
+/// known before any output is written, so that outputs can carry it (the
+/// render jobs do).
+pub fn build_id(assembly: &str, options: &Options, inputs: &[Entry]) -> String {
+    let mut inputs: Vec<&Entry> = inputs.iter().collect();
+    inputs.sort_by(|a, b| a.path.cmp(&b.path));
+    let identity = serde_json::json!({
+        "asmc_version": env!("CARGO_PKG_VERSION"),
+        "assembly": assembly,
+        "options": options,
+        "inputs": inputs,
+    });
+    hex(&Sha256::digest(identity.to_string().as_bytes()))
 }
 
 /// A manifest lists a few hundred files; this is far beyond any.

@@ -84,9 +84,6 @@ pub fn write_build(
         let bg = request.source.parent().unwrap_or(Path::new("")).join(b);
         relative_to(&bg, dir.target())
     });
-    let jobs = stream(&mut dir, "render/jobs.jsonl", &mut outputs, |w| {
-        jobs::write(model, graph, request.samples, background, request.shard, w)
-    })?;
     let mut input_entries = Vec::new();
     for path in &assembly.inputs {
         let bytes = match crate::resolve::builtin_source(path) {
@@ -101,6 +98,19 @@ pub fn write_build(
         shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count)),
         pictures: request.pictures,
     };
+    // The renderer stamps each image with it (docs/formats.md#render-jobs).
+    let build_id = manifest::build_id(&model.name, &options, &input_entries);
+    let jobs = stream(&mut dir, "render/jobs.jsonl", &mut outputs, |w| {
+        jobs::write(
+            model,
+            graph,
+            request.samples,
+            background,
+            &build_id,
+            request.shard,
+            w,
+        )
+    })?;
     let text = manifest::emit(&model.name, &options, &mut input_entries, &mut outputs);
     dir.write(manifest::NAME, text.as_bytes())?;
     let kept = dir.commit()?.kept;

@@ -13,8 +13,9 @@ const CAMERA_PRESETS: [&str; 1] = ["hololens2_pv"];
 const SPLITS: [&str; 3] = ["train", "val", "test"];
 /// Larger images than this are a typo; no detector takes them.
 const MAX_IMAGE_SIDE: u64 = 16384;
-/// Render jobs per state: a job is a line of `render_jobs.jsonl`, so a
-/// typo here would fill the disk. The method uses 1500.
+/// Render jobs per state: each is a line of `render/jobs.jsonl` and an
+/// image to render, so a typo here would fill the disk. The method uses
+/// 1500.
 pub const MAX_SAMPLES: u64 = 1_000_000;
 
 /// `dir` is the assembly's folder, which the backgrounds path is relative to.

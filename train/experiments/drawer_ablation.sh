@@ -45,11 +45,11 @@ t0=$SECONDS
 if [ ! -f "$data/render_report.json" ]; then
   "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$build" --samples "$SAMPLES" >/dev/null
   "$render_venv/bin/python" - "$build/render" "$CLASSES" <<'PY'
-import json, pathlib, sys
+import pathlib, sys
+from asmc_render.jobs import keep_classes
 render, keep = pathlib.Path(sys.argv[1]), {int(c) for c in sys.argv[2].split()}
-lines = [l for l in (render / "jobs.jsonl").read_text().splitlines() if l and json.loads(l)["class"] in keep]
-(render / "subset.jsonl").write_text("\n".join(lines) + "\n")
-print(f"{len(lines)} render jobs for {len(keep)} states", file=sys.stderr)
+n = keep_classes(render / "jobs.jsonl", render / "subset.jsonl", keep)
+print(f"{n} render jobs for {len(keep)} states", file=sys.stderr)
 PY
   "$render_venv/bin/asmc-render" --jobs "$build/render/subset.jsonl" \
     --build-dir "$build" --out "$data" --size "${SIZE}x${SIZE}" --samples "$RENDER_SAMPLES" --no-shadows \
