@@ -47,8 +47,8 @@ fn jobs(dir: &Path) -> Vec<Value> {
     let text = std::fs::read_to_string(dir.join("render/jobs.jsonl")).unwrap();
     let mut lines = text
         .lines()
-        .map(|l| serde_json::from_str::<Value>(l).unwrap());
-    let header = lines.next().expect("a header line");
+        .map(|l| (l, serde_json::from_str::<Value>(l).unwrap()));
+    let (_, header) = lines.next().expect("a header line");
     assert_eq!(header["format"], "asmc-render-job/2");
     assert_eq!(
         header["build_id"],
@@ -56,8 +56,10 @@ fn jobs(dir: &Path) -> Vec<Value> {
     );
     let mut scene: Option<Value> = None;
     let mut images = Vec::new();
-    for line in lines {
+    for (text, line) in lines {
         if let Some(s) = line.get("scene") {
+            // The renderer tells scene lines by this start, unparsed.
+            assert!(text.starts_with("{\"scene\":{"), "{text}");
             scene = Some(s.clone());
             continue;
         }
