@@ -84,6 +84,12 @@ impl SourceFile {
     }
 }
 
+/// One path per file, however it was spelled: the canonical path, or the
+/// path as given for a file that does not exist (yet).
+pub fn identity(path: &Path) -> PathBuf {
+    std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
+}
+
 fn floor_char_boundary(text: &str, mut offset: usize) -> usize {
     while !text.is_char_boundary(offset) {
         offset -= 1;
@@ -119,8 +125,7 @@ impl Sources {
         if self.overlay.is_empty() {
             return None;
         }
-        let key = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
-        self.overlay.get(&key).map(String::as_str)
+        self.overlay.get(&identity(path)).map(String::as_str)
     }
 
     pub fn add(&mut self, name: String, path: &Path, text: String) -> FileId {

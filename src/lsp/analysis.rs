@@ -4,7 +4,7 @@
 use super::index::Index;
 use crate::project::{self, Loaded};
 use crate::resolve::LoadOptions;
-use crate::source::{FileId, SourceFile, Sources};
+use crate::source::{identity, FileId, SourceFile, Sources};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -21,7 +21,7 @@ impl Analysis {
         // The root is open in the editor, so the overlay holds its text
         // and reading it cannot fail; `load_text` is the same check on
         // that text should the paths disagree.
-        let text = overlay.get(&canonical(root)).cloned().unwrap_or_default();
+        let text = overlay.get(&identity(root)).cloned().unwrap_or_default();
         let loaded = project::load_overlaid(root, &LoadOptions::default(), overlay)
             .unwrap_or_else(|_| project::load_text(root, text));
         let index = Index::build(&loaded.sources);
@@ -29,7 +29,7 @@ impl Analysis {
             .sources
             .files()
             .enumerate()
-            .map(|(i, f)| (canonical(&f.path), FileId(i as u32)))
+            .map(|(i, f)| (identity(&f.path), FileId(i as u32)))
             .collect();
         Analysis {
             loaded,
@@ -43,17 +43,12 @@ impl Analysis {
     }
 
     pub fn file(&self, path: &Path) -> Option<FileId> {
-        self.by_path.get(&canonical(path)).copied()
+        self.by_path.get(&identity(path)).copied()
     }
 
     pub fn source(&self, file: FileId) -> &SourceFile {
         self.loaded.sources.get(file)
     }
-}
-
-/// One path per file, however it was spelled.
-pub fn canonical(path: &Path) -> PathBuf {
-    std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
 }
 
 /// A path an editor can open: the compiled-in standard pack has none.

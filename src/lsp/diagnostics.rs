@@ -2,10 +2,11 @@
 //! span, message, help and related places as `asmc check`, for every file
 //! the check read.
 
-use super::analysis::{canonical, is_on_disk, Analysis};
+use super::analysis::{is_on_disk, Analysis};
 use super::position::{Encoding, Lines};
 use super::uri;
 use crate::diagnostics::{self, Severity};
+use crate::source::identity;
 use lsp_types::{DiagnosticRelatedInformation, DiagnosticSeverity, Location, NumberOrString};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -44,7 +45,7 @@ pub fn by_file(
         if let Some(help) = &d.help {
             message.push_str(&format!("\nhelp: {help}"));
         }
-        out.entry(canonical(&file.path))
+        out.entry(identity(&file.path))
             .or_default()
             .push(lsp_types::Diagnostic {
                 range: lines.range(d.primary.span.start, d.primary.span.end),

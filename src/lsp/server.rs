@@ -1,9 +1,10 @@
 //! The message loop: open documents, checks debounced after typing, and
 //! one answer per request.
 
-use super::analysis::{canonical, Analysis};
+use super::analysis::Analysis;
 use super::position::{Encoding, Lines};
 use super::{actions, complete, diagnostics, hover, navigate, outline, uri};
+use crate::source::identity;
 use lsp_server::{Connection, ErrorCode, Message, Notification, Request, RequestId, Response};
 use lsp_types::notification::{
     DidChangeTextDocument, DidCloseTextDocument, DidOpenTextDocument, DidSaveTextDocument,
@@ -193,7 +194,7 @@ impl Server<'_> {
                     n.extract::<lsp_types::DidCloseTextDocumentParams>(DidCloseTextDocument::METHOD)
                 {
                     if let Some(path) = uri::to_path(&p.text_document.uri) {
-                        let key = canonical(&path);
+                        let key = identity(&path);
                         self.docs.remove(&key);
                         self.last_parsed.remove(&key);
                         self.analyses.clear();
@@ -211,7 +212,7 @@ impl Server<'_> {
             return;
         };
         self.analyses.clear();
-        self.docs.insert(canonical(&path), Doc { uri, path, text });
+        self.docs.insert(identity(&path), Doc { uri, path, text });
     }
 
     /// The analysis of the open document at `key`, made if out of date.
@@ -388,7 +389,7 @@ impl Server<'_> {
                 let encoding = self.encoding;
                 let uri = p.text_document.uri.clone();
                 let fixes = self.whole(&uri, |a, file, lines| {
-                    let path = canonical(&a.source(file).path);
+                    let path = identity(&a.source(file).path);
                     let diagnostics = diagnostics::by_file(a, encoding)
                         .remove(&path)
                         .unwrap_or_default();
@@ -408,7 +409,7 @@ impl Server<'_> {
     }
 
     fn doc(&self, uri: &Uri) -> Option<&Doc> {
-        self.docs.get(&canonical(&uri::to_path(uri)?))
+        self.docs.get(&identity(&uri::to_path(uri)?))
     }
 
     /// `f` over the open document's analysis, file and lines.
@@ -417,7 +418,7 @@ impl Server<'_> {
         uri: &Uri,
         f: impl FnOnce(&Analysis, crate::source::FileId, &Lines) -> T,
     ) -> Option<T> {
-        let key = canonical(&uri::to_path(uri)?);
+        let key = identity(&uri::to_path(uri)?);
         let encoding = self.encoding;
         let analysis = self.analysis(&key)?;
         let file = analysis.file(&key)?;
@@ -454,7 +455,7 @@ impl Server<'_> {
                 s.kind,
                 s.scope.clone(),
                 s.name.clone(),
-                canonical(&a.source(s.def.file).path),
+                identity(&a.source(s.def.file).path),
             ))
         }) else {
             return Vec::new();
@@ -472,7 +473,7 @@ impl Server<'_> {
                 continue;
             };
             let def = a.index.symbols[symbol].def;
-            if canonical(&a.source(def.file).path) != def_path {
+            if identity(&a.source(def.file).path) != def_path {
                 continue;
             }
             for u in a
@@ -504,7 +505,7 @@ impl Server<'_> {
         uri: &Uri,
         position: lsp_types::Position,
     ) -> Option<Vec<lsp_types::CompletionItem>> {
-        let key = canonical(&uri::to_path(uri)?);
+        let key = identity(&uri::to_path(uri)?);
         let encoding = self.encoding;
         self.analysis(&key)?;
         let doc = self.docs.get(&key)?;

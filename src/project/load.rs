@@ -4,7 +4,7 @@
 use crate::diagnostics::{Diagnostic, Diagnostics};
 use crate::model::{Geometry, Model};
 use crate::resolve::{self, Checked, LoadOptions};
-use crate::source::Sources;
+use crate::source::{identity, Sources};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
@@ -89,9 +89,8 @@ pub fn load_files(
 fn without_repeats(sources: &Sources, items: Vec<Diagnostic>) -> Vec<Diagnostic> {
     let key = |d: &Diagnostic| {
         let file = sources.get(d.primary.span.file);
-        let path = std::fs::canonicalize(&file.path).unwrap_or_else(|_| file.path.clone());
         (
-            path,
+            identity(&file.path),
             d.primary.span.start,
             d.primary.span.end,
             d.code,

@@ -3,7 +3,7 @@
 use super::confine::Reach;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::input::ReadError;
-use crate::source::{FileId, Sources, Span};
+use crate::source::{identity, FileId, Sources, Span};
 use crate::syntax::ast::{self, Body, UseTarget};
 use crate::syntax::parse_file;
 use std::path::{Path, PathBuf};
@@ -33,8 +33,9 @@ pub struct Pack {
 /// Source files larger than this are refused rather than read.
 pub const MAX_SOURCE_BYTES: u64 = 64 << 20;
 
-/// Reads a file into `sources` (the overlay's text where it has one). Text that is not UTF-8 is kept (lossily)
-/// so the diagnostic can point at the first bad byte.
+/// Reads a file into `sources` (the overlay's text where it has one).
+/// Text that is not UTF-8 is kept (lossily) so the diagnostic can point at
+/// the first bad byte.
 pub fn read_source(
     sources: &mut Sources,
     path: &Path,
@@ -245,9 +246,4 @@ impl<'a> Importer<'a> {
             used_at: u.target.span,
         });
     }
-}
-
-/// One path per file, however it was spelled.
-fn identity(path: &Path) -> PathBuf {
-    std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf())
 }

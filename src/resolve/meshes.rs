@@ -41,10 +41,7 @@ impl<'a> MeshLoader<'a> {
                 return None;
             }
         };
-        let key = (
-            std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone()),
-            scale.to_bits(),
-        );
+        let key = (crate::source::identity(&path), scale.to_bits());
         if let Some(mesh) = self.loaded.get(&key) {
             return Some(Geometry::Mesh {
                 path,
