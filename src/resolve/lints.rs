@@ -5,6 +5,7 @@
 //! Mounts of meshes are not tested: a hole's mount sits at the centre of
 //! its mouth, which is off a holed mesh's surface by the hole's radius.
 
+use super::units::LENGTH_UNITS;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::model::{Geometry, PartDef};
 use crate::source::Span;
@@ -102,10 +103,10 @@ fn signed_distance(geometry: &Geometry, p: &Point3<f64>) -> f64 {
 fn implausible(part: &PartDef, span: Span, across: f64, scale: f64) -> Diagnostic {
     let too_big = across > LARGEST_PLAUSIBLE;
     // The unit under which the same numbers give a plausible part.
-    let better = [("mm", 0.001), ("cm", 0.01), ("m", 1.0)]
+    let better = LENGTH_UNITS
         .into_iter()
-        .filter(|(_, s)| *s != scale)
-        .map(|(name, s)| (name, across / scale * s))
+        .filter(|(_, _, s)| *s != scale)
+        .map(|(symbol, _, s)| (symbol, across / scale * s))
         .find(|(_, a)| (0.01..=LARGEST_PLAUSIBLE).contains(a));
     let help = match better {
         Some((unit, a)) => format!(
@@ -126,29 +127,22 @@ fn implausible(part: &PartDef, span: Span, across: f64, scale: f64) -> Diagnosti
     )
     .label(format!(
         "read in the assembly's units, {}",
-        unit_name(scale)
+        written_unit(scale).1
     ))
     .help(help)
 }
 
-fn unit_name(scale: f64) -> &'static str {
-    if scale == 1.0 {
-        "metres"
-    } else if scale == 0.01 {
-        "centimetres"
-    } else {
-        "millimetres"
-    }
+/// The symbol and name of the assembly's unit, from its scale.
+fn written_unit(scale: f64) -> (&'static str, &'static str) {
+    LENGTH_UNITS
+        .iter()
+        .find(|(_, _, s)| *s == scale)
+        .map_or(("mm", "millimetres"), |(symbol, name, _)| (*symbol, *name))
 }
 
 /// A length in the written unit, as the author reads it.
 fn length(metres_: f64, scale: f64) -> String {
-    let unit = match unit_name(scale) {
-        "metres" => "m",
-        "centimetres" => "cm",
-        _ => "mm",
-    };
-    format!("{} {unit}", round(metres_ / scale))
+    format!("{} {}", round(metres_ / scale), written_unit(scale).0)
 }
 
 /// A size in the unit that reads best.

@@ -5,14 +5,20 @@ use crate::diagnostics::{codes, Diagnostic};
 use crate::model::ParamValue;
 use crate::syntax::ast::{Quantity, Unit};
 
+/// The units an assembly may declare (`units mm`): symbol, name, metres
+/// per unit.
+pub const LENGTH_UNITS: [(&str, &str, f64); 3] = [
+    ("mm", "millimetres", 0.001),
+    ("cm", "centimetres", 0.01),
+    ("m", "metres", 1.0),
+];
+
 /// Metres per unit of a length unit name (`units mm`).
 pub fn length_scale(unit: &str) -> Option<f64> {
-    match unit {
-        "mm" => Some(0.001),
-        "cm" => Some(0.01),
-        "m" => Some(1.0),
-        _ => None,
-    }
+    LENGTH_UNITS
+        .iter()
+        .find(|(symbol, _, _)| *symbol == unit)
+        .map(|(_, _, scale)| *scale)
 }
 
 /// Lengths lie within this many metres of zero: an assembly on a workbench
