@@ -621,3 +621,31 @@ fn typing_is_debounced_and_completion_survives_text_that_does_not_parse() {
     assert_eq!(edits, json!([]));
     editor.shutdown();
 }
+
+/// What is not LSP ends the server with exit status 2 and the reason.
+#[test]
+fn messages_that_are_not_lsp_end_the_server_with_the_reason() {
+    for (input, reason) in [
+        ("Content-Length: 5\r\n\r\n{oops", "malformed LSP payload"),
+        ("garbage\r\n\r\n", "malformed header: \"garbage\""),
+        ("", "the editor closed the connection before `initialize`"),
+    ] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .arg("lsp")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start asmc lsp");
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(input.as_bytes())
+            .unwrap();
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{input:?}: {stderr}");
+        assert!(stderr.contains(reason), "{input:?}: {stderr}");
+    }
+}

@@ -37,14 +37,24 @@ pub type Error = Box<dyn std::error::Error + Send + Sync>;
 /// Serves one editor over stdin and stdout until it says `exit`.
 pub fn run_stdio() -> Result<(), Error> {
     let (connection, threads) = Connection::stdio();
-    serve(connection)?;
-    threads.join()?;
-    Ok(())
+    let served = serve(connection);
+    // A message that is not LSP ends the reader thread first, and the loop
+    // only sees the channel close: the reader's error is the one to tell.
+    threads
+        .join()
+        .map_err(|e| format!("cannot read the editor's messages: {e}"))?;
+    served
 }
 
 /// Serves one editor over `connection`: the handshake, then the loop.
 pub fn serve(connection: Connection) -> Result<(), Error> {
-    let (id, params) = connection.initialize_start()?;
+    let (id, params) = connection.initialize_start().map_err(|e| -> Error {
+        if e.channel_is_disconnected() {
+            "the editor closed the connection before `initialize`".into()
+        } else {
+            e.into()
+        }
+    })?;
     let params: InitializeParams = serde_json::from_value(params)?;
     let utf8 = params
         .capabilities
