@@ -38,7 +38,7 @@ bash tools/check_editors.sh target/debug/asmc
 
 # The Blender renderer: its own tests, then a small real dataset of the drawer.
 bash render/setup.sh .venv-render
-.venv-render/bin/python -m unittest discover -s render/tests
+ASMC="$PWD/target/debug/asmc" .venv-render/bin/python -m unittest discover -s render/tests
 bash tools/ci_render_drawer.sh target/debug/asmc .venv-render
 
 # Training: build -> render -> asmc-train -> asmc run / eval, tiny, on the CPU.

@@ -65,6 +65,32 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         action="store_true",
         help="also write each kept frame's object-index pass as masks/SPLIT/JOB.png (ids in the report's pass_index)",
     )
+    p.add_argument(
+        "--asmc",
+        type=Path,
+        help="the asmc binary whose rasteriser pre-screens each viewpoint (default: $ASMC, else asmc on the PATH)",
+    )
+    p.add_argument(
+        "--prescreen",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="draw each viewpoint's object ids with `asmc visibility` first and re-draw it, without rendering, "
+        "while the newest part shows fewer than min_visible_px (default; --no-prescreen renders every draw)",
+    )
+    p.add_argument(
+        "--draws",
+        type=int,
+        default=50,
+        help="viewpoints tried per image before it is dropped and reported short (default 50; "
+        "pre-screened ones cost milliseconds)",
+    )
+    p.add_argument(
+        "--max-renders",
+        type=int,
+        default=3,
+        help="of those, at most this many rendered by Cycles: a render the Blender check drops is re-drawn "
+        "(default 3)",
+    )
     p.add_argument("--verbose", action="store_true", help="let Blender's own log through to stdout")
     a = p.parse_args(argv)
     if a.samples < 1:
@@ -73,6 +99,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error("--limit must be >= 0")
     if a.threads < 0:
         p.error("--threads must be >= 0")
+    if a.draws < 1 or a.max_renders < 1:
+        p.error("--draws and --max-renders must be at least 1")
     try:
         a.shard = parse_shard(a.shard) if a.shard else None
         a.size = parse_size(a.size) if a.size else None
@@ -104,6 +132,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"asmc-render: error: {missing}", file=sys.stderr)
         return EXIT_MISSING_DEPENDENCY
     from .pipeline import Options, run
+    from .prescreen import find_asmc
+
+    asmc = find_asmc(a.asmc) if a.prescreen else None
+    if a.prescreen and asmc is None:
+        print(
+            "asmc-render: error: the pre-screen needs the asmc binary: pass --asmc PATH, set ASMC, put asmc on the "
+            "PATH, or render every draw with --no-prescreen",
+            file=sys.stderr,
+        )
+        return 2
 
     if a.report:
         report_path = a.report
@@ -123,7 +161,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"asmc-render: {planned} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
     jobs = iter_jobs(a.jobs, build_dir, a.shard, a.limit, a.size)
     opts = Options(
-        out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose, shadows=a.shadows, masks=a.masks
+        out=a.out,
+        samples=a.samples,
+        threads=a.threads,
+        quiet=not a.verbose,
+        shadows=a.shadows,
+        masks=a.masks,
+        asmc=asmc,
+        draws=a.draws,
+        max_renders=a.max_renders,
     )
     try:
         report = run(jobs, planned, opts, meta, report_path, header.build_id)
@@ -142,6 +188,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {split}: {n['rendered']} rendered, {n['dropped']} dropped", file=sys.stderr)
     for reason, n in sorted(report["drop_reasons"].items()):
         print(f"  dropped as {reason}: {n}", file=sys.stderr)
+    if report["prescreen"]:
+        print(f"  pre-screen: {report['draws_screened_out']} hidden viewpoint(s) re-drawn unrendered", file=sys.stderr)
+    if report["renders_dropped"]:
+        print(
+            f"  Cycles renders dropped after all: {report['renders_dropped']} of {report['renders']}",
+            file=sys.stderr,
+        )
+    for state, s in report["short_states"].items():
+        print(f"  state {state}: {s['kept']} of {s['wanted']} image(s), {s['short']} short", file=sys.stderr)
     return 0
 
 

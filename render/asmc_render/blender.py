@@ -90,6 +90,10 @@ class Scene:
         self._mesh_cache: dict[Path, list[tuple[object, np.ndarray]]] = {}
         self._materials: dict[str, object] = {}
 
+    def set_seed(self, seed: int) -> None:
+        """Cycles' own noise pattern: each draw of a job gets its own."""
+        self.sc.cycles.seed = seed % (2**31)
+
     # -- objects ---------------------------------------------------------
 
     def _import(self, path: Path) -> list[tuple[object, np.ndarray]]:

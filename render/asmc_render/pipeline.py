@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import tempfile
@@ -26,8 +27,10 @@ from .imageio import (
 )
 from .jobs import Job
 from .labels import judge, union_box, visible_counts, yolo_line
+from .prescreen import Prescreen, triangles
+from .shapes import hand_mesh
 
-REPORT_FORMAT = "asmc-render-report/1"
+REPORT_FORMAT = "asmc-render-report/2"
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,9 @@ class Options:
     quiet: bool = True
     shadows: bool = True  # the shadow-catching table costs about 4x the render time
     masks: bool = False  # also write the object-index pass as masks/SPLIT/JOB.png
+    asmc: Path | None = None  # the asmc binary that pre-screens each draw; None: every draw is rendered
+    draws: int = 1  # viewpoints tried per image before it is dropped
+    max_renders: int = 1  # of which at most this many rendered by Cycles
 
 
 def image_path(out: Path, job: Job) -> Path:
@@ -65,6 +71,9 @@ def _settings(job: Job, opts: Options) -> dict:
         "samples": opts.samples,
         "shadows": opts.shadows,
         "masks": opts.masks,
+        "prescreen": opts.asmc is not None,
+        "draws": opts.draws,
+        "max_renders": opts.max_renders,
     }
 
 
@@ -107,64 +116,99 @@ def _round(m: np.ndarray) -> list:
 
 
 @dataclass
-class Layout:
-    """Where everything of one frame is, in the render scene's frame (z up)."""
+class Plan:
+    """One draw of a frame: where everything is, in the render scene's frame (z up), decided before Blender.
 
+    Everything comes from the draw's seed, so a plan is made, pre-screened and, if it shows the newest part,
+    built in Blender; else the next draw of the image is planned instead.
+    """
+
+    seed: int  # the draw's seed: the job's own for the first draw (sampling.draw_seed)
     world: dict[str, np.ndarray]  # instance → world pose
-    pass_index: dict[str, int]  # instance → object index in the EXR pass
+    pass_index: dict[str, int]  # instance → object index in the EXR pass; hands follow the parts
     sphere: sampling.Sphere  # around the assembly (roles assembly and newest)
+    ground_z: float
     intrinsics: Intrinsics
+    view: sampling.Viewpoint
     world_from_cam: np.ndarray  # OpenCV camera axes
-    hands: int
+    hands: list[sampling.HandSpec]
+    lighting: sampling.Lighting
+    roughness: dict[str, float]  # instance → material roughness
 
 
-def lay_out(job: Job, scene, shadows: bool) -> Layout:
-    """Place the parts, spares, hands, camera, lights and table of a job in the Blender scene."""
+def plan_frame(job: Job, seed: int, verts: dict[str, np.ndarray]) -> Plan:
+    """Place the parts, spares, hands, camera and lights of one draw; `verts` are each instance's mesh vertices."""
     align = sampling.up_alignment(job.scene.up)
     labelled = job.scene.by_role("assembly", "newest")
-    verts = {o.instance: scene.mesh_vertices(o.mesh) for o in job.scene.objects}
 
     world = {o.instance: align @ _np(o.pose) for o in labelled}
     pts = np.concatenate([sampling.transform(world[o.instance], verts[o.instance]) for o in labelled])
-    motion = sampling.assembly_motion(job.seed, sampling.bounding_sphere(pts).center, job.scene.randomize.object_pose)
+    motion = sampling.assembly_motion(seed, sampling.bounding_sphere(pts).center, job.scene.randomize.object_pose)
     world = {name: motion @ m for name, m in world.items()}
     pts = sampling.transform(motion, pts)
     sphere = sampling.bounding_sphere(pts)
     ground_z = float(pts[:, 2].min())
 
     spares = job.scene.by_role("spare")
-    placed = sampling.place_spares(
-        job.seed, sphere, ground_z, [(align @ _np(o.pose), verts[o.instance]) for o in spares]
-    )
+    placed = sampling.place_spares(seed, sphere, ground_z, [(align @ _np(o.pose), verts[o.instance]) for o in spares])
     world.update({o.instance: pose for o, pose in zip(spares, placed)})
 
-    rough = sampling.stream(job.seed, "materials")
-    pass_index = {o.instance: i + 1 for i, o in enumerate(job.scene.objects)}
+    rough = sampling.stream(seed, "materials")
+    roughness = {o.instance: rough.uniform(0.3, 0.8) for o in job.scene.objects}
+    k = scale_intrinsics(job.scene.K, job.scene.cam_width, job.scene.cam_height, job.scene.width, job.scene.height)
+    view = sampling.viewpoint(seed, sphere, k.half_fov(), job.scene.randomize.object_pose)
+    return Plan(
+        seed=seed,
+        world=world,
+        pass_index={o.instance: i + 1 for i, o in enumerate(job.scene.objects)},
+        sphere=sphere,
+        ground_z=ground_z,
+        intrinsics=k,
+        view=view,
+        world_from_cam=look_at(view.eye, view.target, [0.0, 0.0, 1.0], view.roll),
+        hands=sampling.hands(seed, sphere, ground_z, job.scene.randomize.hands),
+        lighting=sampling.lighting(seed, job.scene.randomize.light_color),
+        roughness=roughness,
+    )
+
+
+def build_scene(plan: Plan, job: Job, scene, shadows: bool) -> None:
+    """The plan's objects, hands, camera, lights and table in a fresh Blender scene."""
+    scene.set_seed(plan.seed)
     for o in job.scene.objects:
         scene.add_part(
-            o.instance, o.mesh, world[o.instance], pass_index[o.instance], o.look_key, rough.uniform(0.3, 0.8)
+            o.instance, o.mesh, plan.world[o.instance], plan.pass_index[o.instance], o.look_key, plan.roughness[o.instance]
         )
-    hands = sampling.hands(job.seed, sphere, ground_z, job.scene.randomize.hands)
-    for i, h in enumerate(hands):
-        scene.add_hand(f"hand{i}", h, len(job.scene.objects) + 1 + i)
-
-    k = scale_intrinsics(job.scene.K, job.scene.cam_width, job.scene.cam_height, job.scene.width, job.scene.height)
-    view = sampling.viewpoint(job.seed, sphere, k.half_fov(), job.scene.randomize.object_pose)
-    world_from_cam = look_at(view.eye, view.target, [0.0, 0.0, 1.0], view.roll)
-    extent = max(sphere.radius * 6, 1.0)
-    scene.set_camera(k, world_from_cam, clip_start=min(0.01, view.distance / 100), clip_end=view.distance + extent)
-    scene.set_lighting(sampling.lighting(job.seed, job.scene.randomize.light_color))
+    first_hand = len(job.scene.objects) + 1
+    for i, h in enumerate(plan.hands):
+        scene.add_hand(f"hand{i}", h, first_hand + i)
+    extent = max(plan.sphere.radius * 6, 1.0)
+    d = plan.view.distance
+    scene.set_camera(plan.intrinsics, plan.world_from_cam, clip_start=min(0.01, d / 100), clip_end=d + extent)
+    scene.set_lighting(plan.lighting)
     if shadows:
-        scene.add_table(sphere.center, ground_z, extent * 2)
-    return Layout(world, pass_index, sphere, k, world_from_cam, len(hands))
+        scene.add_table(plan.sphere.center, plan.ground_z, extent * 2)
 
 
-def render_job(job: Job, opts: Options, tmp: Path) -> dict:
-    """Render one job and write its files; returns its entry of the report."""
+def screen_counts(screen: Prescreen, job: Job, plan: Plan) -> dict[str, int]:
+    """Visible pixels per instance of a plan, drawn by asmc's rasteriser (hands hide parts, as in Blender)."""
+    objects = [
+        {"id": plan.pass_index[o.instance], "mesh": str(o.mesh.resolve()), "pose": plan.world[o.instance].tolist()}
+        for o in job.scene.objects
+    ]
+    first_hand = len(job.scene.objects) + 1
+    for i, h in enumerate(plan.hands):
+        verts, faces = hand_mesh(h)
+        objects.append({"id": first_hand + i, "vertices": verts.tolist(), "triangles": triangles(faces)})
+    k = plan.intrinsics
+    by_id = screen.count(k.width, k.height, k.K(), plan.world_from_cam, objects)
+    return {name: by_id.get(i, 0) for name, i in plan.pass_index.items()}
+
+
+def _new_scene(job: Job, opts: Options):
     from .blender import Scene
 
-    t0 = time.monotonic()
-    scene = Scene(
+    return Scene(
         width=job.scene.width,
         height=job.scene.height,
         samples=opts.samples,
@@ -172,47 +216,87 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
         threads=opts.threads,
         quiet=opts.quiet,
     )
-    lay = lay_out(job, scene, opts.shadows)
-    background, bg_kind = _background(scene, job)
 
-    t_render = time.monotonic()
-    exr = tmp / f"{job.job}.exr"
-    rgba, index = scene.render(exr)
-    render_s = time.monotonic() - t_render
-    exr.unlink(missing_ok=True)
 
-    counts = visible_counts(index, lay.pass_index)
+def render_job(job: Job, opts: Options, tmp: Path, screen: Prescreen | None = None) -> dict:
+    """Render one job and write its files; returns its entry of the report.
+
+    Draws are tried in turn (`sampling.draw_seed`) until one shows the newest part: each is pre-screened when
+    `screen` is given (a hidden one costs milliseconds), and one that passes is rendered and judged again on
+    Blender's own object-index pass. At most `opts.draws` draws and `opts.max_renders` renders are tried.
+    """
+    t0 = time.monotonic()
+    scene = _new_scene(job, opts)
+    verts = {o.instance: scene.mesh_vertices(o.mesh) for o in job.scene.objects}
+    newest = [o.instance for o in job.scene.by_role("newest")]
     labelled = [o.instance for o in job.scene.by_role("assembly", "newest")]
-    verdict = judge(counts, [o.instance for o in job.scene.by_role("newest")], labelled, job.scene.min_visible_px)
-    k = lay.intrinsics
+    screened_out = renders = 0
+    render_s = screen_s = 0.0
+    for draw in range(opts.draws):
+        if renders == opts.max_renders:
+            break
+        plan = plan_frame(job, sampling.draw_seed(job.seed, draw), verts)
+        screened = None
+        if screen is not None:
+            t = time.monotonic()
+            screened = screen_counts(screen, job, plan)
+            screen_s += time.monotonic() - t
+            verdict = judge(screened, newest, labelled, job.scene.min_visible_px)
+            if not verdict.keep:
+                screened_out += 1
+                last = (draw, plan, screened, verdict, "prescreen")
+                continue
+        if scene is None:
+            scene = _new_scene(job, opts)  # a rendered scene holds the last draw's objects
+        build_scene(plan, job, scene, opts.shadows)
+        background, bg_kind = _background(scene, job, plan.seed)
+        t = time.monotonic()
+        exr = tmp / f"{job.job}.exr"
+        rgba, index = scene.render(exr)
+        render_s += time.monotonic() - t
+        renders += 1
+        scene = None
+        exr.unlink(missing_ok=True)
+        counts = visible_counts(index, plan.pass_index)
+        verdict = judge(counts, newest, labelled, job.scene.min_visible_px)
+        last = (draw, plan, counts, verdict, "blender")
+        if verdict.keep:
+            break
+    draw, plan, counts, verdict, judged_by = last
     entry = {
         "job": job.job,
         "state": job.scene.state,
         "class": job.scene.cls,
         "split": job.split,
         "seed": job.seed,
+        "draw": draw,
+        "draw_seed": plan.seed,
+        "draws": {"screened_out": screened_out, "rendered": renders},
         "visible_px": counts,
-        "pass_index": lay.pass_index,
-        "hands": lay.hands,
-        "background": bg_kind,
+        "pass_index": plan.pass_index,
+        "hands": len(plan.hands),
         "camera": {
-            "K": _round(np.array(k.K())),
-            "width": k.width,
-            "height": k.height,
-            "world_from_cam": _round(lay.world_from_cam),
+            "K": _round(np.array(plan.intrinsics.K())),
+            "width": plan.intrinsics.width,
+            "height": plan.intrinsics.height,
+            "world_from_cam": _round(plan.world_from_cam),
         },
-        "poses": {name: _round(lay.world[name]) for name in sorted(lay.world)},
-        "projected_center": _round(project(k, lay.world_from_cam, lay.sphere.center)[0]),
+        "poses": {name: _round(plan.world[name]) for name in sorted(plan.world)},
+        "projected_center": _round(project(plan.intrinsics, plan.world_from_cam, plan.sphere.center)[0]),
         "render_s": round(render_s, 3),
+        "prescreen_s": round(screen_s, 3),
     }
+    if screened is not None:
+        entry["prescreen_px"] = screened
     img, lbl, msk = image_path(opts.out, job), label_path(opts.out, job), mask_path(opts.out, job)
     if not verdict.keep:
         # A rerun that now drops the frame must not leave the old files behind.
         for path in (img, lbl, msk):
             path.unlink(missing_ok=True)
-        entry.update(reason=verdict.reason, detail=verdict.detail)
+        entry.update(reason=verdict.reason, detail=verdict.detail, judged_by=judged_by)
     else:
-        box = union_box(index, [lay.pass_index[n] for n in labelled])
+        entry["background"] = bg_kind
+        box = union_box(index, [plan.pass_index[n] for n in labelled])
         write_png(img, composite(rgba, background))
         line = yolo_line(job.scene.cls, box, job.scene.width, job.scene.height)
         write_atomic(lbl, line.encode("ascii"))
@@ -230,10 +314,10 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
     return entry
 
 
-def _background(scene, job: Job) -> tuple[np.ndarray, str]:
+def _background(scene, job: Job, seed: int) -> tuple[np.ndarray, str]:
     files = list_backgrounds(job.scene.randomize.background)
     if files:
-        pick = files[sampling.stream(job.seed, "background-file").randrange(len(files))]
+        pick = files[sampling.stream(seed, "background-file").randrange(len(files))]
         try:
             img = scene.load_image(pick)
         except RuntimeError as e:
@@ -241,9 +325,9 @@ def _background(scene, job: Job) -> tuple[np.ndarray, str]:
             print(f"asmc-render: warning: {job.job}: {e}: using a colour", file=sys.stderr)
         else:
             w, h = job.scene.width, job.scene.height
-            img = resize_bilinear(crop_to_aspect(img, w, h, job.seed), w, h)
+            img = resize_bilinear(crop_to_aspect(img, w, h, seed), w, h)
             return img, f"image:{pick.name}"
-    return colour_background(job.seed, job.scene.width, job.scene.height)
+    return colour_background(seed, job.scene.width, job.scene.height)
 
 
 # The report is rewritten at most this often (and at the end): a killed shard
@@ -267,7 +351,8 @@ def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_pat
         return _report(rendered, dropped, resumed, opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
 
     last_write = t0
-    with tempfile.TemporaryDirectory(prefix="asmc-render-") as tmp:
+    screen = Prescreen(opts.asmc) if opts.asmc is not None else contextlib.nullcontext()
+    with screen, tempfile.TemporaryDirectory(prefix="asmc-render-") as tmp:
         for n, job in enumerate(jobs, start=1):
             entry = already_done(job, opts, build_id)
             if entry is not None:
@@ -281,7 +366,7 @@ def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_pat
                         f"asmc-render: background folder {bg} is missing or has no images: using colours",
                         file=sys.stderr,
                     )
-                entry = render_job(job, opts, Path(tmp))
+                entry = render_job(job, opts, Path(tmp), screen if opts.asmc is not None else None)
                 mark_done(job, opts, build_id, entry)
                 what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
                 what += f" in {entry['seconds']:.2f}s"
@@ -314,6 +399,8 @@ def _report(
     for e in dropped:
         reasons[e["reason"]] = reasons.get(e["reason"], 0) + 1
     done = rendered + dropped
+    renders = sum(e.get("draws", {}).get("rendered", 1) for e in done)
+    renders_dropped = renders - len(rendered)
     return {
         "format": REPORT_FORMAT,
         "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles CPU",
@@ -321,6 +408,9 @@ def _report(
         "samples": opts.samples,
         "shadows": opts.shadows,
         "masks": opts.masks,
+        "prescreen": opts.asmc is not None,
+        "draws": opts.draws,
+        "max_renders": opts.max_renders,
         "jobs_planned": planned,
         "jobs_done": len(done),
         "jobs_resumed": resumed,
@@ -328,9 +418,31 @@ def _report(
         "dropped": dropped,
         "drop_reasons": reasons,
         "splits": splits,
+        "short_states": _short_states(rendered, dropped),
+        "draws_screened_out": sum(e.get("draws", {}).get("screened_out", 0) for e in done),
+        "renders": renders,
+        "renders_dropped": renders_dropped,
+        "renders_dropped_share": round(renders_dropped / renders, 4) if renders else 0.0,
         "timing": {
             "total_s": round(total_s, 3),
             "mean_job_s": round(sum(e["seconds"] for e in done) / len(done), 3) if done else 0.0,
             "mean_render_s": round(sum(e["render_s"] for e in done) / len(done), 3) if done else 0.0,
+            "prescreen_s": round(sum(e.get("prescreen_s", 0.0) for e in done), 3),
+            "render_s_per_kept": round(sum(e["render_s"] for e in done) / len(rendered), 3) if rendered else None,
         },
     }
+
+
+def _short_states(rendered: list, dropped: list) -> dict:
+    """The states that got fewer images than they asked for: by how many, and why."""
+    kept: dict[str, int] = {}
+    for e in rendered:
+        kept[e["state"]] = kept.get(e["state"], 0) + 1
+    short: dict[str, dict] = {}
+    for e in dropped:
+        s = short.setdefault(e["state"], {"wanted": kept.get(e["state"], 0), "kept": kept.get(e["state"], 0)})
+        s["wanted"] += 1
+        s.setdefault("reasons", {})[e["reason"]] = s.get("reasons", {}).get(e["reason"], 0) + 1
+    for s in short.values():
+        s["short"] = s["wanted"] - s["kept"]
+    return dict(sorted(short.items()))

@@ -28,6 +28,18 @@ def stream(seed: int, aspect: str) -> random.Random:
     return random.Random(f"asmc-render:{seed}:{aspect}")
 
 
+def draw_seed(seed: int, draw: int) -> int:
+    """The seed of an image's `draw`-th try: its own seed first, then a fixed sequence derived from it.
+
+    A draw whose newest part does not show is replaced by the next one, with everything random about the
+    frame drawn anew; the same job always tries the same sequence.
+    """
+    if draw == 0:
+        return seed
+    digest = hashlib.sha256(f"asmc-render:{seed}:draw:{draw}".encode("ascii")).digest()
+    return int.from_bytes(digest[:8], "little")
+
+
 @dataclass(frozen=True)
 class Sphere:
     center: np.ndarray

@@ -195,9 +195,11 @@ def write_many(build: Path, states: int, per_state: int) -> list[tuple]:
 
 
 def run_renderer(build: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
-    """The installed CLI, run from another folder than the checkout's."""
+    """The installed CLI, run from another folder than the checkout's, pre-screening with $ASMC when set."""
     jobs = build / "render" / "jobs.jsonl"
-    cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(jobs), "--out", str(out), "--samples", "4", *extra]
+    screen = ["--asmc", str(Path(os.environ["ASMC"]).resolve())] if os.environ.get("ASMC") else ["--no-prescreen"]
+    cmd = [sys.executable, "-m", "asmc_render", "--jobs", str(jobs), "--out", str(out), "--samples", "4", *screen]
+    cmd += extra
     return subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=build)
 
 
@@ -429,7 +431,7 @@ class Killed(Exception):
 def stand_in_render(calls: list, kill_after: int | None = None):
     """A render_job that writes an image and a label as the real one does, without Blender."""
 
-    def render(job, opts, tmp):
+    def render(job, opts, tmp, screen=None):
         if kill_after is not None and len(calls) == kill_after:
             raise Killed
         calls.append(job.job)

@@ -16,6 +16,7 @@ mod preview;
 mod run;
 mod serve;
 mod test;
+mod visibility;
 
 use clap::{CommandFactory, Parser, Subcommand};
 use std::process::ExitCode;
@@ -61,6 +62,9 @@ enum Command {
     Test(test::TestArgs),
     /// mAP50 and mAP50-95 of YOLO predictions (COCO or YOLO convention)
     Eval(eval::EvalArgs),
+    /// Visible pixels per object of camera views (the renderer's
+    /// pre-screen; JSON lines on stdin and stdout)
+    Visibility(visibility::VisibilityArgs),
     /// Run the detector and tracker over frames; JSON-lines events
     Run(run::RunArgs),
     /// Serve the detector and tracker to an AR client (HTTP + WebSocket)
@@ -95,6 +99,7 @@ pub fn main() -> ExitCode {
         Command::Preview(args) => preview::run(args),
         Command::Test(args) => test::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Visibility(args) => visibility::run(args),
         Command::Run(args) => run::run_command(args),
         Command::Serve(args) => serve::serve_command(args),
     };

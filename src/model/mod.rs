@@ -223,6 +223,12 @@ pub struct RenderSettings {
     pub seed: u64,
 }
 
+/// The newest part must show at least one cell of the detector's finest
+/// feature map (8 x 8 px at YOLO's stride 8): the method drops frames in
+/// which the user cannot be looking at the part just mounted, and below
+/// one cell the detector cannot see it either.
+pub const DEFAULT_MIN_VISIBLE_PX: u64 = 64;
+
 impl Default for RenderSettings {
     /// The method's settings, used without a `render` block.
     fn default() -> Self {
@@ -232,7 +238,7 @@ impl Default for RenderSettings {
             samples_per_state: 1500,
             split: [0.7, 0.1, 0.2],
             backgrounds: None,
-            min_visible_px: 0,
+            min_visible_px: DEFAULT_MIN_VISIBLE_PX,
             seed: 0,
         }
     }

@@ -1,7 +1,8 @@
 //! The built-in preview renderer and its HTML report (`asmc preview`).
 //!
 //! [`raster`] draws posed meshes into an RGB image and an instance-id
-//! buffer (also what `--check-visibility` counts pixels with); [`view`]
+//! buffer (also what `--check-visibility` and, through [`pixel_counts`],
+//! the renderer's pre-screen count pixels with); [`view`]
 //! holds the cameras; [`report`] makes the page of a [`PreviewGraph`]
 //! (from [`report_graph`]) with the graph laid out by [`graph_layout`], and
 //! [`write_preview`] writes it with the thumbnails. Nothing here knows the `.asm` language or the
@@ -12,6 +13,7 @@ pub(crate) mod clip;
 pub mod error;
 pub mod graph_layout;
 pub mod html;
+pub mod pixel_counts;
 pub mod raster;
 pub mod report;
 pub mod report_graph;
