@@ -66,7 +66,29 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="also write each kept frame's object-index pass as masks/SPLIT/JOB.png (ids in the report's pass_index)",
     )
     p.add_argument("--verbose", action="store_true", help="let Blender's own log through to stdout")
+    # Issue 24: cheaper pixels at the same labels (render/README.md, "Quality and cost").
+    p.add_argument(
+        "--denoise",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="OpenImageDenoise on the colour pass (default; the object-index pass the labels come from is not touched)",
+    )
+    p.add_argument(
+        "--adaptive-threshold",
+        type=float,
+        default=0.05,
+        metavar="X",
+        help="Cycles adaptive sampling: a pixel stops at this noise level, --samples is the most (default 0.05; 0: off)",
+    )
+    p.add_argument(
+        "--device",
+        choices=("cpu", "cuda", "optix"),
+        default="cpu",
+        help="Cycles compute device (default cpu; cuda/optix fail if Blender finds no such GPU)",
+    )
     a = p.parse_args(argv)
+    if a.adaptive_threshold < 0:
+        p.error("--adaptive-threshold must be >= 0 (0: off)")
     if a.samples < 1:
         p.error("--samples must be at least 1")
     if a.limit is not None and a.limit < 0:
@@ -104,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"asmc-render: error: {missing}", file=sys.stderr)
         return EXIT_MISSING_DEPENDENCY
     from .pipeline import Options, run
+    from .quality import render_settings
 
     if a.report:
         report_path = a.report
@@ -125,6 +148,11 @@ def main(argv: list[str] | None = None) -> int:
     opts = Options(
         out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose, shadows=a.shadows, masks=a.masks
     )
+    try:
+        opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
+    except RuntimeError as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 1
     try:
         report = run(jobs, planned, opts, meta, report_path, header.build_id)
     except JobError as e:

@@ -44,13 +44,61 @@ def quiet_stdout(enabled: bool):
         os.close(devnull)
 
 
+DEVICES = ("cpu", "cuda", "optix")
+
+
+def denoiser_available() -> bool:
+    """Whether this bpy has OpenImageDenoise (the PyPI wheels of 4.2 do, for x86-64 and arm64 CPUs)."""
+    import _cycles
+
+    return bool(getattr(_cycles, "with_openimagedenoise", False))
+
+
+def use_device(bpy, device: str) -> str:
+    """Point Cycles at `device` (cpu, cuda or optix) and return the scene's `cycles.device` for it.
+
+    The GPU kinds are switched on in the Cycles preferences, which a factory reset clears:
+    so this runs for every scene. No such GPU is an error, not a quiet fall back to the CPU.
+    """
+    if device == "cpu":
+        return "CPU"
+    if device not in DEVICES:
+        raise RuntimeError(f"unknown device {device!r} (one of {', '.join(DEVICES)})")
+    kind = device.upper()
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    try:
+        prefs.compute_device_type = kind
+    except TypeError as e:
+        raise RuntimeError(f"--device {device}: this Blender has no {kind} support ({e})") from None
+    prefs.refresh_devices()
+    gpus = [d for d in prefs.devices if d.type == kind]
+    if not gpus:
+        found = ", ".join(f"{d.name} ({d.type})" for d in prefs.devices) or "none"
+        raise RuntimeError(f"--device {device}: no {kind} device found (devices: {found}); use --device cpu")
+    for d in prefs.devices:
+        d.use = d.type == kind
+    return "GPU"
+
+
 _IMPORTERS = {".stl": "stl_import", ".obj": "obj_import", ".ply": "ply_import"}
 
 
 class Scene:
     """One frame's Blender scene, rebuilt from factory settings for every job."""
 
-    def __init__(self, *, width: int, height: int, samples: int, seed: int, threads: int, quiet: bool):
+    def __init__(
+        self,
+        *,
+        width: int,
+        height: int,
+        samples: int,
+        seed: int,
+        threads: int,
+        quiet: bool,
+        denoise: bool = False,
+        adaptive_threshold: float = 0.0,
+        device: str = "cpu",
+    ):
         self.bpy = bpy = import_bpy()
         self.quiet = quiet
         with quiet_stdout(quiet):
@@ -58,10 +106,22 @@ class Scene:
         sc = self.sc = bpy.context.scene
         sc.render.engine = "CYCLES"
         cy = sc.cycles
-        cy.device = "CPU"
+        cy.device = use_device(bpy, device)
         cy.samples = samples
-        cy.use_adaptive_sampling = False
-        cy.use_denoising = False
+        # Adaptive sampling stops a pixel once its noise is under the threshold: the flat
+        # background film and the parts' flat faces converge after a few samples.
+        cy.use_adaptive_sampling = adaptive_threshold > 0
+        if adaptive_threshold > 0:
+            cy.adaptive_threshold = adaptive_threshold
+            cy.adaptive_min_samples = 0  # Cycles' own choice for the threshold
+        # The denoiser works on the Combined pass only (guided by albedo and normal); the
+        # object-index pass the labels come from is written by the first sample and never denoised.
+        cy.use_denoising = denoise
+        if denoise:
+            cy.denoiser = "OPENIMAGEDENOISE"
+            cy.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+            cy.denoising_prefilter = "ACCURATE"
+            cy.denoising_use_gpu = device != "cpu"
         cy.seed = seed % (2**31)
         cy.max_bounces = 4
         cy.diffuse_bounces = 2

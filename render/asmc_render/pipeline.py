@@ -38,6 +38,10 @@ class Options:
     quiet: bool = True
     shadows: bool = True  # the shadow-catching table costs about 4x the render time
     masks: bool = False  # also write the object-index pass as masks/SPLIT/JOB.png
+    # Issue 24: fewer samples at the same labels (render/README.md#cost says how these were chosen).
+    denoise: bool = True  # OpenImageDenoise on the Combined pass (never on the object-index pass)
+    adaptive_threshold: float = 0.05  # Cycles adaptive sampling's noise threshold; 0: off
+    device: str = "cpu"  # cpu, cuda or optix
 
 
 def image_path(out: Path, job: Job) -> Path:
@@ -65,6 +69,9 @@ def _settings(job: Job, opts: Options) -> dict:
         "samples": opts.samples,
         "shadows": opts.shadows,
         "masks": opts.masks,
+        "denoise": opts.denoise,
+        "adaptive_threshold": opts.adaptive_threshold,
+        "device": opts.device,
     }
 
 
@@ -171,6 +178,9 @@ def render_job(job: Job, opts: Options, tmp: Path) -> dict:
         seed=job.seed,
         threads=opts.threads,
         quiet=opts.quiet,
+        denoise=opts.denoise,
+        adaptive_threshold=opts.adaptive_threshold,
+        device=opts.device,
     )
     lay = lay_out(job, scene, opts.shadows)
     background, bg_kind = _background(scene, job)
@@ -316,11 +326,14 @@ def _report(
     done = rendered + dropped
     return {
         "format": REPORT_FORMAT,
-        "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles CPU",
+        "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles {opts.device.upper()}",
         **meta,
         "samples": opts.samples,
         "shadows": opts.shadows,
         "masks": opts.masks,
+        "denoise": opts.denoise,
+        "adaptive_threshold": opts.adaptive_threshold,
+        "device": opts.device,
         "jobs_planned": planned,
         "jobs_done": len(done),
         "jobs_resumed": resumed,

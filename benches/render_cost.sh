@@ -1,0 +1,128 @@
+#!/usr/bin/env bash
+# What a kept training image costs the Blender renderer, before and after issue 24 (denoised, adaptively
+# sampled defaults), and what the drawer's and the toy car's datasets would cost at their defaults.
+#
+#   bash benches/render_cost.sh ASMC VENV [WORK_DIR]
+#
+# ASMC is an asmc binary, VENV a render venv (bash render/setup.sh VENV), WORK_DIR a scratch folder
+# (default: a new temporary one, removed at the end unless KEEP=1). It builds the drawer, takes the first
+# image of each of STATES states spread evenly over its classes, renders them at SIZE with
+#   (a) the settings before issue 24: OLD_ARGS (--samples 16 --no-denoise --adaptive-threshold 0)
+#   (b) the renderer's defaults, plus NEW_ARGS (empty by default),
+# both with RENDER_ARGS (any other renderer flags, e.g. a visibility pre-screen's), and prints per setting
+# the CPU seconds (user + sys of the renderer process, /usr/bin/time) per kept image, the share of jobs
+# dropped, and the CPU hours the drawer's and the toy car's full datasets (images per state x states, as
+# `asmc build` writes them at their defaults) would take at that cost. A job dropped by the renderer still
+# costs what it cost: CPU per kept image is all CPU over the images kept.
+#
+# Environment: SIZE (default 512x512), STATES (12), THREADS (0: all cores), RENDER_ARGS, OLD_ARGS, NEW_ARGS,
+# KEEP=1 to keep WORK_DIR.
+set -euo pipefail
+
+if [ $# -lt 2 ]; then
+  sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//' >&2
+  exit 2
+fi
+asmc="$(realpath "$1")"
+venv="$(realpath "$2")"
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+size="${SIZE:-512x512}"
+states="${STATES:-12}"
+threads="${THREADS:-0}"
+old_args="${OLD_ARGS:---samples 16 --no-denoise --adaptive-threshold 0}"
+new_args="${NEW_ARGS:-}"
+render_args="${RENDER_ARGS:-}"
+if [ $# -ge 3 ]; then
+  work="$3"
+  mkdir -p "$work"
+else
+  work="$(mktemp -d -t asmc-render-cost.XXXXXX)"
+  [ "${KEEP:-0}" = 1 ] || trap 'rm -rf "$work"' EXIT
+fi
+py="$venv/bin/python"
+[ -x "$py" ] || { echo "render_cost.sh: no python in $venv (bash render/setup.sh $venv)" >&2; exit 2; }
+[ -x /usr/bin/time ] || { echo "render_cost.sh: needs /usr/bin/time (GNU time)" >&2; exit 2; }
+
+cd "$root"
+echo "render_cost.sh: asmc $("$asmc" --version 2>/dev/null || echo '?'), bpy in $venv, $(nproc) cores, size $size" >&2
+
+# The full datasets' sizes: every image line of a default build (no pictures: they do not change the jobs).
+"$asmc" build examples/drawer/drawer.asm -o "$work/drawer" --no-pictures >/dev/null
+"$asmc" build examples/toy_car/toy_car.asm -o "$work/toy_car" --no-pictures >/dev/null
+
+# The fixed set: the first image of STATES states spread over the drawer's classes (in class order).
+"$py" - "$work/drawer/render/jobs.jsonl" "$work/subset.jsonl" "$states" <<'EOF'
+import json, sys
+src, dst, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+with open(src, encoding="utf-8") as f:
+    header, lines = f.readline(), f.readlines()
+scenes = [i for i, line in enumerate(lines) if line.startswith('{"scene":')]
+n = min(n, len(scenes))
+pick = sorted({scenes[round(k * (len(scenes) - 1) / max(n - 1, 1))] for k in range(n)})
+with open(dst, "w", encoding="utf-8") as out:
+    out.write(header)
+    for i in pick:
+        out.write(lines[i] + lines[i + 1])  # the scene line and its first image line
+print(f"render_cost.sh: {len(pick)} jobs, the first image of states "
+      + " ".join(json.loads(lines[i])["scene"]["state"] for i in pick), file=sys.stderr)
+EOF
+
+run_one() {  # NAME ARGS...: render the subset into WORK/NAME, CPU seconds into WORK/NAME.cpu
+  local name="$1"
+  shift
+  rm -rf "${work:?}/$name"
+  # shellcheck disable=SC2086  # RENDER_ARGS is a list of flags
+  /usr/bin/time -f "%U %S %e" -o "$work/$name.cpu" \
+    "$venv/bin/asmc-render" --jobs "$work/subset.jsonl" --build-dir "$work/drawer" --out "$work/$name" \
+    --size "$size" --threads "$threads" "$@" $render_args 2>"$work/$name.log" ||
+    { tail -20 "$work/$name.log" >&2; exit 1; }
+}
+
+# shellcheck disable=SC2086
+run_one old $old_args
+# shellcheck disable=SC2086
+run_one new $new_args
+
+"$py" - "$work" "$size" "$old_args" "$new_args $render_args" <<'EOF'
+import json, sys
+from pathlib import Path
+
+work, size, old_args, new_args = Path(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
+w, h = map(int, size.split("x"))
+
+def dataset(build):
+    states = images = 0
+    image = None
+    with open(build / "render" / "jobs.jsonl", encoding="utf-8") as f:
+        f.readline()
+        for line in f:
+            if line.startswith('{"scene":'):
+                states += 1
+                image = image or json.loads(line)["scene"]["image"]
+            else:
+                images += 1
+    return states, images, (image["width"], image["height"])
+
+sets = {name: dataset(work / name) for name in ("drawer", "toy_car")}
+print(f"render cost at {size} ({', '.join(f'{k}: {s} states, {i} images, {iw}x{ih} by default' for k, (s, i, (iw, ih)) in sets.items())})")
+rows = []
+for name, args in (("old", old_args), ("new", "defaults " + new_args.strip())):
+    user, sys_, wall = map(float, (work / f"{name}.cpu").read_text().split()[-3:])
+    report = json.loads((work / name / "render_report.json").read_text())
+    kept, dropped = len(report["rendered"]), len(report["dropped"])
+    cpu = user + sys_
+    per_job, per_kept = cpu / (kept + dropped), cpu / kept if kept else float("nan")
+    print(f"\n({name}) {args.strip()}: samples {report['samples']}, denoise {report.get('denoise')}, "
+          f"adaptive {report.get('adaptive_threshold')}, shadows {report['shadows']}")
+    print(f"  {kept + dropped} jobs, {kept} kept, {dropped} dropped ({100 * dropped / (kept + dropped):.0f}%): "
+          f"{cpu:.1f} CPU s ({user:.1f} user + {sys_:.1f} sys), {wall:.1f} s wall; "
+          f"{per_kept:.2f} CPU s per kept image, {per_job:.2f} per job; "
+          f"mean render {report['timing']['mean_render_s']:.2f} s wall")
+    for k, (states, images, (iw, ih)) in sets.items():
+        hours = images * per_job / 3600
+        print(f"  {k}: {images} jobs x {per_job:.2f} s = {hours:,.0f} CPU h at {size}"
+              f" (~{hours * iw * ih / (w * h):,.0f} CPU h at its {iw}x{ih}, scaled by the pixels)")
+    rows.append(per_kept)
+if all(rows):
+    print(f"\nnew / old CPU per kept image: {rows[1] / rows[0]:.2f} ({rows[0] / rows[1]:.1f}x cheaper)")
+EOF
