@@ -47,7 +47,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--size",
         help="WxH: render at this size, not the jobs' image size (smoke tests); min_visible_px scales with the area",
     )
-    p.add_argument("--samples", type=int, default=16, help="Cycles samples per pixel (default 16)")
+    p.add_argument(
+        "--samples", type=int, default=4, help="Cycles samples per pixel, the most with --adaptive-threshold (default 4)"
+    )
     p.add_argument("--threads", type=int, default=0, help="Cycles CPU threads (default 0: all cores)")
     p.add_argument(
         "--report",
@@ -76,9 +78,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--adaptive-threshold",
         type=float,
-        default=0.05,
+        default=0.0,
         metavar="X",
-        help="Cycles adaptive sampling: a pixel stops at this noise level, --samples is the most (default 0.05; 0: off)",
+        help="Cycles adaptive sampling: a pixel stops at this noise level, --samples is the most "
+        "(default 0: off; it pays from about 64 samples)",
     )
     p.add_argument(
         "--device",

@@ -33,14 +33,14 @@ REPORT_FORMAT = "asmc-render-report/1"
 @dataclass(frozen=True)
 class Options:
     out: Path
-    samples: int = 16
+    samples: int = 4
     threads: int = 0  # 0: Blender picks (all cores)
     quiet: bool = True
     shadows: bool = True  # the shadow-catching table costs about 4x the render time
     masks: bool = False  # also write the object-index pass as masks/SPLIT/JOB.png
     # Issue 24: fewer samples at the same labels (render/README.md#cost says how these were chosen).
     denoise: bool = True  # OpenImageDenoise on the Combined pass (never on the object-index pass)
-    adaptive_threshold: float = 0.05  # Cycles adaptive sampling's noise threshold; 0: off
+    adaptive_threshold: float = 0.0  # Cycles adaptive sampling's noise threshold; 0: off
     device: str = "cpu"  # cpu, cuda or optix
 
 
