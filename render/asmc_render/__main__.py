@@ -78,8 +78,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         type=float,
         default=0.0,
         metavar="X",
-        help="Cycles adaptive sampling: a pixel stops at this noise level, --samples is the most "
-        "(default 0: off; it pays from about 64 samples)",
+        help="Cycles adaptive sampling: a pixel stops at this noise level, --samples is the most (default 0: off)",
     )
     p.add_argument(
         "--device",

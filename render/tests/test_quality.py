@@ -123,6 +123,21 @@ class ResumeTests(unittest.TestCase):
                 self.assertEqual(report[key], value)
 
 
+class SettingsTests(unittest.TestCase):
+    def test_no_denoiser_renders_without_it_and_says_so(self):
+        from asmc_render import quality
+
+        opts = pipeline.Options(out=Path("out"))
+        err = io.StringIO()
+        with mock.patch.object(quality, "denoiser_available", return_value=False), contextlib.redirect_stderr(err):
+            got = quality.render_settings(opts, True, 0.0, "cpu")
+        self.assertFalse(got.denoise, "the settings (resume records, report) say what was rendered")
+        self.assertIn("warning: this Blender has no OpenImageDenoise", err.getvalue())
+        with mock.patch.object(quality, "denoiser_available", return_value=True):
+            got = quality.render_settings(opts, True, 0.02, "cpu")
+        self.assertEqual((got.denoise, got.adaptive_threshold, got.device), (True, 0.02, "cpu"))
+
+
 class CliTests(unittest.TestCase):
     def test_bad_adaptive_threshold_is_a_usage_error(self):
         with tempfile.TemporaryDirectory() as d:
