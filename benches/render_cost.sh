@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# What a kept training image costs the Blender renderer, before and after issue 24 (denoised, adaptively
-# sampled defaults), and what the drawer's and the toy car's datasets would cost at their defaults.
+# What a kept training image costs the Blender renderer, before and after issue 24 (4 denoised samples
+# instead of 16 plain ones), and what the drawer's and the toy car's datasets would cost at their defaults.
 #
 #   bash benches/render_cost.sh ASMC VENV [WORK_DIR]
 #
@@ -13,10 +13,13 @@
 # the CPU seconds (user + sys of the renderer process, /usr/bin/time) per kept image, the share of jobs
 # dropped, and the CPU hours the drawer's and the toy car's full datasets (images per state x states, as
 # `asmc build` writes them at their defaults) would take at that cost. A job dropped by the renderer still
-# costs what it cost: CPU per kept image is all CPU over the images kept.
+# costs what it cost: CPU per kept image is all CPU over the images kept. The CPU includes the renderer's start
+# (bpy's import, about a second), so a run of few small frames overstates the cost per frame; the projection
+# to the examples' own image size scales by the pixels, which holds near the measured size only.
 #
 # Environment: SIZE (default 512x512), STATES (12), THREADS (0: all cores), RENDER_ARGS, OLD_ARGS, NEW_ARGS,
-# KEEP=1 to keep WORK_DIR.
+# KEEP=1 to keep WORK_DIR. About 6 minutes on 2 cores at the defaults; SIZE=256x256 STATES=4 for a quick look.
+# Example: RENDER_ARGS="--no-shadows" bash benches/render_cost.sh target/release/asmc .venv-render
 set -euo pipefail
 
 if [ $# -lt 2 ]; then
@@ -33,8 +36,8 @@ old_args="${OLD_ARGS:---samples 16 --no-denoise --adaptive-threshold 0}"
 new_args="${NEW_ARGS:-}"
 render_args="${RENDER_ARGS:-}"
 if [ $# -ge 3 ]; then
-  work="$3"
-  mkdir -p "$work"
+  mkdir -p "$3"
+  work="$(realpath "$3")"
 else
   work="$(mktemp -d -t asmc-render-cost.XXXXXX)"
   [ "${KEEP:-0}" = 1 ] || trap 'rm -rf "$work"' EXIT
