@@ -38,7 +38,7 @@ class Options:
     quiet: bool = True
     shadows: bool = True  # the shadow-catching table costs about 4x the render time
     masks: bool = False  # also write the object-index pass as masks/SPLIT/JOB.png
-    # Issue 24: fewer samples at the same labels (render/README.md#cost says how these were chosen).
+    # Issue 24: fewer samples at the same labels (render/README.md#quality-and-cost says how these were chosen).
     denoise: bool = True  # OpenImageDenoise on the Combined pass (never on the object-index pass)
     adaptive_threshold: float = 0.0  # Cycles adaptive sampling's noise threshold; 0: off
     device: str = "cpu"  # cpu, cuda or optix
