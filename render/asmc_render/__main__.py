@@ -47,7 +47,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--size",
         help="WxH: render at this size, not the jobs' image size (smoke tests); min_visible_px scales with the area",
     )
-    p.add_argument("--samples", type=int, default=16, help="Cycles samples per pixel (default 16)")
+    p.add_argument("--samples", type=int, default=4, help="Cycles samples per pixel (default 4; see --denoise)")
     p.add_argument("--threads", type=int, default=0, help="Cycles CPU threads (default 0: all cores)")
     p.add_argument(
         "--report",
@@ -92,7 +92,29 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "(default 3)",
     )
     p.add_argument("--verbose", action="store_true", help="let Blender's own log through to stdout")
+    # Issue 24: cheaper pixels at the same labels (render/README.md, "Quality and cost").
+    p.add_argument(
+        "--denoise",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="OpenImageDenoise on the colour pass (default; the object-index pass the labels come from is not touched)",
+    )
+    p.add_argument(
+        "--adaptive-threshold",
+        type=float,
+        default=0.0,
+        metavar="X",
+        help="Cycles adaptive sampling: a pixel stops at this noise level, --samples is the most (default 0: off)",
+    )
+    p.add_argument(
+        "--device",
+        choices=("cpu", "cuda", "optix"),
+        default="cpu",
+        help="Cycles compute device (default cpu; cuda/optix fail if Blender finds no such GPU)",
+    )
     a = p.parse_args(argv)
+    if a.adaptive_threshold < 0:
+        p.error("--adaptive-threshold must be >= 0 (0: off)")
     if a.samples < 1:
         p.error("--samples must be at least 1")
     if a.limit is not None and a.limit < 0:
@@ -133,6 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_MISSING_DEPENDENCY
     from .pipeline import Options, run
     from .prescreen import find_asmc
+    from .quality import render_settings
 
     asmc = find_asmc(a.asmc) if a.prescreen else None
     if a.prescreen and asmc is None:
@@ -171,6 +194,11 @@ def main(argv: list[str] | None = None) -> int:
         draws=a.draws,
         max_renders=a.max_renders,
     )
+    try:
+        opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
+    except RuntimeError as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 1
     try:
         report = run(jobs, planned, opts, meta, report_path, header.build_id)
     except JobError as e:

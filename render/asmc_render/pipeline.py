@@ -36,7 +36,7 @@ REPORT_FORMAT = "asmc-render-report/2"
 @dataclass(frozen=True)
 class Options:
     out: Path
-    samples: int = 16
+    samples: int = 4
     threads: int = 0  # 0: Blender picks (all cores)
     quiet: bool = True
     shadows: bool = True  # the shadow-catching table costs about 4x the render time
@@ -44,6 +44,10 @@ class Options:
     asmc: Path | None = None  # the asmc binary that pre-screens each draw; None: every draw is rendered
     draws: int = 1  # viewpoints tried per image before it is dropped
     max_renders: int = 1  # of which at most this many rendered by Cycles
+    # Issue 24: fewer samples at the same labels (render/README.md#quality-and-cost says how these were chosen).
+    denoise: bool = True  # OpenImageDenoise on the Combined pass (never on the object-index pass)
+    adaptive_threshold: float = 0.0  # Cycles adaptive sampling's noise threshold; 0: off
+    device: str = "cpu"  # cpu, cuda or optix
 
 
 def image_path(out: Path, job: Job) -> Path:
@@ -74,6 +78,9 @@ def _settings(job: Job, opts: Options) -> dict:
         "prescreen": opts.asmc is not None,
         "draws": opts.draws,
         "max_renders": opts.max_renders,
+        "denoise": opts.denoise,
+        "adaptive_threshold": opts.adaptive_threshold,
+        "device": opts.device,
     }
 
 
@@ -215,6 +222,9 @@ def _new_scene(job: Job, opts: Options):
         seed=job.seed,
         threads=opts.threads,
         quiet=opts.quiet,
+        denoise=opts.denoise,
+        adaptive_threshold=opts.adaptive_threshold,
+        device=opts.device,
     )
 
 
@@ -403,7 +413,7 @@ def _report(
     renders_dropped = renders - len(rendered)
     return {
         "format": REPORT_FORMAT,
-        "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles CPU",
+        "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles {opts.device.upper()}",
         **meta,
         "samples": opts.samples,
         "shadows": opts.shadows,
@@ -411,6 +421,9 @@ def _report(
         "prescreen": opts.asmc is not None,
         "draws": opts.draws,
         "max_renders": opts.max_renders,
+        "denoise": opts.denoise,
+        "adaptive_threshold": opts.adaptive_threshold,
+        "device": opts.device,
         "jobs_planned": planned,
         "jobs_done": len(done),
         "jobs_resumed": resumed,
