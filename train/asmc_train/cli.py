@@ -33,9 +33,19 @@ The ablations of the paper's table 2 are flag combinations:
   SupCon only      asmc-train --build B --model yolov9c.yaml --supcon
   State + SupCon   asmc-train --build B --model yolov9c.yaml --state-aware --supcon
 
-Each training image is fed with a previous state drawn from its state's predecessors in runtime.json (the
-states whose `next`/`errors` list it, the error states repaired into it, for an error state the state it was
-made from) and the state itself, which is what `asmc run` feeds while a state lasts (--no-self-prev: not).
+The previous state of a training image of state s (state-aware runs) is drawn anew at every visit:
+  s itself                 probability P_SELF (--prev-self, default 0.5): what `asmc run` feeds while a state
+                           lasts (its previous state is the last confirmed one)
+  none (all zeros)         probability P_NONE (--prev-none, default 0)
+  a predecessor of s       the rest, 1 - P_SELF - P_NONE, split evenly over s's predecessors: for a correct
+                           state the correct states whose `next` lists it, for an error state the correct
+                           state the error was made in (`return_to`, and any whose `errors` list it); the
+                           start, which has none, takes itself. What `asmc run` feeds right after the user's
+                           action, and `asmc eval --prev-state predecessor`'s definition.
+With the defaults, an image of a state with one predecessor gets itself half the time and the predecessor half
+the time; independently, StateVec skips the sample with probability --skip-prob (0.5: the features pass
+unchanged, as in a plain YOLO). Validation images get a fixed draw from the same distribution (a hash of the
+file name).
 
 OUT gets: weights/last.pt and best.pt (ultralytics checkpoints), results.csv (per-epoch losses and val
 metrics), model.onnx (inputs `images` and, state-aware, `prev_state`; output `output0` [1, 4+nc, A]) and
@@ -50,8 +60,11 @@ Exit status: 0 done, 1 training or export failed, 2 bad arguments or inputs,
 {EXIT_MISSING_DEPENDENCY} torch, ultralytics, onnx or pyyaml is missing or cannot be imported.
 """
 
-# statevec.FUSIONS, which imports torch: parsing (and --help) must not (tests/test_cli.py keeps them equal).
+# statevec.FUSIONS and data.PREV_SELF/PREV_NONE, whose modules import torch: parsing (and --help) must not
+# (tests/test_cli.py keeps them equal).
 FUSIONS = ("mlp", "add", "mul")
+PREV_SELF = 0.5
+PREV_NONE = 0.0
 
 
 def _key_value(text: str) -> tuple[str, str]:
@@ -112,9 +125,26 @@ def train_parser() -> argparse.ArgumentParser:
     )
     m.add_argument("--temperature", type=float, default=0.1, metavar="T", help="SupCon temperature (default: 0.1)")
     m.add_argument(
+        "--prev-self",
+        type=float,
+        default=PREV_SELF,
+        metavar="P",
+        help="probability that a training image's previous state is its own state (default: %(default)s)",
+    )
+    m.add_argument(
+        "--prev-none",
+        type=float,
+        default=PREV_NONE,
+        metavar="P",
+        help="probability that it is none, all zeros (default: %(default)s); "
+        "the rest is split evenly over the state's predecessors",
+    )
+    m.add_argument(
         "--no-self-prev",
-        action="store_true",
-        help="previous states are the graph's predecessors only, never the state itself",
+        dest="prev_self",
+        action="store_const",
+        const=0.0,
+        help="the same as --prev-self 0: previous states are the predecessors (or none) only",
     )
     t = p.add_argument_group("training")
     t.add_argument("--epochs", type=int, default=150, metavar="N", help="default: %(default)s")
@@ -223,6 +253,8 @@ def run_train(argv: list[str]) -> int:
                 return _fail(f"{what} must be at least {low}")
         if not 0.0 <= a.skip_prob <= 1.0:
             return _fail("--skip-prob must be between 0 and 1")
+        if not (0.0 <= a.prev_self <= 1.0 and 0.0 <= a.prev_none <= 1.0 and a.prev_self + a.prev_none <= 1.0):
+            return _fail("--prev-self and --prev-none must be between 0 and 1, with a sum of at most 1")
         if a.supcon < 0:
             return _fail("--supcon must not be negative")
         config = TrainConfig(
@@ -241,7 +273,8 @@ def run_train(argv: list[str]) -> int:
             workers=a.workers,
             skip_prob=a.skip_prob,
             temperature=a.temperature,
-            self_prev=not a.no_self_prev,
+            prev_self=a.prev_self,
+            prev_none=a.prev_none,
             patience=a.patience,
             ultralytics={key: yaml.safe_load(value) for key, value in a.set},
         )

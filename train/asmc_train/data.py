@@ -74,16 +74,82 @@ def load_data_dict(dataset_yaml: Path, data_dir: Path, tables: RuntimeTables) ->
     return data
 
 
+# The training distribution of the previous state (`asmc-train --prev-self`, `--prev-none`; cli.py repeats
+# these defaults, since it must not import this module's torch).
+PREV_SELF = 0.5
+PREV_NONE = 0.0
+
+
+class PrevStateSampler:
+    """The previous state fed with an image of state s, drawn from a documented distribution.
+
+    * s itself with probability `p_self` (what `asmc run` feeds while a state lasts);
+    * none (an all-zero `prev_state`) with probability `p_none`;
+    * otherwise one of s's predecessors (`RuntimeTables.predecessors`: for a correct state its predecessors
+      on the correct graph, for an error state the correct state the error was made in), each with the same
+      share of the remaining 1 - p_self - p_none (what `asmc run` feeds right after the user's action). A
+      state without predecessors (the start) takes itself there, as the runtime starts from it confirmed.
+
+    `choose(state, u)` maps one uniform number u in [0, 1) to the choice: [0, p_self) is self, [p_self,
+    p_self + p_none) none, and the rest is split into equal intervals, one per predecessor in sorted order.
+    Training passes a fresh `random.random()`, evaluation a fixed number per image, so both follow the
+    same distribution (StateVec's own per-sample skip while training, `--skip-prob`, comes on top of it).
+    """
+
+    def __init__(self, predecessors: list[list[int]], p_self: float = PREV_SELF, p_none: float = PREV_NONE):
+        if not (0.0 <= p_self <= 1.0 and 0.0 <= p_none <= 1.0 and p_self + p_none <= 1.0 + 1e-9):
+            raise ValueError(f"previous-state probabilities must be in [0, 1] with a sum <= 1: self {p_self}, none {p_none}")
+        self.predecessors = [list(p) for p in predecessors]
+        self.p_self = p_self
+        self.p_none = p_none
+
+    def probabilities(self, state: int) -> dict[int | None, float]:
+        """{previous state (None: none): probability} for an image of `state`."""
+        out: dict[int | None, float] = {}
+        rest = max(0.0, 1.0 - self.p_self - self.p_none)
+        options = self.predecessors[state] or [state]
+        for option, p in [(state, self.p_self), (None, self.p_none)] + [(o, rest / len(options)) for o in options]:
+            if p > 0:
+                out[option] = out.get(option, 0.0) + p
+        return out
+
+    def choose(self, state: int, u: float) -> int | None:
+        if state < 0:  # an image without a label
+            return None
+        if u < self.p_self:
+            return state
+        if u < self.p_self + self.p_none:
+            return None
+        options = self.predecessors[state] or [state]
+        rest = 1.0 - self.p_self - self.p_none
+        k = int((u - self.p_self - self.p_none) / rest * len(options)) if rest > 0 else 0
+        return options[min(max(k, 0), len(options) - 1)]
+
+
+def fixed_uniform(name: str) -> float:
+    """A number in [0, 1) fixed by a file name: evaluation's draw, the same at every validation."""
+    return zlib.crc32(name.encode()) / 2**32
+
+
 class StateDataset(YOLODataset):
     """YOLODataset whose samples also carry `state` (the image's class) and `prev_state` (one-hot).
 
-    Training draws the previous state uniformly from the image's predecessors at every visit (Python's
-    `random`, which ultralytics seeds per run and per worker like its augmentations); evaluation takes a
-    fixed predecessor per image (by a hash of its file name) so every validation sees the same inputs.
+    The previous state follows `PrevStateSampler`'s distribution: drawn anew at every visit while
+    training (Python's `random`, which ultralytics seeds per run and per worker like its augmentations),
+    and fixed per image at evaluation (`fixed_uniform` of its file name) so every validation sees the same
+    inputs.
     """
 
-    def __init__(self, *args, predecessors: list[list[int]], num_states: int, **kwargs):
-        self.predecessors = predecessors
+    def __init__(
+        self,
+        *args,
+        predecessors: list[list[int]],
+        num_states: int,
+        prev_self: float = PREV_SELF,
+        prev_none: float = PREV_NONE,
+        **kwargs,
+    ):
+        self.sampler = PrevStateSampler(predecessors, prev_self, prev_none)
         self.num_states = num_states
         super().__init__(*args, **kwargs)
 
@@ -92,12 +158,8 @@ class StateDataset(YOLODataset):
         return int(cls.reshape(-1)[0]) if len(cls) else -1
 
     def previous_state(self, index: int, state: int) -> int | None:
-        options = self.predecessors[state] if state >= 0 else []
-        if not options:
-            return None
-        if self.augment:
-            return random.choice(options)
-        return options[zlib.crc32(Path(self.im_files[index]).name.encode()) % len(options)]
+        u = random.random() if self.augment else fixed_uniform(Path(self.im_files[index]).name)
+        return self.sampler.choose(state, u)
 
     def __getitem__(self, index: int) -> dict:
         item = super().__getitem__(index)

@@ -1,8 +1,8 @@
 """The build's runtime tables, read for training: classes and which states can precede which.
 
-StateYOLO feeds every training image with a previous state that the assembly graph allows in front of the
-image's state. `asmc run` feeds the last *confirmed* state, which is the state itself for every frame but the
-few around a transition, so the state itself counts as a possible previous state too (unless asked not to).
+StateYOLO feeds every training image with a previous state: the state itself (what `asmc run` feeds while a
+state lasts: its previous-state input is the last *confirmed* state) or one of the state's predecessors in the
+assembly graph (what it feeds right after the user's action); `data.PrevStateSampler` draws between them.
 """
 
 from __future__ import annotations
@@ -43,32 +43,30 @@ class RuntimeTables:
     def names(self) -> dict[int, str]:
         return {c.index: c.name for c in self.classes}
 
-    def predecessors(self, include_self: bool = True) -> list[list[int]]:
-        """For every class, the sorted classes that may be the previous state when it is detected.
+    def predecessors(self) -> list[list[int]]:
+        """For every class, the sorted classes that are the previous state right after the user's action.
 
-        * a correct state follows every class whose `next` lists it, and every error state that is repaired
-          into it (its `return_to`: the error undone; its `then`: the error fixed into the step's result);
-        * an error state follows the correct state it was made from (its `return_to`; `errors` of that state
-          list it, and both are taken so either suffices);
-        * with `include_self`, every state also follows itself (the runtime's confirmed state while it lasts).
+        * a correct state: its predecessors on the correct graph, the correct states whose `next` lists it;
+        * an error state: the correct state in which the error was made, its `return_to` (the state the
+          rule was applied to, which a repair returns to) and any other correct state whose `errors` list it.
 
-        A state that nothing precedes (the start, without `include_self`) gets an empty list: it is then
-        fed with no previous state (all zeros), like the runtime before its first confirmation.
+        This is `asmc eval --prev-state predecessor`'s definition. Repairs are not predecessors: a correct
+        state is never preceded by an error state here (not by the errors whose `return_to` or `then` it
+        is). The state itself, which the runtime feeds while a state lasts, is a separate case of the
+        training distribution (`data.PrevStateSampler`). A state that nothing precedes (the start) gets an
+        empty list.
         """
         before: list[set[int]] = [set() for _ in self.classes]
         for c in self.classes:
-            if include_self:
-                before[c.index].add(c.index)
-            for n in c.next:
-                before[n].add(c.index)
-            for e in c.errors:
-                before[e].add(c.index)
-            if c.kind == "error":
-                if c.return_to is not None:
-                    before[c.index].add(c.return_to)
-                    before[c.return_to].add(c.index)
-                if c.then is not None:
-                    before[c.then].add(c.index)
+            if c.kind == "correct":
+                for n in c.next:
+                    if self.classes[n].kind == "correct":
+                        before[n].add(c.index)
+                for e in c.errors:
+                    if self.classes[e].kind == "error":
+                        before[e].add(c.index)
+            elif c.return_to is not None and self.classes[c.return_to].kind == "correct":
+                before[c.index].add(c.return_to)
         return [sorted(s) for s in before]
 
 

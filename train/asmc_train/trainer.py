@@ -41,7 +41,8 @@ class TrainConfig:
     skip_prob: float = 0.5
     temperature: float = 0.1
     supcon_layer: int = SUPCON_LAYER
-    self_prev: bool = True
+    prev_self: float = 0.5  # data.PREV_SELF
+    prev_none: float = 0.0  # data.PREV_NONE
     patience: int = 100
     ultralytics: dict = field(default_factory=dict)  # extra trainer arguments (key=value from the CLI)
 
@@ -61,9 +62,13 @@ class TrainConfig:
     def load(cls, out_dir: Path) -> TrainConfig:
         path = Path(out_dir) / RUN_FILE
         try:
-            return cls(**json.loads(path.read_text(encoding="utf-8")))
+            fields = json.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise FileNotFoundError(f"{path}: no such file; is {out_dir} the --out of an asmc-train run?") from None
+        if "self_prev" in fields:  # a run file from before --prev-self: --no-self-prev was self_prev false
+            if not fields.pop("self_prev"):
+                fields.setdefault("prev_self", 0.0)
+        return cls(**fields)
 
     def overrides(self) -> dict:
         """ultralytics trainer arguments.
@@ -142,7 +147,7 @@ class StateTrainer(DetectionTrainer):
     def __init__(self, config: TrainConfig, overrides: dict, _callbacks=None):
         self.config = config
         self.tables = load_tables(config.build_dir / "runtime.json")
-        self.predecessors = self.tables.predecessors(include_self=config.self_prev)
+        self.predecessors = self.tables.predecessors()
         super().__init__(overrides=overrides, _callbacks=_callbacks)
         self.add_callback("on_fit_epoch_end", _print_epoch)
 
@@ -194,6 +199,8 @@ class StateTrainer(DetectionTrainer):
             fraction=self.args.fraction if train else 1.0,
             predecessors=self.predecessors,
             num_states=self.tables.num_states,
+            prev_self=self.config.prev_self,
+            prev_none=self.config.prev_none,
         )
 
     def get_validator(self):

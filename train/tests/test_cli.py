@@ -57,6 +57,39 @@ class CliTest(unittest.TestCase):
 
         self.assertEqual(cli.FUSIONS, FUSIONS)
 
+    def test_previous_state_distribution_is_in_the_help(self):
+        import dataclasses
+
+        from asmc_train import data
+        from asmc_train.trainer import TrainConfig
+
+        defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+        self.assertEqual((cli.PREV_SELF, cli.PREV_NONE), (data.PREV_SELF, data.PREV_NONE))
+        self.assertEqual((defaults["prev_self"], defaults["prev_none"]), (data.PREV_SELF, data.PREV_NONE))
+        text = " ".join(cli.train_parser().format_help().split())
+        for words in (
+            f"probability P_SELF (--prev-self, default {data.PREV_SELF})",
+            f"probability P_NONE (--prev-none, default {data.PREV_NONE:g})",
+            "1 - P_SELF - P_NONE, split evenly over s's predecessors",
+            "for an error state the correct state the error was made in",
+            "probability --skip-prob",
+        ):
+            self.assertIn(words, text)
+        a = cli.train_parser().parse_args(["--prev-self", "0.25", "--prev-none", "0.1"])
+        self.assertEqual((a.prev_self, a.prev_none), (0.25, 0.1))
+        self.assertEqual(cli.train_parser().parse_args(["--no-self-prev"]).prev_self, 0.0)
+
+    def test_bad_previous_state_probabilities_are_usage_errors(self):
+        import contextlib
+        import io
+
+        with tempfile.TemporaryDirectory() as d:
+            for args in (["--prev-self", "1.5"], ["--prev-self", "0.6", "--prev-none", "0.5"], ["--prev-none", "-1"]):
+                with contextlib.redirect_stderr(io.StringIO()) as err:
+                    self.assertEqual(cli.main(["--build", d, "--out", str(Path(d) / "run"), *args]), 2, args)
+                self.assertIn("--prev-self and --prev-none must be between 0 and 1", err.getvalue())
+                self.assertFalse((Path(d) / "run").exists())
+
 
 if __name__ == "__main__":
     unittest.main()
