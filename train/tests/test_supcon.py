@@ -86,5 +86,47 @@ class SupConTest(unittest.TestCase):
         self.assertTrue(torch.allclose(head(x), manual, atol=1e-6))
 
 
+class SupConInTheDetectorTest(unittest.TestCase):
+    def test_the_term_alone_is_nonzero_and_its_gradient_reaches_the_backbone(self):
+        """The detector's SupCon term (as the training loss computes it), backpropagated alone.
+
+        A batch of 8 seeded images of 4 states, two each: every anchor has a positive. With random features
+        the loss is near log(7) = 1.95 (each anchor's positive among 7 others); it must be above 0.5. Its
+        gradient must reach the first convolution of the backbone (layer 0) and the projection head with a
+        magnitude well above rounding, and leave the Detect head (which reads layer 15's output but is not on
+        the SupCon path) without one.
+        """
+        from ultralytics.cfg import get_cfg
+
+        from asmc_train.model import StateDetectionModel, SupConDetectionLoss
+
+        torch.manual_seed(0)
+        model = StateDetectionModel("yolov8n.yaml", nc=4, verbose=False, num_states=4, supcon_weight=0.01)
+        model.args = get_cfg()  # the loss gains, which the trainer sets
+        model.train()
+        states = torch.tensor([0, 0, 1, 1, 2, 2, 3, 3])
+        batch = {
+            "img": torch.rand(8, 3, 64, 64, generator=torch.Generator().manual_seed(0)),
+            "batch_idx": torch.arange(8, dtype=torch.float32),
+            "cls": states.float()[:, None],
+            "bboxes": torch.tensor([[0.5, 0.5, 0.4, 0.4]]).repeat(8, 1),
+            "state": states,
+        }
+        total, items = model.loss(batch)
+        self.assertIsInstance(model.criterion, SupConDetectionLoss)
+        self.assertEqual(total.shape, (4,))  # box, cls, dfl, supcon
+        sup = float(items["supcon"])
+        self.assertGreater(sup, 0.5)
+        self.assertAlmostEqual(total[3].item(), 0.01 * sup * 8, places=5)  # weight x SupCon x batch size
+        model.zero_grad(set_to_none=True)
+        total[3].backward()
+        first_conv = model.model[0].conv.weight.grad
+        self.assertIsNotNone(first_conv)
+        self.assertGreater(float(first_conv.abs().max()), 1e-3)  # 0.21 when written
+        self.assertGreater(float(model.supcon_head.linear.weight.grad.abs().max()), 1e-4)  # 0.0077
+        head_grads = [p.grad for p in model.model[-1].parameters()]
+        self.assertTrue(all(g is None or float(g.abs().max()) == 0.0 for g in head_grads))
+
+
 if __name__ == "__main__":
     unittest.main()
