@@ -98,7 +98,9 @@ class PrevStateSampler:
 
     def __init__(self, predecessors: list[list[int]], p_self: float = PREV_SELF, p_none: float = PREV_NONE):
         if not (0.0 <= p_self <= 1.0 and 0.0 <= p_none <= 1.0 and p_self + p_none <= 1.0 + 1e-9):
-            raise ValueError(f"previous-state probabilities must be in [0, 1] with a sum <= 1: self {p_self}, none {p_none}")
+            raise ValueError(
+                f"previous-state probabilities must be in [0, 1] with a sum <= 1: self {p_self}, none {p_none}"
+            )
         self.predecessors = [list(p) for p in predecessors]
         self.p_self = p_self
         self.p_none = p_none

@@ -46,6 +46,27 @@ def _torch_output(model, images, prev):
         return model.predict(torch.from_numpy(images), prev_state=torch.from_numpy(prev))[0].numpy()
 
 
+def _training_images(build):
+    """The tiny build's training images as a float batch (RGB / 255)."""
+    from PIL import Image
+
+    files = sorted((build / "dataset" / "images" / "train").glob("*.png"))
+    return np.stack(
+        [np.asarray(Image.open(f).convert("RGB"), dtype=np.float32).transpose(2, 0, 1) / 255 for f in files]
+    )
+
+
+def _largest_logit_change(model, images):
+    """The largest change of a class logit (before the sigmoid) between any two previous states, in the
+    model's own precision."""
+    dtype = next(model.parameters()).dtype
+    x = torch.from_numpy(images).to(dtype)
+    n = model.num_states
+    with torch.no_grad():
+        logits = [model.predict(x, prev_state=torch.eye(n, dtype=dtype)[[p] * len(x)])[1]["scores"] for p in range(n)]
+    return max((logits[a] - logits[b]).abs().max().item() for a in range(n) for b in range(a + 1, n))
+
+
 def _runtime_outputs(test, model_path, images, prevs):
     """The runtime's own backends on the same inputs: {backend: [output per prev]} (asmc's raw_output example).
 
@@ -112,13 +133,20 @@ class TrainingTest(unittest.TestCase):
                 batch=8,
                 out=str(cls.out),
                 seed=3,
-                # The tiny run has 4 iterations. ultralytics warms up over at least 100 with the learning rate
-                # rising from 0, and steps the optimizer once per 64 images (nbs): with its defaults no
-                # weight would move at all.
+                # The tiny run has 4 iterations (16 images, batch 8, 2 epochs). ultralytics 8.4 warms up for
+                # min(warmup_epochs, epochs - 1) epochs with the learning rate rising from 0 (the first step
+                # at exactly 0, all of epoch 1 here with the default 3), and steps the optimizer once per 64
+                # images (nbs): with its defaults StateVec would hardly move. No warm-up, and a step per batch.
                 ultralytics={"warmup_epochs": 0, "nbs": 8},
             )
             trainer = StateTrainer(config, config.overrides())
             config.save()
+            cls.steps = []  # (smallest learning rate of the optimizer's groups, accumulate) per batch of epoch 1
+
+            def record(t):
+                cls.steps.append((min(g["lr"] for g in t.optimizer.param_groups), t.accumulate))
+
+            trainer.add_callback("on_train_batch_end", record)
 
             def stop(t):
                 if t.epoch == 0:
@@ -174,12 +202,34 @@ class TrainingTest(unittest.TestCase):
         self.assertIsNotNone(model.supcon_head)
         self.assertEqual(model.supcon_head.linear.in_features, 64)  # yolov8n's layer 15
 
+    def test_training_steps_past_the_warm_up(self):
+        # Epoch 1's 2 batches are 2 optimizer steps at the full learning rate (lr0 = 0.01 x lf(0) = 1).
+        self.assertEqual(len(self.steps), 2)
+        for lr, accumulate in self.steps:
+            self.assertAlmostEqual(lr, 0.01, places=6)
+            self.assertEqual(accumulate, 1)
+
     def test_training_moves_the_state_input(self):
-        # StateVec's last conv starts at exactly zero (the module starts as the identity): nonzero weights
-        # after the run mean the optimizer stepped and the previous state's gradient reached it.
-        model = load_model(self.out / "weights" / "last.pt")
+        """The trained model's class logits depend on the previous state, by a margin far above rounding.
+
+        StateVec starts as the identity (its last conv at exactly zero), where the previous state changes
+        nothing at all; the 4 steps of the tiny run move that conv to ~7e-5 and the largest class-logit change
+        between two previous states to ~7e-7 (on the probe and the training images). That is below float32's
+        rounding of logits near 8 (~1e-6), so it is measured in float64, where rounding is ~1e-15: it must be
+        at least 5e-8, and exactly 0 with the conv put back to its start. (That the export carries a previous
+        state's effect, at a size float32 shows, is test_prev_state_reaches_the_exported_output's.)
+        """
+        model = load_model(self.out / "weights" / "last.pt").eval().double()
         for scale in model.statevec.scales:
-            self.assertGreater(scale.out.weight.abs().max().item(), 0.0)
+            self.assertGreater(scale.out.weight.abs().max().item(), 1e-5)
+        images = np.concatenate([_probe_inputs()[0], _training_images(self.build)])
+        change = _largest_logit_change(model, images)
+        self.assertGreater(change, 5e-8)
+        with torch.no_grad():
+            for scale in model.statevec.scales:
+                scale.out.weight.zero_()
+                scale.out.bias.zero_()
+        self.assertEqual(_largest_logit_change(model, images), 0.0)
 
     def test_onnx_layout_and_values(self):
         ort = onnxruntime_or_skip(self)
@@ -188,20 +238,22 @@ class TrainingTest(unittest.TestCase):
         self.assertEqual(inputs, {"images": [1, 3, 64, 64], "prev_state": [1, 4]})
         self.assertEqual([o.name for o in session.get_outputs()], ["output0"])
         images, prevs = _probe_inputs()
-        (out,) = session.run(None, {"images": images, "prev_state": prevs[0]})
-        self.assertEqual(out.shape, (1, 4 + 4, 8 * 8 + 4 * 4 + 2 * 2))  # strides 8, 16, 32 at 64 px
         model = load_model(self.out / "weights" / "best.pt").eval()
-        np.testing.assert_allclose(out, _torch_output(model, images, prevs[0]), atol=1e-4, rtol=1e-3)
-        scores = out[0, 4:]
-        self.assertTrue(((scores >= 0) & (scores <= 1)).all())
+        for prev in prevs:
+            (out,) = session.run(None, {"images": images, "prev_state": prev})
+            self.assertEqual(out.shape, (1, 4 + 4, 8 * 8 + 4 * 4 + 2 * 2))  # strides 8, 16, 32 at 64 px
+            np.testing.assert_allclose(out, _torch_output(model, images, prev), atol=1e-4, rtol=1e-3)
+            scores = out[0, 4:]
+            self.assertTrue(((scores >= 0) & (scores <= 1)).all())
 
     def test_prev_state_reaches_the_exported_output(self):
         """PyTorch, ONNX Runtime and tract agree, and a different previous state changes the class scores.
 
-        Four steps of training move StateVec by ~1e-5 only, which no margin could tell from rounding, so the
-        trained model's StateVec is given seeded weights whose effect is far above rounding (the state
-        embeddings R from N(0, 1), the output convs from N(0, 0.5); about 0.26 in the largest class logit): the
-        export must carry a difference of at least 0.1 in some class logit from one previous state to the other.
+        Four steps of training change a class logit by ~7e-7 only (test_training_moves_the_state_input), below
+        float32's rounding, so the trained model's StateVec is given seeded weights whose effect is far above
+        rounding (the state embeddings R from N(0, 1), the output convs from N(0, 0.5); about 0.26 in the
+        largest class logit): the export must carry a difference of at least 0.1 in some class logit from one
+        previous state to the other, on ONNX Runtime and tract alike.
         """
         ort = onnxruntime_or_skip(self)
         model = load_model(self.out / "weights" / "last.pt").eval()
