@@ -67,6 +67,12 @@ def _largest_logit_change(model, images):
     return max((logits[a] - logits[b]).abs().max().item() for a in range(n) for b in range(a + 1, n))
 
 
+def _score_logit_change(outputs):
+    """The largest change of a class logit between two [1, 4 + nc, A] outputs, from their sigmoid scores."""
+    logits = [np.log(o[0, 4:].astype(np.float64)) - np.log1p(-o[0, 4:].astype(np.float64)) for o in outputs]
+    return float(np.abs(logits[0] - logits[1]).max())
+
+
 def _runtime_outputs(test, model_path, images, prevs):
     """The runtime's own backends on the same inputs: {backend: [output per prev]} (asmc's raw_output example).
 
@@ -265,19 +271,20 @@ class TrainingTest(unittest.TestCase):
         path = export_onnx(model, 64, Path(self.tmp.name) / "state-probe" / "model.onnx")
         session = ort.InferenceSession(str(path))
         images, prevs = _probe_inputs()
-        outputs = []
-        for prev in prevs:
-            expected = _torch_output(model, images, prev)
-            (got,) = session.run(None, {"images": images, "prev_state": prev})
-            np.testing.assert_allclose(got, expected, atol=1e-4, rtol=1e-3)
-            outputs.append(expected)
-        logit = lambda s: np.log(s) - np.log1p(-s)  # noqa: E731
-        change = np.abs(logit(outputs[0][0, 4:]) - logit(outputs[1][0, 4:])).max()
+        outputs = [_torch_output(model, images, prev) for prev in prevs]
+        change = _score_logit_change(outputs)
         self.assertGreater(change, 0.1)
-        tract_outputs = _runtime_outputs(self, path, images, prevs)
-        for backend, got in tract_outputs.items():
+
+        def check(backend, got):
             for expected, value in zip(outputs, got):
                 np.testing.assert_allclose(value, expected, atol=1e-4, rtol=1e-3, err_msg=backend)
+            # The scores are small (the untrained class bias), so the tolerance above alone would pass an
+            # export that dropped the previous state: its effect on the logits must be there too.
+            self.assertAlmostEqual(_score_logit_change(got), change, delta=0.01 * change, msg=backend)
+
+        check("onnxruntime (Python)", [session.run(None, {"images": images, "prev_state": p})[0] for p in prevs])
+        for backend, got in _runtime_outputs(self, path, images, prevs).items():
+            check(backend, got)
 
     def test_runtime_tables_at_the_model_size(self):
         tables = json.loads((self.out / "runtime.json").read_text())
