@@ -106,7 +106,7 @@ class SupConInTheDetectorTest(unittest.TestCase):
         model.train()
         states = torch.tensor([0, 0, 1, 1, 2, 2, 3, 3])
         batch = {
-            "img": torch.rand(8, 3, 64, 64, generator=torch.Generator().manual_seed(0)),
+            "img": torch.rand(8, 3, 32, 32, generator=torch.Generator().manual_seed(0)),  # layer 15: 4x4
             "batch_idx": torch.arange(8, dtype=torch.float32),
             "cls": states.float()[:, None],
             "bboxes": torch.tensor([[0.5, 0.5, 0.4, 0.4]]).repeat(8, 1),

@@ -47,10 +47,10 @@ def _torch_output(model, images, prev):
 
 
 def _training_images(build):
-    """The tiny build's training images as a float batch (RGB / 255)."""
+    """The first training image of each state of the tiny build, as a float batch (RGB / 255)."""
     from PIL import Image
 
-    files = sorted((build / "dataset" / "images" / "train").glob("*.png"))
+    files = sorted((build / "dataset" / "images" / "train").glob("*-000.png"))  # one per state
     return np.stack(
         [np.asarray(Image.open(f).convert("RGB"), dtype=np.float32).transpose(2, 0, 1) / 255 for f in files]
     )
@@ -220,7 +220,7 @@ class TrainingTest(unittest.TestCase):
 
         StateVec starts as the identity (its last conv at exactly zero), where the previous state changes
         nothing at all; the 4 steps of the tiny run move that conv to ~7e-5 and the largest class-logit change
-        between two previous states to ~7e-7 (on the probe and the training images). That is below float32's
+        between two previous states to ~7e-7 (on the probe and a training image of each state). That is below float32's
         rounding of logits near 8 (~1e-6), so it is measured in float64, where rounding is ~1e-15: it must be
         at least 5e-8, and exactly 0 with the conv put back to its start. (That the export carries a previous
         state's effect, at a size float32 shows, is test_prev_state_reaches_the_exported_output's.)
