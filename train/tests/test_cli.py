@@ -1,5 +1,6 @@
 """The command line without its heavy dependencies: `--help` and usage errors import none, a missing one is one line."""
 
+import json
 import subprocess
 import sys
 import tempfile
@@ -78,6 +79,15 @@ class CliTest(unittest.TestCase):
         a = cli.train_parser().parse_args(["--prev-self", "0.25", "--prev-none", "0.1"])
         self.assertEqual((a.prev_self, a.prev_none), (0.25, 0.1))
         self.assertEqual(cli.train_parser().parse_args(["--no-self-prev"]).prev_self, 0.0)
+        with tempfile.TemporaryDirectory() as d:  # a run recorded before --prev-self: self_prev true or false
+            for self_prev, prev_self in ((True, data.PREV_SELF), (False, 0.0)):
+                TrainConfig(build="b", data="b/dataset", out=d).save()
+                path = Path(d) / "asmc-train.json"
+                recorded = json.loads(path.read_text())
+                del recorded["prev_self"], recorded["prev_none"]
+                path.write_text(json.dumps({**recorded, "self_prev": self_prev}))
+                config = TrainConfig.load(Path(d))
+                self.assertEqual((config.prev_self, config.prev_none), (prev_self, data.PREV_NONE))
 
     def test_bad_previous_state_probabilities_are_usage_errors(self):
         import contextlib
