@@ -10,9 +10,10 @@
 #   (a) the settings before issue 24: OLD_ARGS (--samples 16 --no-denoise --adaptive-threshold 0)
 #   (b) the renderer's defaults, plus NEW_ARGS (empty by default),
 # both with RENDER_ARGS (any other renderer flags, e.g. a visibility pre-screen's), and prints per setting
-# the CPU seconds (user + sys of the renderer process, /usr/bin/time) per kept image, the share of jobs
-# dropped, and the CPU hours the drawer's and the toy car's full datasets (images per state x states, as
-# `asmc build` writes them at their defaults) would take at that cost. A job dropped by the renderer still
+# the CPU seconds (user + sys of the renderer process and its `asmc visibility`, /usr/bin/time) per kept
+# image, the share of jobs dropped and of Cycles renders dropped, and the CPU hours the drawer's and the toy
+# car's full datasets (images per state x states, as `asmc build` writes them at their defaults, every one
+# kept) would take at that cost. A job dropped by the renderer still
 # costs what it cost: CPU per kept image is all CPU over the images kept. The CPU includes the renderer's start
 # (bpy's import, about a second), so a run of few small frames overstates the cost per frame; the projection
 # to the examples' own image size scales by the pixels, which holds near the measured size only.
@@ -121,9 +122,15 @@ for name, args in (("old", old_args), ("new", "defaults " + new_args.strip())):
           f"{cpu:.1f} CPU s ({user:.1f} user + {sys_:.1f} sys), {wall:.1f} s wall; "
           f"{per_kept:.2f} CPU s per kept image, {per_job:.2f} per job; "
           f"mean render {report['timing']['mean_render_s']:.2f} s wall")
+    renders = report.get("renders", kept + dropped)
+    renders_dropped = report.get("renders_dropped", dropped)
+    print(f"  Cycles renders: {renders}, of which dropped after rendering {renders_dropped} "
+          f"({100 * renders_dropped / renders:.0f}%); viewpoints screened out unrendered: "
+          f"{report.get('draws_screened_out', 0)}; states short: {len(report.get('short_states', {}))}")
+    # A full dataset keeps every image: its cost is the images times the CPU per kept image.
     for k, (states, images, (iw, ih)) in sets.items():
-        hours = images * per_job / 3600
-        print(f"  {k}: {images} jobs x {per_job:.2f} s = {hours:,.0f} CPU h at {size}"
+        hours = images * per_kept / 3600
+        print(f"  {k}: {images} images x {per_kept:.2f} s = {hours:,.0f} CPU h at {size}"
               f" (~{hours * iw * ih / (w * h):,.0f} CPU h at its {iw}x{ih}, scaled by the pixels)")
     rows.append(per_kept)
 if all(rows):

@@ -351,7 +351,7 @@ fn the_drawer_is_navigated_hovered_completed_and_outlined() {
     let completion = editor.at(
         "textDocument/completion",
         &uri,
-        find(&edited, "min_visible 400 ", 0, 16),
+        find(&edited, "min_visible 24 ", 0, 15),
     );
     assert!(
         labels(&completion).contains(&"px".to_string()),

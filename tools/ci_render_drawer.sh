@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # A small real dataset from the drawer with the Blender renderer: build the
-# jobs, render a few 64x64 frames, killed half-way and run again, check the
+# jobs, render a few 128x128 frames, killed half-way and run again, check the
 # labels and that the second run went on where the first stopped (issues 4
 # and 18's CI check).
 # Usage: tools/ci_render_drawer.sh ASMC_BINARY VENV_DIR
@@ -12,7 +12,7 @@ trap 'rm -rf "$out"' EXIT
 
 "$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 1
 render=("$venv/bin/asmc-render" --jobs "$out/build/render/jobs.jsonl" --build-dir "$out/build"
-  --out "$out/build/dataset" --shard 0/11 --size 64x64 --samples 4 --no-shadows --asmc "$asmc")
+  --out "$out/build/dataset" --shard 0/11 --size 128x128 --samples 4 --no-shadows --asmc "$asmc")
 # Killed once two jobs are done, then run again: it goes on from there.
 "${render[@]}" 2>/dev/null &
 pid=$!
@@ -44,7 +44,7 @@ for line in (build / "render" / "jobs.jsonl").read_text().splitlines()[1:]:
 for job in rendered:
     scene = jobs[job["state"]]
     newest = [o["instance"] for o in scene["objects"] if o["role"] == "newest"]
-    minimum = math.ceil(scene["min_visible_px"] * 64 * 64 / (scene["image"]["width"] * scene["image"]["height"]))
+    minimum = math.ceil(scene["min_visible_px"] * 128 * 128 / (scene["image"]["width"] * scene["image"]["height"]))
     for px in (job["prescreen_px"], job["visible_px"]):
         assert sum(px[n] for n in newest) >= minimum, (job["job"], newest, px, minimum)
 for job in rendered:

@@ -36,7 +36,7 @@ render = pathlib.Path(sys.argv[1])
 keep_classes(render / "jobs.jsonl", render / "ci-jobs.jsonl", {0, 1, 2, 3, 4, 42, 44, 46})
 PY
 "$render_venv/bin/asmc-render" --jobs "$out/build/render/ci-jobs.jsonl" --build-dir "$out/build" \
-  --out "$out/build/dataset" --size 64x64 --samples 4 --no-shadows 2>"$out/render.log" \
+  --out "$out/build/dataset" --size 64x64 --samples 4 --no-shadows --asmc "$asmc" 2>"$out/render.log" \
   || { tail -n 20 "$out/render.log"; exit 1; }
 echo "built and rendered after $((SECONDS - start)) s: $(ls "$out/build/dataset/images/train" | wc -l) train," \
   "$(ls "$out/build/dataset/images/test" | wc -l) test frames"

@@ -130,7 +130,9 @@ assembly drawer {
     samples 1500 per state
     split 70% train, 10% val, 20% test
     backgrounds "backgrounds/"
-    min_visible 400 px
+    // The screws' heads show at most about 100 px at 640 x 640 (measured with
+    // the renderer's pre-screen); a quarter of the viewpoints show 24 px of them.
+    min_visible 24 px
     seed 7
   }
 }

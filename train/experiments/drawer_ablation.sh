@@ -52,7 +52,7 @@ n = keep_classes(render / "jobs.jsonl", render / "subset.jsonl", keep)
 print(f"{n} render jobs for {len(keep)} states", file=sys.stderr)
 PY
   "$render_venv/bin/asmc-render" --jobs "$build/render/subset.jsonl" \
-    --build-dir "$build" --out "$data" --size "${SIZE}x${SIZE}" --samples "$RENDER_SAMPLES" --no-shadows \
+    --build-dir "$build" --out "$data" --size "${SIZE}x${SIZE}" --samples "$RENDER_SAMPLES" --no-shadows --asmc "$asmc" \
     2>"$out/render.log"
 fi
 render_s="$("$train_venv/bin/python" -c 'import json,sys; print(round(json.load(open(sys.argv[1]))["timing"]["total_s"]))' \
