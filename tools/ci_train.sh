@@ -7,7 +7,8 @@
 # TRAIN_VENV (default .venv-train) gets `pip install -c train/constraints.txt -e 'train/[test]'` (a no-op
 # when it is up to date); ASMC_TRAIN_PIP_ARGS adds pip arguments (e.g. a CPU-only torch index) to that install.
 # The training tests compare tract and ONNX Runtime with PyTorch through target/debug/examples/raw_output
-# (built by `cargo test --all-targets`, or here when missing).
+# (built by `cargo test --all-targets`, or here when missing), and `asmc eval --multi-label` (ASMC_BINARY)
+# with ultralytics' validator.
 set -euo pipefail
 asmc="$(realpath "$1")"
 render_venv="$2"
@@ -22,7 +23,7 @@ trap 'rm -rf "$out"' EXIT
   -c train/constraints.txt -e 'train/[test]'
 [ -x target/debug/examples/raw_output ] || cargo build --quiet --example raw_output
 start=$SECONDS
-CI="${CI:-1}" ASMC_RAW_OUTPUT="$PWD/target/debug/examples/raw_output" "$train_venv/bin/python" -m unittest discover -s train/tests -t train 2>"$out/unittest.log" \
+CI="${CI:-1}" ASMC_BINARY="$asmc" ASMC_RAW_OUTPUT="$PWD/target/debug/examples/raw_output" "$train_venv/bin/python" -m unittest discover -s train/tests -t train 2>"$out/unittest.log" \
   || { tail -n 40 "$out/unittest.log"; exit 1; }
 tail -n 3 "$out/unittest.log"
 echo "unit tests in $((SECONDS - start)) s"
@@ -51,7 +52,8 @@ echo "trained and exported after $((SECONDS - start)) s"
 # Two epochs leave the class scores near their initial bias (about 1e-5 for 88 classes): a tiny --conf.
 "$asmc" run --tables "$out/run/runtime.json" --model "$out/run/model.onnx" --conf 0.000001 --window 1 \
   --min-agreement 0.5 "$out/build/dataset/images/test" >"$out/events.jsonl"
-"$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" \
+# Every previous-state protocol side by side, decoded as the validators do.
+"$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" --prev-state all --multi-label \
   --images "$out/build/dataset/images/test" --labels "$out/build/dataset/labels/test" --format json >"$out/eval.json"
 
 "$train_venv/bin/python" - "$out" <<'PY'
@@ -66,7 +68,9 @@ events = [l for l in lines if "event" in l]
 assert events, "asmc run printed no event"
 metrics = json.loads((out / "eval.json").read_text())
 text = json.dumps(metrics)
-assert "map50" in text.lower(), text[:300]
+assert metrics["decoding"] == "multi-label", text[:300]
+assert [p["prev_state"] for p in metrics["protocols"]] == ["self", "predecessor", "none"], text[:300]
+assert all("map50" in p for p in metrics["protocols"]), text[:300]
 print(f"asmc run: {len(lines)} frames, {len(events)} events ({', '.join(sorted({e['event'] for e in events}))})")
 print(f"asmc eval --model: {text[:200]}")
 PY

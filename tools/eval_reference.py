@@ -16,7 +16,7 @@ stems, sorted; file order kept), and records in reference.json:
   confidence or IoU) this uses a stable sort; IoUs are computed in float64
   and rounded to float32, the dtype of the validators' tensors.
 
-Needs numpy and pycocotools:
+Needs numpy and pycocotools (the YOLO functions numpy alone):
   python3 -m venv venv && venv/bin/pip install numpy pycocotools
   venv/bin/python tools/eval_reference.py
 """
@@ -29,8 +29,6 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from pycocotools.coco import COCO
-from pycocotools.cocoeval import COCOeval
 
 # ---------------------------------------------------------------- data sets
 
@@ -244,6 +242,11 @@ def coco_summary(ev, bound):
 
 
 def coco_reference(images):
+    # Imported here, so that the YOLO half of this file (which
+    # tools/multilabel_reference.py reuses) needs numpy alone.
+    from pycocotools.coco import COCO
+    from pycocotools.cocoeval import COCOeval
+
     gt, dets, bound = coco_dicts(images)
     with contextlib.redirect_stdout(io.StringIO()):
         coco_gt = COCO()

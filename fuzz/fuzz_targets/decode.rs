@@ -36,6 +36,7 @@ fn case(u: &mut Unstructured) -> Result<Case> {
         conf_threshold: u.arbitrary()?,
         iou_threshold: u.arbitrary()?,
         max_detections: u.int_in_range(0..=400)?,
+        multi_label: u.arbitrary()?,
     };
     let mut data = Vec::new();
     while !u.is_empty() && data.len() < 1 << 16 {

@@ -2,13 +2,14 @@
 
 use super::compile;
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
-use asmc::eval::{evaluate, Convention, EvalError};
+use asmc::eval::{evaluate, Convention, Decoding, EvalError, EvalReport, ModelRun, SideBySide};
 use asmc::project::Progress;
 use asmc::runtime::decode::PostprocessConfig;
-use asmc::runtime::predict::{predict, PredictOptions};
+use asmc::runtime::predict::{predict, PredictOptions, Predicted};
+use asmc::runtime::prev_state::PrevStateProtocol;
 use asmc::runtime::tables::{RuntimeTables, TablesError};
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct EvalArgs {
@@ -35,6 +36,28 @@ pub struct EvalArgs {
     /// NMS IoU threshold for `--model`
     #[arg(long, default_value_t = 0.45)]
     iou: f32,
+    /// With `--model`: keep every class scoring above `--conf` per anchor
+    /// as its own box, then class-wise NMS, as the YOLOv8/v9 validators do
+    /// (their numbers, the paper's table 2). Default: one class per anchor,
+    /// the runtime's decoder
+    #[arg(long, requires = "model")]
+    multi_label: bool,
+    /// With a state-aware `--model`, the previous state fed per image:
+    /// `self` (its own labelled state: the middle of a step), `predecessor`
+    /// (a state before it on the graph; for an error, the correct state it
+    /// was made in: right after the user's action), `none` (all zeros),
+    /// `labels:FILE` (`STEM STATE` per line), or `all` (self, predecessor
+    /// and none side by side). Several may be given, comma-separated.
+    /// A model without a previous-state input ignores it
+    #[arg(
+        long,
+        value_name = "PROTOCOL",
+        default_value = "self",
+        value_delimiter = ',',
+        value_parser = parse_protocols,
+        requires = "model"
+    )]
+    prev_state: Vec<Protocols>,
     /// Which convention to compute: pycocotools' (coco) or the YOLO
     /// validators' ap_per_class (yolo)
     #[arg(long, value_enum, default_value_t = ConventionArg::Coco)]
@@ -61,6 +84,35 @@ enum EvalFormat {
     Json,
 }
 
+/// One word of `--prev-state`: a protocol, or `all` for three.
+#[derive(Clone)]
+struct Protocols(Vec<PrevStateProtocol>);
+
+fn parse_protocols(s: &str) -> Result<Protocols, String> {
+    match s {
+        "all" => Ok(Protocols(PrevStateProtocol::ALL.to_vec())),
+        one => one.parse().map(|p| Protocols(vec![p])),
+    }
+}
+
+/// The protocols asked for, each once, in the order first named; two
+/// different `labels:` files would share a folder name and are refused.
+fn protocols(words: &[Protocols]) -> Result<Vec<PrevStateProtocol>, String> {
+    let mut out: Vec<PrevStateProtocol> = Vec::new();
+    for p in words.iter().flat_map(|w| w.0.iter()) {
+        match out.iter().find(|q| q.short_name() == p.short_name()) {
+            Some(q) if q == p => {}
+            Some(q) => {
+                return Err(format!(
+                    "--prev-state names `{q}` and `{p}`: evaluate one `labels:` file at a time"
+                ))
+            }
+            None => out.push(p.clone()),
+        }
+    }
+    Ok(out)
+}
+
 pub fn run(args: EvalArgs) -> u8 {
     // The runtime's own loader: the version check and the validation that
     // `asmc run` and `serve` rely on apply here too.
@@ -79,65 +131,142 @@ pub fn run(args: EvalArgs) -> u8 {
         .as_ref()
         .map(|t| t.classes.iter().map(|c| c.name.clone()).collect());
     let scratch = tempfile_dir();
-    let predictions = match (&args.model, &args.predictions) {
+    let result = match (&args.model, &args.predictions) {
         (Some(model), out) => {
             let out = out.clone().unwrap_or_else(|| scratch.clone());
-            let opts = PredictOptions {
-                backend: args.backend,
-                model,
-                tables: tables
-                    .as_ref()
-                    .expect("clap requires --tables with --model"),
-                images: args
-                    .images
-                    .as_deref()
-                    .expect("clap requires --images with --model"),
-                labels: &args.labels,
-                post: PostprocessConfig {
-                    conf_threshold: args.conf,
-                    iou_threshold: args.iou,
-                    ..PostprocessConfig::default()
-                },
-                out: &out,
-            };
-            let mut bar = compile::Bar::on_terminal("images");
-            bar.begin("running the detector");
-            let done = predict(&opts, &mut |n, total| bar.advance(n, total));
-            bar.end();
-            if let Err(e) = done {
-                eprintln!("error: {e}");
-                return EXIT_FAILED;
-            }
-            out
+            let tables = tables
+                .as_ref()
+                .expect("clap requires --tables with --model");
+            run_model(&args, model, tables, &out, names.as_deref())
         }
-        (None, Some(p)) => p.clone(),
+        (None, Some(p)) => evaluate_with(&args, p, names.as_deref()).map(|r| vec![r]),
         (None, None) => unreachable!("clap requires --predictions without --model"),
     };
-    let result = evaluate_with(&args, &predictions, names.as_deref());
     let _ = std::fs::remove_dir_all(&scratch);
-    result
+    match result {
+        Ok(reports) => {
+            print_reports(reports, args.format);
+            EXIT_OK
+        }
+        Err(code) => code,
+    }
 }
 
-fn evaluate_with(args: &EvalArgs, predictions: &std::path::Path, names: Option<&[String]>) -> u8 {
+/// Runs the detector once per protocol (once for a model that is not
+/// state-aware) and evaluates each run.
+fn run_model(
+    args: &EvalArgs,
+    model: &Path,
+    tables: &RuntimeTables,
+    out: &Path,
+    names: Option<&[String]>,
+) -> Result<Vec<EvalReport>, u8> {
+    let protocols = protocols(&args.prev_state).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_USAGE
+    })?;
+    // One protocol writes into the folder itself, as before; several each
+    // into a subfolder named after it.
+    let runs: Vec<(PrevStateProtocol, PathBuf)> = protocols
+        .iter()
+        .map(|p| {
+            let dir = if protocols.len() == 1 {
+                out.to_path_buf()
+            } else {
+                out.join(p.short_name())
+            };
+            (p.clone(), dir)
+        })
+        .collect();
+    let decoding = if args.multi_label {
+        Decoding::MultiLabel
+    } else {
+        Decoding::SingleLabel
+    };
+    let opts = PredictOptions {
+        backend: args.backend,
+        model,
+        tables,
+        images: args
+            .images
+            .as_deref()
+            .expect("clap requires --images with --model"),
+        labels: &args.labels,
+        post: PostprocessConfig {
+            conf_threshold: args.conf,
+            iou_threshold: args.iou,
+            multi_label: args.multi_label,
+            ..PostprocessConfig::default()
+        },
+        runs: &runs,
+    };
+    let mut bar = compile::Bar::on_terminal("images");
+    bar.begin("running the detector");
+    let done = predict(&opts, &mut |n, total| bar.advance(n, total));
+    bar.end();
+    let Predicted { state_aware, .. } = done.map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_FAILED
+    })?;
+    if !state_aware && args.prev_state_given() {
+        eprintln!(
+            "warning: {} has no previous-state input: --prev-state does not apply, the model ran once",
+            model.display()
+        );
+    }
+    let evaluated = if state_aware { &runs[..] } else { &runs[..1] };
+    evaluated
+        .iter()
+        .map(|(protocol, dir)| {
+            let run = ModelRun {
+                decoding,
+                state_aware,
+                prev_state: state_aware.then(|| protocol.to_string()),
+            };
+            evaluate_with(args, dir, names).map(|r| r.with_model_run(run))
+        })
+        .collect()
+}
+
+/// One report as before; several side by side.
+fn print_reports(mut reports: Vec<EvalReport>, format: EvalFormat) {
+    if reports.len() == 1 {
+        let report = reports.remove(0);
+        match format {
+            EvalFormat::Human => print!("{}", report.to_table()),
+            EvalFormat::Json => println!("{}", report.to_json()),
+        }
+    } else {
+        let all = SideBySide::new(reports);
+        match format {
+            EvalFormat::Human => print!("{}", all.to_table()),
+            EvalFormat::Json => println!("{}", all.to_json()),
+        }
+    }
+}
+
+fn evaluate_with(
+    args: &EvalArgs,
+    predictions: &Path,
+    names: Option<&[String]>,
+) -> Result<EvalReport, u8> {
     let convention = match args.convention {
         ConventionArg::Coco => Convention::Coco,
         ConventionArg::Yolo => Convention::Yolo,
     };
-    match evaluate(&args.labels, predictions, convention, names) {
-        Ok(report) => {
-            match args.format {
-                EvalFormat::Human => print!("{}", report.to_table()),
-                EvalFormat::Json => println!("{}", report.to_json()),
-            }
-            EXIT_OK
+    evaluate(&args.labels, predictions, convention, names).map_err(|e| {
+        eprintln!("error: {e}");
+        match e {
+            EvalError::MissingFolder { .. } | EvalError::Io { .. } => EXIT_USAGE,
+            _ => EXIT_FAILED,
         }
-        Err(e) => {
-            eprintln!("error: {e}");
-            match e {
-                EvalError::MissingFolder { .. } | EvalError::Io { .. } => EXIT_USAGE,
-                _ => EXIT_FAILED,
-            }
-        }
+    })
+}
+
+impl EvalArgs {
+    /// Whether `--prev-state` asks for more than the default.
+    fn prev_state_given(&self) -> bool {
+        !matches!(self.prev_state.as_slice(), [Protocols(p)] if p == &[PrevStateProtocol::Own])
     }
 }
 

@@ -2,12 +2,15 @@
 //! conventions users compare detectors with: pycocotools (`coco`) and the
 //! YOLO validators' `ap_per_class` (`yolo`). Both reproduce their reference
 //! to 1e-6 on the committed fixtures (`tests/eval_reference.rs`).
+//! [`SideBySide`] sets the reports of several previous-state protocols
+//! beside each other.
 
 mod coco;
 mod dataset;
 mod error;
 mod numpy_ops;
 mod report;
+mod side_by_side;
 mod thresholds;
 mod yolo;
 mod yolo_files;
@@ -17,7 +20,8 @@ use std::path::Path;
 pub use coco::{coco_map, MAX_DETS};
 pub use dataset::{Dataset, Image, Label, NormBox, Prediction};
 pub use error::EvalError;
-pub use report::{ClassAp, Convention, EvalReport};
+pub use report::{ClassAp, Convention, Decoding, EvalReport, ModelRun};
+pub use side_by_side::SideBySide;
 pub use yolo::yolo_map;
 pub use yolo_files::read_dataset;
 

@@ -46,6 +46,50 @@ impl FromStr for Convention {
     }
 }
 
+/// How the detector's output was decoded by `asmc eval --model`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Decoding {
+    /// One class per anchor, its best (the runtime's decoder).
+    SingleLabel,
+    /// Every class above the threshold per anchor (the YOLOv8/v9
+    /// validators' multi-label NMS).
+    MultiLabel,
+}
+
+impl Decoding {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Decoding::SingleLabel => "single-label",
+            Decoding::MultiLabel => "multi-label",
+        }
+    }
+}
+
+/// How `asmc eval --model` ran the detector for a report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ModelRun {
+    pub decoding: Decoding,
+    /// Whether the model takes a previous state.
+    pub state_aware: bool,
+    /// The previous-state protocol fed (`self`, `predecessor`, `none`,
+    /// `labels:FILE`); `None` when the model is not state-aware.
+    pub prev_state: Option<String>,
+}
+
+impl ModelRun {
+    /// `single-label decoding, previous state: self`, for table headers.
+    pub fn describe(&self) -> String {
+        match &self.prev_state {
+            Some(p) => format!("{} decoding, previous state: {p}", self.decoding.as_str()),
+            None => format!(
+                "{} decoding; the model is not state-aware (no previous state fed)",
+                self.decoding.as_str()
+            ),
+        }
+    }
+}
+
 /// The AP of one class that has ground truth.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ClassAp {
@@ -69,6 +113,9 @@ pub struct EvalReport {
     /// The classes that count in the mean (those with ground truth), by index.
     pub per_class: Vec<ClassAp>,
     pub images: usize,
+    /// With `--model`: the decoding and the previous state fed.
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub model_run: Option<ModelRun>,
 }
 
 impl EvalReport {
@@ -86,6 +133,33 @@ impl EvalReport {
             map50_95: per_class.iter().map(|c| c.ap50_95).sum::<f64>() / n,
             per_class,
             images,
+            model_run: None,
+        }
+    }
+
+    /// The report of a model run.
+    pub fn with_model_run(mut self, run: ModelRun) -> Self {
+        self.model_run = Some(run);
+        self
+    }
+
+    /// `mAP (COCO / pycocotools convention) over N images`.
+    pub(crate) fn title(&self) -> String {
+        format!(
+            "mAP ({} convention) over {} images",
+            match self.convention {
+                Convention::Coco => "COCO / pycocotools",
+                Convention::Yolo => "YOLO / ap_per_class",
+            },
+            self.images
+        )
+    }
+
+    /// `0 start`: the class index and, when known, the state's name.
+    pub(crate) fn row_label(c: &ClassAp) -> String {
+        match &c.name {
+            Some(name) => format!("{} {}", c.class, name),
+            None => c.class.to_string(),
         }
     }
 
@@ -106,25 +180,12 @@ impl EvalReport {
     /// A fixed-width table in the spirit of the paper's table 4, one row per
     /// class and an `all` row.
     pub fn to_table(&self) -> String {
-        let label = |c: &ClassAp| match &c.name {
-            Some(name) => format!("{} {}", c.class, name),
-            None => c.class.to_string(),
-        };
-        let width = self
-            .per_class
-            .iter()
-            .map(|c| label(c).chars().count())
-            .chain(["class (state)".len()])
-            .max()
-            .unwrap_or(0);
-        let mut out = format!(
-            "mAP ({} convention) over {} images\n",
-            match self.convention {
-                Convention::Coco => "COCO / pycocotools",
-                Convention::Yolo => "YOLO / ap_per_class",
-            },
-            self.images
-        );
+        let label = Self::row_label;
+        let width = label_width(&self.per_class);
+        let mut out = format!("{}\n", self.title());
+        if let Some(run) = &self.model_run {
+            out.push_str(&format!("{}\n", run.describe()));
+        }
         let header = format!(
             "{:<width$}  {:>8}  {:>11}  {:>7}  {:>8}\n",
             "class (state)", "labels", "predictions", "mAP50", "mAP50-95"
@@ -149,6 +210,16 @@ impl EvalReport {
         ));
         out
     }
+}
+
+/// The width of the class column: the longest row label or its header.
+pub(crate) fn label_width(classes: &[ClassAp]) -> usize {
+    classes
+        .iter()
+        .map(|c| EvalReport::row_label(c).chars().count())
+        .chain(["class (state)".len()])
+        .max()
+        .unwrap_or(0)
 }
 
 #[cfg(test)]

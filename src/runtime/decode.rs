@@ -38,7 +38,16 @@ pub struct PostprocessConfig {
     pub iou_threshold: f32,
     /// At most this many detections are returned.
     pub max_detections: usize,
+    /// Every class scoring above the threshold becomes a candidate of its
+    /// own (the YOLOv8/v9 validators' multi-label NMS, for `asmc eval
+    /// --multi-label`), instead of the anchor's best class alone. The
+    /// runtime keeps one class per anchor.
+    pub multi_label: bool,
 }
+
+/// In multi-label decoding at most this many candidates, the strongest,
+/// enter the NMS: ultralytics' `max_nms`.
+pub const MAX_NMS_CANDIDATES: usize = 30_000;
 
 impl Default for PostprocessConfig {
     fn default() -> Self {
@@ -46,6 +55,7 @@ impl Default for PostprocessConfig {
             conf_threshold: 0.25,
             iou_threshold: 0.45,
             max_detections: 300,
+            multi_label: false,
         }
     }
 }
@@ -114,7 +124,8 @@ pub struct DecodeScratch {
 }
 
 /// Decodes a raw output into detections in input pixels, strongest first
-/// (ties by anchor index), after the confidence filter and class-wise NMS.
+/// (ties by anchor index, then class), after the confidence filter and
+/// class-wise NMS.
 pub fn decode(
     data: &[f32],
     shape: &[usize],
@@ -163,22 +174,34 @@ pub fn decode(
     scratch.candidates.clear();
     for (a, &s) in scratch.best_score.iter().enumerate() {
         if s > cfg.conf_threshold {
-            // The first class holding the maximum, as a strict `>` scan
-            // in class order would pick.
-            let class = (0..nc).find(|&k| at(4 + k, a) == s).unwrap_or(0);
             let bbox = BoxXyxy::from_cxcywh(at(0, a), at(1, a), at(2, a), at(3, a));
-            scratch.candidates.push(Candidate {
+            let candidate = |class: usize, conf: f32| Candidate {
                 anchor: a as u32,
-                det: Detection {
-                    class,
-                    conf: s,
-                    bbox,
-                },
+                det: Detection { class, conf, bbox },
                 area: bbox.area(),
-            });
+            };
+            if cfg.multi_label {
+                // In class order, as `torch.where(cls > conf)` lists them.
+                for k in 0..nc {
+                    let v = at(4 + k, a);
+                    if v > cfg.conf_threshold {
+                        scratch.candidates.push(candidate(k, v));
+                    }
+                }
+            } else {
+                // The first class holding the maximum, as a strict `>` scan
+                // in class order would pick.
+                let class = (0..nc).find(|&k| at(4 + k, a) == s).unwrap_or(0);
+                scratch.candidates.push(candidate(class, s));
+            }
         }
     }
-    Ok(nms(scratch, nc, cfg))
+    let cap = if cfg.multi_label {
+        MAX_NMS_CANDIDATES
+    } else {
+        usize::MAX
+    };
+    Ok(nms(scratch, nc, cap, cfg))
 }
 
 /// The best score of each anchor over the class rows of `scores` (class
@@ -226,18 +249,26 @@ fn sweep(scores: &[f32], anchors: usize, best: &mut [f32]) {
     }
 }
 
-/// Greedy class-wise NMS: one sort into the global order, then each kept
-/// box is compared only with the later boxes of its own class.
-fn nms(scratch: &mut DecodeScratch, nc: usize, cfg: &PostprocessConfig) -> Vec<Detection> {
+/// Greedy class-wise NMS: one sort into the global order (of which the
+/// first `cap` candidates are kept), then each kept box is compared only
+/// with the later boxes of its own class.
+fn nms(
+    scratch: &mut DecodeScratch,
+    nc: usize,
+    cap: usize,
+    cfg: &PostprocessConfig,
+) -> Vec<Detection> {
     let cands = &mut scratch.candidates;
-    // Anchors are unique, so the order is total and an unstable sort is
-    // deterministic.
+    // (anchor, class) pairs are unique, so the order is total and an
+    // unstable sort is deterministic.
     cands.sort_unstable_by(|a, b| {
         b.det
             .conf
             .total_cmp(&a.det.conf)
             .then(a.anchor.cmp(&b.anchor))
+            .then(a.det.class.cmp(&b.det.class))
     });
+    cands.truncate(cap);
     // Counting sort by class keeps the global order inside each class.
     let starts = &mut scratch.class_start;
     starts.clear();
@@ -424,10 +455,11 @@ mod tests {
         assert!(matches!(err, DecodeError::Length { .. }));
     }
 
-    /// The obvious per-anchor argmax and O(n²) NMS, to check the fast path.
+    /// The obvious per-anchor argmax (or, multi-label, every class above
+    /// the threshold) and O(n²) NMS, to check the fast path.
     fn naive(data: &[f32], a: usize, nc: usize, cfg: &PostprocessConfig) -> Vec<Detection> {
         let mut cands: Vec<(usize, Detection)> = (0..a)
-            .filter_map(|i| {
+            .flat_map(|i| {
                 let mut best = (0, f32::NEG_INFINITY);
                 for k in 0..nc {
                     let s = data[(4 + k) * a + i];
@@ -436,20 +468,24 @@ mod tests {
                     }
                 }
                 let b = |ch: usize| data[ch * a + i];
-                (best.1 > cfg.conf_threshold).then(|| {
-                    let bbox = BoxXyxy::from_cxcywh(b(0), b(1), b(2), b(3));
-                    (
-                        i,
-                        Detection {
-                            class: best.0,
-                            conf: best.1,
-                            bbox,
-                        },
-                    )
-                })
+                let bbox = BoxXyxy::from_cxcywh(b(0), b(1), b(2), b(3));
+                let classes: Vec<(usize, f32)> = if cfg.multi_label {
+                    (0..nc).map(|k| (k, data[(4 + k) * a + i])).collect()
+                } else {
+                    vec![best]
+                };
+                classes
+                    .into_iter()
+                    .filter(|&(_, conf)| conf > cfg.conf_threshold)
+                    .map(move |(class, conf)| (i, Detection { class, conf, bbox }))
             })
             .collect();
-        cands.sort_by(|(ia, x), (ib, y)| y.conf.total_cmp(&x.conf).then(ia.cmp(ib)));
+        cands.sort_by(|(ia, x), (ib, y)| {
+            y.conf
+                .total_cmp(&x.conf)
+                .then(ia.cmp(ib))
+                .then(x.class.cmp(&y.class))
+        });
         let mut kept: Vec<Detection> = Vec::new();
         for (_, d) in cands {
             if kept
@@ -489,6 +525,7 @@ mod tests {
                 conf_threshold: 0.3,
                 iou_threshold: 0.2 + round as f32 * 0.03,
                 max_detections: 50,
+                multi_label: round % 2 == 1,
             };
             let want = naive(&data, a, nc, &cfg);
             let mut s = DecodeScratch::default();
@@ -498,6 +535,33 @@ mod tests {
             let got = decode(&t, &[1, a, 4 + nc], nc, &cfg, &mut s).expect("decodes");
             assert_eq!(got, want, "round {round}, anchors first");
         }
+    }
+
+    #[test]
+    fn multi_label_keeps_every_class_above_the_threshold() {
+        let nc = 2;
+        let cf = channels_first(&sample(), nc);
+        let cfg = PostprocessConfig {
+            multi_label: true,
+            ..Default::default()
+        };
+        let d = decode(&cf, &[1, 6, 5], nc, &cfg, &mut DecodeScratch::default()).expect("ok");
+        let classes: Vec<_> = d.iter().map(|d| (d.class, d.conf)).collect();
+        // At 0.25 no anchor has a second class above the threshold: as
+        // single-label.
+        assert_eq!(classes, vec![(0, 0.9), (1, 0.7), (0, 0.3)]);
+        // At 0.15 the anchor at (10, 10) is also a class-1 box (0.2), which
+        // no other class-1 box covers, and ties on 0.2 go by anchor.
+        let low = PostprocessConfig {
+            conf_threshold: 0.15,
+            ..cfg
+        };
+        let d = decode(&cf, &[1, 6, 5], nc, &low, &mut DecodeScratch::default()).expect("ok");
+        let classes: Vec<_> = d.iter().map(|d| (d.class, d.conf)).collect();
+        assert_eq!(
+            classes,
+            vec![(0, 0.9), (1, 0.7), (0, 0.3), (1, 0.2), (0, 0.2)]
+        );
     }
 
     #[test]

@@ -7,7 +7,9 @@
 //! letterboxes them, [`backend`] runs the ONNX model on tract or ONNX
 //! Runtime, [`decode`] turns the output into detections, [`vote`] confirms
 //! states over time and [`tracker`] classifies the changes into
-//! [`events`]. [`run`] and [`serve`] are the two front ends.
+//! [`events`]. [`run`] and [`serve`] are the two front ends;
+//! [`predict`] runs the detector for `asmc eval --model`, feeding the
+//! previous states [`prev_state`] chooses.
 
 #[cfg(feature = "backends")]
 pub mod backend;
@@ -19,6 +21,7 @@ pub mod pipeline;
 #[cfg(feature = "backends")]
 pub mod predict;
 pub mod preprocess;
+pub mod prev_state;
 #[cfg(feature = "backends")]
 pub mod run;
 #[cfg(feature = "backends")]

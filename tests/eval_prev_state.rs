@@ -1,0 +1,125 @@
+//! `asmc eval --prev-state predecessor` on the drawer's graph: the
+//! previous state fed for each labelled state is the documented one
+//! (src/runtime/prev_state.rs, docs/design.md#evaluation), checked against
+//! the edges of the build's graph.json.
+
+mod common;
+
+use asmc::runtime::prev_state::{fnv1a64, PrevStateFeeder, PrevStateProtocol};
+use asmc::runtime::tables::RuntimeTables;
+use serde_json::Value;
+use std::collections::{BTreeMap, BTreeSet};
+use std::process::Command;
+
+/// Builds the drawer and returns its tables and graph.json.
+fn drawer() -> (RuntimeTables, Value) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
+        .arg("build")
+        .arg(common::root().join("examples/drawer/drawer.asm"))
+        .arg("-o")
+        .arg(dir.path())
+        .args(["--samples", "1", "--no-pictures"])
+        .output()
+        .expect("asmc runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let tables = RuntimeTables::load(&dir.path().join("runtime.json")).expect("tables");
+    let graph: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("graph.json")).unwrap())
+            .expect("graph.json");
+    (tables, graph)
+}
+
+/// Per class index, the `from` of the graph's step edges into a correct
+/// state and of its error edges into an error state.
+fn sources(tables: &RuntimeTables, graph: &Value) -> Vec<BTreeSet<usize>> {
+    let index: BTreeMap<&str, usize> = tables
+        .classes
+        .iter()
+        .map(|c| (c.state.as_str(), c.index))
+        .collect();
+    let mut out = vec![BTreeSet::new(); tables.num_classes()];
+    for e in graph["edges"].as_array().expect("edges") {
+        let (from, to) = (
+            index[e["from"].as_str().expect("from")],
+            index[e["to"].as_str().expect("to")],
+        );
+        let into_error = tables.classes[to].is_error();
+        match e["kind"].as_str() {
+            Some("step") if !into_error => {
+                out[to].insert(from);
+            }
+            Some("error") if into_error => {
+                out[to].insert(from);
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+/// What `predecessor` feeds one image of `class` named `stem`.
+fn fed(tables: &RuntimeTables, stem: &str, class: usize) -> Option<usize> {
+    let mut f = PrevStateFeeder::new(&PrevStateProtocol::Predecessor, tables).expect("feeder");
+    f.next(stem, Some(class)).expect("fed")
+}
+
+#[test]
+fn predecessor_feeds_the_documented_states_on_the_drawer() {
+    let (tables, graph) = drawer();
+    let sources = sources(&tables, &graph);
+    let mut several = 0;
+    for c in &tables.classes {
+        let want: Vec<usize> = sources[c.index].iter().copied().collect();
+        let stems: Vec<String> = (0..40).map(|i| format!("{}_{i:05}", c.state)).collect();
+        let got: BTreeSet<usize> = stems
+            .iter()
+            .map(|s| fed(&tables, s, c.index).expect("a one-hot state"))
+            .collect();
+        if want.is_empty() {
+            // Only the start has no way in: it is fed itself.
+            assert_eq!(c.index, tables.start, "{} has no predecessor", c.state);
+            assert_eq!(got, BTreeSet::from([c.index]));
+            continue;
+        }
+        // Always a correct state: the one before the step, or for an error
+        // the state the error was made in.
+        for &p in &got {
+            assert!(
+                !tables.classes[p].is_error(),
+                "{} fed the error {}",
+                c.state,
+                tables.classes[p].state
+            );
+        }
+        // The rule: candidate fnv1a64(stem) mod n, candidates in class order.
+        for s in &stems {
+            let pick = want[(fnv1a64(s.as_bytes()) % want.len() as u64) as usize];
+            assert_eq!(fed(&tables, s, c.index), Some(pick), "{} {s}", c.state);
+        }
+        // Forty images of a state cycle through all its predecessors.
+        assert_eq!(got, sources[c.index], "{}", c.state);
+        several += usize::from(want.len() > 1);
+    }
+    assert!(several > 0, "the drawer has states with several ways in");
+
+    // The states of the formats' example: left comes after the start, and
+    // wrong_location(left) is made in the start.
+    let by_name = |n: &str| {
+        tables
+            .classes
+            .iter()
+            .find(|c| c.name == n)
+            .unwrap_or_else(|| panic!("the drawer has `{n}`"))
+            .index
+    };
+    assert_eq!(fed(&tables, "any", by_name("left")), Some(tables.start));
+    assert_eq!(
+        fed(&tables, "any", by_name("wrong_location(left)")),
+        Some(tables.start)
+    );
+}
