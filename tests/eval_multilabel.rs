@@ -26,24 +26,19 @@ fn reference() -> Value {
 /// `asmc eval --convention yolo` of the fixture, decoded as asked.
 fn eval(extra: &[&str]) -> Value {
     let dir = fixture();
-    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
-        .args(["eval", "--format", "json", "--convention", "yolo"])
-        .args(["--conf", "0.001", "--iou", "0.7"])
-        .arg("--model")
-        .arg(dir.join("model.onnx"))
-        .arg("--tables")
-        .arg(dir.join("runtime.json"))
-        .arg("--images")
-        .arg(dir.join("images"))
-        .arg("--labels")
-        .arg(dir.join("labels"))
-        .args(extra)
-        .output()
-        .expect("asmc runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = common::asmc_ok(
+        Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .args(["eval", "--format", "json", "--convention", "yolo"])
+            .args(["--conf", "0.001", "--iou", "0.7"])
+            .arg("--model")
+            .arg(dir.join("model.onnx"))
+            .arg("--tables")
+            .arg(dir.join("runtime.json"))
+            .arg("--images")
+            .arg(dir.join("images"))
+            .arg("--labels")
+            .arg(dir.join("labels"))
+            .args(extra),
     );
     serde_json::from_slice(&out.stdout).expect("JSON report")
 }

@@ -14,18 +14,13 @@ use std::process::Command;
 /// Builds the drawer and returns its tables and graph.json.
 fn drawer() -> (RuntimeTables, Value) {
     let dir = tempfile::tempdir().expect("tempdir");
-    let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
-        .arg("build")
-        .arg(common::root().join("examples/drawer/drawer.asm"))
-        .arg("-o")
-        .arg(dir.path())
-        .args(["--samples", "1", "--no-pictures"])
-        .output()
-        .expect("asmc runs");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    common::asmc_ok(
+        Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .arg("build")
+            .arg(common::root().join("examples/drawer/drawer.asm"))
+            .arg("-o")
+            .arg(dir.path())
+            .args(["--samples", "1", "--no-pictures"]),
     );
     let tables = RuntimeTables::load(&dir.path().join("runtime.json")).expect("tables");
     let graph: Value =
@@ -107,8 +102,10 @@ fn predecessor_feeds_the_documented_states_on_the_drawer() {
     }
     assert!(several > 0, "the drawer has states with several ways in");
 
-    // The states of the formats' example: left comes after the start, and
-    // wrong_location(left) is made in the start.
+    // Spot checks on the drawer: bottom is the first step, left and right
+    // follow it, left+right has both as a way in, and an error made in a
+    // state is fed that state (in the drawer each error has one origin, the
+    // state its repair returns to).
     let by_name = |n: &str| {
         tables
             .classes
@@ -117,9 +114,24 @@ fn predecessor_feeds_the_documented_states_on_the_drawer() {
             .unwrap_or_else(|| panic!("the drawer has `{n}`"))
             .index
     };
-    assert_eq!(fed(&tables, "any", by_name("left")), Some(tables.start));
+    assert_eq!(fed(&tables, "any", by_name("bottom")), Some(tables.start));
     assert_eq!(
-        fed(&tables, "any", by_name("wrong_location(left)")),
-        Some(tables.start)
+        fed(&tables, "any", by_name("left")),
+        Some(by_name("bottom"))
     );
+    let both: BTreeSet<Option<usize>> = ["img_00000", "img_00001", "img_00002", "img_00003"]
+        .iter()
+        .map(|s| fed(&tables, s, by_name("left+right")))
+        .collect();
+    assert_eq!(
+        both,
+        BTreeSet::from([Some(by_name("left")), Some(by_name("right"))])
+    );
+    assert_eq!(
+        fed(&tables, "any", by_name("symmetric_location(left) in right")),
+        Some(by_name("right"))
+    );
+    for e in tables.classes.iter().filter(|c| c.is_error()) {
+        assert_eq!(fed(&tables, "any", e.index), e.return_to, "{}", e.name);
+    }
 }

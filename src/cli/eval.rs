@@ -74,7 +74,8 @@ pub struct EvalArgs {
 enum ConventionArg {
     /// pycocotools: 101 recall points, maxDets 100
     Coco,
-    /// ultralytics / YOLOv9 ap_per_class
+    /// The YOLOv5/v8/v9 validators' match_predictions + ap_per_class
+    /// (YOLOv9's, as the paper; ultralytics 8.4 matches greedily)
     Yolo,
 }
 

@@ -77,3 +77,15 @@ pub fn pegs(n: usize, order: PegOrder, spares: usize, std_rules: bool) -> String
     }
     text + "}\n"
 }
+
+/// Runs `asmc` with these arguments and returns its output, failing the
+/// test with asmc's stderr when it does not succeed.
+pub fn asmc_ok(args: &mut std::process::Command) -> std::process::Output {
+    let out = args.output().expect("asmc runs");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
