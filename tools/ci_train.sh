@@ -55,6 +55,9 @@ echo "trained and exported after $((SECONDS - start)) s"
 # Every previous-state protocol side by side, decoded as the validators do.
 "$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" --prev-state all --multi-label \
   --images "$out/build/dataset/images/test" --labels "$out/build/dataset/labels/test" --format json >"$out/eval.json"
+# The side-by-side table people read: its header and the `all` row.
+"$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" --prev-state all --multi-label \
+  --images "$out/build/dataset/images/test" --labels "$out/build/dataset/labels/test" | sed -n '1,4p;$p'
 
 "$train_venv/bin/python" - "$out" <<'PY'
 import json, pathlib, sys
