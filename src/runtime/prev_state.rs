@@ -183,7 +183,8 @@ impl PrevStateFeeder {
 }
 
 /// Reads a `labels:FILE`: one `STEM STATE` per line, STATE a class index,
-/// a state id (`S3`, `E0`), a state name or `none`; `#` starts a comment.
+/// a state id (`S3`, `E0`), a state name or `none`; a line starting with
+/// `#` is a comment.
 fn read_given(
     path: &Path,
     tables: &RuntimeTables,
@@ -193,8 +194,10 @@ fn read_given(
     let mut states = BTreeMap::new();
     for (i, line) in text.lines().enumerate() {
         let at = || format!("{}:{}", path.display(), i + 1);
-        let line = line.split('#').next().unwrap_or("").trim();
-        if line.is_empty() {
+        // A comment is a whole line: state names may hold `#`
+        // (`omission(bottom)#1`).
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
             continue;
         }
         let (stem, state) = line
@@ -290,22 +293,24 @@ mod tests {
 
     #[test]
     fn given_states_are_read_by_index_id_or_name_and_checked() {
-        let t = tables();
+        let mut t = tables();
+        // Names may hold `#`, as the drawer's `omission(bottom)#1`.
+        t.classes[1].name = "red_on_base#1".into();
         let dir = tempfile::tempdir().expect("tempdir");
         let path = dir.path().join("seq.txt");
         std::fs::write(
             &path,
-            "# stem state\na 3\nb S2\n\nc wrong_location(red)\nd none\n",
+            "# stem state\na 3\nb S2\n\n  c wrong_location(red)\nd none\ne red_on_base#1\n",
         )
         .expect("write");
         let mut f = PrevStateFeeder::new(&PrevStateProtocol::Given(path.clone()), &t).expect("ok");
-        let fed: Vec<_> = ["a", "b", "c", "d"]
+        let fed: Vec<_> = ["a", "b", "c", "d", "e"]
             .iter()
             .map(|s| f.next(s, Some(0)).expect("listed"))
             .collect();
-        assert_eq!(fed, vec![Some(3), Some(2), Some(4), None]);
-        let err = f.next("e", Some(0)).unwrap_err();
-        assert!(err.contains("no previous state for image `e`"), "{err}");
+        assert_eq!(fed, vec![Some(3), Some(2), Some(4), None, Some(1)]);
+        let err = f.next("f", Some(0)).unwrap_err();
+        assert!(err.contains("no previous state for image `f`"), "{err}");
         for (text, want) in [
             ("a S9\n", "seq.txt:1: `S9` is no class index"),
             ("a 5\n", "`5` is no class index"),
