@@ -5,15 +5,17 @@
 
 mod common;
 
-use asmc::runtime::prev_state::{fnv1a64, PrevStateFeeder, PrevStateProtocol};
+use asmc::runtime::prev_state::{
+    fnv1a64, predecessor_for, predecessors, PrevStateFeeder, PrevStateProtocol,
+};
 use asmc::runtime::tables::RuntimeTables;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 use std::process::Command;
 
-/// Builds the drawer and returns its tables and graph.json.
-fn drawer() -> (RuntimeTables, Value) {
-    let dir = tempfile::tempdir().expect("tempdir");
+/// Builds the drawer into `dir` and returns its tables and graph.json.
+fn drawer_in(dir: &tempfile::TempDir) -> (RuntimeTables, Value) {
     common::asmc_ok(
         Command::new(env!("CARGO_BIN_EXE_asmc"))
             .arg("build")
@@ -65,7 +67,8 @@ fn fed(tables: &RuntimeTables, stem: &str, class: usize) -> Option<usize> {
 
 #[test]
 fn predecessor_feeds_the_documented_states_on_the_drawer() {
-    let (tables, graph) = drawer();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tables, graph) = drawer_in(&dir);
     let sources = sources(&tables, &graph);
     let mut several = 0;
     for c in &tables.classes {
@@ -133,5 +136,74 @@ fn predecessor_feeds_the_documented_states_on_the_drawer() {
     );
     for e in tables.classes.iter().filter(|c| c.is_error()) {
         assert_eq!(fed(&tables, "any", e.index), e.return_to, "{}", e.name);
+    }
+}
+
+/// The class of the one box the echo model wrote for an image, if any.
+fn echoed(dir: &Path, stem: &str) -> Option<usize> {
+    let text = std::fs::read_to_string(dir.join(format!("{stem}.txt"))).expect("predictions");
+    text.lines()
+        .next()
+        .map(|l| l.split_whitespace().next().unwrap().parse().unwrap())
+}
+
+/// End to end: `asmc eval --prev-state all` runs a model that echoes its
+/// previous-state input as the class of its one box
+/// (tests/fixtures/prev_state_echo.onnx, tools/make_prev_state_echo.py),
+/// over one image of every drawer state; each protocol's predictions name
+/// what it fed.
+#[test]
+fn eval_feeds_each_protocol_s_states_to_the_model() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (tables, graph) = drawer_in(&dir);
+    let sources = sources(&tables, &graph);
+    let (images, labels) = (dir.path().join("images"), dir.path().join("labels"));
+    std::fs::create_dir_all(&images).unwrap();
+    std::fs::create_dir_all(&labels).unwrap();
+    let frame = image::RgbImage::from_pixel(16, 16, image::Rgb([90, 120, 150]));
+    let stems: Vec<String> = (0..tables.num_classes())
+        .map(|c| format!("{c:03}"))
+        .collect();
+    for (c, stem) in stems.iter().enumerate() {
+        frame.save(images.join(format!("{stem}.png"))).unwrap();
+        std::fs::write(
+            labels.join(format!("{stem}.txt")),
+            format!("{c} 0.5 0.5 0.5 0.5\n"),
+        )
+        .unwrap();
+    }
+    // A background image after the state 5 one: it gets what that one got.
+    frame.save(images.join("005b.png")).unwrap();
+    let out = dir.path().join("predictions");
+    common::asmc_ok(
+        Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .arg("eval")
+            .arg("--model")
+            .arg(common::root().join("tests/fixtures/prev_state_echo.onnx"))
+            .arg("--tables")
+            .arg(dir.path().join("runtime.json"))
+            .args(["--prev-state", "all", "--format", "json"])
+            .arg("--images")
+            .arg(&images)
+            .arg("--labels")
+            .arg(&labels)
+            .arg("--predictions")
+            .arg(&out),
+    );
+    let pred = predecessors(&tables);
+    for (c, stem) in stems.iter().enumerate() {
+        assert_eq!(echoed(&out.join("self"), stem), Some(c), "self, {stem}");
+        let fed = echoed(&out.join("predecessor"), stem).expect("a state");
+        assert_eq!(fed, predecessor_for(&pred, c, stem), "predecessor, {stem}");
+        assert!(
+            sources[c].contains(&fed) || (c == tables.start && fed == c),
+            "{stem}: {fed} is no way into {}",
+            tables.classes[c].state
+        );
+        assert_eq!(echoed(&out.join("none"), stem), None, "none, {stem}");
+    }
+    for protocol in ["self", "predecessor", "none"] {
+        let dir = out.join(protocol);
+        assert_eq!(echoed(&dir, "005b"), echoed(&dir, "005"), "{protocol}");
     }
 }

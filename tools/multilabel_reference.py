@@ -248,8 +248,8 @@ def references(table, all_labels):
 
 
 def build_model(table):
-    import onnx
     from onnx import TensorProto, helper, numpy_helper
+    from onnx_fixture import finish
 
     const = lambda name, arr: numpy_helper.from_array(np.asarray(arr), name)  # noqa: E731
     inits = [
@@ -267,15 +267,10 @@ def build_model(table):
         helper.make_node("Cast", ["red_int"], ["row"], to=TensorProto.INT64),
         helper.make_node("Gather", ["table", "row"], ["output0"], axis=0),          # [1, 4+NC, A]
     ]
-    graph = helper.make_graph(
+    return finish(
         nodes, "lookup_detector",
         [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])],
         [helper.make_tensor_value_info("output0", TensorProto.FLOAT, [1, 4 + NC, ANCHORS])], inits)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 13)],
-                              producer_name="asmc-fixtures", producer_version="1")
-    model.ir_version = 8
-    onnx.checker.check_model(model)
-    return model
 
 
 def tables():
