@@ -215,7 +215,11 @@ fn run_model(
             model.display()
         );
     }
-    let evaluated = if state_aware { &runs[..] } else { &runs[..1] };
+    let evaluated = if state_aware {
+        &runs[..]
+    } else {
+        &runs[..runs.len().min(1)]
+    };
     evaluated
         .iter()
         .map(|(protocol, dir)| {
