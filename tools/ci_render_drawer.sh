@@ -43,7 +43,10 @@ for line in (build / "render" / "jobs.jsonl").read_text().splitlines()[1:]:
         jobs[scene["state"]] = scene
 for job in rendered:
     scene = jobs[job["state"]]
-    newest = [o["instance"] for o in scene["objects"] if o["role"] == "newest"]
+    # Without a newest part (the start state) the whole assembly must show.
+    newest = [o["instance"] for o in scene["objects"] if o["role"] == "newest"] or [
+        o["instance"] for o in scene["objects"] if o["role"] == "assembly"
+    ]
     minimum = math.ceil(scene["min_visible_px"] * 128 * 128 / (scene["image"]["width"] * scene["image"]["height"]))
     for px in (job["prescreen_px"], job["visible_px"]):
         assert sum(px[n] for n in newest) >= minimum, (job["job"], newest, px, minimum)
