@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# What a kept training image costs the Blender renderer, before and after issue 24 (4 denoised samples
+# What a kept training image costs the Blender renderer, before and after issue 24 (2 denoised samples and the pre-screen
 # instead of 16 plain ones), and what the drawer's and the toy car's datasets would cost at their defaults.
 #
 #   bash benches/render_cost.sh ASMC VENV [WORK_DIR]

@@ -47,7 +47,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--size",
         help="WxH: render at this size, not the jobs' image size (smoke tests); min_visible_px scales with the area",
     )
-    p.add_argument("--samples", type=int, default=4, help="Cycles samples per pixel (default 4; see --denoise)")
+    p.add_argument("--samples", type=int, default=2, help="Cycles samples per pixel (default 2; see --denoise)")
     p.add_argument("--threads", type=int, default=0, help="Cycles CPU threads (default 0: all cores)")
     p.add_argument(
         "--report",

@@ -36,7 +36,7 @@ REPORT_FORMAT = "asmc-render-report/2"
 @dataclass(frozen=True)
 class Options:
     out: Path
-    samples: int = 4
+    samples: int = 2
     threads: int = 0  # 0: Blender picks (all cores)
     quiet: bool = True
     shadows: bool = True  # the shadow-catching table costs about 4x the render time

@@ -43,8 +43,9 @@ REFERENCE = ("--samples", "256", "--no-denoise", "--adaptive-threshold", "0")
 #   S0-0001 (spare and hands):  channel mean shift 0.12, MAD 2.36, PSNR 39.0 / 33.5 / 30.7 dB
 # and the old image moved by one pixel: MAD 3.1 and 6.0, PSNR 27.5 and 23.4 dB. The bounds sit between the two:
 # noise passes them with room, a part drawn one pixel off, or a colour or brightness change, does not.
-# At 64x64 (a part is a few hundred pixels, mostly edges) 4 denoised samples are noisier than 16 plain ones;
-# at the 512x512 of a real dataset they are less noisy (render/README.md, "Quality and cost").
+# (those figures are for 4 denoised samples; the 2 of today's defaults pass the same bounds). At 64x64 (a part
+# is a few hundred pixels, mostly edges) denoised samples are noisier than 16 plain ones; at the 512x512 of a
+# real dataset they are about as close to the reference (render/README.md, "Quality and cost").
 MEAN_LEVELS = 1.0  # per channel
 MAD_LEVELS = 3.0  # mean absolute difference, old vs defaults
 MIN_PSNR = 30.0  # each against the reference
