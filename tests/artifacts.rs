@@ -136,8 +136,11 @@ fn artifacts_agree_for_every_example() {
         .unwrap();
         assert_eq!(yaml["nc"].as_u64().unwrap() as usize, states.len());
         assert_eq!(yaml["names"].as_mapping().unwrap().len(), states.len());
-        for key in ["path", "train", "val", "test"] {
-            assert!(yaml[key].is_string(), "{key}");
+        // No `path`: ultralytics roots the splits at this file's folder, so
+        // they are found from any working directory.
+        assert!(yaml.get("path").is_none());
+        for key in ["train", "val", "test"] {
+            assert_eq!(yaml[key].as_str().unwrap(), format!("dataset/images/{key}"));
         }
     }
 }
@@ -302,6 +305,40 @@ fn check_visibility_warns_about_a_hidden_newest_part() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("the newest part tiny shows"), "{stderr}");
     assert!(!stderr.contains("newest part big shows"), "{stderr}");
+}
+
+#[test]
+fn a_split_that_rounds_to_no_image_is_a_warning_with_the_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |samples: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_asmc"))
+            .args([
+                "build",
+                "examples/drawer/drawer.asm",
+                "--no-pictures",
+                "--samples",
+                samples,
+                "-o",
+            ])
+            .arg(dir.path().join(samples))
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        String::from_utf8(out.stderr).unwrap()
+    };
+    // The drawer's split is 70/10/20: of 4 images 3 train, 0 val, 1 test;
+    // of 5, 4, 1, 0; of 6, 4, 1, 1.
+    let stderr = run("4");
+    assert!(
+        stderr.contains(
+            "warning: the val split gets no images: 10% of 4 image(s) per state rounds to 0 \
+             (3 train, 0 val, 1 test per state); build with --samples 6 or more"
+        ),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("the test split"), "{stderr}");
+    assert!(run("5").contains("the test split gets no images"));
+    assert!(!run("6").contains("split gets no images"));
 }
 
 #[test]

@@ -42,6 +42,26 @@ PY
 echo "built and rendered after $((SECONDS - start)) s: $(ls "$out/build/dataset/images/train" | wc -l) train," \
   "$(ls "$out/build/dataset/images/test" | wc -l) test frames"
 
+# Plain ultralytics reads the build's dataset.yaml from another working directory (issue 18): its own
+# checker finds every split's images, with no download.
+train_python="$(cd "$train_venv" && pwd)/bin/python"
+for where in "/tmp $out/build/dataset.yaml" "$out build/dataset.yaml"; do
+  read -r cwd yaml <<<"$where"
+  (cd "$cwd" && "$train_python" - "$yaml" <<'PY'
+import sys
+from pathlib import Path
+import ultralytics.data.utils as data_utils
+data_utils.check_font = lambda *args, **kwargs: None  # it fetches Arial for its plots: no network here
+data = data_utils.check_det_dataset(sys.argv[1], autodownload=False)
+for split in ("train", "val", "test"):
+    images = list(Path(data[split]).glob("*.png"))
+    assert images, (split, data[split])
+assert data["nc"] == 88, data["nc"]
+print(f"ultralytics check_det_dataset of {sys.argv[1]} from {Path.cwd()}: train/val/test found, nc {data['nc']}")
+PY
+  )
+done
+
 "$train_venv/bin/asmc-train" --build "$out/build" --model yolov8n.yaml --state-aware --supcon \
   --epochs 2 --imgsz 64 --batch 16 --seed 1 --out "$out/run" >"$out/train.log" 2>&1 \
   || { tail -n 40 "$out/train.log"; exit 1; }

@@ -110,10 +110,12 @@ pub fn build(args: BuildArgs) -> u8 {
             }
         }
     }
+    let samples = args.samples.unwrap_or(model.render.samples_per_state);
+    warn_empty_splits(samples, model.render.split);
     let request = BuildRequest {
         out: &args.out,
         source: &args.file,
-        samples: args.samples.unwrap_or(model.render.samples_per_state),
+        samples,
         shard: args.shard.unwrap_or(Shard::ALL),
         pictures: !args.no_pictures,
     };
@@ -143,6 +145,35 @@ pub fn build(args: BuildArgs) -> u8 {
                 args.out.display()
             );
             EXIT_USAGE
+        }
+    }
+}
+
+/// A split the `render` block gives a share, but that rounds to no image
+/// of any state: training then has nothing to validate (or test) on.
+fn warn_empty_splits(samples: u64, shares: [f64; 3]) {
+    let split_sizes = |n| asmc::emit::jobs::split_sizes(n, shares);
+    let fills = |n| (0..3).all(|i| shares[i] == 0.0 || split_sizes(n)[i] > 0);
+    let sizes = split_sizes(samples);
+    if fills(samples) {
+        return;
+    }
+    // The fewest images per state that give every split with a share an
+    // image; `samples N per state` allows up to a million.
+    let advice = (samples + 1..=1_000_000)
+        .find(|&n| fills(n))
+        .map(|n| format!("; build with --samples {n} or more"))
+        .unwrap_or_default();
+    for (i, name) in ["train", "val", "test"].into_iter().enumerate() {
+        if shares[i] > 0.0 && sizes[i] == 0 {
+            eprintln!(
+                "warning: the {name} split gets no images: {}% of {samples} image(s) per state rounds to 0 \
+                 ({} train, {} val, {} test per state){advice}",
+                (shares[i] * 1000.0).round() / 10.0,
+                sizes[0],
+                sizes[1],
+                sizes[2],
+            );
         }
     }
 }

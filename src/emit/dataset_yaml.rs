@@ -16,8 +16,13 @@ pub fn emit(g: &ExtendedGraph) -> String {
         "# asmc dataset for assembly {}: one class per state",
         quote(&g.assembly)
     );
-    let _ = writeln!(out, "path: {DATASET_DIR}");
-    out.push_str("train: images/train\nval: images/val\ntest: images/test\n");
+    // No `path`: ultralytics then takes the folder of this file as the
+    // root, so `yolo train data=BUILD/dataset.yaml` finds the images from
+    // any working directory (a relative `path` would be looked up under
+    // its own datasets folder).
+    for split in ["train", "val", "test"] {
+        let _ = writeln!(out, "{split}: {DATASET_DIR}/images/{split}");
+    }
     let _ = writeln!(out, "nc: {}", g.graph.node_count());
     out.push_str("names:\n");
     for s in g.states() {

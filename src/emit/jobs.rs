@@ -289,11 +289,18 @@ fn write_scene(
     out.extend_from_slice(b"}\n");
 }
 
-/// `n` splits with exact shares (rounded, the rest to test), in an order
+/// How many of a state's `n` images go to train, val and test: the
+/// shares rounded, the rest to test.
+pub fn split_sizes(n: u64, shares: [f64; 3]) -> [u64; 3] {
+    let train = ((n as f64 * shares[0]).round() as u64).min(n);
+    let val = ((n as f64 * shares[1]).round() as u64).min(n - train);
+    [train, val, n - train - val]
+}
+
+/// `n` splits with exact shares (see [`split_sizes`]), in an order
 /// shuffled by `seed`.
 fn split_assignment(n: u64, shares: [f64; 3], seed: u64) -> Vec<&'static str> {
-    let train = (n as f64 * shares[0]).round() as u64;
-    let val = ((n as f64 * shares[1]).round() as u64).min(n - train.min(n));
+    let [train, val, _] = split_sizes(n, shares);
     let mut out: Vec<&'static str> = (0..n)
         .map(|i| {
             if i < train {

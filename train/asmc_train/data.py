@@ -46,10 +46,11 @@ def load_data_dict(dataset_yaml: Path, data_dir: Path, tables: RuntimeTables) ->
             f"{dataset_yaml} has {nc} classes but {tables.path} has {tables.num_states} states; "
             "use the dataset.yaml and runtime.json of one build"
         )
+    # The renderer writes `images/SPLIT` under the dataset folder, which dataset.yaml names relative to
+    # itself (`dataset/images/SPLIT`); `--data` may point at a dataset folder elsewhere.
     splits = {}
     for split in ("train", "val", "test"):
-        rel = spec.get(split)
-        splits[split] = (data_dir / rel).resolve() if isinstance(rel, str) else None
+        splits[split] = (data_dir / "images" / split).resolve() if isinstance(spec.get(split), str) else None
     if splits["train"] is None or _images_in(splits["train"]) == 0:
         raise DatasetError(
             f"no training images in {splits['train'] or data_dir}; render the build's jobs first "

@@ -45,7 +45,8 @@ def write_build(root: Path, per_class: dict[str, int], size: int = 64, seed: int
     (root / "runtime.json").write_text(json.dumps(runtime))
     names = "\n".join(f'  {c["index"]}: "{c["name"]}"' for c in CLASSES)
     (root / "dataset.yaml").write_text(
-        f"path: dataset\ntrain: images/train\nval: images/val\ntest: images/test\nnc: {len(CLASSES)}\nnames:\n{names}\n"
+        "train: dataset/images/train\nval: dataset/images/val\ntest: dataset/images/test\n"
+        f"nc: {len(CLASSES)}\nnames:\n{names}\n"
     )
     for split, n in per_class.items():
         (root / "dataset" / "images" / split).mkdir(parents=True, exist_ok=True)
