@@ -182,7 +182,10 @@ assembly toy_car {
     image 640 x 640
     samples 1500 per state
     split 70% train, 10% val, 20% test
-    min_visible 400 px
+    // The chassis pins show about 200 px in half the viewpoints at 640 x 640
+    // (the renderer's pre-screen, 20 draws of each state); at 400 px one
+    // state could keep no frame.
+    min_visible 150 px
     seed 2024
   }
 }
