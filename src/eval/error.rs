@@ -44,6 +44,16 @@ pub enum EvalError {
         value: f64,
     },
 
+    #[error("cannot write `{}`: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error("`{}`: {message}", path.display())]
+    Plot { path: PathBuf, message: String },
+
     #[error("no ground-truth boxes in the dataset: mAP is undefined")]
     NoLabels,
 }

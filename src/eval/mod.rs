@@ -9,6 +9,7 @@ mod coco;
 mod dataset;
 mod error;
 mod numpy_ops;
+mod plots;
 mod report;
 mod side_by_side;
 mod thresholds;
@@ -20,6 +21,10 @@ use std::path::Path;
 pub use coco::{coco_map, MAX_DETS};
 pub use dataset::{Dataset, Image, Label, NormBox, Prediction};
 pub use error::EvalError;
+pub use plots::{
+    confusion_matrix, write_plots, ConfusionMatrix, PlotClass, StateOrder, DEFAULT_PLOTS_CONF,
+    MAX_TICK_LABELS,
+};
 pub use report::{ClassAp, Convention, Decoding, EvalReport, ModelRun};
 pub use side_by_side::SideBySide;
 pub use yolo::yolo_map;

@@ -20,7 +20,7 @@ use super::report::{ClassAp, Convention, EvalReport};
 use super::thresholds::{np_linspace, yolo_iou_thresholds};
 
 #[derive(Clone, Copy)]
-struct Xyxy {
+pub(super) struct Xyxy {
     x1: f64,
     y1: f64,
     x2: f64,
@@ -42,7 +42,7 @@ impl From<NormBox> for Xyxy {
 }
 
 /// ultralytics' `box_iou`, rounded to float32.
-fn iou(a: Xyxy, b: Xyxy) -> f32 {
+pub(super) fn iou(a: Xyxy, b: Xyxy) -> f32 {
     let iw = (a.x2.min(b.x2) - a.x1.max(b.x1)).max(0.0);
     let ih = (a.y2.min(b.y2) - a.y1.max(b.y1)).max(0.0);
     let inter = iw * ih;
@@ -51,6 +51,41 @@ fn iou(a: Xyxy, b: Xyxy) -> f32 {
     }
     let union = (a.x2 - a.x1) * (a.y2 - a.y1) + (b.x2 - b.x1) * (b.y2 - b.y1) - inter;
     (inter / union) as f32
+}
+
+/// Row-major (label, detection, IoU) pairs with IoU > 0: of the same class
+/// only, or of any classes (the confusion matrix's matching).
+pub(super) fn iou_pairs(
+    labels: &[(usize, Xyxy)],
+    dets: &[(usize, Xyxy)],
+    same_class: bool,
+) -> Vec<(f32, usize, usize)> {
+    let mut pairs: Vec<(f32, usize, usize)> = Vec::new();
+    for (l, (lc, lb)) in labels.iter().enumerate() {
+        for (d, (dc, db)) in dets.iter().enumerate() {
+            if !same_class || lc == dc {
+                let v = iou(*lb, *db);
+                if v > 0.0 {
+                    pairs.push((v, l, d));
+                }
+            }
+        }
+    }
+    pairs
+}
+
+/// The indices of `pairs` by descending IoU; ties: later row-major position
+/// first (the validators' reversed argsort).
+pub(super) fn by_descending_iou(pairs: &[(f32, usize, usize)]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..pairs.len()).collect();
+    order.sort_by(|&a, &b| {
+        pairs[b]
+            .0
+            .partial_cmp(&pairs[a].0)
+            .unwrap_or(std::cmp::Ordering::Equal)
+            .then(b.cmp(&a))
+    });
+    order
 }
 
 /// `match_predictions` for one image: bit t of entry d says whether
@@ -73,27 +108,8 @@ fn match_predictions(
     if labels.is_empty() || d_count == 0 {
         return correct;
     }
-    // Row-major (label, detection) pairs of the same class with IoU > 0.
-    let mut pairs: Vec<(f32, usize, usize)> = Vec::new();
-    for (l, (lc, lb)) in labels.iter().enumerate() {
-        for (d, (dc, db)) in dets.iter().enumerate() {
-            if lc == dc {
-                let v = iou(*lb, *db);
-                if v > 0.0 {
-                    pairs.push((v, l, d));
-                }
-            }
-        }
-    }
-    // Descending IoU; ties: later row-major position first.
-    let mut order: Vec<usize> = (0..pairs.len()).collect();
-    order.sort_by(|&a, &b| {
-        pairs[b]
-            .0
-            .partial_cmp(&pairs[a].0)
-            .unwrap_or(std::cmp::Ordering::Equal)
-            .then(b.cmp(&a))
-    });
+    let pairs = iou_pairs(labels, dets, true);
+    let order = by_descending_iou(&pairs);
     let mut best_label: Vec<Option<usize>> = vec![None; d_count];
     let mut winner: Vec<Option<usize>> = vec![None; labels.len()];
     for (t, &threshold) in thresholds.iter().enumerate() {
@@ -123,6 +139,12 @@ fn match_predictions(
 /// `[1] + precision + [0]`, sampled by `np.interp` at 101 recall points and
 /// integrated with the trapezoid rule.
 fn compute_ap(recall: &[f64], precision: &[f64], x: &[f64]) -> f64 {
+    trapezoid(&envelope_samples(recall, precision, x), x)
+}
+
+/// The precision envelope of [`compute_ap`] sampled at the recall points `x`:
+/// the curve whose trapezoid area is the AP.
+fn envelope_samples(recall: &[f64], precision: &[f64], x: &[f64]) -> Vec<f64> {
     let mut mrec = Vec::with_capacity(recall.len() + 2);
     mrec.push(0.0);
     mrec.extend_from_slice(recall);
@@ -134,8 +156,7 @@ fn compute_ap(recall: &[f64], precision: &[f64], x: &[f64]) -> f64 {
     for i in (0..mpre.len() - 1).rev() {
         mpre[i] = mpre[i].max(mpre[i + 1]);
     }
-    let y: Vec<f64> = x.iter().map(|&v| interp(v, &mrec, &mpre)).collect();
-    trapezoid(&y, x)
+    x.iter().map(|&v| interp(v, &mrec, &mpre)).collect()
 }
 
 struct Det {
@@ -144,16 +165,9 @@ struct Det {
     correct: u16,
 }
 
-/// mAP50 and mAP50-95 per class and overall as the YOLO validators compute
-/// them: over the classes that occur in the labels, a labelled class that is
-/// never predicted counting as 0.
-pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
-    let table = ClassTable::of(dataset);
-    if !table.has_labels() {
-        return Err(EvalError::NoLabels);
-    }
-    let thresholds = yolo_iou_thresholds();
-
+/// Per slot of `table`, the detections of its class by descending
+/// confidence, each with its true-positive bits per threshold.
+fn correct_by_class(dataset: &Dataset, table: &ClassTable, thresholds: &[f32]) -> Vec<Vec<u16>> {
     let per_image: Vec<Vec<Det>> = dataset
         .images
         .par_iter()
@@ -168,7 +182,7 @@ pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
                 .iter()
                 .map(|p| (p.class, p.bbox.into()))
                 .collect();
-            let correct = match_predictions(&labels, &dets, &thresholds);
+            let correct = match_predictions(&labels, &dets, thresholds);
             image
                 .predictions
                 .iter()
@@ -192,6 +206,19 @@ pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
     for d in &dets {
         by_class[table.slot(d.class)].push(d.correct);
     }
+    by_class
+}
+
+/// mAP50 and mAP50-95 per class and overall as the YOLO validators compute
+/// them: over the classes that occur in the labels, a labelled class that is
+/// never predicted counting as 0.
+pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
+    let table = ClassTable::of(dataset);
+    if !table.has_labels() {
+        return Err(EvalError::NoLabels);
+    }
+    let thresholds = yolo_iou_thresholds();
+    let by_class = correct_by_class(dataset, &table, &thresholds);
     let x = np_linspace(0.0, 1.0, 101);
 
     let classes: Vec<ClassAp> = by_class
@@ -205,18 +232,7 @@ pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
             } else {
                 (0..thresholds.len())
                     .map(|t| {
-                        let (mut tpc, mut fpc) = (0u64, 0u64);
-                        let mut recall = Vec::with_capacity(correct.len());
-                        let mut precision = Vec::with_capacity(correct.len());
-                        for bits in &correct {
-                            if bits & (1 << t) != 0 {
-                                tpc += 1;
-                            } else {
-                                fpc += 1;
-                            }
-                            recall.push(tpc as f64 / (n_l as f64 + 1e-16));
-                            precision.push(tpc as f64 / (tpc + fpc) as f64);
-                        }
+                        let (recall, precision) = curve(&correct, t, n_l);
                         compute_ap(&recall, &precision, &x)
                     })
                     .collect()
@@ -237,6 +253,61 @@ pub fn yolo_map(dataset: &Dataset) -> Result<EvalReport, EvalError> {
         classes,
         dataset.images.len(),
     ))
+}
+
+/// `ap_per_class`'s recall and precision after each detection of one class
+/// (by descending confidence) at IoU threshold `t`.
+fn curve(correct: &[u16], t: usize, n_l: usize) -> (Vec<f64>, Vec<f64>) {
+    let (mut tpc, mut fpc) = (0u64, 0u64);
+    let mut recall = Vec::with_capacity(correct.len());
+    let mut precision = Vec::with_capacity(correct.len());
+    for bits in correct {
+        if bits & (1 << t) != 0 {
+            tpc += 1;
+        } else {
+            fpc += 1;
+        }
+        recall.push(tpc as f64 / (n_l as f64 + 1e-16));
+        precision.push(tpc as f64 / (tpc + fpc) as f64);
+    }
+    (recall, precision)
+}
+
+/// One class's precision-recall curve at IoU 0.5, as [`yolo_map`]
+/// integrates it for AP50.
+pub(super) struct PrCurve {
+    pub class: usize,
+    /// The recall points (101, 0 to 1).
+    pub recall: Vec<f64>,
+    /// The precision envelope at each recall point.
+    pub precision: Vec<f64>,
+}
+
+/// The AP50 curve of each labelled class, in class order: the trapezoid
+/// area of each is its AP50 in [`yolo_map`]'s report (a class never
+/// predicted: precision 0 throughout).
+pub(super) fn pr_curves(dataset: &Dataset) -> Vec<PrCurve> {
+    let table = ClassTable::of(dataset);
+    let by_class = correct_by_class(dataset, &table, &yolo_iou_thresholds());
+    let x = np_linspace(0.0, 1.0, 101);
+    by_class
+        .iter()
+        .enumerate()
+        .filter(|(slot, _)| table.labels[*slot] > 0)
+        .map(|(slot, correct)| {
+            let precision = if correct.is_empty() {
+                vec![0.0; x.len()]
+            } else {
+                let (recall, precision) = curve(correct, 0, table.labels[slot]);
+                envelope_samples(&recall, &precision, &x)
+            };
+            PrCurve {
+                class: table.classes[slot],
+                recall: x.clone(),
+                precision,
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
