@@ -2,12 +2,15 @@
 
 use super::compile;
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
-use asmc::eval::{evaluate, Convention, Decoding, EvalError, EvalReport, ModelRun, SideBySide};
+use asmc::eval::{
+    evaluate_plotted, Convention, Decoding, EvalError, EvalReport, ModelRun, PlotClass,
+    PlotRequest, SideBySide, StateOrder, DEFAULT_PLOTS_CONF,
+};
 use asmc::project::Progress;
 use asmc::runtime::decode::PostprocessConfig;
 use asmc::runtime::predict::{predict, PredictOptions, Predicted};
 use asmc::runtime::prev_state::PrevStateProtocol;
-use asmc::runtime::tables::{RuntimeTables, TablesError};
+use asmc::runtime::tables::{ClassKind, RuntimeTables, TablesError};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 
@@ -68,6 +71,19 @@ pub struct EvalArgs {
     /// runtime.json of the build: class names, and class indices are checked
     #[arg(long, value_name = "FILE")]
     tables: Option<PathBuf>,
+    /// Also write figures into DIR (made if missing): confusion.{png,svg,csv},
+    /// the confusion matrix of states (rows true, columns predicted, plus
+    /// background: missed labels and false detections; rows normalised;
+    /// with `--tables`, correct states first, then error states grouped by
+    /// the state they were made in), and pr.{png,svg,csv}, the
+    /// precision-recall curve of each class at IoU 0.5 and their mean. With
+    /// several `--prev-state` protocols, one subfolder per protocol
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
+    /// The confusion matrix counts detections of at least this confidence
+    /// (matched at IoU >= 0.5), as ultralytics' ConfusionMatrix
+    #[arg(long, value_name = "CONF", default_value_t = DEFAULT_PLOTS_CONF, requires = "plots")]
+    plots_conf: f64,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -131,6 +147,17 @@ pub fn run(args: EvalArgs) -> u8 {
     let names: Option<Vec<String>> = tables
         .as_ref()
         .map(|t| t.classes.iter().map(|c| c.name.clone()).collect());
+    if let Some(dir) = args.plots.as_deref().filter(|d| d.exists() && !d.is_dir()) {
+        eprintln!(
+            "error: --plots {}: is a file; name a folder (made if missing)",
+            dir.display()
+        );
+        return EXIT_USAGE;
+    }
+    if !(0.0..=1.0).contains(&args.plots_conf) {
+        eprintln!("error: --plots-conf {} is outside 0..1", args.plots_conf);
+        return EXIT_USAGE;
+    }
     let scratch = tempfile_dir();
     let result = match (&args.model, &args.predictions) {
         (Some(model), out) => {
@@ -140,7 +167,10 @@ pub fn run(args: EvalArgs) -> u8 {
                 .expect("clap requires --tables with --model");
             run_model(&args, model, tables, &out, names.as_deref())
         }
-        (None, Some(p)) => evaluate_with(&args, p, names.as_deref()).map(|r| vec![r]),
+        (None, Some(p)) => {
+            let plots = plot_request(&args, tables.as_ref(), None);
+            evaluate_with(&args, p, names.as_deref(), plots.as_ref()).map(|r| vec![r])
+        }
         (None, None) => unreachable!("clap requires --predictions without --model"),
     };
     let _ = std::fs::remove_dir_all(&scratch);
@@ -228,7 +258,9 @@ fn run_model(
                 state_aware,
                 prev_state: state_aware.then(|| protocol.to_string()),
             };
-            evaluate_with(args, dir, names).map(|r| r.with_model_run(run))
+            let sub = (evaluated.len() > 1).then(|| protocol.short_name());
+            let plots = plot_request(args, Some(tables), sub);
+            evaluate_with(args, dir, names, plots.as_ref()).map(|r| r.with_model_run(run))
         })
         .collect()
 }
@@ -254,15 +286,19 @@ fn evaluate_with(
     args: &EvalArgs,
     predictions: &Path,
     names: Option<&[String]>,
+    plots: Option<&PlotRequest>,
 ) -> Result<EvalReport, u8> {
     let convention = match args.convention {
         ConventionArg::Coco => Convention::Coco,
         ConventionArg::Yolo => Convention::Yolo,
     };
-    evaluate(&args.labels, predictions, convention, names).map_err(|e| {
+    evaluate_plotted(&args.labels, predictions, convention, names, plots).map_err(|e| {
         eprintln!("error: {e}");
         match e {
-            EvalError::MissingFolder { .. } | EvalError::Io { .. } => EXIT_USAGE,
+            EvalError::MissingFolder { .. }
+            | EvalError::Io { .. }
+            | EvalError::Write { .. }
+            | EvalError::Plot { .. } => EXIT_USAGE,
             _ => EXIT_FAILED,
         }
     })
@@ -273,6 +309,47 @@ impl EvalArgs {
     fn prev_state_given(&self) -> bool {
         !matches!(self.prev_state.as_slice(), [Protocols(p)] if p == &[PrevStateProtocol::Own])
     }
+}
+
+/// `--plots`, into `DIR/SUB` for one of several protocols.
+fn plot_request(
+    args: &EvalArgs,
+    tables: Option<&RuntimeTables>,
+    sub: Option<&str>,
+) -> Option<PlotRequest> {
+    let dir = args.plots.as_ref()?;
+    Some(PlotRequest {
+        dir: sub.map_or_else(|| dir.clone(), |s| dir.join(s)),
+        order: tables.map_or_else(|| StateOrder::new(Vec::new()), state_order),
+        conf: args.plots_conf,
+    })
+}
+
+/// The tables' classes, each error state with the correct state it was
+/// made in: the correct state listing it among its `errors`, else the one
+/// its repair returns to.
+fn state_order(tables: &RuntimeTables) -> StateOrder {
+    let made_in = |index: usize| {
+        let listed = tables
+            .classes
+            .iter()
+            .find(|c| c.kind == ClassKind::Correct && c.errors.contains(&index));
+        listed
+            .map(|c| c.index)
+            .or_else(|| tables.classes.get(index).and_then(|c| c.return_to))
+    };
+    StateOrder::new(
+        tables
+            .classes
+            .iter()
+            .map(|c| PlotClass {
+                index: c.index,
+                id: c.state.clone(),
+                name: c.name.clone(),
+                error: (c.kind == ClassKind::Error).then(|| made_in(c.index)),
+            })
+            .collect(),
+    )
 }
 
 /// A fresh folder for predictions nobody asked to keep.

@@ -16,7 +16,7 @@ mod thresholds;
 mod yolo;
 mod yolo_files;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub use coco::{coco_map, MAX_DETS};
 pub use dataset::{Dataset, Image, Label, NormBox, Prediction};
@@ -39,12 +39,36 @@ pub fn evaluate(
     convention: Convention,
     class_names: Option<&[String]>,
 ) -> Result<EvalReport, EvalError> {
+    evaluate_plotted(labels_dir, predictions_dir, convention, class_names, None)
+}
+
+/// What `asmc eval --plots` asks for: the folder, the states' order and
+/// the confusion matrix's confidence threshold.
+#[derive(Debug, Clone)]
+pub struct PlotRequest {
+    pub dir: PathBuf,
+    pub order: StateOrder,
+    pub conf: f64,
+}
+
+/// [`evaluate`], and with `plots` the figures of [`write_plots`] from the
+/// same dataset.
+pub fn evaluate_plotted(
+    labels_dir: &Path,
+    predictions_dir: &Path,
+    convention: Convention,
+    class_names: Option<&[String]>,
+    plots: Option<&PlotRequest>,
+) -> Result<EvalReport, EvalError> {
     let dataset = read_dataset(
         labels_dir,
         predictions_dir,
         class_names.map(<[String]>::len),
     )?;
     let report = evaluate_dataset(&dataset, convention)?;
+    if let Some(p) = plots {
+        write_plots(&dataset, &p.order, &p.dir, p.conf)?;
+    }
     Ok(match class_names {
         Some(names) => report.with_class_names(names),
         None => report,

@@ -33,7 +33,8 @@ pub const MAX_TICK_LABELS: usize = 40;
 const FONT: &str = "sans-serif";
 
 /// Writes confusion.{png,svg,csv} and pr.{png,svg,csv} into `dir` (made if
-/// missing). `classes` names and orders the states (see [`StateOrder`]);
+/// missing). `classes` names and orders the states (see [`StateOrder`]; a
+/// class of the dataset it lacks is appended);
 /// detections below `conf` do not count in the confusion matrix.
 pub fn write_plots(
     dataset: &Dataset,
@@ -43,10 +44,11 @@ pub fn write_plots(
 ) -> Result<(), EvalError> {
     prepare_dir(dir)?;
     register_font()?;
-    let matrix = confusion_matrix(dataset, classes, conf);
+    let classes = classes.clone().with_dataset(dataset);
+    let matrix = confusion_matrix(dataset, &classes, conf);
     write_text(&dir.join("confusion.csv"), &matrix.to_csv())?;
     save(&matrix, dir, "confusion", confusion::SIZE)?;
-    let curves = pr::PrFigure::of(dataset, classes);
+    let curves = pr::PrFigure::of(dataset, &classes);
     write_text(&dir.join("pr.csv"), &curves.to_csv())?;
     save(&curves, dir, "pr", pr::SIZE)
 }
