@@ -225,8 +225,13 @@ impl Figure for ConfusionMatrix {
             (x(0) + side / 2, y(cells) + 38),
             font(15.0).pos(centre),
         ))?;
+        let rows = if first_error.is_some_and(|e| e > 0) {
+            "true state (rows; red lines: correct | error states)"
+        } else {
+            "true state (rows)"
+        };
         area.draw(&Text::new(
-            "true state (rows)",
+            rows,
             (12, top - 30),
             font(15.0).pos(Pos::new(HPos::Left, VPos::Center)),
         ))

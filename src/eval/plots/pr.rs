@@ -96,11 +96,18 @@ impl Figure for PrFigure {
             .y_desc("precision")
             .label_style(font(14.0))
             .axis_desc_style(font(16.0))
-            .light_line_style(RGBColor(235, 235, 235))
+            .max_light_lines(1)
+            .light_line_style(RGBColor(240, 240, 240))
             .draw()?;
         let legend = self.curves.len() <= MAX_LEGEND;
         for (i, (id, _, c)) in self.curves.iter().enumerate() {
-            let colour = Palette99::pick(i).mix(0.8);
+            // Many classes: grey, as ultralytics draws them, so the mean
+            // stands out; few: a colour each, named in the legend.
+            let colour = if legend {
+                Palette99::pick(i).to_rgba()
+            } else {
+                RGBColor(150, 150, 150).mix(0.6)
+            };
             let points = c.recall.iter().copied().zip(c.precision.iter().copied());
             let series = chart.draw_series(LineSeries::new(points, colour.stroke_width(1)))?;
             if legend {
