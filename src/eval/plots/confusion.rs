@@ -15,13 +15,16 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::draw::{csv_field, font, Figure, MAX_TICK_LABELS};
 use super::order::StateOrder;
-use super::{csv_field, font, Figure, MAX_TICK_LABELS};
 use crate::eval::dataset::Dataset;
 use crate::eval::yolo::{by_descending_iou, iou_pairs, Xyxy};
 
 /// The IoU a detection needs to match a label.
 pub const IOU: f32 = 0.5;
+
+/// Up to this many states each cell shows its fraction.
+const MAX_CELL_VALUES: usize = 15;
 
 /// Pixels of confusion.png.
 pub(super) const SIZE: (u32, u32) = (1000, 1000);
@@ -177,7 +180,7 @@ impl Figure for ConfusionMatrix {
                     [(x(col), y(row)), (x(col + 1), y(row + 1))],
                     shade(v).filled(),
                 ))?;
-                if cells <= 16 && self.counts[row][col] > 0 {
+                if cells <= MAX_CELL_VALUES + 1 && self.counts[row][col] > 0 {
                     let colour = if v > 0.5 { WHITE } else { BLACK };
                     area.draw(&Text::new(
                         format!("{v:.2}"),

@@ -8,29 +8,24 @@
 //! bytes.
 
 mod confusion;
+mod draw;
 mod order;
 mod pr;
 
 use std::path::{Path, PathBuf};
 
-use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::dataset::Dataset;
 use super::error::EvalError;
 
 pub use confusion::{confusion_matrix, ConfusionMatrix};
+pub use draw::MAX_TICK_LABELS;
+use draw::{Figure, FONT};
 pub use order::{PlotClass, StateOrder};
 
 /// ultralytics' `ConfusionMatrix(conf=0.25)`.
 pub const DEFAULT_PLOTS_CONF: f64 = 0.25;
-
-/// Above this many states the axes carry no tick labels (the ids would
-/// overlap); confusion.csv names every row and column.
-pub const MAX_TICK_LABELS: usize = 40;
-
-/// The bundled font's family name as the plots ask for it.
-const FONT: &str = "sans-serif";
 
 /// Writes confusion.{png,svg,csv} and pr.{png,svg,csv} into `dir` (made if
 /// missing). `classes` names and orders the states (see [`StateOrder`]; a
@@ -83,14 +78,6 @@ fn write_text(path: &Path, text: &str) -> Result<(), EvalError> {
     })
 }
 
-/// A figure drawn the same way on either backend.
-pub(crate) trait Figure {
-    fn draw<DB: DrawingBackend>(
-        &self,
-        area: &DrawingArea<DB, Shift>,
-    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>;
-}
-
 /// `STEM.svg` and `STEM.png` of a figure.
 fn save(figure: &impl Figure, dir: &Path, stem: &str, size: (u32, u32)) -> Result<(), EvalError> {
     let svg_path = dir.join(format!("{stem}.svg"));
@@ -122,18 +109,4 @@ fn save(figure: &impl Figure, dir: &Path, stem: &str, size: (u32, u32)) -> Resul
     image
         .save_with_format(&png_path, image::ImageFormat::Png)
         .map_err(|e| plot_error(&png_path, e.to_string()))
-}
-
-/// The font at `size` px.
-fn font(size: f64) -> TextStyle<'static> {
-    (FONT, size).into_font().color(&BLACK)
-}
-
-/// A CSV field, quoted when it holds a comma, quote or line break.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
 }

@@ -5,8 +5,9 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::draw::{csv_field, font, Figure, FONT};
 use super::order::StateOrder;
-use super::{csv_field, font, Figure, FONT};
+use crate::eval::dataset::Dataset;
 use crate::eval::numpy_ops::trapezoid;
 use crate::eval::yolo::{pr_curves, PrCurve};
 
@@ -25,7 +26,7 @@ pub(super) struct PrFigure {
 }
 
 impl PrFigure {
-    pub fn of(dataset: &crate::eval::Dataset, order: &StateOrder) -> Self {
+    pub fn of(dataset: &Dataset, order: &StateOrder) -> Self {
         let curves: Vec<(String, String, PrCurve)> = pr_curves(dataset)
             .into_iter()
             .map(|c| {

@@ -1,0 +1,34 @@
+//! What the figures share: the font, the [`Figure`] trait both backends
+//! draw, and CSV quoting.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+/// Above this many states the axes carry no tick labels (the ids would
+/// overlap); confusion.csv names every row and column.
+pub const MAX_TICK_LABELS: usize = 40;
+
+/// The bundled font's family name as the plots ask for it.
+pub(super) const FONT: &str = "sans-serif";
+
+/// A figure drawn the same way on either backend.
+pub(super) trait Figure {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>;
+}
+
+/// The font at `size` px.
+pub(super) fn font(size: f64) -> TextStyle<'static> {
+    (FONT, size).into_font().color(&BLACK)
+}
+
+/// A CSV field, quoted when it holds a comma, quote or line break.
+pub(super) fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
