@@ -188,7 +188,9 @@ fn eval_feeds_each_protocol_s_states_to_the_model() {
             .arg("--labels")
             .arg(&labels)
             .arg("--predictions")
-            .arg(&out),
+            .arg(&out)
+            .arg("--plots")
+            .arg(dir.path().join("plots")),
     );
     let pred = predecessors(&tables);
     for (c, stem) in stems.iter().enumerate() {
@@ -203,6 +205,11 @@ fn eval_feeds_each_protocol_s_states_to_the_model() {
         assert_eq!(echoed(&out.join("none"), stem), None, "none, {stem}");
     }
     for protocol in ["self", "predecessor", "none"] {
+        // --plots: one folder of figures per protocol.
+        let plots = dir.path().join("plots").join(protocol);
+        for f in ["confusion.png", "confusion.csv", "pr.svg", "pr.csv"] {
+            assert!(plots.join(f).is_file(), "{protocol}: no {f}");
+        }
         let dir = out.join(protocol);
         assert_eq!(echoed(&dir, "005b"), echoed(&dir, "005"), "{protocol}");
     }
