@@ -217,19 +217,15 @@ fn the_confusion_matrix_orders_correct_states_first_and_counts_the_matches() {
     );
     ok(&out);
     let csv = std::fs::read_to_string(dir.join("confusion.csv")).unwrap();
-    let expected = "\
-true_class,true_state,true_name,kind,S0,S1,S2,E1,E0,background
-0,S0,\"name, S0\",correct,1,0,0,0,0,0
-2,S1,\"name, S1\",correct,0,1,0,0,0,0
-4,S2,\"name, S2\",correct,0,0,1,0,0,0
-3,E1,\"name, E1\",error,0,0,0,1,0,0
-1,E0,\"name, E0\",error,0,0,0,0,1,0
-,background,,background,0,0,0,1,0,0
-";
     // Class 2's second box went to class 4 (S2): row S1, column S2.
-    let expected = expected.replace(
-        "2,S1,\"name, S1\",correct,0,1,0,0,0,0",
-        "2,S1,\"name, S1\",correct,0,1,1,0,0,0",
-    );
+    let expected = "\
+true_class,true_state,true_name,kind,made_in,S0,S1,S2,E1,E0,background
+0,S0,\"name, S0\",correct,,1,0,0,0,0,0
+2,S1,\"name, S1\",correct,,0,1,1,0,0,0
+4,S2,\"name, S2\",correct,,0,0,1,0,0,0
+3,E1,\"name, E1\",error,S0,0,0,0,1,0,0
+1,E0,\"name, E0\",error,S1,0,0,0,0,1,0
+,background,,background,,0,0,0,1,0,0
+";
     assert_eq!(csv, expected);
 }

@@ -100,6 +100,12 @@ impl ConfusionMatrix {
             .collect()
     }
 
+    /// The id of a class (its index when the order lacks it).
+    fn id_of(&self, class: usize) -> String {
+        let named = self.order.classes.iter().find(|c| c.index == class);
+        named.map_or_else(|| class.to_string(), |c| c.id.clone())
+    }
+
     /// The axis ids, background last.
     fn ids(&self) -> Vec<String> {
         let mut ids: Vec<String> = self.order.classes.iter().map(|c| c.id.clone()).collect();
@@ -107,18 +113,19 @@ impl ConfusionMatrix {
         ids
     }
 
-    /// Counts in plot order: `true_class,true_state,true_name,kind` then one
-    /// column per predicted state (by id) and `background`.
+    /// Counts in plot order: `true_class,true_state,true_name,kind,made_in`
+    /// (`made_in`: an error state's correct state) then one column per
+    /// predicted state (by id) and `background`.
     pub fn to_csv(&self) -> String {
         let ids = self.ids();
-        let mut out = String::from("true_class,true_state,true_name,kind");
+        let mut out = String::from("true_class,true_state,true_name,kind,made_in");
         for id in &ids {
             out.push(',');
             out.push_str(&csv_field(id));
         }
         out.push('\n');
         for (row, counts) in self.counts.iter().enumerate() {
-            let (index, id, name, kind) = match self.order.classes.get(row) {
+            let (index, id, name, kind, made_in) = match self.order.classes.get(row) {
                 Some(c) => (
                     c.index.to_string(),
                     c.id.as_str(),
@@ -128,13 +135,15 @@ impl ConfusionMatrix {
                     } else {
                         "correct"
                     },
+                    c.error.flatten().map_or(String::new(), |m| self.id_of(m)),
                 ),
-                None => (String::new(), "background", "", "background"),
+                None => (String::new(), "background", "", "background", String::new()),
             };
             out.push_str(&format!(
-                "{index},{},{},{kind}",
+                "{index},{},{},{kind},{}",
                 csv_field(id),
-                csv_field(name)
+                csv_field(name),
+                csv_field(&made_in)
             ));
             for c in counts {
                 out.push_str(&format!(",{c}"));
@@ -194,12 +203,24 @@ impl Figure for ConfusionMatrix {
             [(x(0), y(0)), (x(cells), y(cells))],
             BLACK.stroke_width(1),
         ))?;
-        // The line between correct and error states, when there are both.
-        let first_error = self.order.classes.iter().position(|c| c.error.is_some());
+        // Grey lines before background and between the groups of error
+        // states (by the state they were made in), red between correct and
+        // error states.
+        let cross = |at: usize, style: ShapeStyle| {
+            area.draw(&PathElement::new([(x(at), y(0)), (x(at), y(cells))], style))?;
+            area.draw(&PathElement::new([(x(0), y(at)), (x(cells), y(at))], style))
+        };
+        cross(cells - 1, RGBColor(120, 120, 120).stroke_width(1))?;
+        let classes = &self.order.classes;
+        for at in 1..classes.len() {
+            let (before, here) = (classes[at - 1].error, classes[at].error);
+            if before.is_some() && here.is_some() && before != here {
+                cross(at, RGBColor(190, 190, 190).stroke_width(1))?;
+            }
+        }
+        let first_error = classes.iter().position(|c| c.error.is_some());
         if let Some(e) = first_error.filter(|&e| e > 0) {
-            let red = RED.stroke_width(2);
-            area.draw(&PathElement::new([(x(e), y(0)), (x(e), y(cells))], red))?;
-            area.draw(&PathElement::new([(x(0), y(e)), (x(cells), y(e))], red))?;
+            cross(e, RED.stroke_width(2))?;
         }
         if cells <= MAX_TICK_LABELS + 1 {
             let size = (cell * 0.45).clamp(7.0, 14.0);
