@@ -8,8 +8,9 @@ use plotters::prelude::*;
 /// overlap); confusion.csv names every row and column.
 pub const MAX_TICK_LABELS: usize = 40;
 
-/// The bundled font's family name as the plots ask for it.
-pub(super) const FONT: &str = "sans-serif";
+/// The family the bundled DejaVu Sans Mono is registered as: an SVG viewer
+/// then draws the text in a monospace font too, close to the layout.
+pub(super) const FONT: &str = "monospace";
 
 /// A figure drawn the same way on either backend.
 pub(super) trait Figure {
