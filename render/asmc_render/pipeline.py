@@ -69,9 +69,12 @@ def done_path(out: Path, job: Job) -> Path:
 
 def _settings(job: Job, opts: Options) -> dict:
     """What besides the build and the seed decides a job's files: a rerun with other settings renders again."""
+    return {"width": job.scene.width, "height": job.scene.height, **_render_options(opts)}
+
+
+def _render_options(opts: Options) -> dict:
+    """The options that change a job's files, as the resume records and the report name them."""
     return {
-        "width": job.scene.width,
-        "height": job.scene.height,
         "samples": opts.samples,
         "shadows": opts.shadows,
         "masks": opts.masks,
@@ -415,15 +418,7 @@ def _report(
         "format": REPORT_FORMAT,
         "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles {opts.device.upper()}",
         **meta,
-        "samples": opts.samples,
-        "shadows": opts.shadows,
-        "masks": opts.masks,
-        "prescreen": opts.asmc is not None,
-        "draws": opts.draws,
-        "max_renders": opts.max_renders,
-        "denoise": opts.denoise,
-        "adaptive_threshold": opts.adaptive_threshold,
-        "device": opts.device,
+        **_render_options(opts),
         "jobs_planned": planned,
         "jobs_done": len(done),
         "jobs_resumed": resumed,
