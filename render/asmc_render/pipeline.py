@@ -203,7 +203,7 @@ def build_scene(plan: Plan, job: Job, scene, shadows: bool) -> None:
 def screen_counts(screen: Prescreen, job: Job, plan: Plan) -> dict[str, int]:
     """Visible pixels per instance of a plan, drawn by asmc's rasteriser (hands hide parts, as in Blender)."""
     objects = [
-        {"id": plan.pass_index[o.instance], "mesh": str(o.mesh.resolve()), "pose": plan.world[o.instance].tolist()}
+        {"id": plan.pass_index[o.instance], "mesh": str(o.mesh), "pose": plan.world[o.instance].tolist()}
         for o in job.scene.objects
     ]
     first_hand = len(job.scene.objects) + 1
