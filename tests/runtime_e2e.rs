@@ -51,6 +51,7 @@ fn options(model: &str, backend: BackendKind) -> RunOptions {
         window: None,
         min_agreement: None,
         fps: None,
+        strict: false,
     }
 }
 

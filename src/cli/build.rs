@@ -7,7 +7,7 @@ use asmc::emit::{graph_dot, graph_json, graph_mermaid};
 use asmc::graph::StateKind;
 use asmc::project::{write_build, BuildRequest};
 use clap::{Args, ValueEnum};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Args)]
 pub struct BuildArgs {
@@ -128,6 +128,7 @@ pub fn build(args: BuildArgs) -> u8 {
                     kept.display()
                 );
             }
+            warn_stale_dataset(&args.out, &built.build_id);
             let errors = g.states().filter(|s| s.kind == StateKind::Error).count();
             eprintln!(
                 "built {}: {} correct states, {errors} error states, {} candidates dropped, {} render jobs -> {}",
@@ -147,6 +148,30 @@ pub fn build(args: BuildArgs) -> u8 {
             EXIT_USAGE
         }
     }
+}
+
+/// The build keeps `dataset/` on purpose (renders are costly), but images
+/// rendered from another build's jobs label other states by the same class
+/// numbers.
+fn warn_stale_dataset(out: &Path, build_id: &str) {
+    let dataset = out.join(asmc::emit::dataset_yaml::DATASET_DIR);
+    if let Some(old) = asmc::project::dataset_stamp::build_id(&dataset) {
+        if old != build_id {
+            eprintln!(
+                "warning: `{}` holds images rendered from another build ({}), whose class numbers may mean \
+                 other states than this build's ({}); render this build into a new folder, or remove the old one \
+                 (asmc-render refuses to add to it)",
+                dataset.display(),
+                short(&old),
+                short(build_id),
+            );
+        }
+    }
+}
+
+/// The first 12 hex digits of a build id, as messages show it.
+fn short(id: &str) -> &str {
+    id.get(..12).unwrap_or(id)
 }
 
 /// A split the `render` block gives a share, but that rounds to no image

@@ -70,6 +70,10 @@ pub struct DetectorArgs {
     /// Share of the window a state needs (default: the tables' value).
     #[arg(long, value_parser = parse_agreement)]
     pub min_agreement: Option<f64>,
+    /// Refuse a model trained on another build than the tables (a warning
+    /// without it), and a model or tables that carry no build id.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 impl DetectorArgs {

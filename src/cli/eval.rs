@@ -84,6 +84,11 @@ pub struct EvalArgs {
     /// (matched at IoU >= 0.5), as ultralytics' ConfusionMatrix
     #[arg(long, value_name = "CONF", default_value_t = DEFAULT_PLOTS_CONF, requires = "plots")]
     plots_conf: f64,
+    /// With `--model`: refuse a model trained on another build than
+    /// `--tables` (a warning without it), and a model or tables that carry
+    /// no build id
+    #[arg(long, requires = "model")]
+    strict: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -230,15 +235,21 @@ fn run_model(
             ..PostprocessConfig::default()
         },
         runs: &runs,
+        strict: args.strict,
     };
     let mut bar = compile::Bar::on_terminal("images");
     bar.begin("running the detector");
     let done = predict(&opts, &mut |n, total| bar.advance(n, total));
     bar.end();
-    let Predicted { state_aware, .. } = done.map_err(|e| {
+    let Predicted {
+        state_aware, notes, ..
+    } = done.map_err(|e| {
         eprintln!("error: {e}");
         EXIT_FAILED
     })?;
+    for note in notes {
+        eprintln!("warning: {note}");
+    }
     if !state_aware && args.prev_state_given() {
         eprintln!(
             "warning: {} has no previous-state input: --prev-state does not apply, the model ran once",

@@ -39,6 +39,7 @@ impl RunArgs {
             window: self.detector.window,
             min_agreement: self.detector.min_agreement,
             fps: self.fps,
+            strict: self.detector.strict,
         }
     }
 }
@@ -46,7 +47,11 @@ impl RunArgs {
 /// The exit code of a failed run.
 fn exit_code(e: &RunError) -> u8 {
     match e {
-        RunError::Backend(BackendError::Mismatch { .. } | BackendError::Inference(_))
+        RunError::Backend(
+            BackendError::Mismatch { .. }
+            | BackendError::OtherBuild { .. }
+            | BackendError::Inference(_),
+        )
         | RunError::Pipeline { .. } => EXIT_FAILED,
         _ => EXIT_USAGE,
     }

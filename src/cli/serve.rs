@@ -151,6 +151,7 @@ impl ServeArgs {
             allow_remote: self.allow_remote,
             workers: self.workers,
             tls,
+            strict: d.strict,
             config: ServeConfig {
                 max_frame_bytes: self.max_frame_bytes,
                 queue: self.queue,
@@ -237,7 +238,9 @@ pub fn serve_command(args: ServeArgs) -> u8 {
                     );
                     EXIT_USAGE
                 }
-                ServeError::Backend(BackendError::Mismatch { .. }) => EXIT_FAILED,
+                ServeError::Backend(
+                    BackendError::Mismatch { .. } | BackendError::OtherBuild { .. },
+                ) => EXIT_FAILED,
                 _ => EXIT_USAGE,
             }
         }

@@ -9,13 +9,16 @@ use std::fmt::Write;
 /// Where the renderer is expected to write, relative to the build dir.
 pub const DATASET_DIR: &str = "dataset";
 
-pub fn emit(g: &ExtendedGraph) -> String {
+pub fn emit(g: &ExtendedGraph, build_id: &str) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
         "# asmc dataset for assembly {}: one class per state",
         quote(&g.assembly)
     );
+    // ultralytics ignores keys it does not know; asmc-train compares it
+    // with the stamp the renderer leaves in the labels' folder.
+    let _ = writeln!(out, "build_id: {}", quote(build_id));
     // No `path`: ultralytics then takes the folder of this file as the
     // root, so `yolo train data=BUILD/dataset.yaml` finds the images from
     // any working directory (a relative `path` would be looked up under

@@ -93,6 +93,7 @@ pub fn tables(model: &Model, g: &ExtendedGraph, pictures: bool) -> RuntimeTables
     RuntimeTables {
         format: tables::FORMAT.to_string(),
         assembly: model.name.clone(),
+        build_id: None,
         parts: model.instances.iter().map(|i| i.name.clone()).collect(),
         classes,
         start: 0,
@@ -120,6 +121,10 @@ fn sorted_by_class(mut steps: Vec<tables::NextStep>) -> Vec<tables::NextStep> {
 
 /// `runtime.json`, a class per line: pretty printed to the last entry,
 /// the `present` lists made it 72 MB at 800 parts.
-pub fn emit(model: &Model, g: &ExtendedGraph, pictures: bool) -> String {
-    String::from_utf8(laid_out(&tables(model, g, pictures), 2)).expect("serde_json writes UTF-8")
+pub fn emit(model: &Model, g: &ExtendedGraph, pictures: bool, build_id: &str) -> String {
+    let tables = RuntimeTables {
+        build_id: Some(build_id.to_string()),
+        ..tables(model, g, pictures)
+    };
+    String::from_utf8(laid_out(&tables, 2)).expect("serde_json writes UTF-8")
 }

@@ -33,6 +33,8 @@ pub struct BuiltDir {
     /// Where files that appeared in the directory during the build and
     /// clash with its outputs were kept, if any did.
     pub kept: Option<PathBuf>,
+    /// The build's id, as its manifest gives it.
+    pub build_id: String,
 }
 
 /// Writes every artifact of `graph` into `request.out`.
@@ -61,29 +63,6 @@ pub fn write_build(
     stream(&mut dir, "graph.json", &mut outputs, |w| {
         graph_json::write(model, graph, w)
     })?;
-    let mut files: Vec<(String, Vec<u8>)> = vec![
-        ("graph.dot".into(), graph_dot::emit(graph).into_bytes()),
-        (
-            "runtime.json".into(),
-            runtime_json::emit(model, graph, request.pictures).into_bytes(),
-        ),
-        (
-            "dataset.yaml".into(),
-            dataset_yaml::emit(graph).into_bytes(),
-        ),
-    ];
-    files.extend(meshes::emit(model, graph));
-    if request.pictures {
-        files.extend(pictures(assembly, graph)?);
-    }
-    for (name, bytes) in &files {
-        dir.write(name, bytes)?;
-        outputs.push(manifest::Entry::of(name.clone(), bytes));
-    }
-    let background = model.render.backgrounds.as_ref().map(|b| {
-        let bg = request.source.parent().unwrap_or(Path::new("")).join(b);
-        relative_to(&bg, dir.target())
-    });
     let mut input_entries = Vec::new();
     for path in &assembly.inputs {
         let bytes = match crate::resolve::builtin_source(path) {
@@ -98,8 +77,33 @@ pub fn write_build(
         shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count)),
         pictures: request.pictures,
     };
-    // The renderer stamps each image with it (docs/formats.md#render-jobs).
+    // Known before the outputs, so that they carry it: the render jobs
+    // (the renderer stamps the dataset with it), runtime.json and
+    // dataset.yaml (docs/formats.md#provenance).
     let build_id = manifest::build_id(&model.name, &options, &input_entries);
+    let mut files: Vec<(String, Vec<u8>)> = vec![
+        ("graph.dot".into(), graph_dot::emit(graph).into_bytes()),
+        (
+            "runtime.json".into(),
+            runtime_json::emit(model, graph, request.pictures, &build_id).into_bytes(),
+        ),
+        (
+            "dataset.yaml".into(),
+            dataset_yaml::emit(graph, &build_id).into_bytes(),
+        ),
+    ];
+    files.extend(meshes::emit(model, graph));
+    if request.pictures {
+        files.extend(pictures(assembly, graph)?);
+    }
+    for (name, bytes) in &files {
+        dir.write(name, bytes)?;
+        outputs.push(manifest::Entry::of(name.clone(), bytes));
+    }
+    let background = model.render.backgrounds.as_ref().map(|b| {
+        let bg = request.source.parent().unwrap_or(Path::new("")).join(b);
+        relative_to(&bg, dir.target())
+    });
     let jobs = stream(&mut dir, "render/jobs.jsonl", &mut outputs, |w| {
         jobs::write(
             model,
@@ -114,7 +118,11 @@ pub fn write_build(
     let text = manifest::emit(&model.name, &options, &mut input_entries, &mut outputs);
     dir.write(manifest::NAME, text.as_bytes())?;
     let kept = dir.commit()?.kept;
-    Ok(BuiltDir { jobs, kept })
+    Ok(BuiltDir {
+        jobs,
+        kept,
+        build_id,
+    })
 }
 
 /// A PNG of every state, drawn as `asmc preview` draws its thumbnails.

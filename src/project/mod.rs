@@ -5,6 +5,7 @@
 //! steps. Nothing here prints: long work reports through [`Progress`].
 
 mod build_dir;
+pub mod dataset_stamp;
 mod load;
 mod progress;
 mod step_warnings;

@@ -73,6 +73,9 @@ pub enum BackendError {
     /// The model's inputs or outputs do not fit the tables.
     #[error("model {path} does not fit the runtime tables: {reason}")]
     Mismatch { path: PathBuf, reason: String },
+    /// The model was trained on another build than the tables'.
+    #[error("model {path} is of another build than the tables: {reason}")]
+    OtherBuild { path: PathBuf, reason: String },
     /// Running the model failed.
     #[error("inference failed: {0}")]
     Inference(String),
@@ -210,18 +213,24 @@ pub const MAX_MODEL_BYTES: u64 = 2 << 30;
 /// tract panics on some malformed files (one flipped byte was enough), and
 /// a panic inside ort's C API aborts the process (exit 134); refused here,
 /// such a file is an error with a reason.
-fn check_for_tract(model: &Path) -> Result<(), String> {
+fn check_for_tract(model: &Path) -> Result<Option<String>, String> {
     use tract_onnx::prelude::{Framework, InferenceModelExt};
     let bytes = crate::input::read_capped(model, MAX_MODEL_BYTES).map_err(|e| e.to_string())?;
-    let built = quietly(|| -> tract_onnx::prelude::TractResult<()> {
+    let built = quietly(|| -> tract_onnx::prelude::TractResult<Option<String>> {
         let onnx = tract_onnx::onnx();
         let proto = onnx.proto_model_for_read(&mut &bytes[..])?;
+        // ort-tract does not answer ort's metadata calls; the proto is here.
+        let build_id = proto
+            .metadata_props
+            .iter()
+            .find(|p| p.key == super::provenance::METADATA_KEY)
+            .map(|p| p.value.clone());
         let parsed = onnx.parse(&proto, model.parent().and_then(|p| p.to_str()))?;
         parsed.model.into_optimized()?;
-        Ok(())
+        Ok(build_id)
     });
     match built {
-        Ok(Ok(())) => Ok(()),
+        Ok(Ok(build_id)) => Ok(build_id),
         Ok(Err(e)) => Err(format!("not a model tract can run: {e}")),
         Err(_) => Err("not a valid ONNX model (reading it failed inside tract)".into()),
     }
@@ -383,6 +392,7 @@ pub struct Detector {
     session: Session,
     io: ModelIo,
     path: PathBuf,
+    build_id: Option<String>,
 }
 
 impl std::fmt::Debug for Detector {
@@ -401,13 +411,15 @@ impl Detector {
         model: &Path,
         tables: &RuntimeTables,
     ) -> Result<Detector, BackendError> {
-        Self::check_file(backend, model)?;
-        Self::load_checked(backend, model, tables)
+        let build_id = Self::check_file(backend, model)?;
+        Self::load_checked(backend, model, tables, build_id)
     }
 
     /// Whether `model` is a file the backend can be handed without
     /// aborting the process; once per file, however many sessions load it.
-    fn check_file(backend: &Backend, model: &Path) -> Result<(), BackendError> {
+    /// On tract it also gives the model's build id, which ort-tract's
+    /// sessions cannot report.
+    fn check_file(backend: &Backend, model: &Path) -> Result<Option<String>, BackendError> {
         let model_err = |reason: String| BackendError::Model {
             path: model.to_path_buf(),
             reason,
@@ -416,9 +428,9 @@ impl Detector {
             return Err(model_err("no such file".into()));
         }
         if backend.kind == BackendKind::Tract {
-            check_for_tract(model).map_err(model_err)?;
+            return check_for_tract(model).map_err(model_err);
         }
-        Ok(())
+        Ok(None)
     }
 
     /// As [`load`](Detector::load), for a file [`check_file`] passed.
@@ -426,6 +438,7 @@ impl Detector {
         backend: &Backend,
         model: &Path,
         tables: &RuntimeTables,
+        build_id: Option<String>,
     ) -> Result<Detector, BackendError> {
         let model_err = |reason: String| BackendError::Model {
             path: model.to_path_buf(),
@@ -457,11 +470,34 @@ impl Detector {
             path: model.to_path_buf(),
             reason,
         })?;
+        let build_id = match backend.kind {
+            BackendKind::Tract => build_id,
+            BackendKind::OnnxRuntime => session
+                .metadata()
+                .ok()
+                .and_then(|m| m.custom(super::provenance::METADATA_KEY)),
+        };
         Ok(Detector {
             session,
             io,
             path: model.to_path_buf(),
+            build_id,
         })
+    }
+
+    /// The build id `asmc-train` wrote into the model, if any.
+    pub fn build_id(&self) -> Option<&str> {
+        self.build_id.as_deref()
+    }
+
+    /// [`provenance::check`](super::provenance::check) of this model
+    /// against `tables`.
+    pub fn provenance_note(
+        &self,
+        tables: &RuntimeTables,
+        strict: bool,
+    ) -> Result<Option<String>, BackendError> {
+        super::provenance::check(&self.path, self.build_id(), tables, strict)
     }
 
     /// A one-line warning when the model takes another input size than the
@@ -550,6 +586,8 @@ pub struct DetectorPool {
     available: Condvar,
     size: usize,
     input: (u32, u32),
+    /// The model file and its build id, as every session has them.
+    model: Option<(PathBuf, Option<String>)>,
 }
 
 /// A detector taken from the pool; returned when dropped.
@@ -566,9 +604,9 @@ impl DetectorPool {
         tables: &RuntimeTables,
         size: usize,
     ) -> Result<DetectorPool, BackendError> {
-        Detector::check_file(backend, model)?;
+        let build_id = Detector::check_file(backend, model)?;
         let detectors = (0..size.max(1))
-            .map(|_| Detector::load_checked(backend, model, tables))
+            .map(|_| Detector::load_checked(backend, model, tables, build_id.clone()))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(DetectorPool::from_detectors(detectors))
     }
@@ -578,8 +616,12 @@ impl DetectorPool {
         let input = detectors
             .first()
             .map_or((0, 0), |d| (d.io.width, d.io.height));
+        let model = detectors
+            .first()
+            .map(|d| (d.path.clone(), d.build_id.clone()));
         DetectorPool {
             input,
+            model,
             size: detectors.len(),
             free: Mutex::new(detectors),
             available: Condvar::new(),
@@ -600,6 +642,20 @@ impl DetectorPool {
     /// tables name, else `None`.
     pub fn input_size_note(&self, tables: &RuntimeTables) -> Option<String> {
         input_size_note(self.input, tables)
+    }
+
+    /// [`Detector::provenance_note`] of the pool's model.
+    pub fn provenance_note(
+        &self,
+        tables: &RuntimeTables,
+        strict: bool,
+    ) -> Result<Option<String>, BackendError> {
+        match &self.model {
+            Some((path, build_id)) => {
+                super::provenance::check(path, build_id.as_deref(), tables, strict)
+            }
+            None => Ok(None),
+        }
     }
 
     /// Waits for a free detector.

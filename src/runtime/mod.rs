@@ -23,6 +23,8 @@ pub mod predict;
 pub mod preprocess;
 pub mod prev_state;
 #[cfg(feature = "backends")]
+pub mod provenance;
+#[cfg(feature = "backends")]
 pub mod run;
 #[cfg(feature = "backends")]
 pub mod serve;

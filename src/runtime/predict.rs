@@ -24,15 +24,20 @@ pub struct PredictOptions<'a> {
     /// The protocols to run, each with the folder its predictions go to;
     /// a model that is not state-aware runs only the first.
     pub runs: &'a [(PrevStateProtocol, PathBuf)],
+    /// Refuse a model of another build than the tables, or one that
+    /// cannot be checked ([`provenance`](super::provenance)).
+    pub strict: bool,
 }
 
 /// What [`predict`] did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Predicted {
     /// Images run through the detector.
     pub images: usize,
     /// Whether the model takes a previous state (and so ran every protocol).
     pub state_aware: bool,
+    /// One-line warnings about the model (another build than the tables').
+    pub notes: Vec<String>,
 }
 
 /// Writes `out/STEM.txt` (`cls cx cy w h conf`) for every image and run.
@@ -50,6 +55,11 @@ pub fn predict(
     let backend = Backend::init(opts.backend).map_err(|e| e.to_string())?;
     let mut detector =
         Detector::load(backend, opts.model, opts.tables).map_err(|e| e.to_string())?;
+    let notes: Vec<String> = detector
+        .provenance_note(opts.tables, opts.strict)
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .collect();
     let state_aware = detector.is_state_aware();
     let runs = if state_aware {
         opts.runs
@@ -88,6 +98,7 @@ pub fn predict(
     Ok(Predicted {
         images: images.len(),
         state_aware,
+        notes,
     })
 }
 

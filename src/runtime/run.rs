@@ -33,6 +33,9 @@ pub struct RunOptions {
     /// Image frames: their frame rate, for `t_ms` (default 30). A video:
     /// the rate to subsample it to (default: every frame).
     pub fps: Option<f64>,
+    /// Refuse a model of another build than the tables, or one that
+    /// cannot be checked ([`provenance`](super::provenance)).
+    pub strict: bool,
 }
 
 /// The frame rate image frames are taken at when none is given.
@@ -111,6 +114,9 @@ pub fn run(
     let input = input(&opts.frames)?;
     let backend = Backend::init(opts.backend)?;
     let mut detector = Detector::load(backend, &opts.model, &tables)?;
+    if let Some(note) = detector.provenance_note(&tables, opts.strict)? {
+        warn(&note);
+    }
     if let Some(note) = detector.input_size_note(&tables) {
         warn(&note);
     }

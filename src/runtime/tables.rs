@@ -27,6 +27,10 @@ pub struct RuntimeTables {
     pub format: String,
     /// Name of the assembly the tables were built from.
     pub assembly: String,
+    /// The build's id (its manifest's `build_id`): a model trained on that
+    /// build's dataset carries the same id (docs/formats.md#provenance).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub build_id: Option<String>,
     /// Part instances in declaration order; `present` vectors follow it.
     pub parts: Vec<String>,
     /// One entry per detector class, in class-index order: correct states

@@ -128,6 +128,9 @@ pub struct ServeOptions {
     pub config: ServeConfig,
     /// Serve HTTPS with this certificate; plain HTTP without.
     pub tls: Option<TlsSource>,
+    /// Refuse a model of another build than the tables, or one that
+    /// cannot be checked ([`provenance`](crate::runtime::provenance)).
+    pub strict: bool,
 }
 
 /// Why the service did not start, or stopped.
@@ -210,7 +213,11 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(&Listening)) -> Result<
     {
         config.pictures = Some(beside.to_path_buf());
     }
-    let notes = pool.input_size_note(&tables).into_iter().collect();
+    let notes = pool
+        .provenance_note(&tables, opts.strict)?
+        .into_iter()
+        .chain(pool.input_size_note(&tables))
+        .collect();
     let state = ServerState::new(tables, Arc::new(pool), config, backend.kind().as_str());
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -284,6 +291,7 @@ mod tests {
             workers: 1,
             config: ServeConfig::default(),
             tls: None,
+            strict: false,
         };
         let err = serve(&opts, |_| {}).unwrap_err();
         assert!(matches!(err, ServeError::NotLoopback(_)), "{err}");
