@@ -156,6 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     from .pipeline import Options, run
     from .prescreen import find_asmc
     from .quality import render_settings
+    from .stamp import OtherBuild, claim
 
     asmc = find_asmc(a.asmc) if a.prescreen else None
     if a.prescreen and asmc is None:
@@ -198,6 +199,14 @@ def main(argv: list[str] | None = None) -> int:
         opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
     except RuntimeError as e:
         print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 1
+    try:
+        claim(a.out, header.build_id)
+    except OtherBuild as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"asmc-render: error: cannot stamp {a.out}: {e}", file=sys.stderr)
         return 1
     try:
         report = run(jobs, planned, opts, meta, report_path, header.build_id)

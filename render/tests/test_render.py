@@ -16,6 +16,7 @@ import io
 import json
 import math
 import os
+import shutil
 import struct
 import subprocess
 import sys
@@ -732,6 +733,31 @@ class RenderTests(unittest.TestCase):
         self.assertEqual(report["rendered"], self.report["rendered"])
         self.assertEqual(report["dropped"], self.report["dropped"])
         self.assertEqual({p: p.stat().st_mtime_ns for p in files}, before)
+
+    def test_a_dataset_of_another_build_is_refused(self):
+        """The stamp names this build; jobs of another build (or labels with no stamp) are not added."""
+        stamp = json.loads((self.outs[0] / "labels" / "asmc-build.json").read_text())
+        self.assertEqual(stamp, {"format": "asmc-dataset-stamp/1", "build_id": self.report["build_id"]})
+        with tempfile.TemporaryDirectory() as d:
+            other = Path(d) / "build"
+            shutil.copytree(self.build, other)
+            jobs = other / "render" / "jobs.jsonl"
+            lines = jobs.read_text().splitlines()
+            lines[0] = json.dumps({**json.loads(lines[0]), "build_id": "0123456789abcdef"})
+            jobs.write_text("\n".join(lines) + "\n")
+            labels = sorted(p.read_bytes() for p in (self.outs[0] / "labels").rglob("*.txt"))
+            r = run_renderer(other, self.outs[0], "--masks")
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn(f"holds the images of build {self.report['build_id'][:12]}", r.stderr)
+            self.assertIn("these jobs are of build 0123456789ab", r.stderr)
+            self.assertEqual(sorted(p.read_bytes() for p in (self.outs[0] / "labels").rglob("*.txt")), labels)
+            # Labels an older renderer left, with no stamp to tell their build.
+            unstamped = Path(d) / "old"
+            (unstamped / "labels" / "train").mkdir(parents=True)
+            (unstamped / "labels" / "train" / "S0-0000.txt").write_text("0 0.5 0.5 0.1 0.1\n")
+            r = run_renderer(other, unstamped)
+            self.assertEqual(r.returncode, 2, r.stderr)
+            self.assertIn("holds labels but no asmc-build.json", r.stderr)
 
     def test_two_runs_give_identical_files(self):
         for e in self.report["rendered"]:
