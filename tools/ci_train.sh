@@ -70,8 +70,9 @@ echo "trained and exported after $((SECONDS - start)) s"
 
 # The frames in state order; a window of 1 confirms every change of the detected state, so events follow.
 # Two epochs leave the class scores near their initial bias (about 1e-5 for 88 classes): a tiny --conf.
+# --strict: the exported model carries the build id of the tables (issue 18's provenance).
 "$asmc" run --tables "$out/run/runtime.json" --model "$out/run/model.onnx" --conf 0.000001 --window 1 \
-  --min-agreement 0.5 "$out/build/dataset/images/test" >"$out/events.jsonl"
+  --min-agreement 0.5 --strict "$out/build/dataset/images/test" >"$out/events.jsonl"
 # Every previous-state protocol side by side, decoded as the validators do.
 "$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" --prev-state all --multi-label \
   --images "$out/build/dataset/images/test" --labels "$out/build/dataset/labels/test" --format json >"$out/eval.json"
@@ -97,4 +98,24 @@ assert all("map50" in p for p in metrics["protocols"]), text[:300]
 print(f"asmc run: {len(lines)} frames, {len(events)} events ({', '.join(sorted({e['event'] for e in events}))})")
 print(f"asmc eval --model: {text[:200]}")
 PY
+# Provenance: the same assembly rebuilt with other options into the same folder is another build. The
+# kept dataset is named by asmc build, and the renderer, the trainer and `asmc run --strict` refuse to mix.
+expect_refusal() {  # WHAT EXPECTED_TEXT COMMAND...
+  local what="$1" text="$2"
+  shift 2
+  if "$@" >"$out/refused.log" 2>&1; then
+    echo "ci_train: $what accepted data of another build"; cat "$out/refused.log"; exit 1
+  fi
+  grep -q "$text" "$out/refused.log" || { echo "ci_train: $what: unexpected message"; cat "$out/refused.log"; exit 1; }
+  echo "refused as expected: $what"
+}
+"$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 11 --no-pictures 2>"$out/rebuild.log"
+grep -q "holds images rendered from another build" "$out/rebuild.log" || { cat "$out/rebuild.log"; exit 1; }
+echo "asmc build named the dataset of the earlier build"
+expect_refusal asmc-render "holds the images of build" "$render_venv/bin/asmc-render" \
+  --jobs "$out/build/render/jobs.jsonl" --out "$out/build/dataset" --limit 1 --asmc "$asmc"
+expect_refusal asmc-train "were rendered from build" "$train_venv/bin/asmc-train" --build "$out/build" \
+  --model yolov8n.yaml --epochs 1 --imgsz 64 --batch 16 --out "$out/run-mixed"
+expect_refusal "asmc run --strict" "another build" "$asmc" run --tables "$out/build/runtime.json" \
+  --model "$out/run/model.onnx" --strict "$out/build/dataset/images/test"
 echo "ci_train: done in $((SECONDS - start)) s (without the install)"

@@ -216,7 +216,8 @@ def run_export(argv: list[str]) -> int:
     from .graph import TablesError
 
     try:
-        onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz)
+        trained_on = recorded.build_id if recorded else None
+        onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz, trained_on)
     except (TypeError, ValueError, TablesError) as e:  # not our checkpoint, or tables of another build
         return _fail(str(e))
     print(f"asmc-train: wrote {onnx_path} and {tables_path}", file=sys.stderr)
@@ -304,7 +305,7 @@ def run_train(argv: list[str]) -> int:
     summary = {"seconds": round(seconds, 1), "config": json.loads((config.out_dir / "asmc-train.json").read_text())}
     if not a.no_export:
         ckpt = trainer.best if trainer.best.exists() else trainer.last
-        onnx_path, tables_path = export_run(config.out_dir, ckpt, config.build_dir, config.imgsz)
+        onnx_path, tables_path = export_run(config.out_dir, ckpt, config.build_dir, config.imgsz, config.build_id)
         summary.update(checkpoint=str(ckpt), onnx=str(onnx_path), tables=str(tables_path))
         print(
             f"asmc-train: wrote {onnx_path} (from {ckpt.name}) and {tables_path}\n"

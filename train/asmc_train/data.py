@@ -7,6 +7,7 @@ than by ultralytics' `check_det_dataset`, which would try to download a missing 
 
 from __future__ import annotations
 
+import json
 import random
 import zlib
 from pathlib import Path
@@ -22,6 +23,47 @@ IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".webp"}
 
 class DatasetError(ValueError):
     """dataset.yaml or the rendered images do not fit what training needs."""
+
+
+# Where asmc-render stamps a dataset with the build its jobs came from (asmc_render.stamp, which this
+# package does not import: the two install into different environments).
+STAMP = Path("labels") / "asmc-build.json"
+
+
+def dataset_build_id(data_dir: Path) -> str | None:
+    """The build id asmc-render stamped `data_dir` with; None without a readable stamp."""
+    try:
+        found = json.loads((data_dir / STAMP).read_text(encoding="utf-8")).get("build_id")
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError):
+        return None
+    return found if isinstance(found, str) else None
+
+
+def _check_builds(
+    dataset_yaml: Path, spec: dict, data_dir: Path, tables: RuntimeTables
+) -> tuple[str | None, str | None]:
+    """The dataset's build id, and a note when it cannot be checked; refuses images or a dataset.yaml of
+    another build than the tables: their class numbers may mean other states."""
+    ours = tables.raw.get("build_id")
+    listed = spec.get("build_id")
+    if ours and listed and listed != ours:
+        raise DatasetError(
+            f"{dataset_yaml} is of build {str(listed)[:12]} but {tables.path} of build {ours[:12]}; "
+            "use the dataset.yaml and runtime.json of one build"
+        )
+    stamped = dataset_build_id(data_dir)
+    if stamped is None:
+        return ours, (
+            f"{data_dir} has no {STAMP} (asmc-render writes one), so its labels cannot be checked against "
+            f"the build of {tables.path}"
+        )
+    if ours and stamped != ours:
+        raise DatasetError(
+            f"the images in {data_dir} were rendered from build {stamped[:12]}, but {tables.path} is of build "
+            f"{ours[:12]}, so their class numbers may mean other states; render this build's jobs into a new "
+            "folder (python -m asmc_render --jobs BUILD/render/jobs.jsonl --out DIR) and train with --data DIR"
+        )
+    return stamped, None
 
 
 def _images_in(folder: Path) -> int:
@@ -46,6 +88,7 @@ def load_data_dict(dataset_yaml: Path, data_dir: Path, tables: RuntimeTables) ->
             f"{dataset_yaml} has {nc} classes but {tables.path} has {tables.num_states} states; "
             "use the dataset.yaml and runtime.json of one build"
         )
+    build_id, build_note = _check_builds(dataset_yaml, spec, data_dir, tables)
     # The renderer writes `images/SPLIT` under the dataset folder, which dataset.yaml names relative to
     # itself (`dataset/images/SPLIT`); `--data` may point at a dataset folder elsewhere.
     splits = {}
@@ -69,6 +112,8 @@ def load_data_dict(dataset_yaml: Path, data_dir: Path, tables: RuntimeTables) ->
         "channels": 3,
         "yaml_file": str(dataset_yaml),
         "val_note": note,
+        "build_id": build_id,
+        "build_note": build_note,
     }
     if splits["test"] is not None and _images_in(splits["test"]) > 0:
         data["test"] = str(splits["test"])

@@ -21,6 +21,8 @@ from .graph import load_tables, tables_for_model
 from .model import StateDetectionModel
 
 OPSET = 17
+# The ONNX metadata key `asmc run`, `serve` and `eval --model` compare with the tables' `build_id`.
+BUILD_ID_KEY = "asmc_build_id"
 
 
 class _OnnxGraph(nn.Module):
@@ -39,8 +41,8 @@ def load_model(checkpoint: Path) -> StateDetectionModel:
     return model
 
 
-def export_onnx(model: StateDetectionModel, imgsz: int, path: Path) -> Path:
-    """Writes `path` and returns it; `model` is not changed."""
+def export_onnx(model: StateDetectionModel, imgsz: int, path: Path, build_id: str | None = None) -> Path:
+    """Writes `path` and returns it, with `build_id` in the model's metadata; `model` is not changed."""
     m = deepcopy(model).float().cpu().eval()
     m.supcon_head = None  # training only
     m.criterion = None
@@ -72,17 +74,39 @@ def export_onnx(model: StateDetectionModel, imgsz: int, path: Path) -> Path:
             dynamo=False,
             do_constant_folding=True,
         )
+    if build_id:
+        _set_build_id(tmp, build_id)
     tmp.replace(path)  # an interrupted export leaves no half-written model
     return path
 
 
-def export_run(out_dir: Path, checkpoint: Path, build_dir: Path, imgsz: int) -> tuple[Path, Path]:
-    """model.onnx and runtime.json (the build's tables at the model's input size) in `out_dir`."""
+def _set_build_id(path: Path, build_id: str) -> None:
+    import onnx
+
+    proto = onnx.load(str(path))
+    onnx.helper.set_model_props(proto, {BUILD_ID_KEY: build_id})
+    onnx.save(proto, str(path))
+
+
+def export_run(
+    out_dir: Path, checkpoint: Path, build_dir: Path, imgsz: int, trained_on: str | None = None
+) -> tuple[Path, Path]:
+    """model.onnx and runtime.json (the build's tables at the model's input size) in `out_dir`.
+
+    `trained_on` is the build id of the images the run trained on (asmc-train.json): tables of another
+    build are refused, since their class numbers may mean other states.
+    """
     model = load_model(checkpoint)
     tables = load_tables(build_dir / "runtime.json")
     if model.state_aware and model.num_states != tables.num_states:
         raise ValueError(f"{checkpoint} knows {model.num_states} states, {tables.path} has {tables.num_states}")
-    onnx_path = export_onnx(model, imgsz, out_dir / "model.onnx")
+    build_id = tables.raw.get("build_id")
+    if trained_on and build_id and trained_on != build_id:
+        raise ValueError(
+            f"{checkpoint} was trained on images of build {trained_on[:12]}, but {tables.path} is of build "
+            f"{build_id[:12]}; export against the tables of the build it was trained on (--build DIR)"
+        )
+    onnx_path = export_onnx(model, imgsz, out_dir / "model.onnx", build_id or trained_on)
     tables_path = out_dir / "runtime.json"
     tmp = tables_path.with_name("runtime.json.partial")
     tmp.write_text(json.dumps(tables_for_model(tables, imgsz), indent=2) + "\n", encoding="utf-8")

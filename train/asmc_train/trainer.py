@@ -45,6 +45,7 @@ class TrainConfig:
     prev_none: float = 0.0  # data.PREV_NONE
     patience: int = 100
     ultralytics: dict = field(default_factory=dict)  # extra trainer arguments (key=value from the CLI)
+    build_id: str | None = None  # the build of the images trained on; `export` checks the tables against it
 
     @property
     def build_dir(self) -> Path:
@@ -153,8 +154,10 @@ class StateTrainer(DetectionTrainer):
 
     def get_dataset(self):
         data = load_data_dict(self.config.build_dir / "dataset.yaml", Path(self.config.data), self.tables)
-        if data["val_note"]:
-            print(f"asmc-train: {data['val_note']}", file=sys.stderr)
+        for note in (data["val_note"], data["build_note"]):
+            if note:
+                print(f"asmc-train: {note}", file=sys.stderr)
+        self.config.build_id = data["build_id"]
         return data
 
     def get_model(self, cfg=None, weights=None, verbose=True):

@@ -26,6 +26,7 @@ CLASSES = [
     },
 ]
 COLOURS = [(220, 40, 40), (40, 200, 40), (40, 40, 220), (220, 200, 40)]
+BUILD_ID = "5eed" * 16  # as asmc build gives it: in runtime.json, dataset.yaml and the renderer's stamp
 
 
 def write_build(root: Path, per_class: dict[str, int], size: int = 64, seed: int = 0) -> Path:
@@ -34,6 +35,7 @@ def write_build(root: Path, per_class: dict[str, int], size: int = 64, seed: int
     runtime = {
         "format": "asmc-runtime/1",
         "assembly": "toy",
+        "build_id": BUILD_ID,
         "parts": ["a"],
         "classes": [{**c, "present": [1]} for c in CLASSES],
         "start": 0,
@@ -45,9 +47,11 @@ def write_build(root: Path, per_class: dict[str, int], size: int = 64, seed: int
     (root / "runtime.json").write_text(json.dumps(runtime))
     names = "\n".join(f'  {c["index"]}: "{c["name"]}"' for c in CLASSES)
     (root / "dataset.yaml").write_text(
-        "train: dataset/images/train\nval: dataset/images/val\ntest: dataset/images/test\n"
+        f"build_id: {BUILD_ID}\ntrain: dataset/images/train\nval: dataset/images/val\ntest: dataset/images/test\n"
         f"nc: {len(CLASSES)}\nnames:\n{names}\n"
     )
+    (root / "dataset" / "labels").mkdir(parents=True, exist_ok=True)
+    (root / "dataset" / "labels" / "asmc-build.json").write_text(json.dumps({"build_id": BUILD_ID}))
     for split, n in per_class.items():
         (root / "dataset" / "images" / split).mkdir(parents=True, exist_ok=True)
         (root / "dataset" / "labels" / split).mkdir(parents=True, exist_ok=True)

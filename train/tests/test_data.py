@@ -1,5 +1,6 @@
 """dataset.yaml against runtime.json, the val fallback, and the per-sample previous states."""
 
+import json
 import random
 import shutil
 import tempfile
@@ -13,7 +14,7 @@ import asmc_train  # noqa: F401
 from asmc_train.data import DatasetError, PrevStateSampler, StateDataset, fixed_uniform, load_data_dict
 from asmc_train.graph import load_tables
 
-from .synthetic import write_build
+from .synthetic import BUILD_ID, write_build
 
 
 class DataTest(unittest.TestCase):
@@ -51,6 +52,23 @@ class DataTest(unittest.TestCase):
         with self.assertRaises(DatasetError) as e:
             self.load()
         self.assertIn("not valid YAML", str(e.exception))
+
+    def test_a_dataset_of_another_build_is_refused(self):
+        self.assertEqual((self.load()["build_id"], self.load()["build_note"]), (BUILD_ID, None))
+        stamp = self.root / "dataset" / "labels" / "asmc-build.json"
+        stamp.write_text(json.dumps({"build_id": "0123456789abcdef"}))
+        with self.assertRaises(DatasetError) as e:
+            self.load()
+        self.assertIn("rendered from build 0123456789ab", str(e.exception))
+        self.assertIn(f"is of build {BUILD_ID[:12]}", str(e.exception))
+        stamp.unlink()
+        data = self.load()
+        self.assertIn("cannot be checked", data["build_note"])
+        text = (self.root / "dataset.yaml").read_text()
+        (self.root / "dataset.yaml").write_text(text.replace(BUILD_ID, "feed" * 16))
+        with self.assertRaises(DatasetError) as e:
+            self.load()
+        self.assertIn("of one build", str(e.exception))
 
     def datasets(self, **prev):
         from ultralytics.cfg import get_cfg

@@ -48,14 +48,19 @@ class MultiLabelEvalTest(unittest.TestCase):
     def setUpClass(cls):
         cls.committed = json.loads((FIXTURE / "reference.json").read_text())
         table, labels = fixture_data()
-        cls.live = {"multi_label": ref.ultralytics_reference(table, labels, True),
-                    "single_label": ref.ultralytics_reference(table, labels, False)}
+        cls.live = {
+            "multi_label": ref.ultralytics_reference(table, labels, True),
+            "single_label": ref.ultralytics_reference(table, labels, False),
+        }
 
     def test_the_committed_reference_is_ultralytics_on_the_fixture(self):
         for run in ("multi_label", "single_label"):
             for validator in ("ultralytics_validator", "yolov9_validator"):
-                self.assertLess(worst(self.live[run][validator], self.committed[run][validator]), 1e-12,
-                                f"{run} {validator}: regenerate with tools/multilabel_reference.py")
+                self.assertLess(
+                    worst(self.live[run][validator], self.committed[run][validator]),
+                    1e-12,
+                    f"{run} {validator}: regenerate with tools/multilabel_reference.py",
+                )
         ml = self.live["multi_label"]
         self.assertLess(worst(ml["ultralytics_validator"], ml["yolov9_validator"]), 1e-12)
 
@@ -65,12 +70,30 @@ class MultiLabelEvalTest(unittest.TestCase):
             if os.environ.get("CI"):
                 self.fail("ASMC_BINARY is not set (tools/ci_train.sh sets it to the asmc under test)")
             self.skipTest("ASMC_BINARY is not set")
-        for flag, run, validator in (("--multi-label", "multi_label", "ultralytics_validator"),
-                                     (None, "single_label", "yolov9_validator")):
-            cmd = [binary, "eval", "--format", "json", "--convention", "yolo", "--conf", str(ref.CONF),
-                   "--iou", str(ref.IOU), "--model", str(FIXTURE / "model.onnx"),
-                   "--tables", str(FIXTURE / "runtime.json"), "--images", str(FIXTURE / "images"),
-                   "--labels", str(FIXTURE / "labels")] + ([flag] if flag else [])
+        for flag, run, validator in (
+            ("--multi-label", "multi_label", "ultralytics_validator"),
+            (None, "single_label", "yolov9_validator"),
+        ):
+            cmd = [
+                binary,
+                "eval",
+                "--format",
+                "json",
+                "--convention",
+                "yolo",
+                "--conf",
+                str(ref.CONF),
+                "--iou",
+                str(ref.IOU),
+                "--model",
+                str(FIXTURE / "model.onnx"),
+                "--tables",
+                str(FIXTURE / "runtime.json"),
+                "--images",
+                str(FIXTURE / "images"),
+                "--labels",
+                str(FIXTURE / "labels"),
+            ] + ([flag] if flag else [])
             got = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
             self.assertEqual(got["decoding"], "multi-label" if flag else "single-label")
             diff = worst(got, self.live[run][validator])

@@ -21,7 +21,7 @@ from asmc_train.export import export_onnx, load_model
 from asmc_train.model import StateDetectionModel
 from asmc_train.trainer import StateTrainer, TrainConfig
 
-from .synthetic import write_build
+from .synthetic import BUILD_ID, write_build
 
 
 def onnxruntime_or_skip(test):
@@ -243,6 +243,9 @@ class TrainingTest(unittest.TestCase):
         inputs = {i.name: i.shape for i in session.get_inputs()}
         self.assertEqual(inputs, {"images": [1, 3, 64, 64], "prev_state": [1, 4]})
         self.assertEqual([o.name for o in session.get_outputs()], ["output0"])
+        # The build it was trained on, for `asmc run --strict` to compare with the tables'.
+        self.assertEqual(session.get_modelmeta().custom_metadata_map, {"asmc_build_id": BUILD_ID})
+        self.assertEqual(json.loads((self.out / "runtime.json").read_text())["build_id"], BUILD_ID)
         images, prevs = _probe_inputs()
         model = load_model(self.out / "weights" / "best.pt").eval()
         for prev in prevs:
@@ -303,6 +306,16 @@ class TrainingTest(unittest.TestCase):
             )
         self.assertEqual(rc, 2)
         self.assertIn("runtime.json: no such file", err.getvalue())
+        # The tables of another build (the same classes, rebuilt after a change) are refused.
+        rebuilt = Path(self.tmp.name) / "rebuilt"
+        rebuilt.mkdir()
+        tables = json.loads((self.build / "runtime.json").read_text())
+        (rebuilt / "runtime.json").write_text(json.dumps({**tables, "build_id": "feed" * 16}))
+        with contextlib.redirect_stderr(io.StringIO()) as err:
+            last = str(self.out / "weights" / "last.pt")
+            rc = cli.main(["export", last, "--build", str(rebuilt), "--out", str(other)])
+        self.assertEqual(rc, 2, err.getvalue())
+        self.assertIn(f"trained on images of build {BUILD_ID[:12]}, but", err.getvalue())
 
     def test_plain_model_exports_one_input(self):
         ort = onnxruntime_or_skip(self)
