@@ -9,7 +9,6 @@ use crate::preview::{
 };
 use image::RgbImage;
 use petgraph::visit::EdgeRef;
-use rayon::prelude::*;
 
 pub const THUMBNAIL_SIZE: u32 = 256;
 
@@ -28,12 +27,10 @@ pub fn thumbnails(model: &Model, g: &ExtendedGraph) -> Result<Vec<RgbImage>, Pre
         .reduce(|a, b| a.merged(&b))
         .unwrap_or_else(|| crate::geometry::Aabb::from_point(nalgebra::Point3::origin()));
     let view = View::three_quarter(&bounds, THUMBNAIL_SIZE, THUMBNAIL_SIZE)?;
-    // Thumbnails are independent: render them in parallel; `collect` keeps
-    // state order, so the output does not depend on the thread count.
-    let all: Vec<&crate::graph::State> = g.states().collect();
-    all.par_iter()
-        .map(|s| preview::render_thumbnail(&draw_items(model, g, s), &view, palette::BACKGROUND))
-        .collect()
+    // In parallel, in state order, so the output does not depend on the
+    // thread count.
+    let frames: Vec<Vec<DrawItem>> = g.states().map(|s| draw_items(model, g, s)).collect();
+    preview::render_thumbnails(&frames, &view, palette::BACKGROUND)
 }
 
 /// The report's graph and one thumbnail per state, in state order.

@@ -11,6 +11,7 @@
 
 pub(crate) mod clip;
 pub mod error;
+mod fragments;
 pub mod graph_layout;
 pub mod html;
 pub mod pixel_counts;
@@ -27,6 +28,7 @@ use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ImageEncoder, RgbImage};
 
 pub use error::PreviewError;
+pub use fragments::render_thumbnails;
 pub use graph_layout::{layout_graph, Layout, NodeBox};
 pub use raster::{render, DrawItem, Frame, PixelBox, Style};
 pub use report::{report_html, write_report};

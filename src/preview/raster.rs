@@ -180,18 +180,21 @@ pub(crate) fn render_with_outline(
 }
 
 /// Per-pixel nearest surface: inverse depth (0 = nothing), colour, id.
-struct Layer {
-    width: usize,
-    height: usize,
-    inv_depth: Vec<f64>,
-    color: Vec<[u8; 3]>,
-    ids: Vec<u32>,
+pub(super) struct Layer {
+    pub(super) width: usize,
+    pub(super) height: usize,
+    pub(super) inv_depth: Vec<f64>,
+    pub(super) color: Vec<[u8; 3]>,
+    pub(super) ids: Vec<u32>,
     /// The unlit colour of the nearest item, for ghost outlines.
-    base: Vec<[u8; 3]>,
+    pub(super) base: Vec<[u8; 3]>,
+    /// The pixels triangles were drawn over since it was last taken
+    /// (`x0, x1, y0, y1`, inclusive): all a fragment list need look at.
+    pub(super) touched: Option<[usize; 4]>,
 }
 
 impl Layer {
-    fn new(width: u32, height: u32) -> Layer {
+    pub(super) fn new(width: u32, height: u32) -> Layer {
         let n = width as usize * height as usize;
         Layer {
             width: width as usize,
@@ -200,11 +203,30 @@ impl Layer {
             color: vec![[0; 3]; n],
             ids: vec![0; n],
             base: vec![[0; 3]; n],
+            touched: None,
         }
     }
 
-    fn covered(&self, k: usize) -> bool {
+    pub(super) fn covered(&self, k: usize) -> bool {
         self.inv_depth[k] > 0.0
+    }
+
+    /// Pixel `k` gets this surface if it is nearer than what the pixel
+    /// has (on equal depth the earlier surface stays).
+    pub(super) fn offer(&mut self, k: usize, depth: f64, color: [u8; 3], base: [u8; 3], id: u32) {
+        if depth > self.inv_depth[k] {
+            self.inv_depth[k] = depth;
+            self.color[k] = color;
+            self.base[k] = base;
+            self.ids[k] = id;
+        }
+    }
+
+    fn touch(&mut self, x0: usize, x1: usize, y0: usize, y1: usize) {
+        self.touched = Some(match self.touched {
+            None => [x0, x1, y0, y1],
+            Some([a, b, c, d]) => [a.min(x0), b.max(x1), c.min(y0), d.max(y1)],
+        });
     }
 }
 
@@ -219,7 +241,7 @@ struct Paint {
     id: u32,
 }
 
-fn draw_item(layer: &mut Layer, item: &DrawItem<'_>, view: &View, clipper: &Clipper) {
+pub(super) fn draw_item(layer: &mut Layer, item: &DrawItem<'_>, view: &View, clipper: &Clipper) {
     let to_camera = view.world_to_camera() * item.pose;
     let camera: Vec<Point3<f64>> = item.mesh.vertices.iter().map(|v| to_camera * v).collect();
     for t in &item.mesh.triangles {
@@ -315,6 +337,7 @@ fn fill(layer: &mut Layer, tri: [Vertex; 3], paint: Paint) {
     if x0 > x1 || y0 > y1 {
         return;
     }
+    layer.touch(x0 as usize, x1 as usize, y0 as usize, y1 as usize);
 
     let step_x = edges.map(|(a, b)| -(b.y - a.y) * ONE);
     let inv_area = 1.0 / area as f64;
@@ -327,13 +350,7 @@ fn fill(layer: &mut Layer, tri: [Vertex; 3], paint: Paint) {
             if e[0] + bias[0] >= 0 && e[1] + bias[1] >= 0 && e[2] + bias[2] >= 0 {
                 let depth =
                     (e[0] as f64 * iz[0] + e[1] as f64 * iz[1] + e[2] as f64 * iz[2]) * inv_area;
-                let k = row + x as usize;
-                if depth > layer.inv_depth[k] {
-                    layer.inv_depth[k] = depth;
-                    layer.color[k] = paint.color;
-                    layer.base[k] = paint.base;
-                    layer.ids[k] = paint.id;
-                }
+                layer.offer(row + x as usize, depth, paint.color, paint.base, paint.id);
             }
             for i in 0..3 {
                 e[i] += step_x[i];
@@ -381,7 +398,12 @@ fn blend(over: [u8; 3], under: [u8; 3], alpha: u32) -> [u8; 3] {
     })
 }
 
-fn compose(solid: Layer, ghost: Option<&Layer>, background: [u8; 3], outline: u32) -> Frame {
+pub(super) fn compose(
+    solid: Layer,
+    ghost: Option<&Layer>,
+    background: [u8; 3],
+    outline: u32,
+) -> Frame {
     let (w, h) = (solid.width, solid.height);
     let mut image = RgbImage::new(w as u32, h as u32);
     for (k, px) in image.pixels_mut().enumerate() {
