@@ -112,6 +112,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default="cpu",
         help="Cycles compute device (default cpu; cuda/optix fail if Blender finds no such GPU)",
     )
+    # Issue 18: the renderer as it was, one Blender scene per image, as the reference its throughput is measured against.
+    p.add_argument(
+        "--scene-per-image",
+        action="store_true",
+        help="set Blender up anew for every image instead of reusing one scene (slower; for benches/render_throughput.sh)",
+    )
     a = p.parse_args(argv)
     if a.adaptive_threshold < 0:
         p.error("--adaptive-threshold must be >= 0 (0: off)")
@@ -194,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         asmc=asmc,
         draws=a.draws,
         max_renders=a.max_renders,
+        scene_per_image=a.scene_per_image,
     )
     try:
         opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)

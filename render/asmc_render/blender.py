@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +85,14 @@ _IMPORTERS = {".stl": "stl_import", ".obj": "obj_import", ".ply": "ply_import"}
 
 
 class Scene:
-    """One frame's Blender scene, rebuilt from factory settings for every job."""
+    """The Blender scene frames are rendered in: set up once, each mesh file read once, then reused frame after frame.
+
+    A frame is `begin_frame`, the `add_part`/`add_hand`/`add_table`/`set_camera`/`set_lighting` calls of one draw,
+    `end_frame`, `render`. Part objects are kept between frames (those a frame does not add are unlinked from the
+    scene, so no pass sees them); hands and the table, whose shapes change every draw, are made anew with their
+    meshes removed at the next `begin_frame`; camera, lights and world are kept and changed. With `persistent`,
+    Cycles keeps its synced scene and BVH between renders and only updates what changed.
+    """
 
     def __init__(
         self,
@@ -98,6 +106,7 @@ class Scene:
         denoise: bool = False,
         adaptive_threshold: float = 0.0,
         device: str = "cpu",
+        persistent: bool = True,
     ):
         self.bpy = bpy = import_bpy()
         self.quiet = quiet
@@ -138,10 +147,10 @@ class Scene:
         cy.blur_glossy = 1.0
         cy.caustics_reflective = False
         cy.caustics_refractive = False
-        sc.render.resolution_x = width
-        sc.render.resolution_y = height
+        self.set_size(width, height)
         sc.render.resolution_percentage = 100
         sc.render.film_transparent = True
+        sc.render.use_persistent_data = persistent
         if threads > 0:
             sc.render.threads_mode = "FIXED"
             sc.render.threads = threads
@@ -153,6 +162,46 @@ class Scene:
         settings.exr_codec = "ZIP"
         self._mesh_cache: dict[Path, list[tuple[object, np.ndarray]]] = {}
         self._materials: dict[str, object] = {}
+        self._ours: set = set()  # imported meshes that came without a material: they get a part's
+        self._parts: dict[tuple[str, Path, int], object] = {}  # (instance, file, piece) -> its object
+        self._linked: set[tuple[str, Path, int]] = set()
+        self._camera = None
+        self._lights: dict[str, object] = {}
+        self.load_s = 0.0  # seconds spent reading mesh files, for the report's timing
+        self._frame_objects: list = []
+        self._frame_parts: set[tuple[str, Path, int]] = set()
+        self._frame_looks: set[str] = set()
+        self._frame_meshes: set = set()
+
+    def set_size(self, width: int, height: int) -> None:
+        self.sc.render.resolution_x = width
+        self.sc.render.resolution_y = height
+
+    def begin_frame(self) -> None:
+        """Remove the last frame's hands and table (objects and meshes) and forget which parts and looks it set."""
+        bpy = self.bpy
+        for o in self._frame_objects:
+            me = o.data
+            bpy.data.objects.remove(o)
+            bpy.data.meshes.remove(me)
+        self._frame_objects = []
+        self._frame_parts = set()
+        self._frame_looks = set()
+        self._frame_meshes = set()
+
+    def end_frame(self) -> None:
+        """Unlink the parts of earlier frames that this one did not add: out of the scene, they are in no pass."""
+        for key in self._linked - self._frame_parts:
+            self.sc.collection.objects.unlink(self._parts[key])
+        self._linked &= self._frame_parts
+
+    def counts(self) -> dict[str, int]:
+        """How many of each kind of datablock Blender holds: flat from frame to frame when nothing leaks."""
+        data = self.bpy.data
+        return {
+            kind: len(getattr(data, kind))
+            for kind in ("objects", "meshes", "materials", "cameras", "lights", "worlds", "images")
+        }
 
     def set_seed(self, seed: int) -> None:
         """Cycles' own noise pattern: each draw of a job gets its own."""
@@ -165,6 +214,7 @@ class Scene:
         if path in self._mesh_cache:
             return self._mesh_cache[path]
         bpy = self.bpy
+        t = time.monotonic()
         before = set(bpy.data.objects)
         op = getattr(bpy.ops.wm, _IMPORTERS[path.suffix.lower()])
         # Forward +y and up +z is Blender's own frame: the coordinates stay as written.
@@ -176,8 +226,11 @@ class Scene:
         items = []
         for o in new:
             items.append((o.data, np.array(o.matrix_world)))
+            if not o.data.materials:
+                self._ours.add(o.data)
             bpy.data.objects.remove(o)
         self._mesh_cache[path] = items
+        self.load_s += time.monotonic() - t
         return items
 
     def mesh_vertices(self, path: Path) -> np.ndarray:
@@ -191,27 +244,41 @@ class Scene:
         return np.concatenate(out)
 
     def material(self, key: str, colour, roughness: float):
+        """The material of `key`, made once; in each frame it takes the colour and roughness it is first asked with."""
         mat = self._materials.get(key)
         if mat is None:
             mat = self.bpy.data.materials.new(f"mat:{key}")
             mat.use_nodes = True
+            self._materials[key] = mat
+        if key not in self._frame_looks:
+            self._frame_looks.add(key)
             bsdf = mat.node_tree.nodes["Principled BSDF"]
             bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
             bsdf.inputs["Roughness"].default_value = roughness
-            self._materials[key] = mat
         return mat
 
     def add_part(
         self, name: str, path: Path, world_pose: np.ndarray, pass_index: int, look_key: str, roughness: float
     ) -> None:
-        bpy = self.bpy
         for i, (data, m) in enumerate(self._import(path)):
-            o = bpy.data.objects.new(f"{name}#{i}", data)
-            self.sc.collection.objects.link(o)
+            key = (name, path, i)
+            o = self._parts.get(key)
+            if o is None:
+                o = self._parts[key] = self.bpy.data.objects.new(f"{name}#{i}", data)
+            if key not in self._linked:
+                self.sc.collection.objects.link(o)
+                self._linked.add(key)
+            self._frame_parts.add(key)
             o.matrix_world = _mat(world_pose @ m)
             o.pass_index = pass_index
-            if not data.materials:
-                data.materials.append(self.material(look_key, part_colour(look_key), roughness))
+            # The first instance of a mesh in the frame gives it its look, as in a scene built for the frame alone.
+            if data in self._ours and data not in self._frame_meshes:
+                self._frame_meshes.add(data)
+                mat = self.material(look_key, part_colour(look_key), roughness)
+                if not data.materials:
+                    data.materials.append(mat)
+                elif data.materials[0] != mat:
+                    data.materials[0] = mat
 
     def add_mesh(self, name: str, verts: np.ndarray, faces, colour, pass_index: int, smooth: bool = True):
         bpy = self.bpy
@@ -224,6 +291,7 @@ class Scene:
         o = bpy.data.objects.new(name, me)
         self.sc.collection.objects.link(o)
         o.pass_index = pass_index
+        self._frame_objects.append(o)
         return o
 
     def add_hand(self, name: str, spec: HandSpec, pass_index: int) -> None:
@@ -252,7 +320,11 @@ class Scene:
     def set_camera(self, k: Intrinsics, world_from_cam_cv: np.ndarray, clip_start: float, clip_end: float) -> None:
         bpy = self.bpy
         b = blender_intrinsics(k)
-        cam = bpy.data.cameras.new("camera")
+        if self._camera is None:
+            self._camera = bpy.data.objects.new("camera", bpy.data.cameras.new("camera"))
+            self.sc.collection.objects.link(self._camera)
+            self.sc.camera = self._camera
+        cam = self._camera.data
         cam.sensor_fit = b.sensor_fit
         cam.sensor_width = b.sensor_width
         cam.lens_unit = "MILLIMETERS"
@@ -263,31 +335,30 @@ class Scene:
         cam.clip_end = clip_end
         self.sc.render.pixel_aspect_x = b.pixel_aspect_x
         self.sc.render.pixel_aspect_y = b.pixel_aspect_y
-        o = bpy.data.objects.new("camera", cam)
-        self.sc.collection.objects.link(o)
-        o.matrix_world = _mat(blender_matrix(world_from_cam_cv))
-        self.sc.camera = o
+        self._camera.matrix_world = _mat(blender_matrix(world_from_cam_cv))
 
     def set_lighting(self, lighting: Lighting) -> None:
         bpy = self.bpy
         from mathutils import Vector
 
         for name, light in (("key", lighting.key), ("fill", lighting.fill)):
-            data = bpy.data.lights.new(name, type="SUN")
+            o = self._lights.get(name)
+            if o is None:
+                o = self._lights[name] = bpy.data.objects.new(name, bpy.data.lights.new(name, type="SUN"))
+                self.sc.collection.objects.link(o)
+            data = o.data
             data.energy = light.strength
             data.color = light.colour
             data.angle = np.radians(light.angle_deg)
-            o = bpy.data.objects.new(name, data)
-            self.sc.collection.objects.link(o)
             # A sun shines along its local -z.
             o.rotation_mode = "QUATERNION"
             o.rotation_quaternion = Vector(tuple(light.direction)).to_track_quat("Z", "Y")
-        world = bpy.data.worlds.new("world")
-        world.use_nodes = True
-        bg = world.node_tree.nodes["Background"]
+        if self.sc.world is None:
+            self.sc.world = bpy.data.worlds.new("world")
+            self.sc.world.use_nodes = True
+        bg = self.sc.world.node_tree.nodes["Background"]
         bg.inputs["Color"].default_value = (*lighting.ambient, 1.0)
         bg.inputs["Strength"].default_value = 1.0
-        self.sc.world = world
 
     def load_image(self, path: Path) -> np.ndarray:
         """An image file as display-referred RGB floats, rows top to bottom."""
@@ -309,12 +380,42 @@ class Scene:
 
     # -- rendering -------------------------------------------------------
 
-    def render(self, exr_path: Path) -> tuple[np.ndarray, np.ndarray]:
-        """Render to a multilayer EXR; return premultiplied linear RGBA and the object-index pass."""
+    def render(self, exr_path: Path) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+        """Render to a multilayer EXR; return premultiplied linear RGBA, the object-index pass and where the time went.
+
+        The split comes from the times of Cycles' progress messages: `sync_s` until its first sample (Blender's
+        depsgraph, Cycles' scene sync, BVH and kernels), `sample_s` from there to "Finished" (path tracing and
+        the denoiser, which Cycles reports no message of its own for), `exr_write_s` from there to the call's
+        end (Blender writing the EXR), and `exr_read_s` reading it back.
+        """
+        bpy = self.bpy
+        marks: dict[str, float] = {}
+
+        def progress(text, *_):
+            if "| Sample " in text:
+                marks.setdefault("sample", time.monotonic())
+            elif "| Finished" in text:
+                marks["finished"] = time.monotonic()
+
         self.sc.render.filepath = str(exr_path)
-        with quiet_stdout(self.quiet):
-            self.bpy.ops.render.render(write_still=True)
-        return read_exr(exr_path)
+        bpy.app.handlers.render_stats.append(progress)
+        t0 = time.monotonic()
+        try:
+            with quiet_stdout(self.quiet):
+                bpy.ops.render.render(write_still=True)
+        finally:
+            bpy.app.handlers.render_stats.remove(progress)
+        t1 = time.monotonic()
+        rgba, index = read_exr(exr_path)
+        sample = marks.get("sample", t0)
+        finished = marks.get("finished", t1)
+        timing = {
+            "sync_s": sample - t0,
+            "sample_s": finished - sample,
+            "exr_write_s": t1 - finished,
+            "exr_read_s": time.monotonic() - t1,
+        }
+        return rgba, index, timing
 
 
 def read_exr(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -48,6 +48,9 @@ class Options:
     denoise: bool = True  # OpenImageDenoise on the Combined pass (never on the object-index pass)
     adaptive_threshold: float = 0.0  # Cycles adaptive sampling's noise threshold; 0: off
     device: str = "cpu"  # cpu, cuda or optix
+    # Issue 18: one Blender scene for the whole run. True builds one per Cycles render, as before, which the
+    # throughput benchmark measures the reuse against (render/README.md#one-scene-for-the-run).
+    scene_per_image: bool = False
 
 
 def image_path(out: Path, job: Job) -> Path:
@@ -183,7 +186,9 @@ def plan_frame(job: Job, seed: int, verts: dict[str, np.ndarray]) -> Plan:
 
 
 def build_scene(plan: Plan, job: Job, scene, shadows: bool) -> None:
-    """The plan's objects, hands, camera, lights and table in a fresh Blender scene."""
+    """The plan's objects, hands, camera, lights and table in the Blender scene, in place of the last frame's."""
+    scene.begin_frame()
+    scene.set_size(job.scene.width, job.scene.height)
     scene.set_seed(plan.seed)
     for o in job.scene.objects:
         scene.add_part(
@@ -198,6 +203,7 @@ def build_scene(plan: Plan, job: Job, scene, shadows: bool) -> None:
     scene.set_lighting(plan.lighting)
     if shadows:
         scene.add_table(plan.sphere.center, plan.ground_z, extent * 2)
+    scene.end_frame()
 
 
 def screen_counts(screen: Prescreen, job: Job, plan: Plan) -> dict[str, int]:
@@ -215,32 +221,59 @@ def screen_counts(screen: Prescreen, job: Job, plan: Plan) -> dict[str, int]:
     return {name: by_id.get(i, 0) for name, i in plan.pass_index.items()}
 
 
-def _new_scene(job: Job, opts: Options):
-    from .blender import Scene
+class Scenes:
+    """Where render_job gets its Blender scene: the one kept for all the jobs given to it, set up on first use.
 
-    return Scene(
-        width=job.scene.width,
-        height=job.scene.height,
-        samples=opts.samples,
-        seed=job.seed,
-        threads=opts.threads,
-        quiet=opts.quiet,
-        denoise=opts.denoise,
-        adaptive_threshold=opts.adaptive_threshold,
-        device=opts.device,
-    )
+    With `opts.scene_per_image` every call sets up a fresh one, and render_job asks again after each render:
+    the renderer as it was before issue 18, kept as the reference its throughput is measured against.
+    """
+
+    def __init__(self, opts: Options):
+        self.opts = opts
+        self._kept = None
+
+    def get(self, job: Job):
+        if self._kept is not None and not self.opts.scene_per_image:
+            return self._kept
+        from .blender import Scene
+
+        scene = Scene(
+            width=job.scene.width,
+            height=job.scene.height,
+            samples=self.opts.samples,
+            seed=job.seed,
+            threads=self.opts.threads,
+            quiet=self.opts.quiet,
+            denoise=self.opts.denoise,
+            adaptive_threshold=self.opts.adaptive_threshold,
+            device=self.opts.device,
+            persistent=not self.opts.scene_per_image,
+        )
+        if not self.opts.scene_per_image:
+            self._kept = scene
+        return scene
 
 
-def render_job(job: Job, opts: Options, tmp: Path, screen: Prescreen | None = None) -> dict:
+TIMING_KEYS = ("setup_s", "load_s", "build_s", "sync_s", "sample_s", "exr_write_s", "exr_read_s", "write_s")
+
+
+def render_job(
+    job: Job, opts: Options, tmp: Path, screen: Prescreen | None = None, scenes: Scenes | None = None
+) -> dict:
     """Render one job and write its files; returns its entry of the report.
 
     Draws are tried in turn (`sampling.draw_seed`) until one shows the newest part: each is pre-screened when
     `screen` is given (a hidden one costs milliseconds), and one that passes is rendered and judged again on
     Blender's own object-index pass. At most `opts.draws` draws and `opts.max_renders` renders are tried.
+    The scene comes from `scenes` (pass the same one for a run's jobs; without it, one is set up for this job).
     """
     t0 = time.monotonic()
-    scene = _new_scene(job, opts)
+    scenes = scenes or Scenes(opts)
+    timing = dict.fromkeys(TIMING_KEYS, 0.0)
+    scene = _timed_scene(scenes, job, timing)
+    loaded = scene.load_s
     verts = {o.instance: scene.mesh_vertices(o.mesh) for o in job.scene.objects}
+    timing["load_s"] += scene.load_s - loaded
     newest = [o.instance for o in job.scene.by_role("newest")]
     labelled = [o.instance for o in job.scene.by_role("assembly", "newest")]
     screened_out = renders = 0
@@ -260,21 +293,29 @@ def render_job(job: Job, opts: Options, tmp: Path, screen: Prescreen | None = No
                 last = (draw, plan, screened, verdict, "prescreen")
                 continue
         if scene is None:
-            scene = _new_scene(job, opts)  # a rendered scene holds the last draw's objects
+            scene = _timed_scene(scenes, job, timing)
+        t, loaded = time.monotonic(), scene.load_s
         build_scene(plan, job, scene, opts.shadows)
         background, bg_kind = _background(scene, job, plan.seed)
+        # A scene set up for this draw alone reads its meshes again while it is built.
+        timing["load_s"] += scene.load_s - loaded
+        timing["build_s"] += time.monotonic() - t - (scene.load_s - loaded)
         t = time.monotonic()
         exr = tmp / f"{job.job}.exr"
-        rgba, index = scene.render(exr)
+        rgba, index, split = scene.render(exr)
         render_s += time.monotonic() - t
+        for key, seconds in split.items():
+            timing[key] += seconds
         renders += 1
-        scene = None
+        if opts.scene_per_image:
+            scene = None
         exr.unlink(missing_ok=True)
         counts = visible_counts(index, plan.pass_index)
         verdict = judge(counts, newest, labelled, job.scene.min_visible_px)
         last = (draw, plan, counts, verdict, "blender")
         if verdict.keep:
             break
+    t_write = time.monotonic()
     draw, plan, counts, verdict, judged_by = last
     entry = {
         "job": job.job,
@@ -322,9 +363,18 @@ def render_job(job: Job, opts: Options, tmp: Path, screen: Prescreen | None = No
         if opts.masks:
             write_png(msk, index_image(index))
             entry["mask"] = str(msk.relative_to(opts.out))
+    timing["write_s"] = time.monotonic() - t_write
+    entry["timing"] = {key: round(v, 4) for key, v in timing.items()}
     entry["seconds"] = round(time.monotonic() - t0, 3)
     entry["kept"] = verdict.keep
     return entry
+
+
+def _timed_scene(scenes: Scenes, job: Job, timing: dict):
+    t = time.monotonic()
+    scene = scenes.get(job)
+    timing["setup_s"] += time.monotonic() - t
+    return scene
 
 
 def _background(scene, job: Job, seed: int) -> tuple[np.ndarray, str]:
@@ -365,6 +415,7 @@ def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_pat
 
     last_write = t0
     screen = Prescreen(opts.asmc) if opts.asmc is not None else contextlib.nullcontext()
+    scenes = Scenes(opts)
     with screen, tempfile.TemporaryDirectory(prefix="asmc-render-") as tmp:
         for n, job in enumerate(jobs, start=1):
             entry = already_done(job, opts, build_id)
@@ -379,7 +430,7 @@ def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_pat
                         f"asmc-render: background folder {bg} is missing or has no images: using colours",
                         file=sys.stderr,
                     )
-                entry = render_job(job, opts, Path(tmp), screen if opts.asmc is not None else None)
+                entry = render_job(job, opts, Path(tmp), screen if opts.asmc is not None else None, scenes)
                 mark_done(job, opts, build_id, entry)
                 what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
                 what += f" in {entry['seconds']:.2f}s"
@@ -419,6 +470,7 @@ def _report(
         "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles {opts.device.upper()}",
         **meta,
         **_render_options(opts),
+        "scene_per_image": opts.scene_per_image,
         "jobs_planned": planned,
         "jobs_done": len(done),
         "jobs_resumed": resumed,
@@ -437,7 +489,20 @@ def _report(
             "mean_render_s": round(sum(e["render_s"] for e in done) / len(done), 3) if done else 0.0,
             "prescreen_s": round(sum(e.get("prescreen_s", 0.0) for e in done), 3),
             "render_s_per_kept": round(sum(e["render_s"] for e in done) / len(rendered), 3) if rendered else None,
+            **_stages(done),
         },
+    }
+
+
+def _stages(done: list) -> dict:
+    """Where the jobs' time went, summed over those rendered in this run (resumed ones carry no split)."""
+    timed = [e for e in done if "timing" in e]
+    stages = {key: round(sum(e["timing"][key] for e in timed), 3) for key in TIMING_KEYS}
+    seconds = sum(e["seconds"] for e in timed)
+    return {
+        "stages_s": stages,
+        "timed_jobs": len(timed),
+        "outside_sampling_share": round(1 - stages["sample_s"] / seconds, 4) if seconds else None,
     }
 
 
