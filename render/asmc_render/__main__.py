@@ -112,11 +112,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default="cpu",
         help="Cycles compute device (default cpu; cuda/optix fail if Blender finds no such GPU)",
     )
-    # Issue 18: the renderer as it was, one Blender scene per image, as the reference its throughput is measured against.
+    # Issue 18: the renderer as it was, one Blender scene per image: the reference its throughput is measured by.
     p.add_argument(
         "--scene-per-image",
         action="store_true",
-        help="set Blender up anew for every image instead of reusing one scene (slower; for benches/render_throughput.sh)",
+        help="set Blender up anew for every image instead of reusing one scene "
+        "(slower; the reference of benches/render_throughput.sh)",
     )
     a = p.parse_args(argv)
     if a.adaptive_threshold < 0:

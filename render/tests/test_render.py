@@ -432,7 +432,7 @@ class Killed(Exception):
 def stand_in_render(calls: list, kill_after: int | None = None):
     """A render_job that writes an image and a label as the real one does, without Blender."""
 
-    def render(job, opts, tmp, screen=None):
+    def render(job, opts, tmp, screen=None, scenes=None):
         if kill_after is not None and len(calls) == kill_after:
             raise Killed
         calls.append(job.job)
@@ -764,6 +764,88 @@ class RenderTests(unittest.TestCase):
             for key in ("label", "image", "mask"):
                 a, b = (out / e[key] for out in self.outs)
                 self.assertEqual(a.read_bytes(), b.read_bytes(), f"{e[key]} differs between runs")
+
+    def test_timing_splits_each_job(self):
+        for e in self.report["rendered"] + self.report["dropped"]:
+            self.assertEqual(set(e["timing"]), set(pipeline.TIMING_KEYS), e["job"])
+            self.assertTrue(all(v >= 0 for v in e["timing"].values()), e["timing"])
+            self.assertLessEqual(sum(e["timing"].values()), e["seconds"] + 0.01, e["job"])
+            # A job the pre-screen drops in every draw never reaches Cycles.
+            self.assertEqual(e["timing"]["sample_s"] > 0, e["draws"]["rendered"] > 0, e["job"])
+        t = self.report["timing"]
+        self.assertEqual(t["timed_jobs"], 3)
+        self.assertEqual(set(t["stages_s"]), set(pipeline.TIMING_KEYS))
+        self.assertTrue(0 < t["outside_sampling_share"] < 1, t)
+        self.assertFalse(self.report["scene_per_image"])
+
+    def test_a_scene_per_image_gives_the_same_labels(self):
+        """The old way, a fresh Blender scene for every image, writes the labels and masks of the reused scene.
+
+        The jobs follow each other through states with other parts (S0's spare peg and hands, then S2 without
+        them): what one frame added must be in no pass of the next.
+        """
+        import bpy
+
+        with tempfile.TemporaryDirectory() as d:
+            out = Path(d) / "per-image"
+            r = run_renderer(self.build, out, "--masks", "--scene-per-image")
+            self.assertEqual(r.returncode, 0, r.stderr)
+            report = json.loads((out / "render_report.json").read_text())
+            self.assertTrue(report["scene_per_image"])
+            entries = zip(self.report["rendered"] + self.report["dropped"], report["rendered"] + report["dropped"])
+            for mine, theirs in entries:
+                for key in ("job", "visible_px", "pass_index", "hands", "box_px", "yolo", "reason"):
+                    self.assertEqual(mine.get(key), theirs.get(key), f"{mine['job']}: {key}")
+            for e in self.report["rendered"]:
+                for key in ("label", "mask"):
+                    self.assertEqual((out / e[key]).read_bytes(), (self.outs[0] / e[key]).read_bytes(), e[key])
+                # The colour may differ by Cycles' noise (its BVH is built another way when kept): not by more.
+                px = []
+                for path in (out / e["image"], self.outs[0] / e["image"]):
+                    img = bpy.data.images.load(str(path))
+                    a = np.empty(img.size[0] * img.size[1] * 4, dtype=np.float32)
+                    img.pixels.foreach_get(a)
+                    bpy.data.images.remove(img)
+                    px.append(a)
+                self.assertLess(float(np.abs(px[0] - px[1]).mean()), 0.01, e["image"])
+
+
+@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run render/setup.sh)")
+class SceneReuseTests(unittest.TestCase):
+    def test_each_frame_holds_only_its_own_objects_and_nothing_grows(self):
+        """Three rounds of the same jobs through one scene: each frame links exactly its parts, hands, table, camera
+        and lights, its object-index pass holds no other id, and once the first round has read every mesh,
+        Blender holds as many datablocks at each job of the third round as at the same job of the second."""
+        from asmc_render.blender import Scene
+
+        with tempfile.TemporaryDirectory() as d:
+            build = Path(d) / "build"
+            write_build(build)
+            jobs = read_jobs(build / "render" / "jobs.jsonl", build)
+            opts = pipeline.Options(out=Path(d) / "out", samples=1, denoise=False, max_renders=1)
+            scenes = pipeline.Scenes(opts)
+            ids, counts = [], []
+            real_render = Scene.render
+
+            def render(scene, exr):
+                rgba, index, timing = real_render(scene, exr)
+                ids.append(set(np.unique(np.rint(index)).astype(int).tolist()))
+                return rgba, index, timing
+
+            with mock.patch.object(Scene, "render", render), contextlib.redirect_stderr(io.StringIO()):
+                for job in jobs * 3:
+                    e = pipeline.render_job(job, opts, Path(d), None, scenes)
+                    scene = scenes.get(job)
+                    linked = {o.name for o in scene.sc.collection.objects}
+                    parts = {f"{o.instance}#0" for o in job.scene.objects}
+                    hands = {f"hand{i}" for i in range(e["hands"])}
+                    self.assertEqual(linked, parts | hands | {"camera", "key", "fill", "table"}, job.job)
+                    first_hand = len(job.scene.objects) + 1
+                    allowed = {0, *e["pass_index"].values(), *range(first_hand, first_hand + e["hands"])}
+                    self.assertLessEqual(ids[-1], allowed, job.job)
+                    counts.append(scene.counts())
+            self.assertIs(scenes.get(jobs[0]), scene, "one scene for all the jobs")
+            self.assertEqual(counts[len(jobs) : 2 * len(jobs)], counts[2 * len(jobs) :])
 
 
 if __name__ == "__main__":
