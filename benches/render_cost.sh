@@ -23,29 +23,12 @@
 # Example: RENDER_ARGS="--no-shadows" bash benches/render_cost.sh target/release/asmc .venv-render
 set -euo pipefail
 
-if [ $# -lt 2 ]; then
-  sed -n '2,20p' "$0" | sed 's/^# \{0,1\}//' >&2
-  exit 2
-fi
-asmc="$(realpath "$1")"
-venv="$(realpath "$2")"
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-size="${SIZE:-512x512}"
+# shellcheck source=benches/render_lib.sh
+source "$(dirname "${BASH_SOURCE[0]}")/render_lib.sh"
+render_bench_init render_cost.sh '2,20p' "$@"
 states="${STATES:-12}"
-threads="${THREADS:-0}"
 old_args="${OLD_ARGS:---samples 16 --no-denoise --adaptive-threshold 0}"
 new_args="${NEW_ARGS:-}"
-render_args="${RENDER_ARGS:-}"
-if [ $# -ge 3 ]; then
-  mkdir -p "$3"
-  work="$(realpath "$3")"
-else
-  work="$(mktemp -d -t asmc-render-cost.XXXXXX)"
-  [ "${KEEP:-0}" = 1 ] || trap 'rm -rf "$work"' EXIT
-fi
-py="$venv/bin/python"
-[ -x "$py" ] || { echo "render_cost.sh: no python in $venv (bash render/setup.sh $venv)" >&2; exit 2; }
-[ -x /usr/bin/time ] || { echo "render_cost.sh: needs /usr/bin/time (GNU time)" >&2; exit 2; }
 
 cd "$root"
 echo "render_cost.sh: asmc $("$asmc" --version 2>/dev/null || echo '?'), bpy in $venv, $(nproc) cores, size $size" >&2
@@ -55,37 +38,12 @@ echo "render_cost.sh: asmc $("$asmc" --version 2>/dev/null || echo '?'), bpy in 
 "$asmc" build examples/toy_car/toy_car.asm -o "$work/toy_car" --no-pictures >/dev/null
 
 # The fixed set: the first image of STATES states spread over the drawer's classes (in class order).
-"$py" - "$work/drawer/render/jobs.jsonl" "$work/subset.jsonl" "$states" <<'EOF'
-import json, sys
-src, dst, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
-with open(src, encoding="utf-8") as f:
-    header, lines = f.readline(), f.readlines()
-scenes = [i for i, line in enumerate(lines) if line.startswith('{"scene":')]
-n = min(n, len(scenes))
-pick = sorted({scenes[round(k * (len(scenes) - 1) / max(n - 1, 1))] for k in range(n)})
-with open(dst, "w", encoding="utf-8") as out:
-    out.write(header)
-    for i in pick:
-        out.write(lines[i] + lines[i + 1])  # the scene line and its first image line
-print(f"render_cost.sh: {len(pick)} jobs, the first image of states "
-      + " ".join(json.loads(lines[i])["scene"]["state"] for i in pick), file=sys.stderr)
-EOF
-
-run_one() {  # NAME ARGS...: render the subset into WORK/NAME, CPU seconds into WORK/NAME.cpu
-  local name="$1"
-  shift
-  rm -rf "${work:?}/$name"
-  # shellcheck disable=SC2086  # RENDER_ARGS is a list of flags
-  /usr/bin/time -f "%U %S %e" -o "$work/$name.cpu" \
-    "$venv/bin/asmc-render" --jobs "$work/subset.jsonl" --build-dir "$work/drawer" --out "$work/$name" \
-    --size "$size" --threads "$threads" "$@" $render_args 2>"$work/$name.log" ||
-    { tail -20 "$work/$name.log" >&2; exit 1; }
-}
+render_bench_subset "$work/drawer/render/jobs.jsonl" "$work/subset.jsonl" "$states" 1
 
 # shellcheck disable=SC2086
-run_one old $old_args
+render_bench_run old $old_args
 # shellcheck disable=SC2086
-run_one new $new_args
+render_bench_run new $new_args
 
 "$py" - "$work" "$size" "$old_args" "$new_args $render_args" <<'EOF'
 import json, sys
@@ -111,7 +69,7 @@ sets = {name: dataset(work / name) for name in ("drawer", "toy_car")}
 print(f"render cost at {size} ({', '.join(f'{k}: {s} states, {i} images, {iw}x{ih} by default' for k, (s, i, (iw, ih)) in sets.items())})")
 rows = []
 for name, args in (("old", old_args), ("new", "defaults " + new_args.strip())):
-    user, sys_, wall = map(float, (work / f"{name}.cpu").read_text().split()[-3:])
+    user, sys_, wall = map(float, (work / f"{name}.cpu").read_text().split()[-4:-1])
     report = json.loads((work / name / "render_report.json").read_text())
     kept, dropped = len(report["rendered"]), len(report["dropped"])
     cpu = user + sys_

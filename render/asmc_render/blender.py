@@ -159,7 +159,8 @@ class Scene:
         settings = sc.render.image_settings
         settings.file_format = "OPEN_EXR_MULTILAYER"
         settings.color_depth = "32"
-        settings.exr_codec = "ZIP"
+        # The EXR lives only until it is read back: compressing it cost 4 times its writing and reading (512x512).
+        settings.exr_codec = "NONE"
         self._mesh_cache: dict[Path, list[tuple[object, np.ndarray]]] = {}
         self._materials: dict[str, object] = {}
         self._ours: set = set()  # imported meshes that came without a material: they get a part's

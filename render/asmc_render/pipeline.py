@@ -495,7 +495,7 @@ def _report(
 
 
 def _stages(done: list) -> dict:
-    """Where the jobs' time went, summed over those rendered in this run (resumed ones carry no split)."""
+    """Where the jobs' time went, summed over those with a split (a record from before issue 18 has none)."""
     timed = [e for e in done if "timing" in e]
     stages = {key: round(sum(e["timing"][key] for e in timed), 3) for key in TIMING_KEYS}
     seconds = sum(e["seconds"] for e in timed)
