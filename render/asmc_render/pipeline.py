@@ -226,6 +226,7 @@ class Scenes:
 
     With `opts.scene_per_image` every call sets up a fresh one, and render_job asks again after each render:
     the renderer as it was before issue 18, kept as the reference its throughput is measured against.
+    Setting a scene up resets Blender (factory settings), so a process holds one Scenes in use at a time.
     """
 
     def __init__(self, opts: Options):
@@ -268,7 +269,8 @@ def render_job(
     The scene comes from `scenes` (pass the same one for a run's jobs; without it, one is set up for this job).
     """
     t0 = time.monotonic()
-    scenes = scenes or Scenes(opts)
+    if scenes is None:
+        scenes = Scenes(opts)
     timing = dict.fromkeys(TIMING_KEYS, 0.0)
     scene = _timed_scene(scenes, job, timing)
     loaded = scene.load_s
