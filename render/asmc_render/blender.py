@@ -163,7 +163,7 @@ class Scene:
         settings.exr_codec = "NONE"
         self._mesh_cache: dict[Path, list[tuple[object, np.ndarray]]] = {}
         self._materials: dict[str, object] = {}
-        self._ours: set = set()  # imported meshes that came without a material: they get a part's
+        self._ours: set = set()  # imported meshes that came without a material: add_part gives them a look
         self._parts: dict[tuple[str, Path, int], object] = {}  # (instance, file, piece) -> its object
         self._linked: set[tuple[str, Path, int]] = set()
         self._camera = None
