@@ -175,6 +175,11 @@ fn builds_are_byte_identical_and_shards_partition_the_jobs() {
             read_json(&dir.path().join("manifest.json"))["shard"],
             format!("{i}/3")
         );
+        // A part of the same build: the shards' images fill one dataset.
+        assert_eq!(
+            read_json(&dir.path().join("manifest.json"))["build_id"],
+            read_json(&a.path().join("manifest.json"))["build_id"]
+        );
     }
     sharded.sort();
     let mut all_sorted = all.clone();
@@ -224,8 +229,14 @@ fn state_pictures_are_named_by_the_tables_and_can_be_left_out() {
     assert!(!c.path().join("pictures").exists());
     let bare = RuntimeTables::load(&c.path().join("runtime.json")).unwrap();
     assert!(bare.classes.iter().all(|c| c.picture.is_none()));
+    // The same states, classes and images: the same build (its dataset is
+    // not another build's), though the manifests list other outputs.
     let id = |d: &Path| read_json(&d.join("manifest.json"))["build_id"].clone();
-    assert_ne!(id(a.path()), id(c.path()));
+    assert_eq!(id(a.path()), id(c.path()));
+    assert_ne!(
+        read_json(&a.path().join("manifest.json"))["outputs"],
+        read_json(&c.path().join("manifest.json"))["outputs"]
+    );
     // Built again with pictures into the same folder, they are back.
     build(example, c.path(), &[]);
     assert_eq!(id(a.path()), id(c.path()));

@@ -125,16 +125,19 @@ pub fn emit(
     out
 }
 
-/// SHA-256 of the version, the options and the inputs (in path order):
-/// known before any output is written, so that outputs can carry it (the
-/// render jobs do).
+/// SHA-256 of what decides the states, their classes and the images: the
+/// version, the assembly, the images per state and the inputs (in path
+/// order). Known before any output is written, so that outputs can carry
+/// it (docs/formats.md#provenance). Not the shard: a shard build holds a
+/// part of the same images, and the shards of a cluster job fill one
+/// dataset. Not `--no-pictures`: the pictures are not in the dataset.
 pub fn build_id(assembly: &str, options: &Options, inputs: &[Entry]) -> String {
     let mut inputs: Vec<&Entry> = inputs.iter().collect();
     inputs.sort_by(|a, b| a.path.cmp(&b.path));
     let identity = serde_json::json!({
         "asmc_version": env!("CARGO_PKG_VERSION"),
         "assembly": assembly,
-        "options": options,
+        "options": { "samples": options.samples },
         "inputs": inputs,
     });
     hex(&Sha256::digest(identity.to_string().as_bytes()))

@@ -13,8 +13,13 @@ use petgraph::visit::EdgeRef;
 pub const THUMBNAIL_SIZE: u32 = 256;
 
 /// One thumbnail per state, in state order, all from one view that
-/// frames even misplaced parts, so that they compare at a glance.
-pub fn thumbnails(model: &Model, g: &ExtendedGraph) -> Result<Vec<RgbImage>, PreviewError> {
+/// frames even misplaced parts, so that they compare at a glance; each
+/// handed to `finish` as it is drawn.
+pub fn thumbnails<T: Send>(
+    model: &Model,
+    g: &ExtendedGraph,
+    finish: impl Fn(RgbImage) -> T + Sync,
+) -> Result<Vec<T>, PreviewError> {
     let bounds = g
         .states()
         .filter_map(|s| {
@@ -27,10 +32,8 @@ pub fn thumbnails(model: &Model, g: &ExtendedGraph) -> Result<Vec<RgbImage>, Pre
         .reduce(|a, b| a.merged(&b))
         .unwrap_or_else(|| crate::geometry::Aabb::from_point(nalgebra::Point3::origin()));
     let view = View::three_quarter(&bounds, THUMBNAIL_SIZE, THUMBNAIL_SIZE)?;
-    // In parallel, in state order, so the output does not depend on the
-    // thread count.
-    let frames: Vec<Vec<DrawItem>> = g.states().map(|s| draw_items(model, g, s)).collect();
-    preview::render_thumbnails(&frames, &view, palette::BACKGROUND)
+    let frames = g.states().map(|s| draw_items(model, g, s));
+    preview::render_thumbnails(frames, &view, palette::BACKGROUND, finish)
 }
 
 /// The report's graph and one thumbnail per state, in state order.
@@ -38,7 +41,7 @@ pub fn scene(
     model: &Model,
     g: &ExtendedGraph,
 ) -> Result<(PreviewGraph, Vec<RgbImage>), PreviewError> {
-    let images = thumbnails(model, g)?;
+    let images = thumbnails(model, g, |img| img)?;
     let states = g.states().map(preview_state).collect();
     let edges = g
         .graph

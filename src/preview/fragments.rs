@@ -94,25 +94,28 @@ fn key(item: &DrawItem<'_>) -> Key {
 
 /// One anti-aliased picture per entry of `frames` (the items of a state),
 /// all seen by `view`, equal to [`render_thumbnail`](super::render_thumbnail)
-/// of each; drawn in parallel, in the order given.
-pub fn render_thumbnails(
-    frames: &[Vec<DrawItem<'_>>],
+/// of each, handed to `finish` (a PNG encoder, say) as it is drawn: in
+/// parallel, the results in the order given. Only the distinct items are
+/// kept, not every frame's items, nor every picture.
+pub fn render_thumbnails<'a, T: Send>(
+    frames: impl IntoIterator<Item = Vec<DrawItem<'a>>>,
     view: &View,
     background: [u8; 3],
-) -> Result<Vec<RgbImage>, PreviewError> {
+    finish: impl Fn(RgbImage) -> T + Sync,
+) -> Result<Vec<T>, PreviewError> {
     let s = THUMBNAIL_SUPERSAMPLE;
     let big = view.scaled(s)?;
-    let mut index: HashMap<Key, usize> = HashMap::new();
-    let mut distinct: Vec<&DrawItem<'_>> = Vec::new();
-    let refs: Vec<Vec<usize>> = frames
-        .iter()
+    let mut index: HashMap<Key, u32> = HashMap::new();
+    let mut distinct: Vec<DrawItem<'a>> = Vec::new();
+    let refs: Vec<Vec<u32>> = frames
+        .into_iter()
         .map(|items| {
             items
-                .iter()
+                .into_iter()
                 .map(|item| {
-                    *index.entry(key(item)).or_insert_with(|| {
+                    *index.entry(key(&item)).or_insert_with(|| {
                         distinct.push(item);
-                        distinct.len() - 1
+                        distinct.len() as u32 - 1
                     })
                 })
                 .collect()
@@ -131,7 +134,7 @@ pub fn render_thumbnails(
         .map(|items| {
             let mut solid = layers();
             let mut ghost: Option<Layer> = None;
-            for f in items.iter().map(|&i| &fragments[i]) {
+            for f in items.iter().map(|&i| &fragments[i as usize]) {
                 let layer = match f.style {
                     Style::Solid => &mut solid,
                     Style::Ghost => ghost.get_or_insert_with(layers),
@@ -140,7 +143,10 @@ pub fn render_thumbnails(
                     layer.offer(p.k as usize, p.inv_depth, p.color, p.base, p.id);
                 }
             }
-            downsample(compose(solid, ghost.as_ref(), background, s).image(), s)
+            finish(downsample(
+                compose(solid, ghost.as_ref(), background, s).image(),
+                s,
+            ))
         })
         .collect())
 }
@@ -182,7 +188,8 @@ mod tests {
             ],
             vec![],
         ];
-        let many = render_thumbnails(&frames, &view, palette::BACKGROUND).unwrap();
+        let many =
+            render_thumbnails(frames.clone(), &view, palette::BACKGROUND, |img| img).unwrap();
         assert_eq!(many.len(), frames.len());
         for (i, (items, got)) in frames.iter().zip(&many).enumerate() {
             let one = render_thumbnail(items, &view, palette::BACKGROUND).unwrap();

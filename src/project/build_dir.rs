@@ -127,14 +127,20 @@ pub fn write_build(
 
 /// A PNG of every state, drawn as `asmc preview` draws its thumbnails.
 fn pictures(assembly: &Assembly, graph: &ExtendedGraph) -> std::io::Result<Vec<(String, Vec<u8>)>> {
-    let images = crate::emit::preview::thumbnails(&assembly.model, graph)
-        .map_err(|e| std::io::Error::other(format!("cannot draw the state pictures: {e}")))?;
+    // Encoded as they are drawn: 256x256 RGB is 196 KB a state, its PNG a
+    // few KB (7,912 states of 800 parts held 1.5 GB of pixels).
+    let pngs = crate::emit::preview::thumbnails(&assembly.model, graph, |img| {
+        crate::preview::encode_png(&img)
+    })
+    .map_err(|e| std::io::Error::other(format!("cannot draw the state pictures: {e}")))?;
     graph
         .states()
-        .zip(&images)
-        .map(|(s, img)| {
-            let png = crate::preview::encode_png(img).map_err(std::io::Error::other)?;
-            Ok((runtime_json::picture_path(&s.id), png))
+        .zip(pngs)
+        .map(|(s, png)| {
+            Ok((
+                runtime_json::picture_path(&s.id),
+                png.map_err(std::io::Error::other)?,
+            ))
         })
         .collect()
 }
