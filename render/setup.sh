@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Creates the Python 3.11 venv the renderer runs in and installs the asmc-render
 # package into it, with every dependency from PyPI at the version of
-# constraints.txt (bpy is a ~350 MB wheel, ~1.6 GB installed).
+# constraints.txt (bpy is a ~350 MB wheel, ~1.6 GB installed), with the
+# `ray` extra that --ray needs (a ~76 MB wheel, ~240 MB installed, ~15 s).
 #
 #   bash render/setup.sh [VENV_DIR]        # default: .venv-render
 #   VENV_DIR/bin/asmc-render --jobs BUILD/render/jobs.jsonl --out dataset/
@@ -43,5 +44,5 @@ fi
 # so that a module deleted from the source does not live on in the venv.
 rm -rf "$here/build"
 "$venv/bin/python" -m pip install --disable-pip-version-check --quiet \
-  -c "$here/constraints.txt" "$here"
-"$venv/bin/python" -c 'import bpy, OpenEXR, asmc_render; print("setup.sh: ready: bpy", bpy.app.version_string, "| run:", "'"$venv"'/bin/asmc-render --help")'
+  -c "$here/constraints.txt" "$here[ray]"
+"$venv/bin/python" -c 'import bpy, OpenEXR, ray, asmc_render; print("setup.sh: ready: bpy", bpy.app.version_string, "| run:", "'"$venv"'/bin/asmc-render --help")'

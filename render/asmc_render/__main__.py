@@ -1,18 +1,25 @@
-"""asmc-render (or python -m asmc_render) --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--limit K] ..."""
+"""asmc-render (or python -m asmc_render) --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--ray [ADDRESS]] ..."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-from .deps import EXIT_MISSING_DEPENDENCY, missing_dependency
+from .deps import EXIT_MISSING_DEPENDENCY, RAY_INSTALL, missing_dependency
 from .jobs import JobError, count_images, default_build_dir, iter_jobs, parse_shard, parse_size, read_header
 
 EPILOG = (
     "Exit status: 0 done (dropped frames included), 1 rendering failed, 2 usage error or bad jobs file, "
-    f"{EXIT_MISSING_DEPENDENCY} bpy, OpenEXR or numpy is missing or cannot be imported."
+    f"{EXIT_MISSING_DEPENDENCY} bpy, OpenEXR or numpy is missing or cannot be imported (ray, with --ray). "
+    "On a cluster: --ray ADDRESS (Ray), or one --shard per Slurm array task (tools/render/slurm.sbatch)."
 )
+
+# --ray: a task of 32 images amortises its start (a few seconds: a Blender scene, the pre-screen's asmc) over
+# minutes of rendering, and a retry re-renders at most the one image its worker was on.
+CHUNK = 32
+RETRIES = 3
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -92,6 +99,34 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "(default 3)",
     )
     p.add_argument("--verbose", action="store_true", help="let Blender's own log through to stdout")
+    ray = p.add_argument_group(
+        "Ray",
+        "--ray renders the images as Ray tasks, one per --chunk images, in Ray's worker processes: every node "
+        "needs this venv, and --out, --jobs and the build's meshes at the same paths (a shared file system). "
+        "A task that fails is tried again and skips the images done before; the report is the plain run's.",
+    )
+    ray.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="HOST:PORT of a running cluster's head (ray start --head; its GCS port, 6379 by default), "
+        "ray://HOST:PORT (Ray Client), or auto; without ADDRESS, start a local cluster of --ray-workers",
+    )
+    ray.add_argument(
+        "--ray-workers",
+        type=int,
+        metavar="N",
+        help="local cluster: tasks that render at once (default: one per core), each with cores/N Blender "
+        "threads unless --threads says",
+    )
+    ray.add_argument("--chunk", type=int, metavar="N", help=f"images per Ray task (default {CHUNK})")
+    ray.add_argument(
+        "--retries",
+        type=int,
+        metavar="R",
+        help=f"times a task is run again after its worker died or it raised (default {RETRIES})",
+    )
     # Issue 24: cheaper pixels at the same labels (render/README.md, "Quality and cost").
     p.add_argument(
         "--denoise",
@@ -123,6 +158,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error("--threads must be >= 0")
     if a.draws < 1 or a.max_renders < 1:
         p.error("--draws and --max-renders must be at least 1")
+    if a.ray is None and (a.ray_workers, a.chunk, a.retries) != (None, None, None):
+        p.error("--ray-workers, --chunk and --retries need --ray")
+    if a.ray and a.ray_workers is not None:
+        p.error("--ray-workers sizes the local cluster: with --ray ADDRESS the cluster has its own workers")
+    a.chunk = CHUNK if a.chunk is None else a.chunk
+    a.retries = RETRIES if a.retries is None else a.retries
+    if a.chunk < 1 or a.retries < 0 or (a.ray_workers is not None and a.ray_workers < 1):
+        p.error("--chunk and --ray-workers must be at least 1, --retries at least 0")
     try:
         a.shard = parse_shard(a.shard) if a.shard else None
         a.size = parse_size(a.size) if a.size else None
@@ -149,11 +192,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"asmc-render: error: cannot read {a.jobs}: {e}", file=sys.stderr)
         return 2
 
-    missing = missing_dependency()
+    missing = missing_dependency() or (a.ray is not None and missing_dependency(("ray",), RAY_INSTALL))
     if missing:
         print(f"asmc-render: error: {missing}", file=sys.stderr)
         return EXIT_MISSING_DEPENDENCY
-    from .pipeline import Options, run
+    from .pipeline import Options
     from .prescreen import find_asmc
     from .quality import render_settings
 
@@ -200,11 +243,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"asmc-render: error: {e}", file=sys.stderr)
         return 1
     try:
-        report = run(jobs, planned, opts, meta, report_path, header.build_id)
+        report = render(a, jobs, planned, opts, meta, report_path, header.build_id)
     except JobError as e:
         print(f"asmc-render: error: {a.jobs}: {e}", file=sys.stderr)
         return 2
     except (OSError, RuntimeError, UnicodeDecodeError) as e:
+        # RuntimeError includes cluster.ClusterError: an unreachable cluster, a task failed past its retries.
         print(f"asmc-render: error: {e}", file=sys.stderr)
         return 1
     print(
@@ -226,6 +270,23 @@ def main(argv: list[str] | None = None) -> int:
     for state, s in report["short_states"].items():
         print(f"  state {state}: {s['kept']} of {s['wanted']} image(s), {s['short']} short", file=sys.stderr)
     return 0
+
+
+def render(a: argparse.Namespace, jobs, planned: int, opts, meta: dict, report_path: Path, build_id: str) -> dict:
+    """The plain run in this process, or with --ray the same jobs as Ray tasks."""
+    if a.ray is None:
+        from .pipeline import run
+
+        return run(jobs, planned, opts, meta, report_path, build_id)
+    from . import cluster
+
+    ray_opts = cluster.RayOptions(
+        address=a.ray or None,
+        workers=a.ray_workers or os.cpu_count() or 1,
+        chunk=a.chunk,
+        retries=a.retries,
+    )
+    return cluster.run(jobs, planned, opts, meta, report_path, build_id, ray_opts)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Iterator
 
 import numpy as np
 
@@ -349,6 +349,46 @@ def _background(scene, job: Job, seed: int) -> tuple[np.ndarray, str]:
 REPORT_EVERY_S = 1.0
 
 
+def render_each(jobs: Iterable[Job], opts: Options, build_id: str) -> Iterator[tuple[Job, dict, bool]]:
+    """Each job with its report entry and whether an earlier run had done it (see `already_done`).
+
+    The jobs not done are rendered and marked done, in this process, one after another: the plain run's loop
+    and a Ray task's (asmc_render.cluster), so both write the same files and resume the same way.
+    """
+    warned: set[Path] = set()
+    screen = Prescreen(opts.asmc) if opts.asmc is not None else contextlib.nullcontext()
+    with screen, tempfile.TemporaryDirectory(prefix="asmc-render-") as tmp:
+        for job in jobs:
+            entry = already_done(job, opts, build_id)
+            if entry is not None:
+                yield job, entry, True
+                continue
+            bg = job.scene.randomize.background
+            if bg is not None and bg not in warned and not list_backgrounds(bg):
+                warned.add(bg)
+                print(f"asmc-render: background folder {bg} is missing or has no images: using colours", file=sys.stderr)
+            entry = render_job(job, opts, Path(tmp), screen if opts.asmc is not None else None)
+            mark_done(job, opts, build_id, entry)
+            yield job, entry, False
+
+
+class Tally:
+    """The report's entries, in the order they are added, and how many of them an earlier run had done."""
+
+    def __init__(self) -> None:
+        self.rendered: list[dict] = []
+        self.dropped: list[dict] = []
+        self.resumed = 0
+
+    def add(self, entry: dict, resumed: bool) -> None:
+        entry = dict(entry)
+        (self.rendered if entry.pop("kept") else self.dropped).append(entry)
+        self.resumed += resumed
+
+    def report(self, opts: Options, meta: dict, blender: str, total_s: float, planned: int) -> dict:
+        return _report(self.rendered, self.dropped, self.resumed, opts, meta, blender, total_s, planned)
+
+
 def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_path: Path, build_id: str) -> dict:
     """Render the jobs one after another, skipping those already done (see `already_done`).
 
@@ -356,45 +396,29 @@ def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_pat
     """
     bpy = import_bpy()
     t0 = time.monotonic()
-    rendered, dropped = [], []
-    resumed = 0
-    warned: set[Path] = set()
+    tally = Tally()
 
     def report() -> dict:
-        return _report(rendered, dropped, resumed, opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
+        return tally.report(opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
 
     last_write = t0
-    screen = Prescreen(opts.asmc) if opts.asmc is not None else contextlib.nullcontext()
-    with screen, tempfile.TemporaryDirectory(prefix="asmc-render-") as tmp:
-        for n, job in enumerate(jobs, start=1):
-            entry = already_done(job, opts, build_id)
-            if entry is not None:
-                resumed += 1
-                what = "already done"
-            else:
-                bg = job.scene.randomize.background
-                if bg is not None and bg not in warned and not list_backgrounds(bg):
-                    warned.add(bg)
-                    print(
-                        f"asmc-render: background folder {bg} is missing or has no images: using colours",
-                        file=sys.stderr,
-                    )
-                entry = render_job(job, opts, Path(tmp), screen if opts.asmc is not None else None)
-                mark_done(job, opts, build_id, entry)
-                what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
-                what += f" in {entry['seconds']:.2f}s"
-            entry = dict(entry)
-            (rendered if entry.pop("kept") else dropped).append(entry)
-            print(f"[{n}/{planned}] {job.job} {job.split}: {what}", file=sys.stderr, flush=True)
-            if time.monotonic() - last_write >= REPORT_EVERY_S:
-                _write_report(report_path, report())
-                last_write = time.monotonic()
+    for n, (job, entry, resumed) in enumerate(render_each(jobs, opts, build_id), start=1):
+        if resumed:
+            what = "already done"
+        else:
+            what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
+            what += f" in {entry['seconds']:.2f}s"
+        tally.add(entry, resumed)
+        print(f"[{n}/{planned}] {job.job} {job.split}: {what}", file=sys.stderr, flush=True)
+        if time.monotonic() - last_write >= REPORT_EVERY_S:
+            write_report(report_path, report())
+            last_write = time.monotonic()
     final = report()
-    _write_report(report_path, final)
+    write_report(report_path, final)
     return final
 
 
-def _write_report(path: Path, report: dict) -> None:
+def write_report(path: Path, report: dict) -> None:
     write_atomic(path, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode("utf-8"))
 
 

@@ -1,0 +1,239 @@
+"""`asmc-render --ray [ADDRESS]`: the images as Ray tasks, one per chunk, on a cluster or on this machine.
+
+The driver (this process) streams the jobs file and keeps at most `IN_FLIGHT_PER_WORKER` chunks per worker
+submitted, so it holds those chunks, not the file. A chunk is a list of consecutive jobs: its images share
+their state's scene object, which pickle sends once per chunk, not once per image. Each task renders its chunk
+with `pipeline.render_each` in a Ray worker, so it writes the files and done records the plain run writes. A
+task whose worker dies or that raises is run again (`retries`); the new try skips, by their done records, the
+images an earlier try finished. The driver puts the tasks' entries back in file order: the report is the plain
+run's, at the same path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import logging
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Iterable, Iterator
+
+from . import pipeline
+from .jobs import Job
+
+# Two chunks per worker: one rendering, one queued, so a worker never waits for the driver.
+IN_FLIGHT_PER_WORKER = 2
+# A progress line at most this often when stderr is not a terminal (a log).
+LOG_EVERY_S = 10.0
+# The driver asks the progress actor, redraws the bar and rewrites the report at most this often.
+POLL_S = 1.0
+CONNECT_TIMEOUT_S = 5.0
+# The local cluster's shared-memory object store: chunks of job records, not images, go through it.
+LOCAL_OBJECT_STORE_BYTES = 128 * 2**20
+
+
+class ClusterError(RuntimeError):
+    """A cluster that cannot be reached or a task that failed past its retries; the message is one line."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RayOptions:
+    address: str | None  # None: start a local cluster
+    workers: int  # local cluster: how many tasks render at once
+    chunk: int  # images per task
+    retries: int  # tries of a task after its first
+
+
+def chunks(jobs: Iterable[Job], size: int) -> Iterator[list[Job]]:
+    it = iter(jobs)
+    while chunk := list(itertools.islice(it, size)):
+        yield chunk
+
+
+def check_reachable(address: str) -> None:
+    """Fail in seconds, not Ray's minutes of retrying, when nothing listens at HOST:PORT (or ray://HOST:PORT)."""
+    if address == "auto":
+        return
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ClusterError(
+            f"--ray {address}: want HOST:PORT of the head node (its GCS port, 6379 unless changed), "
+            "ray://HOST:PORT (Ray Client, 10001), or auto"
+        )
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        raise ClusterError(f"cannot reach the Ray cluster at {address}: {e.strerror or e}") from None
+
+
+def task_threads(opts: pipeline.Options, ray_opts: RayOptions) -> int:
+    """Blender's threads in each task, which is also how many CPUs of Ray's the task holds.
+
+    --threads wins; else a local cluster splits this machine's cores between its workers, and on a cluster,
+    whose nodes' cores the driver does not know, each task takes one CPU (Ray runs as many as a node has).
+    """
+    if opts.threads:
+        return opts.threads
+    if ray_opts.address is None:
+        return max(1, (os.cpu_count() or 1) // ray_opts.workers)
+    return 1
+
+
+def _render_chunk(chunk: list[Job], opts: pipeline.Options, build_id: str, progress, index: int) -> list:
+    done = []
+    for n, (_, entry, resumed) in enumerate(pipeline.render_each(chunk, opts, build_id), start=1):
+        done.append((entry, resumed))
+        progress.set.remote(index, n)
+    return done
+
+
+class _Progress:
+    """Images done per chunk, as the tasks say: a retried chunk counts again from 0, so none is counted twice."""
+
+    def __init__(self) -> None:
+        self.done: dict[int, int] = {}
+
+    def set(self, chunk: int, n: int) -> None:
+        self.done[chunk] = n
+
+    def total(self) -> int:
+        return sum(self.done.values())
+
+
+class ProgressBar:
+    """done/total, images/s and the ETA on one line of stderr: redrawn on a terminal, every LOG_EVERY_S in a log."""
+
+    WIDTH = 30
+
+    def __init__(self, total: int, stream=None) -> None:
+        self.total = total
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty()
+        self.t0 = time.monotonic()
+        self.last_log = -LOG_EVERY_S
+        self.shown = -1
+
+    def line(self, done: int, elapsed: float) -> str:
+        filled = self.WIDTH * done // self.total if self.total else self.WIDTH
+        rate = done / elapsed if elapsed > 0 else 0.0
+        eta = f"{_clock((self.total - done) / rate)}" if rate > 0 else "?"
+        bar = "#" * filled + "-" * (self.WIDTH - filled)
+        return f"asmc-render: [{bar}] {done}/{self.total} images, {rate:.2f} images/s, ETA {eta}"
+
+    def show(self, done: int, final: bool = False) -> None:
+        now = time.monotonic()
+        if not final and (done == self.shown or (not self.tty and now - self.last_log < LOG_EVERY_S)):
+            return
+        self.shown, self.last_log = done, now
+        text = self.line(done, now - self.t0)
+        if self.tty:
+            self.stream.write("\r" + text + ("\n" if final else ""))
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+
+def _clock(seconds: float) -> str:
+    s = int(round(seconds))
+    return f"{s // 3600}:{s // 60 % 60:02}:{s % 60:02}" if s >= 3600 else f"{s // 60}:{s % 60:02}"
+
+
+def _why(error: Exception) -> str:
+    """A failed task's cause in one line: the exception the task raised, else Ray's first line (a dead worker)."""
+    cause = getattr(error, "cause", None)
+    if isinstance(cause, Exception) and type(cause).__module__.split(".")[0] != "ray":
+        return f"{type(cause).__name__}: {cause}".splitlines()[0]
+    return next((line.strip() for line in str(error).splitlines() if line.strip()), type(error).__name__)
+
+
+def _connect(ray, ray_opts: RayOptions, cpus_per_task: int) -> None:
+    quiet = {"logging_level": logging.ERROR, "include_dashboard": False}
+    if ray_opts.address is None:
+        # On the loopback address: a cluster made for one run is not reachable from other machines.
+        ray.init(
+            num_cpus=ray_opts.workers * cpus_per_task,
+            object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+            _node_ip_address="127.0.0.1",
+            **quiet,
+        )
+        return
+    check_reachable(ray_opts.address)
+    try:
+        ray.init(address=ray_opts.address, **quiet)
+    except (ConnectionError, RuntimeError, TimeoutError) as e:
+        raise ClusterError(f"cannot join the Ray cluster at {ray_opts.address}: {_why(e)}") from None
+
+
+def run(
+    jobs: Iterable[Job],
+    planned: int,
+    opts: pipeline.Options,
+    meta: dict,
+    report_path: Path,
+    build_id: str,
+    ray_opts: RayOptions,
+) -> dict:
+    """`pipeline.run` with the chunks of `jobs` rendered by Ray tasks; the same files and report."""
+    import ray
+
+    bpy = pipeline.import_bpy()
+    threads = task_threads(opts, ray_opts)
+    opts = dataclasses.replace(opts, threads=threads)
+    t0 = time.monotonic()
+    _connect(ray, ray_opts, threads)
+    try:
+        task = ray.remote(_render_chunk).options(
+            num_cpus=threads, max_retries=ray_opts.retries, retry_exceptions=True
+        )
+        progress = ray.remote(num_cpus=0)(_Progress).remote()
+        workers = ray_opts.workers if ray_opts.address is None else max(1, int(ray.cluster_resources()["CPU"]) // threads)
+        print(
+            f"asmc-render: Ray {'local cluster' if ray_opts.address is None else ray_opts.address}: "
+            f"{workers} task(s) at once, {ray_opts.chunk} image(s) each, {threads} Blender thread(s) per task",
+            file=sys.stderr,
+        )
+        results: dict[int, list] = {}
+
+        def report() -> dict:
+            tally = pipeline.Tally()
+            for i in sorted(results):
+                for entry, resumed in results[i]:
+                    tally.add(entry, resumed)
+            return tally.report(opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
+
+        bar = ProgressBar(planned)
+        pending: dict = {}
+        source = enumerate(chunks(jobs, ray_opts.chunk))
+        last_write = time.monotonic()
+        while True:
+            while len(pending) < IN_FLIGHT_PER_WORKER * workers and (nxt := next(source, None)) is not None:
+                i, chunk = nxt
+                pending[task.remote(chunk, opts, build_id, progress, i)] = (i, chunk)
+            if not pending:
+                break
+            ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=POLL_S)
+            for ref in ready:
+                i, chunk = pending.pop(ref)
+                try:
+                    results[i] = ray.get(ref)
+                except ray.exceptions.RayError as e:
+                    pipeline.write_report(report_path, report())
+                    names = chunk[0].job if len(chunk) == 1 else f"{chunk[0].job} .. {chunk[-1].job}"
+                    raise ClusterError(
+                        f"the task of {len(chunk)} image(s) {names} failed after {ray_opts.retries} "
+                        f"retries: {_why(e)} (a rerun renders only the images not done)"
+                    ) from None
+            finished = sum(len(r) for r in results.values())
+            bar.show(min(planned, max(finished, ray.get(progress.total.remote()))))
+            if time.monotonic() - last_write >= POLL_S:
+                pipeline.write_report(report_path, report())
+                last_write = time.monotonic()
+        bar.show(sum(len(r) for r in results.values()), final=True)
+        final = report()
+        pipeline.write_report(report_path, final)
+        return final
+    finally:
+        ray.shutdown()
