@@ -1,4 +1,4 @@
-"""asmc-render (or python -m asmc_render) --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--ray [ADDRESS]] ..."""
+"""asmc-render (or python -m asmc_render) --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--ray] ..."""
 
 from __future__ import annotations
 

@@ -185,11 +185,12 @@ def run(
     t0 = time.monotonic()
     _connect(ray, ray_opts, threads)
     try:
-        task = ray.remote(_render_chunk).options(
-            num_cpus=threads, max_retries=ray_opts.retries, retry_exceptions=True
-        )
+        task = ray.remote(_render_chunk).options(num_cpus=threads, max_retries=ray_opts.retries, retry_exceptions=True)
         progress = ray.remote(num_cpus=0)(_Progress).remote()
-        workers = ray_opts.workers if ray_opts.address is None else max(1, int(ray.cluster_resources()["CPU"]) // threads)
+        if ray_opts.address is None:
+            workers = ray_opts.workers
+        else:
+            workers = max(1, int(ray.cluster_resources().get("CPU", 0)) // threads)
         print(
             f"asmc-render: Ray {'local cluster' if ray_opts.address is None else ray_opts.address}: "
             f"{workers} task(s) at once, {ray_opts.chunk} image(s) each, {threads} Blender thread(s) per task",

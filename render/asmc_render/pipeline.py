@@ -366,7 +366,9 @@ def render_each(jobs: Iterable[Job], opts: Options, build_id: str) -> Iterator[t
             bg = job.scene.randomize.background
             if bg is not None and bg not in warned and not list_backgrounds(bg):
                 warned.add(bg)
-                print(f"asmc-render: background folder {bg} is missing or has no images: using colours", file=sys.stderr)
+                print(
+                    f"asmc-render: background folder {bg} is missing or has no images: using colours", file=sys.stderr
+                )
             entry = render_job(job, opts, Path(tmp), screen if opts.asmc is not None else None)
             mark_done(job, opts, build_id, entry)
             yield job, entry, False
