@@ -36,7 +36,9 @@ target/debug/asmc test rules/tests
 # Editor support: tree-sitter and TextMate grammars over every source, the VS Code .vsix.
 bash tools/check_editors.sh target/debug/asmc
 
-# The Blender renderer: its own tests, then a small real dataset of the drawer.
+# The Blender renderer: its own tests, then a small real dataset of the drawer. setup.sh installs the
+# pinned ray too: render/tests/test_ray.py renders six drawer images on a local Ray cluster of 2 workers,
+# kills one mid-chunk, and runs tools/render/slurm.sbatch's body per array task, each against the plain run.
 bash render/setup.sh .venv-render
 ASMC="$PWD/target/debug/asmc" .venv-render/bin/python -m unittest discover -s render/tests
 bash tools/ci_render_drawer.sh target/debug/asmc .venv-render

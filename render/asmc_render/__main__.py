@@ -225,7 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     shard = f" (shard {meta['shard']})" if a.shard else ""
     print(f"asmc-render: {planned} job(s){shard} from {a.jobs} → {a.out}", file=sys.stderr)
-    jobs = iter_jobs(a.jobs, build_dir, a.shard, a.limit, a.size)
+    # Ray's workers run in folders of their own: they get the meshes' paths as absolute ones.
+    mesh_root = build_dir.resolve() if a.ray is not None else build_dir
+    jobs = iter_jobs(a.jobs, mesh_root, a.shard, a.limit, a.size)
     opts = Options(
         out=a.out,
         samples=a.samples,

@@ -149,6 +149,16 @@ def _why(error: Exception) -> str:
     return next((line.strip() for line in str(error).splitlines() if line.strip()), type(error).__name__)
 
 
+def _images_done(ray, progress, results: dict[int, list], planned: int) -> int:
+    """The finished chunks' images, and those the running tasks have told the progress actor of."""
+    finished = sum(len(r) for r in results.values())
+    try:
+        return min(planned, max(finished, ray.get(progress.total.remote(), timeout=POLL_S)))
+    except ray.exceptions.RayError:
+        # A lost actor costs the bar its in-chunk steps, not the run.
+        return finished
+
+
 def _connect(ray, ray_opts: RayOptions, cpus_per_task: int) -> None:
     quiet = {"logging_level": logging.ERROR, "include_dashboard": False}
     if ray_opts.address is None:
@@ -181,7 +191,10 @@ def run(
 
     bpy = pipeline.import_bpy()
     threads = task_threads(opts, ray_opts)
-    opts = dataclasses.replace(opts, threads=threads)
+    # A worker's folder is not the driver's: it gets the paths it writes to and runs as absolute ones (a bare
+    # command name stays one, for the worker's PATH).
+    asmc = opts.asmc.resolve() if opts.asmc is not None and len(opts.asmc.parts) > 1 else opts.asmc
+    opts = dataclasses.replace(opts, threads=threads, out=opts.out.resolve(), asmc=asmc)
     t0 = time.monotonic()
     _connect(ray, ray_opts, threads)
     try:
@@ -227,8 +240,7 @@ def run(
                         f"the task of {len(chunk)} image(s) {names} failed after {ray_opts.retries} "
                         f"retries: {_why(e)} (a rerun renders only the images not done)"
                     ) from None
-            finished = sum(len(r) for r in results.values())
-            bar.show(min(planned, max(finished, ray.get(progress.total.remote()))))
+            bar.show(_images_done(ray, progress, results, planned))
             if time.monotonic() - last_write >= POLL_S:
                 pipeline.write_report(report_path, report())
                 last_write = time.monotonic()
