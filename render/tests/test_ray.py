@@ -137,20 +137,33 @@ def closed_port() -> int:
         return s.getsockname()[1]
 
 
-class DrawerBuild(unittest.TestCase):
-    """A drawer build with three images per state, and a jobs file of two of its states beside its own."""
+BUILD: tempfile.TemporaryDirectory | None = None
 
+
+def setUpModule():
+    """A drawer build with three images per state, and a jobs file of two of its states beside its own."""
+    global BUILD
+    if not os.environ.get("ASMC"):
+        return
+    BUILD = tempfile.TemporaryDirectory()
+    build = Path(BUILD.name) / "build"
+    r = run([os.environ["ASMC"], "build", str(REPO / "examples/drawer/drawer.asm"), "-o", str(build), "--samples", "3"])
+    if r.returncode != 0:
+        raise AssertionError(f"asmc build failed:\n{r.stderr}")
+    # Two states of three images: chunks of 2 hold images of one state and of both.
+    keep_classes(build / "render" / "jobs.jsonl", build / "render" / "small.jsonl", {0, 40})
+
+
+def tearDownModule():
+    if BUILD is not None:
+        BUILD.cleanup()
+
+
+class DrawerBuild(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.tmp = tempfile.TemporaryDirectory()
-        cls.build = Path(cls.tmp.name) / "build"
-        drawer = str(REPO / "examples/drawer/drawer.asm")
-        r = run([os.environ["ASMC"], "build", drawer, "-o", str(cls.build), "--samples", "3"])
-        if r.returncode != 0:
-            raise AssertionError(f"asmc build failed:\n{r.stderr}")
-        # Two states of three images: chunks of 2 hold images of one state and of both.
-        cls.jobs = cls.build / "render" / "small.jsonl"
-        keep_classes(cls.build / "render" / "jobs.jsonl", cls.jobs, {0, 40})
+        cls.jobs = Path(BUILD.name) / "build" / "render" / "small.jsonl"
 
     @classmethod
     def tearDownClass(cls):
@@ -160,21 +173,22 @@ class DrawerBuild(unittest.TestCase):
 @unittest.skipUnless(os.environ.get("ASMC"), "needs $ASMC (the asmc binary) to build the drawer")
 class CliTests(DrawerBuild):
     def test_ray_options_need_ray(self):
-        r = run(renderer(self.jobs, self.build / "x", "--chunk", "4"))
+        r = run(renderer(self.jobs, Path(self.tmp.name) / "x", "--chunk", "4"))
         self.assertEqual(r.returncode, 2)
         self.assertIn("need --ray", r.stderr)
 
     def test_without_ray_installed_one_line_and_status_3(self):
-        r = run([sys.executable, RUN_WITHOUT, "ray", *renderer(self.jobs, self.build / "x")[1:]])
+        out = Path(self.tmp.name)
+        r = run([sys.executable, RUN_WITHOUT, "ray", *renderer(self.jobs, out / "x", *SETTINGS, "--limit", "1")[1:]])
         self.assertEqual(r.returncode, 0, r.stderr)  # the plain run needs no Ray
-        r = run([sys.executable, RUN_WITHOUT, "ray", *renderer(self.jobs, self.build / "y", "--ray")[1:]])
+        r = run([sys.executable, RUN_WITHOUT, "ray", *renderer(self.jobs, out / "y", "--ray")[1:]])
         self.assertEqual(r.returncode, 3, r.stderr)
         self.assertEqual(r.stderr.splitlines()[-1], "asmc-render: error: ray is not installed (" + cluster_install())
 
     def test_unreachable_cluster_one_line_in_seconds(self):
         address = f"127.0.0.1:{closed_port()}"
         t = time.monotonic()
-        r = run(renderer(self.jobs, self.build / "z", "--ray", address))
+        r = run(renderer(self.jobs, Path(self.tmp.name) / "z", "--ray", address))
         self.assertLess(time.monotonic() - t, 60)
         self.assertEqual(r.returncode, 1, r.stderr)
         last = r.stderr.splitlines()[-1]
