@@ -31,6 +31,9 @@ LOG_EVERY_S = 10.0
 # The driver asks the progress actor, redraws the bar and rewrites the report at most this often.
 POLL_S = 1.0
 CONNECT_TIMEOUT_S = 5.0
+AUTH_HINT = (
+    " (if the cluster uses token authentication: RAY_AUTH_MODE=token, the token in ~/.ray/auth_token or RAY_AUTH_TOKEN)"
+)
 # The local cluster's shared-memory object store: chunks of job records, not images, go through it.
 LOCAL_OBJECT_STORE_BYTES = 128 * 2**20
 
@@ -161,20 +164,19 @@ def _images_done(ray, progress, results: dict[int, list], planned: int) -> int:
 
 def _connect(ray, ray_opts: RayOptions, cpus_per_task: int) -> None:
     quiet = {"logging_level": logging.ERROR, "include_dashboard": False}
+    # A renderer that downloads nothing does not report its use either; RAY_USAGE_STATS_ENABLED=1 still does.
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     if ray_opts.address is None:
-        # On the loopback address: a cluster made for one run is not reachable from other machines.
-        ray.init(
-            num_cpus=ray_opts.workers * cpus_per_task,
-            object_store_memory=LOCAL_OBJECT_STORE_BYTES,
-            _node_ip_address="127.0.0.1",
-            **quiet,
-        )
+        ray.init(num_cpus=ray_opts.workers * cpus_per_task, object_store_memory=LOCAL_OBJECT_STORE_BYTES, **quiet)
         return
     check_reachable(ray_opts.address)
     try:
         ray.init(address=ray_opts.address, **quiet)
     except (ConnectionError, RuntimeError, TimeoutError) as e:
-        raise ClusterError(f"cannot join the Ray cluster at {ray_opts.address}: {_why(e)}") from None
+        # `ray start` turns on token authentication, and Ray reads the token for an explicit address only when
+        # told to: a reachable head that refuses the driver is most often that.
+        hint = "" if os.environ.get("RAY_AUTH_MODE") else AUTH_HINT
+        raise ClusterError(f"cannot join the Ray cluster at {ray_opts.address}: {_why(e)}{hint}") from None
 
 
 def run(
