@@ -167,7 +167,17 @@ def _connect(ray, ray_opts: RayOptions, cpus_per_task: int) -> None:
     # A renderer that downloads nothing does not report its use either; RAY_USAGE_STATS_ENABLED=1 still does.
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
     if ray_opts.address is None:
-        ray.init(num_cpus=ray_opts.workers * cpus_per_task, object_store_memory=LOCAL_OBJECT_STORE_BYTES, **quiet)
+        try:
+            # "local": a new cluster even where another run's, or `ray start`'s, is already up on this machine
+            # (without an address Ray would join that one).
+            ray.init(
+                address="local",
+                num_cpus=ray_opts.workers * cpus_per_task,
+                object_store_memory=LOCAL_OBJECT_STORE_BYTES,
+                **quiet,
+            )
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            raise ClusterError(f"cannot start a local Ray cluster: {_why(e)}") from None
         return
     check_reachable(ray_opts.address)
     try:
