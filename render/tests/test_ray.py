@@ -24,9 +24,10 @@ import time
 import unittest
 from pathlib import Path
 
-from test_render import RUN_WITHOUT, have_blender
+from test_render import RUN_WITHOUT, have_blender, write_many
 
 from asmc_render import cluster
+from asmc_render.deps import RAY_INSTALL
 from asmc_render.jobs import iter_jobs, keep_classes
 
 REPO = Path(__file__).resolve().parents[2]
@@ -102,8 +103,6 @@ def kill_a_rendering_task(proc: subprocess.Popen, out: Path) -> None:
 class PureTests(unittest.TestCase):
     def test_chunks_keep_file_order_and_send_a_scene_once(self):
         with tempfile.TemporaryDirectory() as d:
-            from test_render import write_many
-
             build = Path(d) / "build"
             images = write_many(build, 2, 3)
             jobs = list(iter_jobs(build / "render" / "jobs.jsonl", build))
@@ -183,7 +182,7 @@ class CliTests(DrawerBuild):
         self.assertEqual(r.returncode, 0, r.stderr)  # the plain run needs no Ray
         r = run([sys.executable, RUN_WITHOUT, "ray", *renderer(self.jobs, out / "y", "--ray")[1:]])
         self.assertEqual(r.returncode, 3, r.stderr)
-        self.assertEqual(r.stderr.splitlines()[-1], "asmc-render: error: ray is not installed (" + cluster_install())
+        self.assertEqual(r.stderr.splitlines()[-1], f"asmc-render: error: ray is not installed ({RAY_INSTALL})")
 
     def test_unreachable_cluster_one_line_in_seconds(self):
         address = f"127.0.0.1:{closed_port()}"
@@ -194,12 +193,6 @@ class CliTests(DrawerBuild):
         last = r.stderr.splitlines()[-1]
         self.assertRegex(last, rf"^asmc-render: error: cannot reach the Ray cluster at {address}: ")
         self.assertNotIn("Traceback", r.stderr)
-
-
-def cluster_install() -> str:
-    from asmc_render.deps import RAY_INSTALL
-
-    return RAY_INSTALL + ")"
 
 
 @unittest.skipUnless(os.environ.get("ASMC"), "needs $ASMC (the asmc binary) to build the drawer")
