@@ -233,7 +233,7 @@ def run(
         bar = ProgressBar(planned)
         pending: dict = {}
         source = enumerate(chunks(jobs, ray_opts.chunk))
-        last_write = time.monotonic()
+        writer = pipeline.ReportWriter(report_path)
         while True:
             while len(pending) < IN_FLIGHT_PER_WORKER * workers and (nxt := next(source, None)) is not None:
                 i, chunk = nxt
@@ -246,19 +246,17 @@ def run(
                 try:
                     results[i] = ray.get(ref)
                 except ray.exceptions.RayError as e:
-                    pipeline.write_report(report_path, report())
+                    writer.write(report())
                     names = chunk[0].job if len(chunk) == 1 else f"{chunk[0].job} .. {chunk[-1].job}"
                     raise ClusterError(
                         f"the task of {len(chunk)} image(s) {names} failed after {ray_opts.retries} "
                         f"retries: {_why(e)} (a rerun renders only the images not done)"
                     ) from None
             bar.show(_images_done(ray, progress, results, planned))
-            if time.monotonic() - last_write >= POLL_S:
-                pipeline.write_report(report_path, report())
-                last_write = time.monotonic()
+            writer.maybe(report)
         bar.show(sum(len(r) for r in results.values()), final=True)
         final = report()
-        pipeline.write_report(report_path, final)
+        writer.write(final)
         return final
     finally:
         ray.shutdown()

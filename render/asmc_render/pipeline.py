@@ -399,6 +399,30 @@ def _background(scene, job: Job, seed: int) -> tuple[np.ndarray, str]:
 # still says how far it got, and a resumed one skipping thousands of done
 # jobs does not rewrite it thousands of times.
 REPORT_EVERY_S = 1.0
+# ... and at most this share of the time: it holds an entry per image (about
+# 1.5 KB), so rewriting it every second would make a run of 100,000 images
+# spend its time on the report.
+REPORT_SHARE = 0.02
+
+
+class ReportWriter:
+    """Rewrites the report now and then while a run goes on, `REPORT_EVERY_S` apart or more."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.last = time.monotonic()
+        self.gap = REPORT_EVERY_S
+
+    def maybe(self, report) -> None:
+        """Writes `report()` if it is time to."""
+        if time.monotonic() - self.last >= self.gap:
+            self.write(report())
+
+    def write(self, report: dict) -> None:
+        t = time.monotonic()
+        write_report(self.path, report)
+        self.last = time.monotonic()
+        self.gap = max(REPORT_EVERY_S, (self.last - t) / REPORT_SHARE)
 
 
 def render_each(jobs: Iterable[Job], opts: Options, build_id: str) -> Iterator[tuple[Job, dict, bool]]:
@@ -456,7 +480,7 @@ def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_pat
     def report() -> dict:
         return tally.report(opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
 
-    last_write = t0
+    writer = ReportWriter(report_path)
     for n, (job, entry, resumed) in enumerate(render_each(jobs, opts, build_id), start=1):
         if resumed:
             what = "already done"
@@ -465,11 +489,9 @@ def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_pat
             what += f" in {entry['seconds']:.2f}s"
         tally.add(entry, resumed)
         print(f"[{n}/{planned}] {job.job} {job.split}: {what}", file=sys.stderr, flush=True)
-        if time.monotonic() - last_write >= REPORT_EVERY_S:
-            write_report(report_path, report())
-            last_write = time.monotonic()
+        writer.maybe(report)
     final = report()
-    write_report(report_path, final)
+    writer.write(final)
     return final
 
 

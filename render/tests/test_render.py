@@ -310,6 +310,25 @@ class PureTests(unittest.TestCase):
         self.assertEqual((v.keep, v.reason), (False, "newest_occluded"))
         self.assertEqual(judge({"a": 0}, [], ["a"], 0).reason, "assembly_not_visible")
 
+    def test_the_report_is_rewritten_at_most_a_small_share_of_the_time(self):
+        """A write that took 0.1 s waits 5 s (2%) for the next; a quick one 1 s."""
+        clock = iter([0.0, 1.0, 1.1, 3.0, 6.2, 6.3, 6.31, 6.9, 7.4, 7.5, 7.6])
+        asked = []
+
+        def report():
+            asked.append(1)
+            return {"n": len(asked)}
+
+        with mock.patch.object(pipeline.time, "monotonic", lambda: next(clock)):
+            with mock.patch.object(pipeline, "write_report") as write:
+                writer = pipeline.ReportWriter(Path("r.json"))
+                writer.write(report())  # 1.0 -> 1.1
+                writer.maybe(report)  # 3.0: within 5 s
+                writer.maybe(report)  # 6.2: written, 6.3 -> 6.31
+                writer.maybe(report)  # 6.9: within 1 s
+                writer.maybe(report)  # 7.4: written
+        self.assertEqual([c.args[1] for c in write.call_args_list], [{"n": 1}, {"n": 2}, {"n": 3}])
+
     def test_job_errors_name_the_line(self):
         with tempfile.TemporaryDirectory() as d:
             build = Path(d)
