@@ -399,9 +399,9 @@ def _background(scene, job: Job, seed: int) -> tuple[np.ndarray, str]:
 # still says how far it got, and a resumed one skipping thousands of done
 # jobs does not rewrite it thousands of times.
 REPORT_EVERY_S = 1.0
-# ... and at most this share of the time: it holds an entry per image (about
-# 1.5 KB), so rewriting it every second would make a run of 100,000 images
-# spend its time on the report.
+# ... and at most this share of the time: it holds an entry per image (6 KB
+# for the drawer), so rewriting it every second would make a run of 100,000
+# images spend its time on the report.
 REPORT_SHARE = 0.02
 
 
