@@ -23,8 +23,10 @@ assembly drawer {
 
   symmetry plane x = 0
 
+  // the panels' veneer: tools/make_drawer_textures.py
   part back {
     shape box(300, 12, 100)
+    material { roughness 0.6 texture "textures/wood.png" normal_map "textures/wood_normal.png" }
     mount l1:     hole   at (-144,  6, -25) facing +y // inner face, left pegs
     mount l2:     hole   at (-144,  6,  25) facing +y
     mount r1:     hole   at ( 144,  6, -25) facing +y // inner face, right pegs
@@ -37,6 +39,7 @@ assembly drawer {
   // the two sides are the same board; either one can be left or right
   part side[2] {
     shape box(12, 250, 100)
+    material { roughness 0.6 texture "textures/wood.png" normal_map "textures/wood_normal.png" }
     mount p1: peg  at (0, -125, -25) facing -y // rear end
     mount p2: peg  at (0, -125,  25) facing -y
     mount f:  bore at (0,  125, -18) facing +y // front end
@@ -44,6 +47,7 @@ assembly drawer {
 
   part bottom {
     shape box(276, 250, 6)
+    material { roughness 0.6 texture "textures/wood.png" normal_map "textures/wood_normal.png" }
     mount rear: edge at (   0, -125, 0) facing -y
     mount el:   edge at (-138,    0, 0) facing -x // runs in the left side's groove
     mount er:   edge at ( 138,    0, 0) facing +x
@@ -52,12 +56,14 @@ assembly drawer {
   // a dowel is 30 mm long; the half that stands out of the side is modelled
   part dowel[2] {
     shape cylinder(r: 4, h: 15)
+    material { colour #c9a46e roughness 0.7 } // beech
     mount foot: dowel at (0, 0, -7.5) facing -z
     mount top:  dowel at (0, 0,  7.5) facing +z
   }
 
   part front {
     mesh "meshes/front.stl"                      // tools/make_drawer_meshes.py
+    material { roughness 0.6 texture "textures/wood.png" normal_map "textures/wood_normal.png" }
     mount hl: socket at (-144, 6, -18) facing -y // floors of the blind holes
     mount hr: socket at ( 144, 6, -18) facing -y
     mount sl: pilot  at (-144, 9,   0) facing +y // outer face, into the sides
@@ -69,12 +75,14 @@ assembly drawer {
   part back_screw[2] {
     shape cylinder(r: 5, h: 3)
     type screw
+    material { colour #b4b8bd roughness 0.3 } // zinc-plated steel
     mount head: tip at (0, 0, -1.5) facing -z
   }
 
   part front_screw[2] {
     shape cylinder(r: 5, h: 3)
     type screw
+    material { colour #b4b8bd roughness 0.3 } // zinc-plated steel
     mount head: tip at (0, 0, -1.5) facing -z
   }
 

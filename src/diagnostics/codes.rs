@@ -59,6 +59,9 @@ codes! {
     MESH_UNSUPPORTED = "mesh-unsupported";
     MESH_TOO_LARGE = "mesh-too-large";
     TOO_MANY_INSTANCES = "too-many-instances";
+    BAD_MATERIAL = "bad-material";
+    TEXTURE_MISSING = "texture-missing";
+    TEXTURE_UNSUPPORTED = "texture-unsupported";
     // mounting and steps
     UNKNOWN_KIND = "unknown-kind";
     MOUNT_OFF_SURFACE = "mount-off-surface";

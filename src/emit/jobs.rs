@@ -7,8 +7,9 @@ use super::json_layout::{compact, compact_open};
 use super::meshes;
 use super::ordered::{plain, write_in_order};
 use super::pose_text::write_pose;
+use super::textures::Textures;
 use crate::graph::{ExtendedGraph, State};
-use crate::model::Model;
+use crate::model::{Material, Model};
 use nalgebra::Isometry3;
 use serde::Serialize;
 use std::io::Write;
@@ -87,6 +88,36 @@ struct Camera {
 struct ObjectHead<'a> {
     instance: &'a str,
     mesh: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    material: Option<&'a JobMaterial>,
+}
+
+/// A part's `material`, only the fields it gives.
+#[derive(Serialize)]
+struct JobMaterial {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    colour: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    roughness: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    texture: Option<String>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    normal_map: Option<String>,
+}
+
+impl JobMaterial {
+    fn of(model: &Model, textures: &Textures, part: usize) -> Option<JobMaterial> {
+        let m = &model.parts[part].material;
+        if *m == Material::default() {
+            return None;
+        }
+        Some(JobMaterial {
+            colour: m.colour.map(|[r, g, b]| format!("#{r:02x}{g:02x}{b:02x}")),
+            roughness: m.roughness,
+            texture: textures.parts[part][0].clone(),
+            normal_map: textures.parts[part][1].clone(),
+        })
+    }
 }
 
 /// The text of each instance's object but its pose and role, and the whole
@@ -101,6 +132,10 @@ impl ObjectTexts {
         let mesh_paths: Vec<String> = (0..model.parts.len())
             .map(|p| meshes::path(model, p))
             .collect();
+        let textures = Textures::of(model);
+        let materials: Vec<Option<JobMaterial>> = (0..model.parts.len())
+            .map(|p| JobMaterial::of(model, &textures, p))
+            .collect();
         let heads: Vec<Vec<u8>> = model
             .instances
             .iter()
@@ -109,6 +144,7 @@ impl ObjectTexts {
                 let head = ObjectHead {
                     instance: &inst.name,
                     mesh: &mesh_paths[inst.part],
+                    material: materials[inst.part].as_ref(),
                 };
                 compact_open(&mut text, &head);
                 text.extend_from_slice(b",\"pose\":");

@@ -72,8 +72,24 @@ pub struct PartDef {
     pub type_name: String,
     pub count: usize,
     pub geometry: Geometry,
+    pub material: Material,
     pub mounts: Vec<MountDef>,
     pub span: Span,
+}
+
+/// How the renderer draws a part. What is not given, the renderer chooses
+/// (docs/formats.md#render-jobs): a colour per part type, a random
+/// roughness, no texture.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Material {
+    /// sRGB, as written (`#8b5a2b`).
+    pub colour: Option<[u8; 3]>,
+    /// 0 (mirror-like) to 1 (matte).
+    pub roughness: Option<f64>,
+    /// Image files (PNG or JPEG), checked to exist; relative paths are
+    /// relative to the working directory, as a mesh's.
+    pub texture: Option<PathBuf>,
+    pub normal_map: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone)]

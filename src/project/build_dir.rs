@@ -4,7 +4,7 @@
 use super::load::Assembly;
 use crate::atomic::{StagedDir, Writeback};
 use crate::emit::jobs::{self, Shard};
-use crate::emit::{dataset_yaml, graph_dot, graph_json, manifest, meshes, runtime_json};
+use crate::emit::{dataset_yaml, graph_dot, graph_json, manifest, meshes, runtime_json, textures};
 use crate::graph::ExtendedGraph;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -73,6 +73,7 @@ pub fn write_build(
         ),
     ];
     files.extend(meshes::emit(model, graph));
+    files.extend(textures::Textures::of(model).emit()?);
     if request.pictures {
         files.extend(pictures(assembly, graph)?);
     }

@@ -169,10 +169,13 @@ impl Loaded {
             Some(Checked::Assembly(model)) => {
                 let mut inputs: Vec<PathBuf> =
                     self.sources.files().map(|f| f.path.clone()).collect();
-                inputs.extend(model.parts.iter().filter_map(|p| match &p.geometry {
-                    Geometry::Mesh { path, .. } => Some(path.clone()),
-                    _ => None,
-                }));
+                for p in &model.parts {
+                    if let Geometry::Mesh { path, .. } = &p.geometry {
+                        inputs.push(path.clone());
+                    }
+                    inputs.extend(p.material.texture.iter().cloned());
+                    inputs.extend(p.material.normal_map.iter().cloned());
+                }
                 Ok(Assembly {
                     model: *model,
                     inputs,

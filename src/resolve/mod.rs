@@ -10,6 +10,7 @@ mod exprs;
 mod imports;
 mod lints;
 pub use imports::{builtin_source, MAX_SOURCE_BYTES, STD_RULES};
+mod materials;
 mod meshes;
 mod parts;
 mod render;

@@ -5,7 +5,7 @@ use super::meshes::MeshLoader;
 use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
-use crate::model::{Geometry, Instance, MountDef, PartDef};
+use crate::model::{Geometry, Instance, Material, MountDef, PartDef};
 use crate::source::Span;
 use crate::syntax::ast::{self, Facing, PartItem, Shape};
 use nalgebra::{Point3, Vector3};
@@ -45,7 +45,7 @@ pub fn resolve_parts(
             continue;
         }
         seen.insert(&part.name.node, part.name.span);
-        let Some(def) = resolve_part(part, scale, dir, &mut meshes, diags) else {
+        let Some(def) = resolve_part(part, scale, dir, reach, &mut meshes, diags) else {
             continue;
         };
         if instances.len() + def.count > MAX_INSTANCES {
@@ -88,6 +88,7 @@ fn resolve_part(
     part: &ast::Part,
     scale: f64,
     dir: &Path,
+    reach: &Reach,
     meshes: &mut MeshLoader<'_>,
     diags: &mut Diagnostics,
 ) -> Option<PartDef> {
@@ -108,6 +109,7 @@ fn resolve_part(
     };
     let mut geometry: Option<(Geometry, Span)> = None;
     let mut type_name: Option<&ast::Ident> = None;
+    let mut material: Option<(Material, Span)> = None;
     let mut mounts: Vec<MountDef> = Vec::new();
     let mut mount_spans: BTreeMap<&str, Span> = BTreeMap::new();
     // False once a geometry item was wrong (and reported).
@@ -124,18 +126,16 @@ fn resolve_part(
             }
             PartItem::Type(t) => {
                 if let Some(first) = type_name {
-                    diags.push(
-                        Diagnostic::error(
-                            codes::DUPLICATE_SETTING,
-                            t.span,
-                            "a part has one `type`",
-                        )
-                        .label("given again here")
-                        .with_secondary(first.span, "first given here")
-                        .help("keep one of them"),
-                    );
+                    diags.push(one_per_part("type", t.span, first.span));
                 }
                 type_name = Some(t);
+            }
+            PartItem::Material(m) => {
+                let resolved = super::materials::material(m, dir, reach, diags);
+                match &material {
+                    Some((_, first)) => diags.push(one_per_part("material", m.span, *first)),
+                    None => material = Some((resolved, m.span)),
+                }
             }
             PartItem::Mount(m) => {
                 if let Some(first) = mount_spans.get(m.id.node.as_str()) {
@@ -171,6 +171,7 @@ fn resolve_part(
             .unwrap_or_else(|| part.name.node.clone()),
         count,
         geometry,
+        material: material.map(|(m, _)| m).unwrap_or_default(),
         mounts,
         span: part.span,
     };
@@ -178,6 +179,17 @@ fn resolve_part(
         super::lints::lint_part(&def, shape_span, scale, diags);
     }
     Some(def)
+}
+
+fn one_per_part(item: &str, span: Span, first: Span) -> Diagnostic {
+    Diagnostic::error(
+        codes::DUPLICATE_SETTING,
+        span,
+        format!("a part has one `{item}`"),
+    )
+    .label("given again here")
+    .with_secondary(first, "first given here")
+    .help("keep one of them")
 }
 
 fn set_geometry(

@@ -30,16 +30,7 @@ pub fn resolve_render(
     for item in blocks.iter().flat_map(|b| &b.items) {
         let (key, span) = key_of(item);
         if let Some(first) = seen.get(key) {
-            diags.push(
-                Diagnostic::error(
-                    codes::DUPLICATE_SETTING,
-                    span,
-                    format!("`{key}` is set twice"),
-                )
-                .label("set again here")
-                .with_secondary(*first, "first set here")
-                .help("keep one of them"),
-            );
+            diags.push(set_twice(key, span, *first));
             continue;
         }
         seen.insert(key, span);
@@ -93,6 +84,18 @@ pub fn resolve_render(
         }
     }
     settings
+}
+
+/// `key` of a block of settings (`render`, `material`) given again at `span`.
+pub(super) fn set_twice(key: &str, span: Span, first: Span) -> Diagnostic {
+    Diagnostic::error(
+        codes::DUPLICATE_SETTING,
+        span,
+        format!("`{key}` is set twice"),
+    )
+    .label("set again here")
+    .with_secondary(first, "first set here")
+    .help("keep one of them")
 }
 
 fn key_of(item: &RenderItem) -> (&'static str, Span) {

@@ -138,7 +138,25 @@ pub enum PartItem {
     Shape(Spanned<Shape>),
     Mesh(Spanned<String>),
     Type(Ident),
+    Material(Material),
     Mount(Mount),
+}
+
+/// `material { colour #8b5a2b roughness 0.6 … }`: how the renderers draw a
+/// part; its values are checked when resolving.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Material {
+    pub fields: Vec<MaterialField>,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum MaterialField {
+    /// As written, `#` included.
+    Colour(Spanned<String>),
+    Roughness(Spanned<f64>),
+    Texture(Spanned<String>),
+    NormalMap(Spanned<String>),
 }
 
 #[derive(Debug, Clone, PartialEq)]

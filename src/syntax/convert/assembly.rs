@@ -110,6 +110,7 @@ impl Convert {
                     let t = self.ident(p.into_inner().nth(1).expect("grammar: type name"));
                     items.push(PartItem::Type(t));
                 }
+                Rule::material => items.push(PartItem::Material(self.material(p, pspan))),
                 Rule::mount => items.push(PartItem::Mount(self.mount(p))),
                 _ => {}
             }
@@ -120,6 +121,30 @@ impl Convert {
             items,
             span,
         }
+    }
+
+    fn material(&mut self, pair: Pair<Rule>, span: Span) -> Material {
+        let fields = pair
+            .into_inner()
+            .skip(1) // kw_material
+            .map(|field| {
+                let kind = field.as_rule();
+                let value = field.into_inner().nth(1).expect("grammar: material value");
+                match kind {
+                    Rule::m_colour => MaterialField::Colour(Spanned::new(
+                        value.as_str().to_string(),
+                        self.span(&value),
+                    )),
+                    Rule::m_roughness => MaterialField::Roughness(Spanned::new(
+                        self.number(&value),
+                        self.span(&value),
+                    )),
+                    Rule::m_texture => MaterialField::Texture(self.string(value)),
+                    _ => MaterialField::NormalMap(self.string(value)),
+                }
+            })
+            .collect();
+        Material { fields, span }
     }
 
     pub(super) fn mount(&mut self, pair: Pair<Rule>) -> Mount {
