@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .camera import Intrinsics, blender_intrinsics, blender_matrix
+from .jobs import Material
 from .sampling import HandSpec, Lighting, part_colour
 
 def import_bpy():
@@ -78,6 +79,40 @@ def use_device(bpy, device: str) -> str:
     for d in prefs.devices:
         d.use = d.type == kind
     return "GPU"
+
+
+# The UV map the renderer gives a textured part (render/README.md, "Materials"): STL and PLY files
+# carry none. One image spans this many metres of a part's surface.
+BOX_UV = "asmc_box"
+TEXTURE_TILE_M = 0.25
+
+
+def box_uv(data) -> None:
+    """A UV map of a box projection: each face takes the image from the axis its normal is
+    closest to, at TEXTURE_TILE_M metres per image, in the mesh's own frame, so the image
+    moves with the part. Blender's own box projection of an Image Texture would do for the
+    colour, but gives no tangents, which a tangent-space normal map needs."""
+    n = len(data.polygons)
+    normals = np.empty(n * 3)
+    data.polygons.foreach_get("normal", normals)
+    starts = np.empty(n, dtype=np.int64)
+    data.polygons.foreach_get("loop_start", starts)
+    totals = np.empty(n, dtype=np.int64)
+    data.polygons.foreach_get("loop_total", totals)
+    loop_vertex = np.empty(len(data.loops), dtype=np.int64)
+    data.loops.foreach_get("vertex_index", loop_vertex)
+    co = np.empty(len(data.vertices) * 3)
+    data.vertices.foreach_get("co", co)
+    axis = np.abs(normals.reshape(-1, 3)).argmax(axis=1)
+    loop_axis = np.empty(len(data.loops), dtype=np.int64)
+    for a, s, t in zip(axis, starts, totals):
+        loop_axis[s : s + t] = a
+    p = co.reshape(-1, 3)[loop_vertex]
+    # Drop the axis the face looks along: x-facing faces take (y, z), y-facing (x, z), z-facing (x, y).
+    u = np.where(loop_axis == 0, p[:, 1], p[:, 0])
+    v = np.where(loop_axis == 2, p[:, 1], p[:, 2])
+    uv = data.uv_layers.new(name=BOX_UV)
+    uv.data.foreach_set("uv", (np.stack([u, v], axis=1) / TEXTURE_TILE_M).astype(np.float32).ravel())
 
 
 _IMPORTERS = {".stl": "stl_import", ".obj": "obj_import", ".ply": "ply_import"}
@@ -152,7 +187,7 @@ class Scene:
         settings.color_depth = "32"
         settings.exr_codec = "ZIP"
         self._mesh_cache: dict[Path, list[tuple[object, np.ndarray]]] = {}
-        self._materials: dict[str, object] = {}
+        self._materials: dict[tuple[str, Material], object] = {}
 
     def set_seed(self, seed: int) -> None:
         """Cycles' own noise pattern: each draw of a job gets its own."""
@@ -190,19 +225,57 @@ class Scene:
             out.append(co @ m[:3, :3].T + m[:3, 3])
         return np.concatenate(out)
 
-    def material(self, key: str, colour, roughness: float):
-        mat = self._materials.get(key)
+    def material(self, key: str, colour, roughness: float, look: Material = Material()):
+        """The material of parts that share `key` and `look`: a Principled BSDF of the look's colour
+        (else `colour`) and `roughness`, its texture (tinted by the look's colour) and normal map read
+        through the mesh's box-projected UV map."""
+        mat = self._materials.get((key, look))
         if mat is None:
-            mat = self.bpy.data.materials.new(f"mat:{key}")
+            bpy = self.bpy
+            mat = bpy.data.materials.new(f"mat:{key}")
             mat.use_nodes = True
-            bsdf = mat.node_tree.nodes["Principled BSDF"]
-            bsdf.inputs["Base Color"].default_value = (*colour, 1.0)
+            nodes, links = mat.node_tree.nodes, mat.node_tree.links
+            bsdf = nodes["Principled BSDF"]
+            bsdf.inputs["Base Color"].default_value = (*(look.colour or colour), 1.0)
             bsdf.inputs["Roughness"].default_value = roughness
-            self._materials[key] = mat
+            if look.texture is not None:
+                tex = self._image_node(nodes, look.texture, "sRGB")
+                if look.colour is None:
+                    links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+                else:
+                    tint = nodes.new("ShaderNodeMixRGB")
+                    tint.blend_type = "MULTIPLY"
+                    tint.inputs["Fac"].default_value = 1.0
+                    tint.inputs["Color2"].default_value = (*look.colour, 1.0)
+                    links.new(tex.outputs["Color"], tint.inputs["Color1"])
+                    links.new(tint.outputs["Color"], bsdf.inputs["Base Color"])
+            if look.normal_map is not None:
+                tex = self._image_node(nodes, look.normal_map, "Non-Color")
+                normal = nodes.new("ShaderNodeNormalMap")
+                normal.uv_map = BOX_UV
+                links.new(tex.outputs["Color"], normal.inputs["Color"])
+                links.new(normal.outputs["Normal"], bsdf.inputs["Normal"])
+            self._materials[(key, look)] = mat
         return mat
 
+    def _image_node(self, nodes, path: Path, colour_space: str):
+        node = nodes.new("ShaderNodeTexImage")
+        node.image = self.bpy.data.images.load(str(path), check_existing=True)
+        node.image.colorspace_settings.name = colour_space
+        uv = nodes.new("ShaderNodeUVMap")
+        uv.uv_map = BOX_UV
+        node.id_data.links.new(uv.outputs["UV"], node.inputs["Vector"])
+        return node
+
     def add_part(
-        self, name: str, path: Path, world_pose: np.ndarray, pass_index: int, look_key: str, roughness: float
+        self,
+        name: str,
+        path: Path,
+        world_pose: np.ndarray,
+        pass_index: int,
+        look_key: str,
+        roughness: float,
+        look: Material = Material(),
     ) -> None:
         bpy = self.bpy
         for i, (data, m) in enumerate(self._import(path)):
@@ -211,7 +284,9 @@ class Scene:
             o.matrix_world = _mat(world_pose @ m)
             o.pass_index = pass_index
             if not data.materials:
-                data.materials.append(self.material(look_key, part_colour(look_key), roughness))
+                if (look.texture or look.normal_map) and BOX_UV not in data.uv_layers:
+                    box_uv(data)
+                data.materials.append(self.material(look_key, part_colour(look_key), roughness, look))
 
     def add_mesh(self, name: str, verts: np.ndarray, faces, colour, pass_index: int, smooth: bool = True):
         bpy = self.bpy

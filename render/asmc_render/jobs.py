@@ -22,6 +22,8 @@ JOB_FORMAT = "asmc-render-job/2"
 SCENE_START = '{"scene"'
 ROLES = ("assembly", "newest", "spare")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+_HEX_COLOUR = re.compile(r"^#[0-9a-fA-F]{6}$")
 # Job ids and split names become file names: keep them to one safe path component.
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-\[\]]*$")
 
@@ -36,12 +38,23 @@ class Header:
 
 
 @dataclass(frozen=True)
+class Material:
+    """A part's `material`; what is None the renderer chooses (render/README.md, "Materials")."""
+
+    colour: tuple[float, float, float] | None = None  # linear RGB, from the job's sRGB `#rrggbb`
+    roughness: float | None = None
+    texture: Path | None = None  # resolved against the build directory
+    normal_map: Path | None = None
+
+
+@dataclass(frozen=True)
 class JobObject:
     instance: str
     mesh: Path  # resolved against the build directory
     pose: tuple[tuple[float, ...], ...]  # 4x4 row-major, metres
     role: str
     look_key: str  # parts that share this key share their colour
+    material: Material = Material()
 
 
 @dataclass(frozen=True)
@@ -132,6 +145,38 @@ def _look_key(o: dict, instance: str, mesh: str) -> str:
     return mesh or re.sub(r"\[\d+\]$", "", instance)
 
 
+def srgb_to_linear(c: float) -> float:
+    """The sRGB transfer function undone: Blender's colours are linear."""
+    return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+
+
+def _parse_material(m, line: int, build_dir: Path, where: str) -> Material:
+    if m is None:
+        return Material()
+    if not isinstance(m, dict):
+        raise _fail(line, f"{where} must be an object")
+    colour = m.get("colour")
+    if colour is not None:
+        if not isinstance(colour, str) or not _HEX_COLOUR.match(colour):
+            raise _fail(line, f"{where}.colour must be an sRGB colour #rrggbb, got {colour!r}")
+        colour = tuple(srgb_to_linear(int(colour[i : i + 2], 16) / 255) for i in (1, 3, 5))
+    roughness = m.get("roughness")
+    if roughness is not None:
+        roughness = _number(roughness, line, f"{where}.roughness")
+        if not 0.0 <= roughness <= 1.0:
+            raise _fail(line, f"{where}.roughness must be 0 to 1, got {roughness}")
+    images = {}
+    for key in ("texture", "normal_map"):
+        v = m.get(key)
+        if v is None:
+            images[key] = None
+            continue
+        if not isinstance(v, str) or Path(v).suffix.lower() not in IMAGE_SUFFIXES:
+            raise _fail(line, f"{where}.{key} must be the path of a PNG or JPEG image, got {v!r}")
+        images[key] = Path(v) if Path(v).is_absolute() else build_dir / v
+    return Material(colour, roughness, images["texture"], images["normal_map"])
+
+
 def _parse_object(o, line: int, build_dir: Path, idx: int) -> JobObject:
     where = f"objects[{idx}]"
     if not isinstance(o, dict):
@@ -153,7 +198,8 @@ def _parse_object(o, line: int, build_dir: Path, idx: int) -> JobObject:
     pose = _matrix(_require(o, "pose", line, where), 4, 4, line, f"{where}.pose")
     if any(abs(a - b) > 1e-6 for a, b in zip(pose[3], (0.0, 0.0, 0.0, 1.0))):
         raise _fail(line, f"{where}.pose must be a rigid 4x4 matrix with last row 0 0 0 1")
-    return JobObject(instance, path, pose, role, _look_key(o, instance, mesh))
+    material = _parse_material(o.get("material"), line, build_dir, f"{where}.material")
+    return JobObject(instance, path, pose, role, _look_key(o, instance, mesh), material)
 
 
 def _parse_randomize(r, line: int, build_dir: Path) -> Randomize:

@@ -164,7 +164,7 @@ def plan_frame(job: Job, seed: int, verts: dict[str, np.ndarray]) -> Plan:
     world.update({o.instance: pose for o, pose in zip(spares, placed)})
 
     rough = sampling.stream(seed, "materials")
-    roughness = {o.instance: rough.uniform(0.3, 0.8) for o in job.scene.objects}
+    roughness = {o.instance: sampling.roughness(rough.uniform(0.3, 0.8), o.material.roughness) for o in job.scene.objects}
     k = scale_intrinsics(job.scene.K, job.scene.cam_width, job.scene.cam_height, job.scene.width, job.scene.height)
     view = sampling.viewpoint(seed, sphere, k.half_fov(), job.scene.randomize.object_pose)
     return Plan(
@@ -187,7 +187,13 @@ def build_scene(plan: Plan, job: Job, scene, shadows: bool) -> None:
     scene.set_seed(plan.seed)
     for o in job.scene.objects:
         scene.add_part(
-            o.instance, o.mesh, plan.world[o.instance], plan.pass_index[o.instance], o.look_key, plan.roughness[o.instance]
+            o.instance,
+            o.mesh,
+            plan.world[o.instance],
+            plan.pass_index[o.instance],
+            o.look_key,
+            plan.roughness[o.instance],
+            o.material,
         )
     first_hand = len(job.scene.objects) + 1
     for i, h in enumerate(plan.hands):

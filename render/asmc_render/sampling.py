@@ -260,6 +260,14 @@ def lighting(seed: int, light_range) -> Lighting:
     return Lighting(key, fill, tuple(amb * c for c in tint()))
 
 
+def roughness(drawn: float, given: float | None) -> float:
+    """A part's roughness in one draw: `drawn` (0.3 to 0.8) when the part gives none, else the given one
+    moved by at most 0.05, so that the detector still sees some variation of gloss around the author's."""
+    if given is None:
+        return drawn
+    return min(1.0, max(0.0, given + (drawn - 0.55) * 0.2))
+
+
 def part_colour(look_key: str) -> tuple[float, float, float]:
     """A fixed colour per part type (linear RGB): the same part looks the same in every frame."""
     h = hashlib.sha256(look_key.encode("utf-8")).digest()
