@@ -264,6 +264,14 @@ fn the_drawer_is_navigated_hovered_completed_and_outlined() {
         find(&text, "after bottom", 0, 7),
     );
     insta::assert_snapshot!("hover_step", hover["contents"]["value"].as_str().unwrap());
+    // A material's field says what it sets.
+    let hover = editor.at(
+        "textDocument/hover",
+        &uri,
+        find(&text, "material { colour", 0, 12),
+    );
+    let shown = hover["contents"]["value"].as_str().unwrap();
+    assert!(shown.starts_with("**colour** `#rrggbb`"), "{shown}");
 
     // `p1` of `side[0].p1` is defined in part `side`.
     let def = editor.at(

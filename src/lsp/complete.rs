@@ -23,7 +23,8 @@ const ASSEMBLY: &[&str] = &[
     "errors",
     "render",
 ];
-const PART: &[&str] = &["shape", "mesh", "type", "mount"];
+const PART: &[&str] = &["shape", "mesh", "type", "material", "mount"];
+pub(super) const MATERIAL: &[&str] = &["colour", "roughness", "texture", "normal_map"];
 const STEP: &[&str] = &["mount", "label"];
 const ERRORS: &[&str] = &["use"];
 const RENDER: &[&str] = &[
@@ -127,6 +128,10 @@ pub fn complete(index: &Index, text: &str, offset: usize) -> Vec<CompletionItem>
         Block::Errors if words.first() == Some(&"use") => {
             names(index, Kind::Pack, None, CompletionItemKind::MODULE)
         }
+        // A material's fields share a line: after a field's value comes the next field.
+        Block::Material if !MATERIAL.contains(&last) && last != "color" => {
+            keywords(Block::Material)
+        }
         block if words.is_empty() => keywords(block),
         _ => Vec::new(),
     }
@@ -203,10 +208,11 @@ fn item(label: &str, kind: CompletionItemKind, detail: &str) -> CompletionItem {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Block {
+pub(super) enum Block {
     Top,
     Assembly,
     Part,
+    Material,
     Step,
     Errors,
     Render,
@@ -219,6 +225,7 @@ fn keywords(block: Block) -> Vec<CompletionItem> {
         Block::Top => TOP,
         Block::Assembly => ASSEMBLY,
         Block::Part => PART,
+        Block::Material => MATERIAL,
         Block::Step => STEP,
         Block::Errors => ERRORS,
         Block::Render => RENDER,
@@ -233,7 +240,7 @@ fn keywords(block: Block) -> Vec<CompletionItem> {
 
 /// The block the end of `text` is in, by its unclosed braces (strings
 /// and comments skipped) and the keyword that opened the innermost one.
-fn block_of(text: &str) -> Block {
+pub(super) fn block_of(text: &str) -> Block {
     let mut open: Vec<usize> = Vec::new();
     walk_code(text, |i, b| {
         match b {
@@ -252,6 +259,7 @@ fn block_of(text: &str) -> Block {
     match header.split_whitespace().next().unwrap_or("") {
         "assembly" => Block::Assembly,
         "part" => Block::Part,
+        "material" => Block::Material,
         "step" => Block::Step,
         "errors" => Block::Errors,
         "render" => Block::Render,
@@ -271,5 +279,24 @@ mod tests {
         assert_eq!(block_of("assembly a {\n  part p { }\n"), Block::Assembly);
         assert_eq!(block_of("rule r {\n /* } */ "), Block::Rule);
         assert_eq!(block_of(""), Block::Top);
+        assert_eq!(
+            block_of("part p {\n  material { colour #aabbcc "),
+            Block::Material
+        );
+    }
+
+    #[test]
+    fn a_material_offers_its_fields_after_a_value() {
+        let labels = |text: &str| -> Vec<String> {
+            complete(&Index::default(), text, text.len())
+                .into_iter()
+                .map(|c| c.label)
+                .collect()
+        };
+        let text = "assembly a {\n  part p {\n    material { colour #aabbcc ";
+        assert_eq!(labels(text), MATERIAL);
+        assert_eq!(labels(&format!("{text}rough")), MATERIAL);
+        assert!(labels(&format!("{text}roughness ")).is_empty());
+        assert!(labels("assembly a {\n  part p {\n    ").contains(&"material".to_string()));
     }
 }

@@ -3,6 +3,7 @@
 //! cursor.
 
 use super::analysis::Analysis;
+use super::complete::Block;
 use super::index::{Index, Kind, Symbol};
 use crate::diagnostics::codes;
 use crate::source::{FileId, Span};
@@ -26,7 +27,44 @@ pub fn hover(analysis: &Analysis, file: FileId, offset: usize) -> Option<(Span, 
             }
         }
     }
+    if range.is_none() {
+        let (span, doc) = material_word(analysis, file, offset)?;
+        return Some((span, doc.to_string()));
+    }
     Some((range?, sections.join("\n\n---\n\n")))
+}
+
+/// The words of a `material` block name no item whose definition a hover
+/// could show, so they say what they set (docs/language.md#materials).
+const MATERIAL_WORDS: &[(&str, &str)] = &[
+    ("material", "**material** `{ colour #rrggbb roughness R texture \"PATH\" normal_map \"PATH\" }`: how the renderer draws the part; what is left out, it chooses (a colour per part type, a random roughness)"),
+    ("colour", "**colour** `#rrggbb`: the part's sRGB base colour (`color` is the same word); with a `texture`, the texture is tinted by it"),
+    ("roughness", "**roughness** `R`: 0 (mirror-like) to 1 (matte); the renderer varies it by at most 0.05 per image"),
+    ("texture", "**texture** `\"PATH\"`: a PNG or JPEG image laid over the part as its colour, box-projected, one image per 25 cm; relative to this file"),
+    ("normal_map", "**normal_map** `\"PATH\"`: a tangent-space normal map (PNG or JPEG, OpenGL convention) for surface relief, box-projected like a texture"),
+];
+
+fn material_word(analysis: &Analysis, file: FileId, offset: usize) -> Option<(Span, &'static str)> {
+    let text = &analysis.source(file).text;
+    let is_word = |c: char| c.is_ascii_alphanumeric() || c == '_';
+    let start = text[..offset.min(text.len())]
+        .rfind(|c| !is_word(c))
+        .map_or(0, |i| i + 1);
+    let end = text[start..]
+        .find(|c| !is_word(c))
+        .map_or(text.len(), |i| start + i);
+    let word = match &text[start..end] {
+        "color" => "colour",
+        w => w,
+    };
+    let (_, doc) = MATERIAL_WORDS.iter().find(|(w, _)| *w == word)?;
+    let block = super::complete::block_of(&text[..start]);
+    let expected = if word == "material" {
+        Block::Part
+    } else {
+        Block::Material
+    };
+    (block == expected).then(|| (Span::new(file, start, end), *doc))
 }
 
 fn describe(analysis: &Analysis, symbol: &Symbol, at: Span) -> String {
