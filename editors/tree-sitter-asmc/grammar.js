@@ -73,7 +73,7 @@ module.exports = grammar({
         field('name', $.identifier),
         optional($.count),
         '{',
-        repeat(choice($.shape, $.mesh, $.type_decl, $.mount)),
+        repeat(choice($.shape, $.mesh, $.type_decl, $.material, $.mount)),
         '}',
       ),
     count: ($) => seq('[', $.integer, ']'),
@@ -85,6 +85,19 @@ module.exports = grammar({
     sphere_shape: ($) => seq('sphere', '(', 'r', ':', $.quantity, ')'),
     mesh: ($) => seq('mesh', $.string),
     type_decl: ($) => seq('type', field('type', $.identifier)),
+    material: ($) =>
+      seq(
+        'material',
+        '{',
+        repeat(choice($.material_colour, $.material_roughness, $.material_texture, $.material_normal_map)),
+        '}',
+      ),
+    material_colour: ($) => seq(choice('colour', 'color'), $.hex_colour),
+    // pest's hex_colour: any word characters after `#`; checking wants six hex digits.
+    hex_colour: (_) => /#[A-Za-z0-9_]*/,
+    material_roughness: ($) => seq('roughness', $.number),
+    material_texture: ($) => seq('texture', $.string),
+    material_normal_map: ($) => seq('normal_map', $.string),
     mount: ($) =>
       seq(
         'mount',

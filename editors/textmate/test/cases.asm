@@ -26,6 +26,14 @@ assembly shelf {
 //                                        ^^ constant.language.axis.asmc
 //                                                ^^^^^ constant.numeric.asmc
 //                                                     ^^^ keyword.other.unit.asmc
+    material { colour #8b5a2b roughness 0.6 normal_map "n.png" }
+//  ^^^^^^^^ keyword.other.asmc
+//             ^^^^^^ keyword.other.asmc
+//                    ^^^^^^^ constant.other.colour.asmc
+//                            ^^^^^^^^^ keyword.other.asmc
+//                                      ^^^ constant.numeric.asmc
+//                                          ^^^^^^^^^^ keyword.other.asmc
+//                                                     ^^^^^^^ string.quoted.double.asmc
   }
   step left "Insert" after base { mount peg[0].foot on board.h1 }
 //^^^^ keyword.other.asmc

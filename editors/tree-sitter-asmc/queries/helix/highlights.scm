@@ -14,6 +14,7 @@
 [
   "title" "units" "connector" "fits" "symmetry" "plane"
   "part" "shape" "mesh" "type" "mount" "at" "facing" "roll"
+  "material" "colour" "color" "roughness" "texture" "normal_map"
   "partition" "start" "rotated" "about"
   "step" "after" "on" "turned" "occupies" "label"
   "errors" "with"
@@ -72,6 +73,7 @@
 (unit) @type.builtin
 (length_unit) @type.builtin
 [(axis) (plane_axis)] @constant.builtin
+(hex_colour) @constant
 (image "x" @punctuation.delimiter)
 (camera_size "x" @punctuation.delimiter)
 

@@ -37,6 +37,14 @@ assembly shelf {
     //                             ^ keyword
     //                                    ^ constant.builtin
     //                                              ^ type.builtin
+    material { colour #8b5a2b roughness 0.6 texture "wood.png" }
+    // <- keyword
+    //         ^ keyword
+    //                ^ constant
+    //                        ^ keyword
+    //                                  ^ number
+    //                                      ^ keyword
+    //                                              ^ string
   }
   part peg[2] {
     shape cylinder(r: 4, h: 30)
