@@ -1,5 +1,5 @@
-//! Where the paths written in source files (`use`, `mesh`, `backgrounds`)
-//! may lead: inside the project directory, unless the user allows more.
+//! Where the paths written in source files (`use`, `mesh`, `backgrounds`,
+//! a material's images) may lead: inside the project directory, unless the user allows more.
 //! A file someone else wrote (a pull request checked in CI) must not make
 //! asmc read, or point a renderer at, files elsewhere on the machine.
 
