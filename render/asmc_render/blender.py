@@ -84,6 +84,7 @@ def use_device(bpy, device: str) -> str:
 # The UV map the renderer gives a textured part (render/README.md, "Materials"): STL and PLY files
 # carry none. One image spans this many metres of a part's surface.
 BOX_UV = "asmc_box"
+PLAIN = Material()  # a part that gives no material
 TEXTURE_TILE_M = 0.25
 
 
@@ -225,7 +226,7 @@ class Scene:
             out.append(co @ m[:3, :3].T + m[:3, 3])
         return np.concatenate(out)
 
-    def material(self, key: str, colour, roughness: float, look: Material = Material()):
+    def material(self, key: str, colour, roughness: float, look: Material = PLAIN):
         """The material of parts that share `key` and `look`: a Principled BSDF of the look's colour
         (else `colour`) and `roughness`, its texture (tinted by the look's colour) and normal map read
         through the mesh's box-projected UV map."""
@@ -275,7 +276,7 @@ class Scene:
         pass_index: int,
         look_key: str,
         roughness: float,
-        look: Material = Material(),
+        look: Material = PLAIN,
     ) -> None:
         bpy = self.bpy
         for i, (data, m) in enumerate(self._import(path)):

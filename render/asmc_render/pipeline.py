@@ -164,7 +164,9 @@ def plan_frame(job: Job, seed: int, verts: dict[str, np.ndarray]) -> Plan:
     world.update({o.instance: pose for o, pose in zip(spares, placed)})
 
     rough = sampling.stream(seed, "materials")
-    roughness = {o.instance: sampling.roughness(rough.uniform(0.3, 0.8), o.material.roughness) for o in job.scene.objects}
+    roughness = {
+        o.instance: sampling.roughness(rough.uniform(0.3, 0.8), o.material.roughness) for o in job.scene.objects
+    }
     k = scale_intrinsics(job.scene.K, job.scene.cam_width, job.scene.cam_height, job.scene.width, job.scene.height)
     view = sampling.viewpoint(seed, sphere, k.half_fov(), job.scene.randomize.object_pose)
     return Plan(

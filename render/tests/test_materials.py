@@ -12,12 +12,11 @@ import unittest
 from pathlib import Path
 
 import numpy as np
+from test_render import have_blender, write_stl
 
 from asmc_render.camera import Intrinsics, look_at
 from asmc_render.jobs import JobError, Material, parse_scene
 from asmc_render.sampling import Light, Lighting
-
-from test_render import have_blender, write_stl
 
 WOOD = Path(__file__).resolve().parents[2] / "examples" / "drawer" / "textures" / "wood.png"
 
@@ -82,9 +81,8 @@ def render(mesh: Path, look: Material, out: Path) -> tuple[np.ndarray, np.ndarra
     k = Intrinsics(80.0, 80.0, 32.0, 32.0, 64, 64)
     scene.set_camera(k, look_at([0.0, -0.4, 0.0], [0.0, 0.0, 0.0], [0, 0, 1], 0.0), 0.01, 10.0)
     white = (1.0, 1.0, 1.0)
-    scene.set_lighting(
-        Lighting(Light(np.array([0.0, -1.0, 0.0]), white, 3.0, 5.0), Light(np.array([0.0, 0.0, 1.0]), white, 0.0, 30.0), (0.2,) * 3)
-    )
+    key = Light(np.array([0.0, -1.0, 0.0]), white, 3.0, 5.0)  # from behind the camera: the face lit evenly
+    scene.set_lighting(Lighting(key, Light(np.array([0.0, 0.0, 1.0]), white, 0.0, 30.0), (0.2,) * 3))
     rgba, index = scene.render(out)
     return rgba.reshape(64, 64, 4)[..., :3], index.reshape(64, 64)
 
