@@ -123,7 +123,11 @@ fn the_jobs_carry_the_material_and_the_build_its_images() {
 #[test]
 fn a_jpeg_is_taken_by_its_name_in_any_case_and_its_first_bytes() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("scan.JPEG"), b"\xff\xd8\xff\xe0 rest of a JPEG").unwrap();
+    std::fs::write(
+        dir.path().join("scan.JPEG"),
+        b"\xff\xd8\xff\xe0 rest of a JPEG",
+    )
+    .unwrap();
     std::fs::write(dir.path().join("fake.jpg"), b"GIF89a").unwrap();
     let asm = dir.path().join("a.asm");
     let source = |texture: &str| {
@@ -132,7 +136,12 @@ fn a_jpeg_is_taken_by_its_name_in_any_case_and_its_first_bytes() {
     let codes = |texture: &str| -> Vec<String> {
         std::fs::write(&asm, source(texture)).unwrap();
         let loaded = asmc::project::load(&asm, &asmc::resolve::LoadOptions::default()).unwrap();
-        loaded.diagnostics.items.iter().map(|d| d.code.to_string()).collect()
+        loaded
+            .diagnostics
+            .items
+            .iter()
+            .map(|d| d.code.to_string())
+            .collect()
     };
     assert_eq!(codes("scan.JPEG"), Vec::<String>::new());
     assert_eq!(codes("fake.jpg"), ["asm::texture-unsupported"]);
