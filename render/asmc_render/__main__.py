@@ -112,6 +112,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default="cpu",
         help="Cycles compute device (default cpu; cuda/optix fail if Blender finds no such GPU)",
     )
+    # Issue 18: the renderer as it was, one Blender scene per image: the reference its throughput is measured by.
+    p.add_argument(
+        "--scene-per-image",
+        action="store_true",
+        help="set Blender up anew for every image instead of reusing one scene "
+        "(slower; the reference of benches/render_throughput.sh)",
+    )
     a = p.parse_args(argv)
     if a.adaptive_threshold < 0:
         p.error("--adaptive-threshold must be >= 0 (0: off)")
@@ -156,6 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     from .pipeline import Options, run
     from .prescreen import find_asmc
     from .quality import render_settings
+    from .stamp import OtherBuild, claim
 
     asmc = find_asmc(a.asmc) if a.prescreen else None
     if a.prescreen and asmc is None:
@@ -193,11 +201,20 @@ def main(argv: list[str] | None = None) -> int:
         asmc=asmc,
         draws=a.draws,
         max_renders=a.max_renders,
+        scene_per_image=a.scene_per_image,
     )
     try:
         opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
     except RuntimeError as e:
         print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 1
+    try:
+        claim(a.out, header.build_id)
+    except OtherBuild as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"asmc-render: error: cannot stamp {a.out}: {e}", file=sys.stderr)
         return 1
     try:
         report = run(jobs, planned, opts, meta, report_path, header.build_id)

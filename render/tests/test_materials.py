@@ -72,18 +72,18 @@ class MaterialJobTests(unittest.TestCase):
             self.assertIn(says, str(e.exception))
 
 
-def render(mesh: Path, look: Material, out: Path) -> tuple[np.ndarray, np.ndarray]:
-    """A box's front face seen head-on under white light: (linear RGB, object index) per pixel."""
-    from asmc_render.blender import Scene
-
-    scene = Scene(width=64, height=64, samples=1, seed=0, threads=1, quiet=True)
+def render(scene, mesh: Path, look: Material, out: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A box's front face seen head-on under white light, drawn as a frame of the reused `scene`:
+    (linear RGB, object index) per pixel."""
+    scene.begin_frame()
     scene.add_part("a", mesh, np.eye(4), 1, "a", 0.5, look)
     k = Intrinsics(80.0, 80.0, 32.0, 32.0, 64, 64)
     scene.set_camera(k, look_at([0.0, -0.4, 0.0], [0.0, 0.0, 0.0], [0, 0, 1], 0.0), 0.01, 10.0)
     white = (1.0, 1.0, 1.0)
     key = Light(np.array([0.0, -1.0, 0.0]), white, 3.0, 5.0)  # from behind the camera: the face lit evenly
     scene.set_lighting(Lighting(key, Light(np.array([0.0, 0.0, 1.0]), white, 0.0, 30.0), (0.2,) * 3))
-    rgba, index = scene.render(out)
+    scene.end_frame()
+    rgba, index, _ = scene.render(out)
     return rgba.reshape(64, 64, 4)[..., :3], index.reshape(64, 64)
 
 
@@ -94,13 +94,17 @@ class MaterialRenderTests(unittest.TestCase):
         cls.tmp = tempfile.TemporaryDirectory()
         cls.mesh = Path(cls.tmp.name) / "box.stl"
         write_stl(cls.mesh, (0.2, 0.05, 0.12))
+        from asmc_render.blender import Scene
+
+        # One scene for all draws, as the renderer reuses it: each frame's material must replace the last's.
+        cls.scene = Scene(width=64, height=64, samples=1, seed=0, threads=1, quiet=True)
 
     @classmethod
     def tearDownClass(cls):
         cls.tmp.cleanup()
 
     def draw(self, name: str, look: Material):
-        return render(self.mesh, look, Path(self.tmp.name) / f"{name}.exr")
+        return render(self.scene, self.mesh, look, Path(self.tmp.name) / f"{name}.exr")
 
     def test_a_part_renders_in_its_colour(self):
         for hex_colour, hue in (("#c02020", 0.0), ("#2050c0", 0.62)):
