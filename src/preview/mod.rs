@@ -11,7 +11,6 @@
 
 pub(crate) mod clip;
 pub mod error;
-mod fragments;
 pub mod graph_layout;
 pub mod html;
 pub mod pixel_counts;
@@ -19,6 +18,7 @@ pub mod raster;
 pub mod report;
 pub mod report_graph;
 pub mod svg;
+mod thumbnails;
 pub mod view;
 
 use std::collections::BTreeMap;
@@ -28,17 +28,12 @@ use image::codecs::png::{CompressionType, FilterType, PngEncoder};
 use image::{ImageEncoder, RgbImage};
 
 pub use error::PreviewError;
-pub use fragments::render_thumbnails;
 pub use graph_layout::{layout_graph, Layout, NodeBox};
 pub use raster::{render, DrawItem, Frame, PixelBox, Style};
 pub use report::{report_html, write_report};
 pub use report_graph::{ArrowKind, CardKind, PreviewEdge, PreviewGraph, PreviewState};
+pub use thumbnails::{render_thumbnail, render_thumbnails, THUMBNAIL_SUPERSAMPLE};
 pub use view::{look_at, Intrinsics, View};
-
-/// Thumbnails are rendered this many times larger in each direction and
-/// averaged down, which smooths edges without making ids ambiguous (the
-/// id buffer of a thumbnail is not kept).
-pub const THUMBNAIL_SUPERSAMPLE: u32 = 2;
 
 /// The colours a preview uses: the newest or wrong part, its expected
 /// placement, the other parts, the background.
@@ -48,36 +43,6 @@ pub mod palette {
     pub const NEWEST: [u8; 3] = [31, 119, 180];
     pub const PART: [u8; 3] = [190, 190, 190];
     pub const BACKGROUND: [u8; 3] = [255, 255, 255];
-}
-
-/// An anti-aliased picture of `items` seen by `view`: rendered at
-/// [`THUMBNAIL_SUPERSAMPLE`] times the size and box-filtered down.
-pub fn render_thumbnail(
-    items: &[DrawItem<'_>],
-    view: &View,
-    background: [u8; 3],
-) -> Result<RgbImage, PreviewError> {
-    let s = THUMBNAIL_SUPERSAMPLE;
-    let big = raster::render_with_outline(items, &view.scaled(s)?, background, s);
-    Ok(downsample(big.image(), s))
-}
-
-/// Averages each `factor x factor` block, rounding to nearest.
-fn downsample(img: &RgbImage, factor: u32) -> RgbImage {
-    let (w, h) = (img.width() / factor, img.height() / factor);
-    let n = factor * factor;
-    RgbImage::from_fn(w, h, |x, y| {
-        let mut sum = [0u32; 3];
-        for dy in 0..factor {
-            for dx in 0..factor {
-                let p = img.get_pixel(x * factor + dx, y * factor + dy);
-                for (acc, v) in sum.iter_mut().zip(p.0) {
-                    *acc += u32::from(v);
-                }
-            }
-        }
-        image::Rgb(sum.map(|s| ((s + n / 2) / n) as u8))
-    })
 }
 
 /// The PNG encoding of `img`. Fixed compression and filter settings, and

@@ -386,6 +386,20 @@ fn input_size_note((w, h): (u32, u32), tables: &RuntimeTables) -> Option<String>
     })
 }
 
+fn provenance_note(
+    model: &Path,
+    build_id: Option<&str>,
+    tables: &RuntimeTables,
+    strict: bool,
+) -> Result<Option<String>, BackendError> {
+    super::provenance::check(model, build_id, tables, strict).map_err(|reason| {
+        BackendError::OtherBuild {
+            path: model.to_path_buf(),
+            reason,
+        }
+    })
+}
+
 /// One loaded model session; not shareable across threads while running
 /// (`Session::run` takes `&mut`), so a server keeps a [`DetectorPool`].
 pub struct Detector {
@@ -497,7 +511,7 @@ impl Detector {
         tables: &RuntimeTables,
         strict: bool,
     ) -> Result<Option<String>, BackendError> {
-        super::provenance::check(&self.path, self.build_id(), tables, strict)
+        provenance_note(&self.path, self.build_id(), tables, strict)
     }
 
     /// A one-line warning when the model takes another input size than the
@@ -651,9 +665,7 @@ impl DetectorPool {
         strict: bool,
     ) -> Result<Option<String>, BackendError> {
         match &self.model {
-            Some((path, build_id)) => {
-                super::provenance::check(path, build_id.as_deref(), tables, strict)
-            }
+            Some((path, build_id)) => provenance_note(path, build_id.as_deref(), tables, strict),
             None => Ok(None),
         }
     }

@@ -3,9 +3,9 @@
 //! tables into the ONNX model's metadata; a model of another build may
 //! still have the same number of classes (so it loads) while its class 3
 //! is another state. A mismatch of class counts is an error elsewhere
-//! ([`discover_io`](super::backend)); this is the quieter case.
+//! (in the backend's checks of the model's outputs); this is the quieter
+//! case.
 
-use super::backend::BackendError;
 use super::tables::RuntimeTables;
 use std::path::Path;
 
@@ -13,14 +13,14 @@ use std::path::Path;
 pub const METADATA_KEY: &str = "asmc_build_id";
 
 /// `Ok(None)` when the model and the tables name the same build; a
-/// warning when they name different builds; with `strict`, an error for
-/// that and for a model or tables that name none (nothing to check).
+/// warning when they name different builds; with `strict`, the reason for
+/// refusing that and a model or tables that name none (nothing to check).
 pub fn check(
     model: &Path,
     model_build: Option<&str>,
     tables: &RuntimeTables,
     strict: bool,
-) -> Result<Option<String>, BackendError> {
+) -> Result<Option<String>, String> {
     let problem = match (model_build, tables.build_id.as_deref()) {
         (Some(m), Some(t)) if m == t => return Ok(None),
         (Some(m), Some(t)) => format!(
@@ -42,10 +42,7 @@ pub fn check(
             .to_string(),
     };
     if strict {
-        Err(BackendError::OtherBuild {
-            path: model.to_path_buf(),
-            reason: format!("{problem}; refused because of --strict"),
-        })
+        Err(format!("{problem}; refused because of --strict"))
     } else {
         Ok(Some(format!(
             "model {}: {problem}; --strict refuses this",
@@ -86,7 +83,7 @@ mod tests {
             "{warning}"
         );
         let refused = check(m, Some("bbbbbbbbbbbbbbbb"), &t, true).unwrap_err();
-        assert!(refused.to_string().contains("--strict"), "{refused}");
+        assert!(refused.contains("--strict"), "{refused}");
     }
 
     #[test]
@@ -95,8 +92,8 @@ mod tests {
         assert_eq!(check(m, None, &tables(Some("aa")), false).unwrap(), None);
         assert_eq!(check(m, Some("aa"), &tables(None), false).unwrap(), None);
         let e = check(m, None, &tables(Some("aa")), true).unwrap_err();
-        assert!(e.to_string().contains("carries no build id"), "{e}");
+        assert!(e.contains("carries no build id"), "{e}");
         let e = check(m, Some("aa"), &tables(None), true).unwrap_err();
-        assert!(e.to_string().contains("tables carry no build id"), "{e}");
+        assert!(e.contains("tables carry no build id"), "{e}");
     }
 }

@@ -11,7 +11,7 @@
 //! in order. A pixel keeps the nearest surface, the earlier one on equal
 //! depth, which is what drawing the items one after another into one
 //! depth buffer keeps, so the pictures are the same bytes as
-//! [`render_thumbnail`](super::render_thumbnail)'s.
+//! [`render_thumbnail`]'s.
 
 use std::collections::HashMap;
 
@@ -19,9 +19,44 @@ use image::RgbImage;
 use rayon::prelude::*;
 
 use super::clip::Clipper;
-use super::raster::{compose, draw_item, DrawItem, Layer, Style};
+use super::error::PreviewError;
+use super::raster::{self, compose, draw_item, DrawItem, Layer, Style};
 use super::view::View;
-use super::{downsample, PreviewError, THUMBNAIL_SUPERSAMPLE};
+
+/// Thumbnails are rendered this many times larger in each direction and
+/// averaged down, which smooths edges without making ids ambiguous (the
+/// id buffer of a thumbnail is not kept).
+pub const THUMBNAIL_SUPERSAMPLE: u32 = 2;
+
+/// An anti-aliased picture of `items` seen by `view`: rendered at
+/// [`THUMBNAIL_SUPERSAMPLE`] times the size and box-filtered down.
+pub fn render_thumbnail(
+    items: &[DrawItem<'_>],
+    view: &View,
+    background: [u8; 3],
+) -> Result<RgbImage, PreviewError> {
+    let s = THUMBNAIL_SUPERSAMPLE;
+    let big = raster::render_with_outline(items, &view.scaled(s)?, background, s);
+    Ok(downsample(big.image(), s))
+}
+
+/// Averages each `factor x factor` block, rounding to nearest.
+fn downsample(img: &RgbImage, factor: u32) -> RgbImage {
+    let (w, h) = (img.width() / factor, img.height() / factor);
+    let n = factor * factor;
+    RgbImage::from_fn(w, h, |x, y| {
+        let mut sum = [0u32; 3];
+        for dy in 0..factor {
+            for dx in 0..factor {
+                let p = img.get_pixel(x * factor + dx, y * factor + dy);
+                for (acc, v) in sum.iter_mut().zip(p.0) {
+                    *acc += u32::from(v);
+                }
+            }
+        }
+        image::Rgb(sum.map(|s| ((s + n / 2) / n) as u8))
+    })
+}
 
 /// A pixel one item wins when drawn alone.
 #[derive(Clone, Copy)]
@@ -93,7 +128,7 @@ fn key(item: &DrawItem<'_>) -> Key {
 }
 
 /// One anti-aliased picture per entry of `frames` (the items of a state),
-/// all seen by `view`, equal to [`render_thumbnail`](super::render_thumbnail)
+/// all seen by `view`, equal to [`render_thumbnail`]
 /// of each, handed to `finish` (a PNG encoder, say) as it is drawn: in
 /// parallel, the results in the order given. Only the distinct items are
 /// kept, not every frame's items, nor every picture.
@@ -155,7 +190,7 @@ pub fn render_thumbnails<'a, T: Send>(
 mod tests {
     use super::*;
     use crate::geometry::{box_mesh, world_bounds};
-    use crate::preview::{palette, render_thumbnail};
+    use crate::preview::palette;
     use nalgebra::{Isometry3, Vector3};
 
     #[test]
