@@ -271,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"asmc-render: error: {e}", file=sys.stderr)
         return 1
     print(
-        f"asmc-render: rendered {len(report['rendered'])}, dropped {len(report['dropped'])} "
+        f"asmc-render: rendered {report['rendered']}, dropped {report['dropped']} "
         f"({report['jobs_resumed']} done before) in {report['timing']['total_s']:.1f}s; report {report_path}",
         file=sys.stderr,
     )

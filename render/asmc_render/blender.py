@@ -19,6 +19,7 @@ from .camera import Intrinsics, blender_intrinsics, blender_matrix
 from .jobs import Material
 from .sampling import HandSpec, Lighting, part_colour
 
+
 def import_bpy():
     import bpy
 

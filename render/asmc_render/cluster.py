@@ -11,18 +11,21 @@ run's, at the same path.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import logging
 import os
 import socket
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Iterable, Iterator
 
 from . import pipeline
 from .jobs import Job
+from .report import ReportWriter, Tally
 
 # Two chunks per worker: one rendering, one queued, so a worker never waits for the driver.
 IN_FLIGHT_PER_WORKER = 2
@@ -152,9 +155,8 @@ def _why(error: Exception) -> str:
     return next((line.strip() for line in str(error).splitlines() if line.strip()), type(error).__name__)
 
 
-def _images_done(ray, progress, results: dict[int, list], planned: int) -> int:
+def _images_done(ray, progress, finished: int, planned: int) -> int:
     """The finished chunks' images, and those the running tasks have told the progress actor of."""
-    finished = sum(len(r) for r in results.values())
     try:
         return min(planned, max(finished, ray.get(progress.total.remote(), timeout=POLL_S)))
     except ray.exceptions.RayError:
@@ -209,7 +211,8 @@ def run(
     opts = dataclasses.replace(opts, threads=threads, out=opts.out.resolve(), asmc=asmc)
     t0 = time.monotonic()
     _connect(ray, ray_opts, threads)
-    try:
+    with contextlib.ExitStack() as stack:
+        stack.callback(ray.shutdown)
         task = ray.remote(_render_chunk).options(num_cpus=threads, max_retries=ray_opts.retries, retry_exceptions=True)
         progress = ray.remote(num_cpus=0)(_Progress).remote()
         if ray_opts.address is None:
@@ -221,19 +224,27 @@ def run(
             f"{workers} task(s) at once, {ray_opts.chunk} image(s) each, {threads} Blender thread(s) per task",
             file=sys.stderr,
         )
-        results: dict[int, list] = {}
+        head = pipeline.report_head(opts, meta, bpy.app.version_string)
+        spool = stack.enter_context(tempfile.TemporaryDirectory(prefix="asmc-render-report-"))
+        tally = stack.enter_context(Tally(Path(spool)))
+        # Chunks that finished before one ahead of them in the file: the report takes entries in file order.
+        waiting: dict[int, list] = {}
+        next_chunk = 0
+
+        def take_in_order() -> None:
+            nonlocal next_chunk
+            while next_chunk in waiting:
+                for entry, resumed in waiting.pop(next_chunk):
+                    tally.add(entry, resumed)
+                next_chunk += 1
 
         def report() -> dict:
-            tally = pipeline.Tally()
-            for i in sorted(results):
-                for entry, resumed in results[i]:
-                    tally.add(entry, resumed)
-            return tally.report(opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
+            return tally.report(head, time.monotonic() - t0, planned)
 
         bar = ProgressBar(planned)
         pending: dict = {}
         source = enumerate(chunks(jobs, ray_opts.chunk))
-        writer = pipeline.ReportWriter(report_path)
+        writer = ReportWriter(report_path)
         while True:
             while len(pending) < IN_FLIGHT_PER_WORKER * workers and (nxt := next(source, None)) is not None:
                 i, chunk = nxt
@@ -244,7 +255,7 @@ def run(
             for ref in ready:
                 i, chunk = pending.pop(ref)
                 try:
-                    results[i] = ray.get(ref)
+                    waiting[i] = ray.get(ref)
                 except ray.exceptions.RayError as e:
                     writer.write(report())
                     names = chunk[0].job if len(chunk) == 1 else f"{chunk[0].job} .. {chunk[-1].job}"
@@ -252,11 +263,10 @@ def run(
                         f"the task of {len(chunk)} image(s) {names} failed after {ray_opts.retries} "
                         f"retries: {_why(e)} (a rerun renders only the images not done)"
                     ) from None
-            bar.show(_images_done(ray, progress, results, planned))
+            take_in_order()
+            bar.show(_images_done(ray, progress, len(tally) + sum(len(r) for r in waiting.values()), planned))
             writer.maybe(report)
-        bar.show(sum(len(r) for r in results.values()), final=True)
+        bar.show(len(tally), final=True)
         final = report()
         writer.write(final)
-        return final
-    finally:
-        ray.shutdown()
+        return pipeline.totals(final)

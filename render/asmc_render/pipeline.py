@@ -28,9 +28,8 @@ from .imageio import (
 from .jobs import Job
 from .labels import judge, union_box, visible_counts, yolo_line
 from .prescreen import Prescreen, triangles
+from .report import TIMING_KEYS, ReportWriter, Tally
 from .shapes import hand_mesh
-
-REPORT_FORMAT = "asmc-render-report/2"
 
 
 @dataclass(frozen=True)
@@ -263,9 +262,6 @@ class Scenes:
         return scene
 
 
-TIMING_KEYS = ("setup_s", "load_s", "build_s", "sync_s", "sample_s", "exr_write_s", "exr_read_s", "write_s")
-
-
 def render_job(
     job: Job, opts: Options, tmp: Path, screen: Prescreen | None = None, scenes: Scenes | None = None
 ) -> dict:
@@ -403,36 +399,6 @@ def _background(scene, job: Job, seed: int) -> tuple[np.ndarray, str]:
     return colour_background(seed, job.scene.width, job.scene.height)
 
 
-# The report is rewritten at most this often (and at the end): a killed shard
-# still says how far it got, and a resumed one skipping thousands of done
-# jobs does not rewrite it thousands of times.
-REPORT_EVERY_S = 1.0
-# ... and at most this share of the time: it holds an entry per image (6 KB
-# for the drawer), so rewriting it every second would make a run of 100,000
-# images spend its time on the report.
-REPORT_SHARE = 0.02
-
-
-class ReportWriter:
-    """Rewrites the report now and then while a run goes on, `REPORT_EVERY_S` apart or more."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        self.last = time.monotonic()
-        self.gap = REPORT_EVERY_S
-
-    def maybe(self, report) -> None:
-        """Writes `report()` if it is time to."""
-        if time.monotonic() - self.last >= self.gap:
-            self.write(report())
-
-    def write(self, report: dict) -> None:
-        t = time.monotonic()
-        write_report(self.path, report)
-        self.last = time.monotonic()
-        self.gap = max(REPORT_EVERY_S, (self.last - t) / REPORT_SHARE)
-
-
 def render_each(jobs: Iterable[Job], opts: Options, build_id: str) -> Iterator[tuple[Job, dict, bool]]:
     """Each job with its report entry and whether an earlier run had done it (see `already_done`).
 
@@ -459,121 +425,45 @@ def render_each(jobs: Iterable[Job], opts: Options, build_id: str) -> Iterator[t
             yield job, entry, False
 
 
-class Tally:
-    """The report's entries, in the order they are added, and how many of them an earlier run had done."""
-
-    def __init__(self) -> None:
-        self.rendered: list[dict] = []
-        self.dropped: list[dict] = []
-        self.resumed = 0
-
-    def add(self, entry: dict, resumed: bool) -> None:
-        entry = dict(entry)
-        (self.rendered if entry.pop("kept") else self.dropped).append(entry)
-        self.resumed += resumed
-
-    def report(self, opts: Options, meta: dict, blender: str, total_s: float, planned: int) -> dict:
-        return _report(self.rendered, self.dropped, self.resumed, opts, meta, blender, total_s, planned)
+def report_head(opts: Options, meta: dict, blender: str) -> dict:
+    """What a report says of the run before its totals: the renderer, the run's `meta` and its options."""
+    return {
+        "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles {opts.device.upper()}",
+        **meta,
+        **_render_options(opts),
+        "scene_per_image": opts.scene_per_image,
+    }
 
 
 def run(jobs: Iterable[Job], planned: int, opts: Options, meta: dict, report_path: Path, build_id: str) -> dict:
-    """Render the jobs one after another, skipping those already done (see `already_done`).
+    """Render the jobs one after another, skipping those already done (see `already_done`), into the report
+    at `report_path`; returns its totals (`rendered` and `dropped` as counts).
 
     `jobs` is consumed as it comes (a generator from `iter_jobs`); `planned` is how many it yields.
     """
     bpy = import_bpy()
     t0 = time.monotonic()
-    tally = Tally()
+    head = report_head(opts, meta, bpy.app.version_string)
+    with tempfile.TemporaryDirectory(prefix="asmc-render-report-") as spool, Tally(Path(spool)) as tally:
 
-    def report() -> dict:
-        return tally.report(opts, meta, bpy.app.version_string, time.monotonic() - t0, planned)
+        def report() -> dict:
+            return tally.report(head, time.monotonic() - t0, planned)
 
-    writer = ReportWriter(report_path)
-    for n, (job, entry, resumed) in enumerate(render_each(jobs, opts, build_id), start=1):
-        if resumed:
-            what = "already done"
-        else:
-            what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
-            what += f" in {entry['seconds']:.2f}s"
-        tally.add(entry, resumed)
-        print(f"[{n}/{planned}] {job.job} {job.split}: {what}", file=sys.stderr, flush=True)
-        writer.maybe(report)
-    final = report()
-    writer.write(final)
-    return final
-
-
-def write_report(path: Path, report: dict) -> None:
-    write_atomic(path, (json.dumps(report, indent=2, sort_keys=True) + "\n").encode("utf-8"))
+        writer = ReportWriter(report_path)
+        for n, (job, entry, resumed) in enumerate(render_each(jobs, opts, build_id), start=1):
+            if resumed:
+                what = "already done"
+            else:
+                what = "kept" if entry.get("image") else f"dropped ({entry['reason']})"
+                what += f" in {entry['seconds']:.2f}s"
+            tally.add(entry, resumed)
+            print(f"[{n}/{planned}] {job.job} {job.split}: {what}", file=sys.stderr, flush=True)
+            writer.maybe(report)
+        final = report()
+        writer.write(final)
+        return totals(final)
 
 
-def _report(
-    rendered: list, dropped: list, resumed: int, opts: Options, meta: dict, blender: str, total_s: float, planned: int
-) -> dict:
-    splits: dict[str, dict] = {}
-    for e in rendered:
-        s = splits.setdefault(e["split"], {"rendered": 0, "dropped": 0, "per_class": {}})
-        s["rendered"] += 1
-        s["per_class"][str(e["class"])] = s["per_class"].get(str(e["class"]), 0) + 1
-    for e in dropped:
-        splits.setdefault(e["split"], {"rendered": 0, "dropped": 0, "per_class": {}})["dropped"] += 1
-    reasons: dict[str, int] = {}
-    for e in dropped:
-        reasons[e["reason"]] = reasons.get(e["reason"], 0) + 1
-    done = rendered + dropped
-    renders = sum(e.get("draws", {}).get("rendered", 1) for e in done)
-    renders_dropped = renders - len(rendered)
-    return {
-        "format": REPORT_FORMAT,
-        "renderer": f"asmc_render {__version__}, Blender {blender}, Cycles {opts.device.upper()}",
-        **meta,
-        **_render_options(opts),
-        "scene_per_image": opts.scene_per_image,
-        "jobs_planned": planned,
-        "jobs_done": len(done),
-        "jobs_resumed": resumed,
-        "rendered": rendered,
-        "dropped": dropped,
-        "drop_reasons": reasons,
-        "splits": splits,
-        "short_states": _short_states(rendered, dropped),
-        "draws_screened_out": sum(e.get("draws", {}).get("screened_out", 0) for e in done),
-        "renders": renders,
-        "renders_dropped": renders_dropped,
-        "renders_dropped_share": round(renders_dropped / renders, 4) if renders else 0.0,
-        "timing": {
-            "total_s": round(total_s, 3),
-            "mean_job_s": round(sum(e["seconds"] for e in done) / len(done), 3) if done else 0.0,
-            "mean_render_s": round(sum(e["render_s"] for e in done) / len(done), 3) if done else 0.0,
-            "prescreen_s": round(sum(e.get("prescreen_s", 0.0) for e in done), 3),
-            "render_s_per_kept": round(sum(e["render_s"] for e in done) / len(rendered), 3) if rendered else None,
-            **_stages(done),
-        },
-    }
-
-
-def _stages(done: list) -> dict:
-    """Where the jobs' time went, summed over those with a split (a record from before issue 18 has none)."""
-    timed = [e for e in done if "timing" in e]
-    stages = {key: round(sum(e["timing"][key] for e in timed), 3) for key in TIMING_KEYS}
-    seconds = sum(e["seconds"] for e in timed)
-    return {
-        "stages_s": stages,
-        "timed_jobs": len(timed),
-        "outside_sampling_share": round(1 - stages["sample_s"] / seconds, 4) if seconds else None,
-    }
-
-
-def _short_states(rendered: list, dropped: list) -> dict:
-    """The states that got fewer images than they asked for: by how many, and why."""
-    kept: dict[str, int] = {}
-    for e in rendered:
-        kept[e["state"]] = kept.get(e["state"], 0) + 1
-    short: dict[str, dict] = {}
-    for e in dropped:
-        s = short.setdefault(e["state"], {"wanted": kept.get(e["state"], 0), "kept": kept.get(e["state"], 0)})
-        s["wanted"] += 1
-        s.setdefault("reasons", {})[e["reason"]] = s.get("reasons", {}).get(e["reason"], 0) + 1
-    for s in short.values():
-        s["short"] = s["wanted"] - s["kept"]
-    return dict(sorted(short.items()))
+def totals(report: dict) -> dict:
+    """The report without its entries (their spools go with the run), for the closing summary."""
+    return {**report, "rendered": len(report["rendered"]), "dropped": len(report["dropped"])}

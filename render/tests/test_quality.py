@@ -95,7 +95,8 @@ class ResumeTests(unittest.TestCase):
             mock.patch.object(pipeline, "import_bpy", return_value=fake_bpy),
             contextlib.redirect_stderr(io.StringIO()),
         ):
-            return pipeline.run(iter_jobs(path, build), count_images(path), opts, {}, out / "report.json", BUILD_ID)
+            pipeline.run(iter_jobs(path, build), count_images(path), opts, {}, out / "report.json", BUILD_ID)
+        return json.loads((out / "report.json").read_text())
 
     def test_changed_quality_settings_render_again(self):
         with tempfile.TemporaryDirectory() as d:

@@ -27,8 +27,9 @@ from unittest import mock
 
 import numpy as np
 
-from asmc_render.camera import Intrinsics, blender_intrinsics, look_at, project, scale_intrinsics
 from asmc_render import pipeline
+from asmc_render import report as report_module
+from asmc_render.camera import Intrinsics, blender_intrinsics, look_at, project, scale_intrinsics
 from asmc_render.imageio import write_atomic
 from asmc_render.jobs import JobError, count_images, iter_jobs, keep_classes, parse_scene, read_header, resized
 from asmc_render.labels import Box, judge, union_box, yolo_line
@@ -319,15 +320,53 @@ class PureTests(unittest.TestCase):
             asked.append(1)
             return {"n": len(asked)}
 
-        with mock.patch.object(pipeline.time, "monotonic", lambda: next(clock)):
-            with mock.patch.object(pipeline, "write_report") as write:
-                writer = pipeline.ReportWriter(Path("r.json"))
+        with mock.patch.object(report_module.time, "monotonic", lambda: next(clock)):
+            with mock.patch.object(report_module, "write_report") as write:
+                writer = report_module.ReportWriter(Path("r.json"))
                 writer.write(report())  # 1.0 -> 1.1
                 writer.maybe(report)  # 3.0: within 5 s
                 writer.maybe(report)  # 6.2: written, 6.3 -> 6.31
                 writer.maybe(report)  # 6.9: within 1 s
                 writer.maybe(report)  # 7.4: written
         self.assertEqual([c.args[1] for c in write.call_args_list], [{"n": 1}, {"n": 2}, {"n": 3}])
+
+    def test_the_report_keeps_totals_and_streams_its_entries(self):
+        """The entries wait in files, not in memory, and come out in the order added, with totals to match."""
+
+        def entry(job, state, split, kept, reason=None, rendered=1):
+            e = {"job": job, "state": state, "class": int(state[1:]), "split": split, "seed": 1, "kept": kept}
+            e.update(seconds=2.0, render_s=1.5, draws={"rendered": rendered, "screened_out": 3})
+            return e | ({} if kept else {"reason": reason})
+
+        entries = [
+            entry("S1-0000", "S1", "train", True),
+            entry("S1-0001", "S1", "train", False, "min_visible_px", rendered=2),
+            entry("S2-0000", "S2", "val", True),
+            entry("S2-0001", "S2", "train", False, "min_visible_px", rendered=0),
+            entry("S1-0002", "S1", "test", True),
+        ]
+        with tempfile.TemporaryDirectory() as d:
+            with report_module.Tally(Path(d)) as tally:
+                for i, e in enumerate(entries):
+                    tally.add(e, resumed=i == 0)
+                self.assertFalse([k for k, v in vars(tally).items() if isinstance(v, list)], "no list of entries")
+                report_module.write_report(Path(d) / "r.json", tally.report({"renderer": "stand-in"}, 9.0, 6))
+            r = json.loads((Path(d) / "r.json").read_text())
+        strip = [{k: v for k, v in e.items() if k != "kept"} for e in entries]
+        self.assertEqual(r["rendered"], [strip[0], strip[2], strip[4]])
+        self.assertEqual(r["dropped"], [strip[1], strip[3]])
+        self.assertEqual((r["jobs_planned"], r["jobs_done"], r["jobs_resumed"], r["renderer"]), (6, 5, 1, "stand-in"))
+        self.assertEqual(r["splits"]["train"], {"rendered": 1, "dropped": 2, "per_class": {"1": 1}})
+        self.assertEqual(r["drop_reasons"], {"min_visible_px": 2})
+        self.assertEqual(
+            r["short_states"],
+            {
+                "S1": {"wanted": 3, "kept": 2, "reasons": {"min_visible_px": 1}, "short": 1},
+                "S2": {"wanted": 2, "kept": 1, "reasons": {"min_visible_px": 1}, "short": 1},
+            },
+        )
+        self.assertEqual((r["renders"], r["renders_dropped"], r["draws_screened_out"]), (5, 2, 15))
+        self.assertEqual((r["timing"]["mean_job_s"], r["timing"]["render_s_per_kept"]), (2.0, 2.5))
 
     def test_job_errors_name_the_line(self):
         with tempfile.TemporaryDirectory() as d:
@@ -484,7 +523,10 @@ class ResumeTests(unittest.TestCase):
         with mock.patch.object(pipeline, "render_job", render), mock.patch.object(
             pipeline, "import_bpy", return_value=fake_bpy
         ), contextlib.redirect_stderr(io.StringIO()):
-            return pipeline.run(iter_jobs(path, build), count_images(path), opts, {}, out / "report.json", build_id)
+            totals = pipeline.run(iter_jobs(path, build), count_images(path), opts, {}, out / "report.json", build_id)
+        report = json.loads((out / "report.json").read_text())
+        self.assertEqual((totals["rendered"], totals["dropped"]), (len(report["rendered"]), len(report["dropped"])))
+        return report
 
     def test_a_killed_render_continues_where_it_stopped(self):
         with tempfile.TemporaryDirectory() as d:
