@@ -72,7 +72,8 @@ fuzz_target!(|data: &[u8]| {
     };
     match project::generate(&model, &options, &mut Silent) {
         Ok(g) => {
-            let json = runtime_json::emit(&model, &g, false);
+            // Any id: the tables carry it, the loader does not read it.
+            let json = runtime_json::emit(&model, &g, false, "fuzz");
             if let Err(e) = RuntimeTables::from_json(&json) {
                 panic!("the built runtime tables do not load: {e}\n{json}");
             }
