@@ -6,6 +6,7 @@ use asmc::emit::jobs::Shard;
 use asmc::emit::{graph_dot, graph_json, graph_mermaid};
 use asmc::graph::StateKind;
 use asmc::project::{write_build, BuildRequest};
+use asmc::runtime::tables::short_id;
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 
@@ -162,16 +163,11 @@ fn warn_stale_dataset(out: &Path, build_id: &str) {
                  other states than this build's ({}); render this build into a new folder, or remove the old one \
                  (asmc-render refuses to add to it)",
                 dataset.display(),
-                short(&old),
-                short(build_id),
+                short_id(&old),
+                short_id(build_id),
             );
         }
     }
-}
-
-/// The first 12 hex digits of a build id, as messages show it.
-fn short(id: &str) -> &str {
-    id.get(..12).unwrap_or(id)
 }
 
 /// A split the `render` block gives a share, but that rounds to no image

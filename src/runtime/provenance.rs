@@ -6,7 +6,7 @@
 //! (in the backend's checks of the model's outputs); this is the quieter
 //! case.
 
-use super::tables::RuntimeTables;
+use super::tables::{short_id, RuntimeTables};
 use std::path::Path;
 
 /// The ONNX `metadata_props` key `asmc-train` writes.
@@ -26,8 +26,8 @@ pub fn check(
         (Some(m), Some(t)) => format!(
             "it was trained on build {} but the tables are of build {}: class numbers may name other states \
              (export the model again against these tables, or use the tables of its build)",
-            short(m),
-            short(t)
+            short_id(m),
+            short_id(t)
         ),
         // Models exported before build ids, or by other tools, and
         // hand-written tables: nothing to compare, which only --strict
@@ -49,11 +49,6 @@ pub fn check(
             model.display()
         )))
     }
-}
-
-/// The first 12 hex digits of a build id, as messages show it.
-fn short(id: &str) -> &str {
-    id.get(..12).unwrap_or(id)
 }
 
 #[cfg(test)]

@@ -51,6 +51,11 @@ pub struct RuntimeTables {
     pub steps_total: Option<usize>,
 }
 
+/// The first 12 hex digits of a build id, as messages show it (`build_id`).
+pub fn short_id(id: &str) -> &str {
+    id.get(..12).unwrap_or(id)
+}
+
 /// A step that can be done next from a correct state.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct NextStep {
