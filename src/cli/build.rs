@@ -3,6 +3,7 @@
 use super::compile;
 use super::exit_codes::{EXIT_OK, EXIT_USAGE};
 use asmc::emit::jobs::Shard;
+use asmc::emit::sequences::{SequenceOptions, DEFAULT_HOLD};
 use asmc::emit::{graph_dot, graph_json, graph_mermaid};
 use asmc::graph::StateKind;
 use asmc::project::{write_build, BuildRequest};
@@ -38,6 +39,38 @@ pub struct BuildArgs {
     /// client of `asmc serve` shows them beside an error alert)
     #[arg(long)]
     no_pictures: bool,
+    /// Also write N synthetic sequences into `render/sequences.jsonl`:
+    /// walks from the start to an end along the correct graph, making and
+    /// repairing errors on the way (every error state in some sequence;
+    /// more than N walks when one cannot pass them all), for
+    /// `asmc-render --sequences` and `asmc eval --sequences`
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=10_000), conflicts_with = "shard")]
+    sequences: Option<u64>,
+    /// Frames each state of a sequence is held for, drawn per state from
+    /// MIN..MAX (at 30 fps; default 30..60: 1 to 2 seconds)
+    #[arg(long, value_name = "MIN..MAX", value_parser = parse_hold, requires = "sequences")]
+    hold: Option<(u32, u32)>,
+}
+
+fn parse_hold(s: &str) -> Result<(u32, u32), String> {
+    let number = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|&n| (1..=100_000).contains(&n))
+            .ok_or_else(|| format!("`{t}` is not a frame count from 1 to 100000"))
+    };
+    let (lo, hi) = match s.split_once("..") {
+        Some((lo, hi)) => (number(lo)?, number(hi)?),
+        None => {
+            let n = number(s)?;
+            (n, n)
+        }
+    };
+    if lo > hi {
+        return Err(format!("write the shorter hold first: {hi}..{lo}"));
+    }
+    Ok((lo, hi))
 }
 
 fn parse_shard(s: &str) -> Result<Shard, String> {
@@ -119,6 +152,10 @@ pub fn build(args: BuildArgs) -> u8 {
         samples,
         shard: args.shard.unwrap_or(Shard::ALL),
         pictures: !args.no_pictures,
+        sequences: args.sequences.map(|count| SequenceOptions {
+            count: count as usize,
+            hold: args.hold.unwrap_or(DEFAULT_HOLD),
+        }),
     };
     match write_build(&assembly, &g, &request) {
         Ok(built) => {
@@ -139,6 +176,12 @@ pub fn build(args: BuildArgs) -> u8 {
                 built.jobs,
                 args.out.display()
             );
+            if let Some((sequences, frames)) = built.sequences {
+                eprintln!(
+                    "sequences: {sequences} walks of {frames} frames in all -> {}",
+                    args.out.join("render/sequences.jsonl").display()
+                );
+            }
             EXIT_OK
         }
         Err(e) => {

@@ -6,6 +6,8 @@ use asmc::eval::{
     evaluate_plotted, Convention, Decoding, EvalError, EvalReport, ModelRun, PlotClass,
     PlotRequest, SideBySide, StateOrder, DEFAULT_PLOTS_CONF,
 };
+use super::detector_args::parse_positive;
+use super::eval_sequences::{evaluate as evaluate_sequences, print as print_sequences, SequenceRequest};
 use asmc::project::Progress;
 use asmc::runtime::decode::PostprocessConfig;
 use asmc::runtime::predict::{predict, PredictOptions, Predicted};
@@ -17,15 +19,15 @@ use std::path::{Path, PathBuf};
 #[derive(Args)]
 pub struct EvalArgs {
     /// YOLO label files `cls cx cy w h`, one STEM.txt per image
-    #[arg(long, value_name = "DIR")]
-    labels: PathBuf,
+    #[arg(long, value_name = "DIR", required_unless_present = "sequences")]
+    labels: Option<PathBuf>,
     /// YOLO prediction files `cls cx cy w h conf`, matched by stem; with
     /// `--model`, where the model's predictions are written (default: a
     /// temporary folder)
-    #[arg(long, value_name = "DIR", required_unless_present = "model")]
+    #[arg(long, value_name = "DIR", required_unless_present_any = ["model", "sequences"])]
     predictions: Option<PathBuf>,
     /// Run this ONNX detector over `--images` first (needs `--tables`)
-    #[arg(long, value_name = "M", requires_all = ["images", "tables"])]
+    #[arg(long, value_name = "M", requires = "tables")]
     model: Option<PathBuf>,
     /// The labelled images (PNG/JPEG, same stems as the labels)
     #[arg(long, value_name = "DIR")]
@@ -33,9 +35,10 @@ pub struct EvalArgs {
     /// Inference backend for `--model`: tract or onnxruntime
     #[arg(long, default_value = "tract")]
     backend: asmc::runtime::backend::BackendKind,
-    /// Confidence threshold for `--model` (the method's protocol: 0.001)
-    #[arg(long, default_value_t = 0.001)]
-    conf: f32,
+    /// Confidence threshold for `--model` (default 0.001, the method's
+    /// protocol for mAP; with `--sequences` 0.25, the runtime's)
+    #[arg(long)]
+    conf: Option<f32>,
     /// NMS IoU threshold for `--model`
     #[arg(long, default_value_t = 0.45)]
     iou: f32,
@@ -89,6 +92,28 @@ pub struct EvalArgs {
     /// no build id
     #[arg(long, requires = "model")]
     strict: bool,
+    /// Run the runtime (detector, vote and tracker, the confirmed state fed
+    /// back as at run time) over the rendered sequences in DIR (`asmc-render
+    /// --sequences`; one sequence folder, or a folder of them) and score its
+    /// events against their truth: errors detected or missed, with the
+    /// right state and repair, frames from an error to its event, false
+    /// error events per 1,000 frames, progress and repairs. Needs `--model`
+    /// and `--tables`
+    #[arg(
+        long,
+        value_name = "DIR",
+        requires_all = ["model", "tables"],
+        conflicts_with_all = ["labels", "predictions", "images", "multi_label", "plots", "convention", "prev_state"]
+    )]
+    sequences: Option<PathBuf>,
+    /// With `--sequences`: the vote windows to score, each in its own run,
+    /// comma-separated (default: the tables' `vote.window`)
+    #[arg(long, value_name = "N,...", value_delimiter = ',', value_parser = parse_positive, requires = "sequences")]
+    window: Vec<usize>,
+    /// With `--sequences`: the share of the window a state needs (default:
+    /// the tables')
+    #[arg(long, value_name = "SHARE", requires = "sequences")]
+    min_agreement: Option<f64>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -163,6 +188,13 @@ pub fn run(args: EvalArgs) -> u8 {
         eprintln!("error: --plots-conf {} is outside 0..1", args.plots_conf);
         return EXIT_USAGE;
     }
+    if let Some(dir) = &args.sequences {
+        return sequences(&args, dir, tables.expect("clap requires --tables with --sequences"));
+    }
+    if args.model.is_some() && args.images.is_none() {
+        eprintln!("error: --model runs the detector over --images DIR: name the labelled images");
+        return EXIT_USAGE;
+    }
     let scratch = tempfile_dir();
     let result = match (&args.model, &args.predictions) {
         (Some(model), out) => {
@@ -186,6 +218,44 @@ pub fn run(args: EvalArgs) -> u8 {
         }
         Err(code) => code,
     }
+}
+
+/// The runtime's confidence threshold (`asmc run --conf`'s default): the
+/// sequences measure what a user would see.
+const RUN_CONF: f32 = 0.25;
+/// The method's threshold for mAP: every detection counts.
+const MAP_CONF: f32 = 0.001;
+
+fn sequences(args: &EvalArgs, dir: &Path, tables: RuntimeTables) -> u8 {
+    if let Some(share) = args.min_agreement.filter(|s| !(*s > 0.0 && *s <= 1.0)) {
+        eprintln!("error: --min-agreement {share} must lie in (0, 1]");
+        return EXIT_USAGE;
+    }
+    let req = SequenceRequest {
+        dir,
+        model: args.model.as_deref().expect("clap requires --model with --sequences"),
+        tables_path: args.tables.as_deref().expect("clap requires --tables with --sequences"),
+        backend: args.backend,
+        post: PostprocessConfig {
+            conf_threshold: args.conf.unwrap_or(RUN_CONF),
+            iou_threshold: args.iou,
+            ..PostprocessConfig::default()
+        },
+        windows: &args.window,
+        min_agreement: args.min_agreement,
+        strict: args.strict,
+    };
+    match evaluate_sequences(&req, tables) {
+        Ok(report) => print_sequences(&report, matches!(args.format, EvalFormat::Json)),
+        Err(code) => code,
+    }
+}
+
+/// `--labels`, which clap requires in every mode but `--sequences`.
+fn labels(args: &EvalArgs) -> &Path {
+    args.labels
+        .as_deref()
+        .expect("clap requires --labels without --sequences")
 }
 
 /// Runs the detector once per protocol (once for a model that is not
@@ -226,10 +296,10 @@ fn run_model(
         images: args
             .images
             .as_deref()
-            .expect("clap requires --images with --model"),
-        labels: &args.labels,
+            .expect("checked: --images with --model"),
+        labels: labels(args),
         post: PostprocessConfig {
-            conf_threshold: args.conf,
+            conf_threshold: args.conf.unwrap_or(MAP_CONF),
             iou_threshold: args.iou,
             multi_label: args.multi_label,
             ..PostprocessConfig::default()
@@ -303,7 +373,7 @@ fn evaluate_with(
         ConventionArg::Coco => Convention::Coco,
         ConventionArg::Yolo => Convention::Yolo,
     };
-    evaluate_plotted(&args.labels, predictions, convention, names, plots).map_err(|e| {
+    evaluate_plotted(labels(args), predictions, convention, names, plots).map_err(|e| {
         eprintln!("error: {e}");
         match e {
             EvalError::MissingFolder { .. }

@@ -7,6 +7,7 @@ mod compile;
 mod completions;
 mod detector_args;
 mod eval;
+mod eval_sequences;
 mod exit_codes;
 mod explain;
 mod files;

@@ -359,7 +359,7 @@ fn split_assignment(n: u64, shares: [f64; 3], seed: u64) -> Vec<&'static str> {
 }
 
 /// A seed for `key` under the render block's `seed` (FNV-1a, then mixed).
-fn mix(seed: u64, key: &str) -> u64 {
+pub(super) fn mix(seed: u64, key: &str) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325 ^ seed;
     for b in key.bytes() {
         h ^= u64::from(b);
@@ -368,7 +368,7 @@ fn mix(seed: u64, key: &str) -> u64 {
     splitmix(h)
 }
 
-fn splitmix(x: u64) -> u64 {
+pub(super) fn splitmix(x: u64) -> u64 {
     let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);

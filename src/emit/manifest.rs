@@ -79,6 +79,9 @@ pub struct Options {
     /// left out when it did, so that ids of builds before pictures hold.
     #[serde(skip_serializing_if = "is_true")]
     pub pictures: bool,
+    /// `--sequences` and `--hold`, when the build wrote sequences.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sequences: Option<super::sequences::SequenceOptions>,
 }
 
 fn is_true(b: &bool) -> bool {

@@ -14,6 +14,7 @@ mod ordered;
 mod pose_text;
 pub mod preview;
 pub mod runtime_json;
+pub mod sequences;
 pub mod textures;
 pub mod visibility;
 

@@ -7,6 +7,19 @@ pub enum EvalError {
     #[error("{what} folder `{}` does not exist or is not a folder", path.display())]
     MissingFolder { what: &'static str, path: PathBuf },
 
+    #[error(
+        "frame `{}` is missing: the sequence's truth.json has {frames} frames (render the sequence again)",
+        path.display()
+    )]
+    MissingFrame { path: PathBuf, frames: u64 },
+
+    #[error(
+        "no rendered sequence in `{}`: no truth.json in it or in a folder of it \
+         (asmc-render --sequences BUILD/render/sequences.jsonl --out DIR renders them)",
+        path.display()
+    )]
+    NoSequences { path: PathBuf },
+
     #[error("cannot read `{}`: {source}", path.display())]
     Io {
         path: PathBuf,

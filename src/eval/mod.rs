@@ -11,6 +11,7 @@ mod error;
 mod numpy_ops;
 mod plots;
 mod report;
+pub mod sequences;
 mod side_by_side;
 mod thresholds;
 mod yolo;

@@ -4,6 +4,7 @@
 use super::load::Assembly;
 use crate::atomic::{StagedDir, Writeback};
 use crate::emit::jobs::{self, Shard};
+use crate::emit::sequences::{self, SequenceOptions};
 use crate::emit::{dataset_yaml, graph_dot, graph_json, manifest, meshes, runtime_json, textures};
 use crate::graph::ExtendedGraph;
 use std::io::BufWriter;
@@ -23,6 +24,8 @@ pub struct BuildRequest<'a> {
     /// Whether to draw a picture of every state into `pictures/` for the
     /// runtime's client.
     pub pictures: bool,
+    /// Synthetic sequences to write into `render/sequences.jsonl`, if any.
+    pub sequences: Option<SequenceOptions>,
 }
 
 /// What a build wrote.
@@ -35,6 +38,8 @@ pub struct BuiltDir {
     pub kept: Option<PathBuf>,
     /// The build's id, as its manifest gives it.
     pub build_id: String,
+    /// Sequences and their frames written, with `--sequences`.
+    pub sequences: Option<(usize, u64)>,
 }
 
 /// Writes every artifact of `graph` into `request.out`.
@@ -76,6 +81,7 @@ pub fn write_build(
         samples: request.samples,
         shard: (shard != Shard::ALL).then(|| format!("{}/{}", shard.index, shard.count)),
         pictures: request.pictures,
+        sequences: request.sequences,
     };
     // Known before the outputs, so that they carry it: the render jobs
     // (the renderer stamps the dataset with it), runtime.json and
@@ -116,6 +122,15 @@ pub fn write_build(
             w,
         )
     })?;
+    let sequences = match request.sequences {
+        Some(options) => {
+            let planned = sequences::plan(&sequences::Walkable::of(graph), options, model.render.seed);
+            Some(stream(&mut dir, "render/sequences.jsonl", &mut outputs, |w| {
+                sequences::write(graph, &planned, &build_id, w)
+            })?)
+        }
+        None => None,
+    };
     let text = manifest::emit(&model.name, &options, &mut input_entries, &mut outputs);
     dir.write(manifest::NAME, text.as_bytes())?;
     let kept = dir.commit()?.kept;
@@ -123,6 +138,7 @@ pub fn write_build(
         jobs,
         kept,
         build_id,
+        sequences,
     })
 }
 

@@ -6,6 +6,7 @@ use super::decode::PostprocessConfig;
 use super::frames::{expand_frames, load_frame, FrameError};
 use super::pipeline::{FramePipeline, PipelineError};
 use super::tables::{RuntimeTables, TablesError};
+use super::events::FrameRecord;
 use super::tracker::Tracker;
 use super::video::{is_video_source, Video, VideoError};
 use std::io::Write;
@@ -121,7 +122,9 @@ pub fn run(
         warn(&note);
     }
     match input {
-        Input::Frames(frames) => run_frames(tables, &mut detector, &frames, opts, out),
+        Input::Frames(frames) => {
+            track_frames(tables, &mut detector, &frames, opts, &mut json_lines(out))
+        }
         Input::Video(source) => run_video(tables, &mut detector, &source, opts, out),
     }
 }
@@ -133,18 +136,22 @@ struct Steps<'a> {
     pipeline: FramePipeline,
     events: u64,
     frames: u64,
-    out: &'a mut dyn Write,
+    sink: &'a mut dyn FnMut(&FrameRecord) -> std::io::Result<()>,
 }
 
 impl<'a> Steps<'a> {
-    fn new(tables: Arc<RuntimeTables>, opts: &RunOptions, out: &'a mut dyn Write) -> Self {
+    fn new(
+        tables: Arc<RuntimeTables>,
+        opts: &RunOptions,
+        sink: &'a mut dyn FnMut(&FrameRecord) -> std::io::Result<()>,
+    ) -> Self {
         Steps {
             tracker: Tracker::new(tables.clone(), opts.window, opts.min_agreement),
             pipeline: FramePipeline::new(tables.num_classes(), opts.post),
             tables,
             events: 0,
             frames: 0,
-            out,
+            sink,
         }
     }
 
@@ -171,8 +178,7 @@ impl<'a> Steps<'a> {
             self.events += 1;
         }
         self.frames += 1;
-        writeln!(self.out, "{}", record.to_json_line()).map_err(RunError::Output)?;
-        self.out.flush().map_err(RunError::Output)
+        (self.sink)(&record).map_err(RunError::Output)
     }
 
     fn summary(&self) -> RunSummary {
@@ -184,16 +190,26 @@ impl<'a> Steps<'a> {
     }
 }
 
-/// Processes `frames` with an already loaded detector.
-pub fn run_frames(
+/// Each record as its JSON line into `out`, flushed: a reader sees every
+/// frame as it is processed.
+fn json_lines(out: &mut dyn Write) -> impl FnMut(&FrameRecord) -> std::io::Result<()> + '_ {
+    move |record| {
+        writeln!(out, "{}", record.to_json_line())?;
+        out.flush()
+    }
+}
+
+/// Processes `frames` with an already loaded detector, handing each
+/// frame's record to `sink` (`asmc eval --sequences` scores them).
+pub fn track_frames(
     tables: Arc<RuntimeTables>,
     detector: &mut Detector,
     frames: &[PathBuf],
     opts: &RunOptions,
-    out: &mut dyn Write,
+    sink: &mut dyn FnMut(&FrameRecord) -> std::io::Result<()>,
 ) -> Result<RunSummary, RunError> {
     let fps = opts.fps.unwrap_or(DEFAULT_FPS);
-    let mut steps = Steps::new(tables, opts, out);
+    let mut steps = Steps::new(tables, opts, sink);
     // A second thread reads and decodes the next frame while the model runs
     // on this one: decoding a 1280x720 JPEG costs about a twentieth of a
     // YOLOv8n inference on one thread, and overlapping it takes it out of
@@ -233,7 +249,8 @@ fn run_video(
     out: &mut dyn Write,
 ) -> Result<RunSummary, RunError> {
     let mut video = Video::open(source, opts.fps)?;
-    let mut steps = Steps::new(tables, opts, out);
+    let mut sink = json_lines(out);
+    let mut steps = Steps::new(tables, opts, &mut sink);
     while let Some(frame) = video.next_frame() {
         let (image, t_ms) = frame?;
         let n = steps.frames;
