@@ -296,3 +296,58 @@ pub fn write(
     out.write_all(&text)?;
     Ok((sequences.len(), frames))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 0 -> 1 -> {2, 3} -> 4; errors 5 and 6 made in 0 (then 1), 7 in 2
+    /// and 8 in 3 (then 4).
+    fn diamond() -> Walkable {
+        let site = |error, made_in, then| ErrorSite {
+            error,
+            made_in,
+            then,
+        };
+        Walkable {
+            start: 0,
+            next: vec![vec![1], vec![2, 3], vec![4], vec![4], vec![], vec![], vec![], vec![], vec![]],
+            errors: vec![site(5, 0, 1), site(6, 0, 1), site(7, 2, 4), site(8, 3, 4)],
+        }
+    }
+
+    fn states(s: &Sequence) -> Vec<usize> {
+        s.segments.iter().map(|g| g.state).collect()
+    }
+
+    #[test]
+    fn one_walk_makes_what_lies_on_its_path_and_another_the_rest() {
+        let options = SequenceOptions {
+            count: 1,
+            hold: (4, 4),
+        };
+        let plan = plan(&diamond(), options, 7);
+        // Both errors of 0: the one undone first, the other repaired
+        // forward into 1; then towards 2 for error 7. Error 8 lies on the
+        // other branch: an extra walk.
+        let walks: Vec<Vec<usize>> = plan.iter().map(states).collect();
+        assert_eq!(walks, [vec![0, 6, 0, 5, 1, 2, 7, 4], vec![0, 1, 3, 8, 4]]);
+        assert!(plan.iter().flat_map(|s| &s.segments).all(|g| g.frames == 4));
+        assert_ne!(plan[0].seed, plan[1].seed);
+    }
+
+    #[test]
+    fn errors_are_dealt_among_the_walks_and_holds_stay_in_range() {
+        let options = SequenceOptions {
+            count: 2,
+            hold: (3, 9),
+        };
+        let plan = plan(&diamond(), options, 7);
+        let walks: Vec<Vec<usize>> = plan.iter().map(states).collect();
+        assert_eq!(walks, [vec![0, 5, 1, 2, 7, 4], vec![0, 6, 1, 3, 8, 4]]);
+        let holds: Vec<u32> = plan.iter().flat_map(|s| &s.segments).map(|g| g.frames).collect();
+        assert!(holds.iter().all(|h| (3..=9).contains(h)), "{holds:?}");
+        assert!(holds.iter().any(|&h| h != holds[0]), "drawn, not fixed: {holds:?}");
+        assert_eq!(plan, super::plan(&diamond(), options, 7), "deterministic");
+    }
+}
