@@ -1,4 +1,6 @@
-"""asmc-render (or python -m asmc_render) --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--ray] ..."""
+"""asmc-render (or python -m asmc_render) --jobs BUILD/render/jobs.jsonl --out dataset/ [--shard I/N] [--ray] ...
+
+or --sequences BUILD/render/sequences.jsonl --out SEQDIR: the frames of synthetic sequences."""
 
 from __future__ import annotations
 
@@ -9,9 +11,10 @@ from pathlib import Path
 
 from .deps import EXIT_MISSING_DEPENDENCY, RAY_INSTALL, missing_dependency
 from .jobs import JobError, count_images, default_build_dir, iter_jobs, parse_shard, parse_size, read_header
+from .sequences import default_jobs
 
 EPILOG = (
-    "Exit status: 0 done (dropped frames included), 1 rendering failed, 2 usage error or bad jobs file, "
+    "Exit status: 0 done (dropped frames included), 1 rendering failed, 2 usage error or bad jobs or sequences file, "
     f"{EXIT_MISSING_DEPENDENCY} bpy, OpenEXR or numpy is missing or cannot be imported (ray, with --ray). "
     "On a cluster: --ray ADDRESS (Ray), or one --shard per Slurm array task (tools/render/slurm.sbatch)."
 )
@@ -20,6 +23,18 @@ EPILOG = (
 # minutes of rendering, and a retry re-renders at most the one image its worker was on.
 CHUNK = 32
 RETRIES = 3
+DRAWS = 50
+MAX_RENDERS = 3
+# What the image run has and a sequence does not: a sequence is rendered whole, in this process, every frame kept.
+NOT_FOR_SEQUENCES = (
+    "--shard",
+    "--limit",
+    "--ray and its options",
+    "--report",
+    "--masks",
+    "the pre-screen and its re-draws (--prescreen, --draws, --max-renders)",
+    "--scene-per-image",
+)
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -30,16 +45,26 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument(
         "--jobs",
-        required=True,
         type=Path,
-        help="jobs file written by `asmc build` (BUILD/render/jobs.jsonl), or a shard of it",
+        help="jobs file written by `asmc build` (BUILD/render/jobs.jsonl), or a shard of it; with --sequences, "
+        "the jobs.jsonl beside the sequences file by default",
+    )
+    p.add_argument(
+        "--sequences",
+        type=Path,
+        metavar="FILE",
+        help="render the sequences of FILE (BUILD/render/sequences.jsonl, from asmc build --sequences N) instead "
+        "of the jobs' images: OUT/SEQ/frames/NNNNNN.png and OUT/SEQ/truth.json per sequence, every frame kept. "
+        f"--size, --samples, --shadows, --threads, --build-dir, --verbose, --denoise, --adaptive-threshold and "
+        f"--device apply; {', '.join(NOT_FOR_SEQUENCES)} do not",
     )
     p.add_argument(
         "--out",
         required=True,
         type=Path,
         help="dataset folder: images/SPLIT/JOB.png, labels/SPLIT/JOB.txt, done/SPLIT/JOB.json, render_report.json; "
-        "a rerun into it skips the jobs already done with the same build, seed and settings",
+        "a rerun into it skips the jobs already done with the same build, seed and settings "
+        "(with --sequences: the folder of the sequences)",
     )
     p.add_argument(
         "--build-dir",
@@ -80,23 +105,21 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--prescreen",
         action=argparse.BooleanOptionalAction,
-        default=True,
+        default=None,
         help="draw each viewpoint's object ids with `asmc visibility` first and re-draw it, without rendering, "
         "while the newest part shows fewer than min_visible_px (default; --no-prescreen renders every draw)",
     )
     p.add_argument(
         "--draws",
         type=int,
-        default=50,
-        help="viewpoints tried per image before it is dropped and reported short (default 50; "
+        help=f"viewpoints tried per image before it is dropped and reported short (default {DRAWS}; "
         "pre-screened ones cost milliseconds)",
     )
     p.add_argument(
         "--max-renders",
         type=int,
-        default=3,
         help="of those, at most this many rendered by Cycles: a render the Blender check drops is re-drawn "
-        "(default 3)",
+        f"(default {MAX_RENDERS})",
     )
     p.add_argument("--verbose", action="store_true", help="let Blender's own log through to stdout")
     ray = p.add_argument_group(
@@ -155,6 +178,36 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "(slower; the reference of benches/render_throughput.sh)",
     )
     a = p.parse_args(argv)
+    if a.sequences is not None:
+        given = [
+            flag
+            for flag, value in (
+                ("--shard", a.shard),
+                ("--limit", a.limit),
+                ("--ray", a.ray),
+                ("--ray-workers", a.ray_workers),
+                ("--chunk", a.chunk),
+                ("--retries", a.retries),
+                ("--report", a.report),
+                ("--masks", a.masks or None),
+                ("--prescreen/--no-prescreen", a.prescreen),
+                ("--draws", a.draws),
+                ("--max-renders", a.max_renders),
+                ("--scene-per-image", a.scene_per_image or None),
+            )
+            if value is not None
+        ]
+        if given:
+            p.error(
+                f"{', '.join(given)}: not for --sequences (every frame of a sequence is rendered and kept, "
+                "in this process; a sequence is what a camera sees)"
+            )
+        a.jobs = a.jobs or default_jobs(a.sequences)
+    elif a.jobs is None:
+        p.error("the following arguments are required: --jobs (or --sequences)")
+    a.prescreen = True if a.prescreen is None else a.prescreen
+    a.draws = DRAWS if a.draws is None else a.draws
+    a.max_renders = MAX_RENDERS if a.max_renders is None else a.max_renders
     if a.adaptive_threshold < 0:
         p.error("--adaptive-threshold must be >= 0 (0: off)")
     if a.samples < 1:
@@ -183,6 +236,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
+    if a.sequences is not None:
+        return render_sequences(a)
     if not a.jobs.is_file():
         print(f"asmc-render: error: jobs file not found: {a.jobs}", file=sys.stderr)
         return 2
@@ -288,6 +343,64 @@ def main(argv: list[str] | None = None) -> int:
         )
     for state, s in report["short_states"].items():
         print(f"  state {state}: {s['kept']} of {s['wanted']} image(s), {s['short']} short", file=sys.stderr)
+    return 0
+
+
+def render_sequences(a: argparse.Namespace) -> int:
+    """--sequences: every frame of every sequence into OUT/SEQ/ (docs/formats.md#rendered-sequences)."""
+    from .sequences import read_sequences, scenes_for
+
+    for what, path in (("sequences", a.sequences), ("jobs", a.jobs)):
+        if not path.is_file():
+            print(f"asmc-render: error: {what} file not found: {path}", file=sys.stderr)
+            return 2
+    build_dir = a.build_dir or default_build_dir(a.jobs)
+    try:
+        header, sequences = read_sequences(a.sequences)
+        specs = scenes_for(header, sequences, a.jobs, build_dir, a.size)
+    except JobError as e:
+        # A jobs line the scenes fail on names the jobs file; the sequences' own lines name theirs.
+        where = a.sequences if str(e).startswith("sequences line") else a.jobs
+        print(f"asmc-render: error: {where}: {e}", file=sys.stderr)
+        return 2
+    except (OSError, UnicodeDecodeError) as e:
+        print(f"asmc-render: error: cannot read {e.filename or a.sequences}: {e}", file=sys.stderr)
+        return 2
+    missing = missing_dependency()
+    if missing:
+        print(f"asmc-render: error: {missing}", file=sys.stderr)
+        return EXIT_MISSING_DEPENDENCY
+    from .pipeline import Options
+    from .quality import render_settings
+    from .seqrender import run
+    from .stamp import OtherBuild, claim_sequences
+
+    opts = Options(out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose, shadows=a.shadows)
+    try:
+        opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
+    except RuntimeError as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 1
+    try:
+        claim_sequences(a.out, header.build_id)
+    except OtherBuild as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"asmc-render: error: cannot stamp {a.out}: {e}", file=sys.stderr)
+        return 1
+    frames = sum(q.frames for q in sequences)
+    print(f"asmc-render: {len(sequences)} sequence(s), {frames} frames, from {a.sequences} → {a.out}", file=sys.stderr)
+    try:
+        done = run(header, sequences, specs, opts)
+    except (OSError, RuntimeError) as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 1
+    print(
+        f"asmc-render: rendered {done['sequences']} sequence(s), {done['frames']} frames "
+        f"({done['skipped']} sequence(s) done before) in {done['seconds']:.1f}s",
+        file=sys.stderr,
+    )
     return 0
 
 

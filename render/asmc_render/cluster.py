@@ -110,12 +110,14 @@ class _Progress:
 
 
 class ProgressBar:
-    """done/total, images/s and the ETA on one line of stderr: redrawn on a terminal, every LOG_EVERY_S in a log."""
+    """done/total, images (or `unit`) per second and the ETA on one line of stderr: redrawn on a terminal, every
+    LOG_EVERY_S in a log."""
 
     WIDTH = 30
 
-    def __init__(self, total: int, stream=None) -> None:
+    def __init__(self, total: int, stream=None, unit: str = "images") -> None:
         self.total = total
+        self.unit = unit
         self.stream = stream or sys.stderr
         self.tty = self.stream.isatty()
         self.t0 = time.monotonic()
@@ -127,7 +129,7 @@ class ProgressBar:
         rate = done / elapsed if elapsed > 0 else 0.0
         eta = f"{_clock((self.total - done) / rate)}" if rate > 0 else "?"
         bar = "#" * filled + "-" * (self.WIDTH - filled)
-        return f"asmc-render: [{bar}] {done}/{self.total} images, {rate:.2f} images/s, ETA {eta}"
+        return f"asmc-render: [{bar}] {done}/{self.total} {self.unit}, {rate:.2f} {self.unit}/s, ETA {eta}"
 
     def show(self, done: int, final: bool = False) -> None:
         now = time.monotonic()

@@ -233,9 +233,17 @@ def _object_of(text: str, line: int) -> dict:
     return d
 
 
+PLAIN_NAME = "a plain name (letters, digits, _ . - [ ])"
+
+
+def is_plain_name(v) -> bool:
+    """Whether `v` may name a file or folder: one safe path component."""
+    return isinstance(v, str) and bool(_SAFE_NAME.match(v)) and ".." not in v
+
+
 def _plain_name(v, line: int, what: str) -> str:
-    if not isinstance(v, str) or not _SAFE_NAME.match(v) or ".." in v:
-        raise _fail(line, f"{what} {v!r} must be a plain name (letters, digits, _ . - [ ])")
+    if not is_plain_name(v):
+        raise _fail(line, f"{what} {v!r} must be {PLAIN_NAME}")
     return v
 
 
@@ -338,9 +346,7 @@ def parse_size(text: str) -> tuple[int, int]:
 def resized(scene: Scene, width: int, height: int) -> Scene:
     """The scene at another output size: K follows by itself; the visibility threshold scales with the area."""
     area = (width * height) / (scene.width * scene.height)
-    return dataclasses.replace(
-        scene, width=width, height=height, min_visible_px=math.ceil(scene.min_visible_px * area)
-    )
+    return dataclasses.replace(scene, width=width, height=height, min_visible_px=math.ceil(scene.min_visible_px * area))
 
 
 def parse_shard(text: str) -> tuple[int, int]:
@@ -407,6 +413,28 @@ def iter_jobs(
                 states.add(scene.state)
             taken += 1
             yield parse_image(text, lineno, scene)
+
+
+def iter_scenes(jobs_path: Path, build_dir: Path, states: set[str] | None = None) -> Iterator[Scene]:
+    """The scenes of the jobs file (only those of `states`, if given), in file order; their images are skipped.
+
+    A scene not asked for is not parsed; every one is checked to be its state's only scene.
+    """
+    with open(jobs_path, encoding="utf-8") as f:
+        parse_header(f.readline())
+        seen: dict[str, int] = {}
+        for lineno, text, is_scene in _lines(f):
+            if not is_scene:
+                continue
+            outer = _object_of(text, lineno)
+            inner = outer.get("scene")
+            state = inner.get("state") if isinstance(inner, dict) else None
+            if isinstance(state, str):
+                if state in seen:
+                    raise _fail(lineno, f"a second scene of state {state!r} (the first on line {seen[state]})")
+                seen[state] = lineno
+            if states is None or state in states:
+                yield parse_scene(text, lineno, build_dir)
 
 
 def count_images(jobs_path: Path, shard: tuple[int, int] | None = None, limit: int | None = None) -> int:

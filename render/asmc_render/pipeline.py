@@ -25,7 +25,8 @@ from .imageio import (
     write_atomic,
     write_png,
 )
-from .jobs import Job
+from .jobs import Job, JobObject
+from .jobs import Scene as SceneSpec
 from .labels import judge, union_box, visible_counts, yolo_line
 from .prescreen import Prescreen, triangles
 from .report import TIMING_KEYS, ReportWriter, Tally
@@ -165,11 +166,7 @@ def plan_frame(job: Job, seed: int, verts: dict[str, np.ndarray]) -> Plan:
     placed = sampling.place_spares(seed, sphere, ground_z, [(align @ _np(o.pose), verts[o.instance]) for o in spares])
     world.update({o.instance: pose for o, pose in zip(spares, placed)})
 
-    rough = sampling.stream(seed, "materials")
-    roughness = {
-        o.instance: sampling.roughness(rough.uniform(0.3, 0.8), o.material.roughness) for o in job.scene.objects
-    }
-    k = scale_intrinsics(job.scene.K, job.scene.cam_width, job.scene.cam_height, job.scene.width, job.scene.height)
+    k = intrinsics(job.scene)
     view = sampling.viewpoint(seed, sphere, k.half_fov(), job.scene.randomize.object_pose)
     return Plan(
         seed=seed,
@@ -182,8 +179,19 @@ def plan_frame(job: Job, seed: int, verts: dict[str, np.ndarray]) -> Plan:
         world_from_cam=look_at(view.eye, view.target, [0.0, 0.0, 1.0], view.roll),
         hands=sampling.hands(seed, sphere, ground_z, job.scene.randomize.hands),
         lighting=sampling.lighting(seed, job.scene.randomize.light_color),
-        roughness=roughness,
+        roughness=draw_roughness(seed, job.scene.objects),
     )
+
+
+def draw_roughness(seed: int, objects: Iterable[JobObject]) -> dict[str, float]:
+    """Each object's material roughness in the draw of `seed`, in the objects' order (sampling.roughness)."""
+    rough = sampling.stream(seed, "materials")
+    return {o.instance: sampling.roughness(rough.uniform(0.3, 0.8), o.material.roughness) for o in objects}
+
+
+def intrinsics(spec: SceneSpec) -> Intrinsics:
+    """The scene's camera at its output size."""
+    return scale_intrinsics(spec.K, spec.cam_width, spec.cam_height, spec.width, spec.height)
 
 
 def build_scene(plan: Plan, job: Job, scene, shadows: bool) -> None:
@@ -302,7 +310,7 @@ def render_job(
             scene = _timed_scene(scenes, job, timing)
         t, loaded = time.monotonic(), scene.load_s
         build_scene(plan, job, scene, opts.shadows)
-        background, bg_kind = _background(scene, job, plan.seed)
+        background, bg_kind = draw_background(scene, job.scene, plan.seed, job.job)
         # A scene set up for this draw alone reads its meshes again while it is built.
         timing["load_s"] += scene.load_s - loaded
         timing["build_s"] += time.monotonic() - t - (scene.load_s - loaded)
@@ -383,20 +391,29 @@ def _timed_scene(scenes: Scenes, job: Job, timing: dict):
     return scene
 
 
-def _background(scene, job: Job, seed: int) -> tuple[np.ndarray, str]:
-    files = list_backgrounds(job.scene.randomize.background)
+def draw_background(scene, spec: SceneSpec, seed: int, what: str) -> tuple[np.ndarray, str]:
+    """The background of the draw of `seed` at the scene's size, and what it is; `what` names the frame in a warning."""
+    files = list_backgrounds(spec.randomize.background)
     if files:
         pick = files[sampling.stream(seed, "background-file").randrange(len(files))]
         try:
             img = scene.load_image(pick)
         except RuntimeError as e:
             # One unreadable photo in a folder of thousands should cost a background, not the shard.
-            print(f"asmc-render: warning: {job.job}: {e}: using a colour", file=sys.stderr)
+            print(f"asmc-render: warning: {what}: {e}: using a colour", file=sys.stderr)
         else:
-            w, h = job.scene.width, job.scene.height
+            w, h = spec.width, spec.height
             img = resize_bilinear(crop_to_aspect(img, w, h, seed), w, h)
             return img, f"image:{pick.name}"
-    return colour_background(seed, job.scene.width, job.scene.height)
+    return colour_background(seed, spec.width, spec.height)
+
+
+def warn_no_backgrounds(spec: SceneSpec, warned: set[Path]) -> None:
+    """Say once per folder (`warned` holds those said) that the scene's background folder gives no image."""
+    bg = spec.randomize.background
+    if bg is not None and bg not in warned and not list_backgrounds(bg):
+        warned.add(bg)
+        print(f"asmc-render: background folder {bg} is missing or has no images: using colours", file=sys.stderr)
 
 
 def render_each(jobs: Iterable[Job], opts: Options, build_id: str) -> Iterator[tuple[Job, dict, bool]]:
@@ -414,12 +431,7 @@ def render_each(jobs: Iterable[Job], opts: Options, build_id: str) -> Iterator[t
             if entry is not None:
                 yield job, entry, True
                 continue
-            bg = job.scene.randomize.background
-            if bg is not None and bg not in warned and not list_backgrounds(bg):
-                warned.add(bg)
-                print(
-                    f"asmc-render: background folder {bg} is missing or has no images: using colours", file=sys.stderr
-                )
+            warn_no_backgrounds(job.scene, warned)
             entry = render_job(job, opts, Path(tmp), screen if opts.asmc is not None else None, scenes)
             mark_done(job, opts, build_id, entry)
             yield job, entry, False

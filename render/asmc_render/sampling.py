@@ -36,7 +36,12 @@ def draw_seed(seed: int, draw: int) -> int:
     """
     if draw == 0:
         return seed
-    digest = hashlib.sha256(f"asmc-render:{seed}:draw:{draw}".encode("ascii")).digest()
+    return derived_seed(seed, f"draw:{draw}")
+
+
+def derived_seed(seed: int, what: str) -> int:
+    """A seed of its own for `what` of `seed`: the first 8 bytes (little-endian) of SHA-256(asmc-render:SEED:WHAT)."""
+    digest = hashlib.sha256(f"asmc-render:{seed}:{what}".encode("utf-8")).digest()
     return int.from_bytes(digest[:8], "little")
 
 
@@ -124,10 +129,76 @@ def viewpoint(seed: int, sphere: Sphere, half_fov: float, jitter: bool) -> Viewp
     el = rng.uniform(*ELEVATION_DEG)
     fill = rng.uniform(*FILL_RANGE) if jitter else FILL_FIXED
     roll = math.radians(rng.uniform(-ROLL_MAX_DEG, ROLL_MAX_DEG)) if jitter else 0.0
-    d = sphere.radius / math.sin(fill * half_fov)
-    a, e = math.radians(az), math.radians(el)
+    return view_from(sphere, half_fov, CameraPose(az, el, fill, roll))
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Where a camera is around the assembly, before the assembly's size says how far that is."""
+
+    azimuth_deg: float
+    elevation_deg: float
+    fill: float  # of the half field of view, by the assembly's bounding sphere
+    roll: float  # radians, about the optical axis
+
+
+def view_from(sphere: Sphere, half_fov: float, pose: CameraPose) -> Viewpoint:
+    """The viewpoint of `pose`: on the sphere's centre's upper hemisphere, far enough that it fills `pose.fill`."""
+    d = sphere.radius / math.sin(pose.fill * half_fov)
+    a, e = math.radians(pose.azimuth_deg), math.radians(pose.elevation_deg)
     direction = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
-    return Viewpoint(sphere.center + d * direction, sphere.center.copy(), roll, az, el, d)
+    return Viewpoint(
+        sphere.center + d * direction, sphere.center.copy(), pose.roll, pose.azimuth_deg, pose.elevation_deg, d
+    )
+
+
+# A sequence's camera (camera_path): a person's head drifting round the work and bobbing slowly. Periods of its
+# sinusoids in seconds, and the largest swings and drift: at 30 fps a frame moves the camera by at most a degree
+# or so, and never jumps.
+PATH_PERIOD_S = (4.0, 14.0)
+PATH_DRIFT_DEG_S = (2.0, 8.0)  # azimuth drift, either way
+PATH_AZ_SWING_DEG = 20.0
+PATH_EL_SWING_DEG = 15.0
+PATH_FILL_SWING = 0.12
+
+
+def camera_path(seed: int, frames: int, fps: float, jitter: bool) -> list[CameraPose]:
+    """The camera of each of a sequence's `frames`: a deterministic, smooth path from `seed`.
+
+    Azimuth drifts at a constant rate plus a low-frequency sinusoid; elevation, fill and roll are each a sum of
+    two low-frequency sinusoids about a centre drawn from `seed`, with swings that keep them inside
+    ELEVATION_DEG, FILL_RANGE and +-ROLL_MAX_DEG (without `jitter`, as `viewpoint`: fill FILL_FIXED, no roll).
+    Everything is a smooth function of time, so no frame jumps from the one before.
+    """
+    rng = stream(seed, "camera-path")
+
+    def wave(lo: float, hi: float, swing: float):
+        """A centre in [lo, hi] and two sinusoids whose amplitudes sum to at most the room left on either side."""
+        centre = rng.uniform(lo, hi)
+        room = min(centre - lo, hi - centre, swing)
+        a1 = room * rng.uniform(0.3, 0.7)
+        a2 = room - a1
+        terms = [(a, 2 * math.pi / rng.uniform(*PATH_PERIOD_S), rng.uniform(0.0, 2 * math.pi)) for a in (a1, a2)]
+        return lambda t: centre + sum(a * math.sin(w * t + p) for a, w, p in terms)
+
+    az0 = rng.uniform(0.0, 360.0)
+    drift = rng.uniform(*PATH_DRIFT_DEG_S) * rng.choice((-1.0, 1.0))
+    az_wave = wave(-PATH_AZ_SWING_DEG, PATH_AZ_SWING_DEG, PATH_AZ_SWING_DEG)
+    el_wave = wave(*ELEVATION_DEG, PATH_EL_SWING_DEG)
+    fill_wave = wave(*FILL_RANGE, PATH_FILL_SWING)
+    roll_wave = wave(-ROLL_MAX_DEG, ROLL_MAX_DEG, ROLL_MAX_DEG)
+    out = []
+    for f in range(frames):
+        t = f / fps
+        out.append(
+            CameraPose(
+                azimuth_deg=(az0 + drift * t + az_wave(t)) % 360.0,
+                elevation_deg=el_wave(t),
+                fill=fill_wave(t) if jitter else FILL_FIXED,
+                roll=math.radians(roll_wave(t)) if jitter else 0.0,
+            )
+        )
+    return out
 
 
 def place_spares(

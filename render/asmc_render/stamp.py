@@ -14,6 +14,7 @@ from pathlib import Path
 from .imageio import write_atomic
 
 STAMP = Path("labels") / "asmc-build.json"
+SEQUENCES_STAMP = Path("asmc-build.json")  # at the top of a folder of rendered sequences
 FORMAT = "asmc-dataset-stamp/1"
 
 
@@ -31,7 +32,21 @@ def claim(out: Path, build_id: str) -> None:
     The stamp is written before any label, so a folder with labels and no stamp was not written by this
     renderer for a build it can name.
     """
-    path = out / STAMP
+    labels = out / "labels"
+    unstamped = labels.is_dir() and any(labels.rglob("*.txt"))
+    _claim(out / STAMP, out, build_id, f"{labels} holds labels" if unstamped else None)
+
+
+def claim_sequences(out: Path, build_id: str) -> None:
+    """`claim` for a folder of rendered sequences (docs/formats.md#rendered-sequences): its stamp is
+    SEQUENCES_STAMP, and a sequence's truth.json without one is of a build it cannot name."""
+    unstamped = out.is_dir() and any(out.glob("*/truth.json"))
+    _claim(out / SEQUENCES_STAMP, out, build_id, f"{out} holds sequences" if unstamped else None)
+
+
+def _claim(path: Path, out: Path, build_id: str, unstamped: str | None) -> None:
+    """Write the stamp at `path` unless it is there with `build_id`; refuse another build's, and, when
+    `unstamped` says what the folder holds without a stamp, refuse that too."""
     if path.is_file():
         try:
             old = json.loads(path.read_text(encoding="utf-8")).get("build_id")
@@ -44,10 +59,9 @@ def claim(out: Path, build_id: str) -> None:
             "(the assembly or the build's options changed, so its class numbers may mean other states): "
             "render into another --out, or remove the old dataset first"
         )
-    labels = out / "labels"
-    if labels.is_dir() and any(labels.rglob("*.txt")):
+    if unstamped:
         raise OtherBuild(
-            f"{labels} holds labels but no {STAMP.name} saying which build they come from: "
+            f"{unstamped} but no {path.name} saying which build they come from: "
             "render into another --out, or remove them first"
         )
     stamp = {"format": FORMAT, "build_id": build_id}

@@ -520,9 +520,11 @@ class ResumeTests(unittest.TestCase):
         fake_bpy.app.version_string = "stand-in"
         opts = pipeline.Options(out=out, samples=samples)
         # The progress lines go to stderr; keep them out of the test output.
-        with mock.patch.object(pipeline, "render_job", render), mock.patch.object(
-            pipeline, "import_bpy", return_value=fake_bpy
-        ), contextlib.redirect_stderr(io.StringIO()):
+        with (
+            mock.patch.object(pipeline, "render_job", render),
+            mock.patch.object(pipeline, "import_bpy", return_value=fake_bpy),
+            contextlib.redirect_stderr(io.StringIO()),
+        ):
             totals = pipeline.run(iter_jobs(path, build), count_images(path), opts, {}, out / "report.json", build_id)
         report = json.loads((out / "report.json").read_text())
         self.assertEqual((totals["rendered"], totals["dropped"]), (len(report["rendered"]), len(report["dropped"])))
