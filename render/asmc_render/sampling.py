@@ -162,6 +162,28 @@ PATH_EL_SWING_DEG = 15.0
 PATH_FILL_SWING = 0.12
 
 
+# How fast a sequence's camera turns to the state's parts when they change (sampling.follow): a time constant.
+FOLLOW_S = 0.6
+
+
+def follow(spheres: list[Sphere], fps: float, tau_s: float = FOLLOW_S) -> list[Sphere]:
+    """What a sequence's camera looks at in each frame: the sphere of the frame's state, followed with a lag.
+
+    A first-order lag (time constant `tau_s`) from the first frame's sphere: when a state adds or moves parts,
+    the camera's aim and distance move over to the new sphere in a fraction of a second instead of jumping.
+    """
+    if not spheres:
+        return []
+    a = 1.0 - math.exp(-1.0 / (fps * tau_s))
+    centre, radius = spheres[0].center.astype(float), spheres[0].radius
+    out = []
+    for s in spheres:
+        centre = centre + a * (s.center - centre)
+        radius = radius + a * (s.radius - radius)
+        out.append(Sphere(centre, radius))
+    return out
+
+
 def camera_path(seed: int, frames: int, fps: float, jitter: bool) -> list[CameraPose]:
     """The camera of each of a sequence's `frames`: a deterministic, smooth path from `seed`.
 

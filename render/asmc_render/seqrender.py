@@ -85,52 +85,58 @@ def already_done(out: Path, seq: Sequence, expected: dict) -> bool:
 
 @dataclass
 class Table:
-    """What stays the same for a whole sequence: the assembly's motion and extent, lights, roughness, background."""
+    """What stays the same for a whole sequence: the assembly's motion and extent, lights, roughness, background,
+    and the camera's path."""
 
     motion: np.ndarray
     sphere: sampling.Sphere  # around every labelled part of every state of the sequence, after the motion
-    ground_z: float
+    ground_z: float  # the table's plane, under all of them
+    states: dict[str, sampling.Sphere]  # around each state's labelled parts, after the motion
     lighting: sampling.Lighting
     roughness: dict[str, float]
     background: np.ndarray
-    path: list[sampling.CameraPose]
+    path: list[sampling.CameraPose]  # each frame's camera around its aim
+    aims: list[sampling.Sphere]  # what each frame's camera looks at (sampling.follow of the states' spheres)
 
 
-def _labelled_world(spec: SceneSpec) -> dict[str, np.ndarray]:
+def _labelled(spec: SceneSpec, verts: dict[Path, np.ndarray]) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """The labelled instances' poses with the state's vertical made +z, and their vertices so placed."""
     align = sampling.up_alignment(spec.up)
-    return {o.instance: align @ np.array(o.pose, dtype=float) for o in spec.by_role("assembly", "newest")}
+    world = {o.instance: align @ np.array(o.pose, dtype=float) for o in spec.by_role("assembly", "newest")}
+    pts = [sampling.transform(world[o.instance], verts[o.mesh]) for o in spec.by_role("assembly", "newest")]
+    return world, np.concatenate(pts)
 
 
-def set_table(seq: Sequence, specs: list[SceneSpec], fps: int, verts: dict[Path, np.ndarray], scene) -> Table:
-    """The sequence's table from its seed: one sphere for all its states, so the camera's distance and the
-    table do not jump when a part is added."""
-    pts = np.concatenate(
-        [
-            sampling.transform(m, verts[o.mesh])
-            for spec in specs
-            for o, m in zip(spec.by_role("assembly", "newest"), _labelled_world(spec).values())
-        ]
-    )
-    first = specs[0]
+def set_table(seq: Sequence, specs: dict[str, SceneSpec], fps: int, verts: dict[Path, np.ndarray], scene) -> Table:
+    """The sequence's table from its seed. The assembly turns about the centre of all its states' parts, the
+    table lies under all of them and the spares around all of them, so none of these move when a part is added;
+    the camera's aim follows the state's parts smoothly."""
+    used = [specs[s] for s in dict.fromkeys(s.state for s in seq.segments)]
+    placed = {spec.state: _labelled(spec, verts)[1] for spec in used}
+    pts = np.concatenate(list(placed.values()))
+    first = used[0]
     motion = sampling.assembly_motion(seq.seed, sampling.bounding_sphere(pts).center, first.randomize.object_pose)
     pts = sampling.transform(motion, pts)
-    objects = {o.instance: o for spec in specs for o in spec.objects}  # each instance once, first look kept
+    states = {state: sampling.bounding_sphere(sampling.transform(motion, p)) for state, p in placed.items()}
+    objects = {o.instance: o for spec in used for o in spec.objects}  # each instance once, first look kept
     background, _ = draw_background(scene, first, seq.seed, seq.name)
     return Table(
         motion=motion,
         sphere=sampling.bounding_sphere(pts),
         ground_z=float(pts[:, 2].min()),
+        states=states,
         lighting=sampling.lighting(seq.seed, first.randomize.light_color),
         roughness=draw_roughness(seq.seed, objects.values()),
         background=background,
         path=sampling.camera_path(seq.seed, seq.frames, fps, first.randomize.object_pose),
+        aims=sampling.follow([states[s.state] for s in seq.segments for _ in range(s.frames)], fps),
     )
 
 
 def state_world(seq: Sequence, spec: SceneSpec, table: Table, verts: dict[Path, np.ndarray]) -> dict[str, np.ndarray]:
     """Every instance's world pose in `spec`'s state: the parts moved as the table says, the spares on the table
     where this sequence puts them in this state (the same spot each time the state comes back)."""
-    world = {name: table.motion @ m for name, m in _labelled_world(spec).items()}
+    world = {name: table.motion @ m for name, m in _labelled(spec, verts)[0].items()}
     align = sampling.up_alignment(spec.up)
     spares = spec.by_role("spare")
     placed = sampling.place_spares(
@@ -145,12 +151,12 @@ def state_world(seq: Sequence, spec: SceneSpec, table: Table, verts: dict[Path, 
 
 def frame_plan(seq: Sequence, frame: int, spec: SceneSpec, table: Table, world: dict, hands: list) -> Plan:
     k = intrinsics(spec)
-    view = sampling.view_from(table.sphere, k.half_fov(), table.path[frame])
+    view = sampling.view_from(table.aims[frame], k.half_fov(), table.path[frame])
     return Plan(
         seed=sampling.derived_seed(seq.seed, f"frame:{frame}"),  # Cycles' noise: its own per frame
         world=world,
         pass_index={o.instance: i + 1 for i, o in enumerate(spec.objects)},
-        sphere=table.sphere,
+        sphere=table.sphere,  # the shadow-catching table's place and size, and the far clip: the same all along
         ground_z=table.ground_z,
         intrinsics=k,
         view=view,
@@ -169,7 +175,7 @@ def render_sequence(
     first_job = Job(line=seq.line, job=seq.name, split="sequence", seed=seq.seed, scene=used[0])
     scene = scenes.get(first_job)
     verts = {o.mesh: scene.mesh_vertices(o.mesh) for spec in used for o in spec.objects}
-    table = set_table(seq, used, fps, verts, scene)
+    table = set_table(seq, specs, fps, verts, scene)
     worlds: dict[str, dict] = {}
     frame = 0
     for i, segment in enumerate(seq.segments):
@@ -177,7 +183,7 @@ def render_sequence(
         if spec.state not in worlds:
             worlds[spec.state] = state_world(seq, spec, table, verts)
         hand_seed = sampling.derived_seed(seq.seed, f"hands:{i}")
-        hands = sampling.hands(hand_seed, table.sphere, table.ground_z, spec.randomize.hands)
+        hands = sampling.hands(hand_seed, table.states[spec.state], table.ground_z, spec.randomize.hands)
         for _ in range(segment.frames):
             plan = frame_plan(seq, frame, spec, table, worlds[spec.state], hands)
             job = Job(line=seq.line, job=f"{seq.name}-{frame:06d}", split="sequence", seed=plan.seed, scene=spec)
