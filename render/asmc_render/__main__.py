@@ -260,8 +260,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_MISSING_DEPENDENCY
     from .pipeline import Options
     from .prescreen import find_asmc
-    from .quality import render_settings
-    from .stamp import OtherBuild, claim
+    from .stamp import claim
 
     asmc = find_asmc(a.asmc) if a.prescreen else None
     if a.prescreen and asmc is None:
@@ -303,19 +302,9 @@ def main(argv: list[str] | None = None) -> int:
         max_renders=a.max_renders,
         scene_per_image=a.scene_per_image,
     )
-    try:
-        opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
-    except RuntimeError as e:
-        print(f"asmc-render: error: {e}", file=sys.stderr)
-        return 1
-    try:
-        claim(a.out, header.build_id)
-    except OtherBuild as e:
-        print(f"asmc-render: error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"asmc-render: error: cannot stamp {a.out}: {e}", file=sys.stderr)
-        return 1
+    opts = settle(a, opts, header.build_id, claim)
+    if isinstance(opts, int):
+        return opts
     try:
         report = render(a, jobs, planned, opts, meta, report_path, header.build_id)
     except JobError as e:
@@ -346,6 +335,28 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def settle(a: argparse.Namespace, opts, build_id: str, claim):
+    """The options with the render settings checked against this Blender, after `claim` stamped --out for
+    the build: or, when either failed (said on stderr), the exit status."""
+    from .quality import render_settings
+    from .stamp import OtherBuild
+
+    try:
+        opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
+    except RuntimeError as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 1
+    try:
+        claim(a.out, build_id)
+    except OtherBuild as e:
+        print(f"asmc-render: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        print(f"asmc-render: error: cannot stamp {a.out}: {e}", file=sys.stderr)
+        return 1
+    return opts
+
+
 def render_sequences(a: argparse.Namespace) -> int:
     """--sequences: every frame of every sequence into OUT/SEQ/ (docs/formats.md#rendered-sequences)."""
     from .sequences import read_sequences, scenes_for
@@ -371,24 +382,13 @@ def render_sequences(a: argparse.Namespace) -> int:
         print(f"asmc-render: error: {missing}", file=sys.stderr)
         return EXIT_MISSING_DEPENDENCY
     from .pipeline import Options
-    from .quality import render_settings
     from .seqrender import run
-    from .stamp import OtherBuild, claim_sequences
+    from .stamp import claim_sequences
 
     opts = Options(out=a.out, samples=a.samples, threads=a.threads, quiet=not a.verbose, shadows=a.shadows)
-    try:
-        opts = render_settings(opts, a.denoise, a.adaptive_threshold, a.device)
-    except RuntimeError as e:
-        print(f"asmc-render: error: {e}", file=sys.stderr)
-        return 1
-    try:
-        claim_sequences(a.out, header.build_id)
-    except OtherBuild as e:
-        print(f"asmc-render: error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        print(f"asmc-render: error: cannot stamp {a.out}: {e}", file=sys.stderr)
-        return 1
+    opts = settle(a, opts, header.build_id, claim_sequences)
+    if isinstance(opts, int):
+        return opts
     frames = sum(q.frames for q in sequences)
     print(f"asmc-render: {len(sequences)} sequence(s), {frames} frames, from {a.sequences} → {a.out}", file=sys.stderr)
     try:
