@@ -260,22 +260,32 @@ class CameraPath(unittest.TestCase):
         self.assertTrue(np.all(np.diff(radii) >= 0))
 
 
+def asmc_writes_sequences() -> bool:
+    """Whether $ASMC has `asmc build --sequences` (the renderer's side came first)."""
+    r = subprocess.run([os.environ["ASMC"], "build", "--help"], capture_output=True, text=True, timeout=60)
+    return "--sequences" in r.stdout
+
+
 def setUpModule():
-    """A drawer build of one image per state, and a sequence of it: the user at the start, an error made in it
-    and repaired, then the first step."""
-    global DRAWER
-    DRAWER = None
+    """A drawer build of one image per state, with asmc's own sequences when $ASMC writes them (each state held
+    for one frame), and a hand-written sequence beside them: the user at the start, an error made in it and
+    repaired, then the first step."""
+    global DRAWER, ASMC_SEQUENCES
+    DRAWER, ASMC_SEQUENCES = None, False
     if not os.environ.get("ASMC"):
         return
     DRAWER = tempfile.TemporaryDirectory()
     build = Path(DRAWER.name) / "build"
     cmd = [os.environ["ASMC"], "build", str(REPO / "examples/drawer/drawer.asm"), "-o", str(build), "--samples", "1"]
+    ASMC_SEQUENCES = asmc_writes_sequences()
+    if ASMC_SEQUENCES:
+        cmd += ["--sequences", "1", "--hold", "1..1"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     if r.returncode != 0:
         raise AssertionError(f"asmc build failed:\n{r.stderr}")
     build_id = json.loads((build / "render" / "jobs.jsonl").read_text().splitlines()[0])["build_id"]
     write(
-        build / "render" / "sequences.jsonl",
+        build / "render" / "hand.jsonl",
         header(build_id),
         sequence("seq-0000", 1234567890123, ("S0", 0, 2), ("E0", 42, 1), ("S0", 0, 1), ("S1", 1, 2)),
     )
@@ -297,7 +307,7 @@ class DrawerSequence(unittest.TestCase):
     def setUpClass(cls):
         cls.tmp = tempfile.TemporaryDirectory()
         cls.root = Path(cls.tmp.name)
-        cls.seqs = Path(DRAWER.name) / "build" / "render" / "sequences.jsonl"
+        cls.seqs = Path(DRAWER.name) / "build" / "render" / "hand.jsonl"
         cls.build_id = json.loads(cls.seqs.read_text().splitlines()[0])["build_id"]
         cls.first = cls.render(cls.root / "a")
 
@@ -390,3 +400,48 @@ class DrawerSequence(unittest.TestCase):
 
 if __name__ == "__main__":
     unittest.main()
+
+
+@unittest.skipUnless(os.environ.get("ASMC"), "needs $ASMC (the asmc binary) to build the drawer")
+@unittest.skipUnless(have_blender() or os.environ.get("CI"), "bpy/OpenEXR not installed (run render/setup.sh)")
+class AsmcSequences(unittest.TestCase):
+    """`asmc build --sequences` for real: its file read, cut down to four states by keep_classes, rendered."""
+
+    KEEP = {0, 1, 42, 43}  # S0, S1, E0, E1
+
+    def test_render_a_subset_of_asmc_sequences(self):
+        if not ASMC_SEQUENCES:
+            self.skipTest("$ASMC has no `asmc build --sequences` yet")
+        render_dir = Path(DRAWER.name) / "build" / "render"
+        jobs_id = json.loads((render_dir / "jobs.jsonl").read_text().splitlines()[0])["build_id"]
+        head, everything = read_sequences(render_dir / "sequences.jsonl")
+        self.assertEqual((head.build_id, head.fps), (jobs_id, 30))
+        self.assertTrue(all(s.frames == 1 for q in everything for s in q.segments))  # --hold 1..1
+        kept_path = render_dir / "kept.jsonl"
+        frames = keep_classes(render_dir / "sequences.jsonl", kept_path, self.KEEP)
+        _, kept = read_sequences(kept_path)
+        self.assertEqual(frames, sum(q.frames for q in kept))
+        self.assertGreater(len(kept), 0)
+        for q in kept:
+            original = next(o for o in everything if o.name == q.name)
+            self.assertEqual(q.segments, kept_segments(original.segments, self.KEEP))
+            self.assertTrue({s.cls for s in q.segments} <= self.KEEP)
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "seqs"
+            r = cli("--sequences", str(kept_path), "--out", str(out), *SETTINGS)  # --jobs: jobs.jsonl beside it
+            self.assertEqual(r.returncode, 0, r.stderr)
+            self.assertEqual(
+                sorted(p.name for p in out.iterdir()), sorted(["asmc-build.json", *(q.name for q in kept)])
+            )
+            for q in kept:
+                truth = json.loads((out / q.name / "truth.json").read_text())
+                self.assertEqual((truth["build_id"], truth["frames"], truth["seed"]), (jobs_id, q.frames, q.seed))
+                firsts = [sum(s.frames for s in q.segments[:i]) for i in range(len(q.segments))]
+                self.assertEqual(
+                    truth["segments"],
+                    [
+                        {"state": s.state, "class": s.cls, "first": f, "frames": s.frames}
+                        for s, f in zip(q.segments, firsts)
+                    ],
+                )
+                self.assertEqual(list(frames_of(out / q.name)), [f"{i:06d}.png" for i in range(q.frames)])
