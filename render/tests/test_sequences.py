@@ -5,7 +5,8 @@ that do not apply refused, `keep_classes` on a hand-written file, and the camera
 renderer's ranges, deterministic). With Blender and $ASMC: a drawer build's sequence of 6 frames over 4
 segments rendered at 64x64, 2 samples, no shadows: its frames and truth.json exactly, the same bytes rendered
 into another folder, a rerun that skips it, other settings that render it again, and a folder of another build
-refused.
+refused; and, when $ASMC has `asmc build --sequences`, its own sequences cut to four states by keep_classes and
+rendered.
 """
 
 from __future__ import annotations
