@@ -40,7 +40,8 @@ NOT_FOR_SEQUENCES = (
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="asmc-render",
-        description="Render asmc render jobs (render/jobs.jsonl) into a YOLO dataset with Blender Cycles on the CPU.",
+        description="Render asmc render jobs (render/jobs.jsonl) into a YOLO dataset with Blender Cycles on the CPU, "
+        "or with --sequences the frames of synthetic sequences (render/sequences.jsonl).",
         epilog=EPILOG,
     )
     p.add_argument(
