@@ -5,8 +5,7 @@ that do not apply refused, `keep_classes` on a hand-written file, and the camera
 renderer's ranges, deterministic). With Blender and $ASMC: a drawer build's sequence of 6 frames over 4
 segments rendered at 64x64, 2 samples, no shadows: its frames and truth.json exactly, the same bytes rendered
 into another folder, a rerun that skips it, other settings that render it again, and a folder of another build
-refused; and, when $ASMC has `asmc build --sequences`, its own sequences cut to four states by keep_classes and
-rendered.
+refused; and `asmc build --sequences`' own sequences, cut to four states by keep_classes, rendered.
 """
 
 from __future__ import annotations
@@ -261,26 +260,18 @@ class CameraPath(unittest.TestCase):
         self.assertTrue(np.all(np.diff(radii) >= 0))
 
 
-def asmc_writes_sequences() -> bool:
-    """Whether $ASMC has `asmc build --sequences` (the renderer's side came first)."""
-    r = subprocess.run([os.environ["ASMC"], "build", "--help"], capture_output=True, text=True, timeout=60)
-    return "--sequences" in r.stdout
-
-
 def setUpModule():
-    """A drawer build of one image per state, with asmc's own sequences when $ASMC writes them (each state held
-    for one frame), and a hand-written sequence beside them: the user at the start, an error made in it and
-    repaired, then the first step."""
-    global DRAWER, ASMC_SEQUENCES
-    DRAWER, ASMC_SEQUENCES = None, False
+    """A drawer build of one image per state, with asmc's own sequences (each state held for one frame), and a
+    hand-written sequence beside them: the user at the start, an error made in it and repaired, then the first
+    step."""
+    global DRAWER
+    DRAWER = None
     if not os.environ.get("ASMC"):
         return
     DRAWER = tempfile.TemporaryDirectory()
     build = Path(DRAWER.name) / "build"
     cmd = [os.environ["ASMC"], "build", str(REPO / "examples/drawer/drawer.asm"), "-o", str(build), "--samples", "1"]
-    ASMC_SEQUENCES = asmc_writes_sequences()
-    if ASMC_SEQUENCES:
-        cmd += ["--sequences", "1", "--hold", "1..1"]
+    cmd += ["--sequences", "1", "--hold", "1..1"]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     if r.returncode != 0:
         raise AssertionError(f"asmc build failed:\n{r.stderr}")
@@ -411,8 +402,6 @@ class AsmcSequences(unittest.TestCase):
     KEEP = {0, 1, 42, 43}  # S0, S1, E0, E1
 
     def test_render_a_subset_of_asmc_sequences(self):
-        if not ASMC_SEQUENCES:
-            self.skipTest("$ASMC has no `asmc build --sequences` yet")
         render_dir = Path(DRAWER.name) / "build" / "render"
         jobs_id = json.loads((render_dir / "jobs.jsonl").read_text().splitlines()[0])["build_id"]
         head, everything = read_sequences(render_dir / "sequences.jsonl")
