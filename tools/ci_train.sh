@@ -28,13 +28,16 @@ CI="${CI:-1}" ASMC_BINARY="$asmc" ASMC_RAW_OUTPUT="$PWD/target/debug/examples/ra
 tail -n 3 "$out/unittest.log"
 echo "unit tests in $((SECONDS - start)) s"
 
-"$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 10 >/dev/null
-# The start, the first steps and errors made in them: the dataset keeps all 88 classes, 8 have images.
+"$asmc" build examples/drawer/drawer.asm -o "$out/build" --samples 10 --sequences 1 --hold 10..10 >/dev/null
+# The start, the first steps and errors made in them: the dataset keeps all 88 classes, 8 have images;
+# the sequences are cut to the same states (errors made and repaired on the way, 290 frames).
 "$render_venv/bin/python" - "$out/build/render" <<'PY'
 import pathlib, sys
-from asmc_render.jobs import keep_classes
+from asmc_render import jobs, sequences
 render = pathlib.Path(sys.argv[1])
-keep_classes(render / "jobs.jsonl", render / "ci-jobs.jsonl", {0, 1, 2, 3, 4, 42, 44, 46})
+keep = {0, 1, 2, 3, 4, 42, 44, 46}
+jobs.keep_classes(render / "jobs.jsonl", render / "ci-jobs.jsonl", keep)
+sequences.keep_classes(render / "sequences.jsonl", render / "ci-sequences.jsonl", keep)
 PY
 "$render_venv/bin/asmc-render" --jobs "$out/build/render/ci-jobs.jsonl" --build-dir "$out/build" \
   --out "$out/build/dataset" --size 64x64 --samples 4 --no-shadows --asmc "$asmc" 2>"$out/render.log" \
@@ -98,6 +101,15 @@ assert all("map50" in p for p in metrics["protocols"]), text[:300]
 print(f"asmc run: {len(lines)} frames, {len(events)} events ({', '.join(sorted({e['event'] for e in events}))})")
 print(f"asmc eval --model: {text[:200]}")
 PY
+# Synthetic sequences (issue 19): rendered tiny, run through the runtime by `asmc eval --sequences` with
+# the trained model (its numbers mean nothing after 2 epochs: the report must come out), then with the
+# frames painted for a colour model whose every event is known, where the counts must be exact.
+"$render_venv/bin/asmc-render" --sequences "$out/build/render/ci-sequences.jsonl" --out "$out/sequences" \
+  --size 64x64 --samples 2 --no-shadows 2>"$out/render-sequences.log" || { tail -n 20 "$out/render-sequences.log"; exit 1; }
+"$asmc" eval --sequences "$out/sequences" --model "$out/run/model.onnx" --tables "$out/run/runtime.json" \
+  --window 5,15 --strict | sed -n '1,5p'
+"$train_venv/bin/python" tools/check_sequence_events.py "$asmc" "$out/build/runtime.json" "$out/sequences" "$out/painted"
+
 # Provenance: the same assembly rebuilt with other options into the same folder is another build. The
 # kept dataset is named by asmc build, and the renderer, the trainer and `asmc run --strict` refuse to mix.
 expect_refusal() {  # WHAT EXPECTED_TEXT COMMAND...

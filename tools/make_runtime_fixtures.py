@@ -94,7 +94,8 @@ def tables():
 
 
 def plausible_matrix(t):
-    m = np.zeros((NC, NC), dtype=np.float32)
+    nc = len(t["classes"])
+    m = np.zeros((nc, nc), dtype=np.float32)
     for c in t["classes"]:
         p = c["index"]
         targets = {p, *c["next"], *c["errors"]}
@@ -115,12 +116,15 @@ def quadrant_boxes():
     return np.array(boxes, dtype=np.float32)  # [A=4, 4]
 
 
-def build_model(state_aware, anchors_first, t):
+def build_model(state_aware, anchors_first, t, protos=PROTOS, beta=BETA):
+    """The colour detector for the tables `t`: class c's prototype colour is
+    protos[c] (RGB in 0..1; one out of the cube is never detected)."""
+    nc = len(protos)
     const = lambda name, arr: numpy_helper.from_array(np.asarray(arr), name)
     inits = [
-        const("protos", PROTOS),                                   # [NC, 3]
+        const("protos", protos),                                   # [NC, 3]
         const("alpha", np.array(ALPHA, dtype=np.float32)),
-        const("beta", np.array(BETA, dtype=np.float32)),
+        const("beta", np.array(beta, dtype=np.float32)),
         const("shape_b3a", np.array([1, 3, 4], dtype=np.int64)),
         const("axis_rgb", np.array([3], dtype=np.int64)),
         const("axes_2", np.array([2], dtype=np.int64)),
@@ -145,7 +149,7 @@ def build_model(state_aware, anchors_first, t):
     inputs = [helper.make_tensor_value_info("images", TensorProto.FLOAT, [1, 3, SIZE, SIZE])]
     logits = "logit0"
     if state_aware:
-        inputs.append(helper.make_tensor_value_info("prev_state", TensorProto.FLOAT, [1, NC]))
+        inputs.append(helper.make_tensor_value_info("prev_state", TensorProto.FLOAT, [1, nc]))
         inits.append(const("plausible", plausible_matrix(t)))
         nodes += [
             helper.make_node("MatMul", ["prev_state", "plausible"], ["prior"]),  # [1, NC]
@@ -157,11 +161,11 @@ def build_model(state_aware, anchors_first, t):
     nodes.append(helper.make_node("Sigmoid", [logits], ["scores_an"]))           # [1, A, NC]
     if anchors_first:
         nodes.append(helper.make_node("Concat", ["boxes", "scores_an"], ["output0"], axis=2))
-        out_shape = [1, 4, 4 + NC]
+        out_shape = [1, 4, 4 + nc]
     else:
         nodes.append(helper.make_node("Transpose", ["scores_an"], ["scores_na"], perm=[0, 2, 1]))
         nodes.append(helper.make_node("Concat", ["boxes", "scores_na"], ["output0"], axis=1))
-        out_shape = [1, 4 + NC, 4]
+        out_shape = [1, 4 + nc, 4]
     graph = helper.make_graph(
         nodes, "colour_state_detector", inputs,
         [helper.make_tensor_value_info("output0", TensorProto.FLOAT, out_shape)], inits)

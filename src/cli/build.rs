@@ -177,8 +177,17 @@ pub fn build(args: BuildArgs) -> u8 {
                 args.out.display()
             );
             if let Some((sequences, frames)) = built.sequences {
+                let asked = args.sequences.unwrap_or_default() as usize;
+                let more = if sequences > asked {
+                    format!(
+                        " ({asked} asked; {} more make the errors that lie on branches the others did not take)",
+                        sequences - asked
+                    )
+                } else {
+                    String::new()
+                };
                 eprintln!(
-                    "sequences: {sequences} walks of {frames} frames in all -> {}",
+                    "sequences: {sequences} walks of {frames} frames in all{more} -> {}",
                     args.out.join("render/sequences.jsonl").display()
                 );
             }

@@ -1,13 +1,15 @@
 //! `asmc eval`: mAP50 and mAP50-95 of predictions against labels.
 
 use super::compile;
+use super::detector_args::parse_positive;
+use super::eval_sequences::{
+    evaluate as evaluate_sequences, print as print_sequences, SequenceRequest,
+};
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::eval::{
     evaluate_plotted, Convention, Decoding, EvalError, EvalReport, ModelRun, PlotClass,
     PlotRequest, SideBySide, StateOrder, DEFAULT_PLOTS_CONF,
 };
-use super::detector_args::parse_positive;
-use super::eval_sequences::{evaluate as evaluate_sequences, print as print_sequences, SequenceRequest};
 use asmc::project::Progress;
 use asmc::runtime::decode::PostprocessConfig;
 use asmc::runtime::predict::{predict, PredictOptions, Predicted};
@@ -189,7 +191,11 @@ pub fn run(args: EvalArgs) -> u8 {
         return EXIT_USAGE;
     }
     if let Some(dir) = &args.sequences {
-        return sequences(&args, dir, tables.expect("clap requires --tables with --sequences"));
+        return sequences(
+            &args,
+            dir,
+            tables.expect("clap requires --tables with --sequences"),
+        );
     }
     if args.model.is_some() && args.images.is_none() {
         eprintln!("error: --model runs the detector over --images DIR: name the labelled images");
@@ -233,8 +239,14 @@ fn sequences(args: &EvalArgs, dir: &Path, tables: RuntimeTables) -> u8 {
     }
     let req = SequenceRequest {
         dir,
-        model: args.model.as_deref().expect("clap requires --model with --sequences"),
-        tables_path: args.tables.as_deref().expect("clap requires --tables with --sequences"),
+        model: args
+            .model
+            .as_deref()
+            .expect("clap requires --model with --sequences"),
+        tables_path: args
+            .tables
+            .as_deref()
+            .expect("clap requires --tables with --sequences"),
         backend: args.backend,
         post: PostprocessConfig {
             conf_threshold: args.conf.unwrap_or(RUN_CONF),

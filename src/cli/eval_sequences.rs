@@ -30,10 +30,7 @@ pub struct SequenceRequest<'a> {
 }
 
 /// Runs and scores; the report, or the exit code after the message.
-pub fn evaluate(
-    req: &SequenceRequest<'_>,
-    tables: RuntimeTables,
-) -> Result<SequenceReport, u8> {
+pub fn evaluate(req: &SequenceRequest<'_>, tables: RuntimeTables) -> Result<SequenceReport, u8> {
     let truths = read_all(req.dir).map_err(|e| {
         eprintln!("error: {e}");
         match e {
@@ -99,8 +96,14 @@ pub fn evaluate(
                 bar.advance(done, total);
                 Ok(())
             };
-            track_frames(tables.clone(), &mut detector, &truth.frames, &opts, &mut sink)
-                .map_err(|e| failed(&e))?;
+            track_frames(
+                tables.clone(),
+                &mut detector,
+                &truth.frames,
+                &opts,
+                &mut sink,
+            )
+            .map_err(|e| failed(&e))?;
             scores.push(score(truth, &events, &tables, window));
         }
         let agreement = req.min_agreement.unwrap_or(tables.vote.min_agreement);

@@ -311,7 +311,17 @@ mod tests {
         };
         Walkable {
             start: 0,
-            next: vec![vec![1], vec![2, 3], vec![4], vec![4], vec![], vec![], vec![], vec![], vec![]],
+            next: vec![
+                vec![1],
+                vec![2, 3],
+                vec![4],
+                vec![4],
+                vec![],
+                vec![],
+                vec![],
+                vec![],
+                vec![],
+            ],
             errors: vec![site(5, 0, 1), site(6, 0, 1), site(7, 2, 4), site(8, 3, 4)],
         }
     }
@@ -345,9 +355,16 @@ mod tests {
         let plan = plan(&diamond(), options, 7);
         let walks: Vec<Vec<usize>> = plan.iter().map(states).collect();
         assert_eq!(walks, [vec![0, 5, 1, 2, 7, 4], vec![0, 6, 1, 3, 8, 4]]);
-        let holds: Vec<u32> = plan.iter().flat_map(|s| &s.segments).map(|g| g.frames).collect();
+        let holds: Vec<u32> = plan
+            .iter()
+            .flat_map(|s| &s.segments)
+            .map(|g| g.frames)
+            .collect();
         assert!(holds.iter().all(|h| (3..=9).contains(h)), "{holds:?}");
-        assert!(holds.iter().any(|&h| h != holds[0]), "drawn, not fixed: {holds:?}");
+        assert!(
+            holds.iter().any(|&h| h != holds[0]),
+            "drawn, not fixed: {holds:?}"
+        );
         assert_eq!(plan, super::plan(&diamond(), options, 7), "deterministic");
     }
 }

@@ -124,10 +124,14 @@ pub fn write_build(
     })?;
     let sequences = match request.sequences {
         Some(options) => {
-            let planned = sequences::plan(&sequences::Walkable::of(graph), options, model.render.seed);
-            Some(stream(&mut dir, "render/sequences.jsonl", &mut outputs, |w| {
-                sequences::write(graph, &planned, &build_id, w)
-            })?)
+            let planned =
+                sequences::plan(&sequences::Walkable::of(graph), options, model.render.seed);
+            Some(stream(
+                &mut dir,
+                "render/sequences.jsonl",
+                &mut outputs,
+                |w| sequences::write(graph, &planned, &build_id, w),
+            )?)
         }
         None => None,
     };

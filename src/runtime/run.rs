@@ -3,10 +3,10 @@
 
 use super::backend::{Backend, BackendError, BackendKind, Detector};
 use super::decode::PostprocessConfig;
+use super::events::FrameRecord;
 use super::frames::{expand_frames, load_frame, FrameError};
 use super::pipeline::{FramePipeline, PipelineError};
 use super::tables::{RuntimeTables, TablesError};
-use super::events::FrameRecord;
 use super::tracker::Tracker;
 use super::video::{is_video_source, Video, VideoError};
 use std::io::Write;

@@ -127,7 +127,10 @@ fn share(part: u64, whole: u64) -> String {
     if whole == 0 {
         format!("{part}/0")
     } else {
-        format!("{part}/{whole} ({:.0}%)", part as f64 * 100.0 / whole as f64)
+        format!(
+            "{part}/{whole} ({:.0}%)",
+            part as f64 * 100.0 / whole as f64
+        )
     }
 }
 

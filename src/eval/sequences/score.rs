@@ -131,7 +131,10 @@ pub fn score(
                 if event.state.as_deref() == Some(e.to.state.as_str()) {
                     s.right_state += 1;
                 }
-                let due = tables.classes.get(e.to.class).and_then(|c| c.repair.as_ref());
+                let due = tables
+                    .classes
+                    .get(e.to.class)
+                    .and_then(|c| c.repair.as_ref());
                 if due.is_some() && event.repair.as_ref() == due {
                     s.right_repair += 1;
                 }

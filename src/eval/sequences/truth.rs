@@ -92,12 +92,11 @@ pub fn read_truth(dir: &Path) -> Result<SequenceTruth, EvalError> {
         line: 1,
         message,
     };
-    let text = crate::input::read_text_capped(&path, MAX_TRUTH_BYTES).map_err(|e| {
-        EvalError::Io {
+    let text =
+        crate::input::read_text_capped(&path, MAX_TRUTH_BYTES).map_err(|e| EvalError::Io {
             path: path.clone(),
             source: e,
-        }
-    })?;
+        })?;
     let file: TruthFile = serde_json::from_str(&text).map_err(|e| EvalError::Parse {
         path: path.clone(),
         line: e.line(),
@@ -110,7 +109,10 @@ pub fn read_truth(dir: &Path) -> Result<SequenceTruth, EvalError> {
         )));
     }
     if !(file.fps.is_finite() && file.fps > 0.0) {
-        return Err(bad(format!("fps {} is not a positive frame rate", file.fps)));
+        return Err(bad(format!(
+            "fps {} is not a positive frame rate",
+            file.fps
+        )));
     }
     let mut next = 0;
     for s in &file.segments {
