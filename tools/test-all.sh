@@ -7,11 +7,13 @@ cd "$(dirname "$0")/.."
 # ONNX Runtime 1.31 for the runtime tests on the second backend.
 # Every Python package below is pinned by a constraints file (how to move
 # the pins: the file's header).
+# pycocotools reads `asmc export coco`'s files (tests/export_coco.rs).
 python3 -m venv .venv-test
 .venv-test/bin/python -m pip install --disable-pip-version-check --quiet \
-  -c tools/test-constraints.txt onnxruntime==1.31.1
+  -c tools/test-constraints.txt onnxruntime==1.31.1 pycocotools==2.0.11
 ORT_DYLIB_PATH="$(.venv-test/bin/python -c 'import onnxruntime, os; print(os.path.join(os.path.dirname(onnxruntime.__file__), "capi", "libonnxruntime.so.1.31.1"))')"
-export ORT_DYLIB_PATH ASMC_REQUIRE_ONNXRUNTIME=1
+ASMC_TEST_PYTHON="$PWD/.venv-test/bin/python"
+export ORT_DYLIB_PATH ASMC_REQUIRE_ONNXRUNTIME=1 ASMC_TEST_PYTHON ASMC_REQUIRE_PYCOCOTOOLS=1
 
 # Debian's packages the tests drive: Chromium (the preview report and the
 # web client in a real browser) and ffmpeg (videos for `asmc run`, the

@@ -10,6 +10,7 @@ mod eval;
 mod eval_sequences;
 mod exit_codes;
 mod explain;
+mod export;
 mod files;
 mod format;
 mod lsp;
@@ -63,6 +64,8 @@ enum Command {
     Test(test::TestArgs),
     /// mAP50 and mAP50-95 of YOLO predictions (COCO or YOLO convention)
     Eval(eval::EvalArgs),
+    /// A rendered dataset in another format: COCO detection JSON
+    Export(export::ExportArgs),
     /// Visible pixels per object of camera views (the renderer's
     /// pre-screen; JSON lines on stdin and stdout)
     Visibility(visibility::VisibilityArgs),
@@ -100,6 +103,7 @@ pub fn main() -> ExitCode {
         Command::Preview(args) => preview::run(args),
         Command::Test(args) => test::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Export(args) => export::run(args),
         Command::Visibility(args) => visibility::run(args),
         Command::Run(args) => run::run_command(args),
         Command::Serve(args) => serve::serve_command(args),

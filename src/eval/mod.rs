@@ -29,7 +29,7 @@ pub use plots::{
 pub use report::{ClassAp, Convention, Decoding, EvalReport, ModelRun};
 pub use side_by_side::SideBySide;
 pub use yolo::yolo_map;
-pub use yolo_files::read_dataset;
+pub use yolo_files::{read_dataset, read_folders};
 
 /// Evaluates the predictions in one folder against the labels in another
 /// (YOLO text files matched by stem). With `class_names`, a class index

@@ -21,8 +21,20 @@ pub fn read_dataset(
     predictions_dir: &Path,
     num_classes: Option<usize>,
 ) -> Result<Dataset, EvalError> {
+    read_folders(labels_dir, Some(predictions_dir), num_classes)
+}
+
+/// [`read_dataset`], with no predictions when `predictions_dir` is `None`.
+pub fn read_folders(
+    labels_dir: &Path,
+    predictions_dir: Option<&Path>,
+    num_classes: Option<usize>,
+) -> Result<Dataset, EvalError> {
     let labels = list_txt_files(labels_dir, "labels")?;
-    let predictions = list_txt_files(predictions_dir, "predictions")?;
+    let predictions = match predictions_dir {
+        Some(dir) => list_txt_files(dir, "predictions")?,
+        None => BTreeMap::new(),
+    };
     let mut stems: Vec<&String> = labels.keys().chain(predictions.keys()).collect();
     stems.sort();
     stems.dedup();
