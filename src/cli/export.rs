@@ -1,4 +1,5 @@
-//! `asmc export coco`: a rendered dataset (and predictions) as COCO JSON.
+//! `asmc export coco`: a rendered dataset (and predictions) as COCO JSON;
+//! `asmc export gltf`: states as glTF 2.0 binary files.
 
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::eval::{read_folders, EvalError};
@@ -21,6 +22,32 @@ enum ExportFormat {
     /// a COCO results file of them, for pycocotools' COCOeval and the tools
     /// that read COCO
     Coco(CocoArgs),
+    /// States as glTF 2.0 binary files (`.glb`, y-up, metres): every placed
+    /// part a node with its pose, meshes shared, the newest part marked
+    /// `newest` (`wrong` in an error state) by material, and an error's
+    /// correct pose as a translucent `ghost` node; one file per state, or
+    /// one with a scene per state (`--single`)
+    Gltf(GltfArgs),
+}
+
+#[derive(Args)]
+struct GltfArgs {
+    /// The assembly (.asm)
+    file: PathBuf,
+    /// Output folder: STATE.glb per state, or ASSEMBLY.glb with `--single`
+    #[arg(short, long, value_name = "DIR")]
+    out: PathBuf,
+    /// One file with a scene per state (the start state the default scene)
+    #[arg(long)]
+    single: bool,
+    /// Only these states (ids, comma-separated: `S0,E3`)
+    #[arg(long, value_name = "ID,...", value_delimiter = ',')]
+    state: Vec<String>,
+    /// Refuse assemblies with more states than this
+    #[arg(long, default_value_t = 10_000)]
+    max_states: usize,
+    #[command(flatten)]
+    sources: super::compile::SourceArgs,
 }
 
 #[derive(Args)]
@@ -51,6 +78,7 @@ struct CocoArgs {
 pub fn run(args: ExportArgs) -> u8 {
     match args.format {
         ExportFormat::Coco(a) => export_coco(&a),
+        ExportFormat::Gltf(a) => export_gltf(a),
     }
 }
 
@@ -124,6 +152,69 @@ fn export_coco(a: &CocoArgs) -> u8 {
             .as_ref()
             .map(|r| format!("; {dets} detections -> {}", r.display()))
             .unwrap_or_default()
+    );
+    EXIT_OK
+}
+
+fn export_gltf(a: GltfArgs) -> u8 {
+    let (assembly, g) = match super::compile::built(&a.file, a.max_states, a.sources) {
+        Ok(b) => b,
+        Err(code) => return code,
+    };
+    let model = &assembly.model;
+    let mut states = Vec::new();
+    for id in &a.state {
+        match g.states().find(|s| &s.id == id) {
+            Some(s) => states.push(s.index),
+            None => {
+                let ids: Vec<&str> = g.states().map(|s| s.id.as_str()).collect();
+                eprintln!(
+                    "error: {} has no state {id}{}",
+                    model.name,
+                    asmc::diagnostics::suggest(id, ids.iter().copied())
+                        .map(|s| format!("; {s}"))
+                        .unwrap_or_default()
+                );
+                return EXIT_USAGE;
+            }
+        }
+    }
+    if states.is_empty() {
+        states = (0..g.graph.node_count()).collect();
+    }
+    let files: Vec<(String, Vec<usize>)> = if a.single {
+        vec![(format!("{}.glb", model.name), states)]
+    } else {
+        states
+            .iter()
+            .map(|&s| (format!("{}.glb", g.state(s).id), vec![s]))
+            .collect()
+    };
+    if let Err(e) = std::fs::create_dir_all(&a.out) {
+        eprintln!("error: cannot make `{}`: {e}", a.out.display());
+        return EXIT_USAGE;
+    }
+    let mut bytes = 0;
+    for (name, of) in &files {
+        let glb = match asmc::emit::gltf::glb(model, &g, of) {
+            Ok(b) => b,
+            Err(e) => {
+                eprintln!("error: {name}: {e}");
+                return EXIT_FAILED;
+            }
+        };
+        let path = a.out.join(name);
+        if let Err(e) = asmc::atomic::write_atomic(&path, &glb) {
+            eprintln!("error: cannot write `{}`: {e}", path.display());
+            return EXIT_USAGE;
+        }
+        bytes += glb.len();
+    }
+    eprintln!(
+        "exported {} state(s) into {} file(s), {bytes} bytes -> {}",
+        files.iter().map(|f| f.1.len()).sum::<usize>(),
+        files.len(),
+        a.out.display()
     );
     EXIT_OK
 }

@@ -2,6 +2,7 @@
 //! extended graph (and the model) to bytes.
 
 pub mod dataset_yaml;
+pub mod gltf;
 pub mod graph_dot;
 pub mod graph_json;
 pub mod graph_mermaid;
