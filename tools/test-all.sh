@@ -60,5 +60,9 @@ bash tools/check_client_in_chromium.sh target/debug/asmc target/client-error.png
 target/debug/asmc preview examples/drawer/drawer.asm -o target/preview-drawer
 bash tools/check_report_in_chromium.sh target/preview-drawer target/preview-drawer/screenshot.png
 
+# asmc export gltf of the examples through the Khronos glTF validator (Blender's importer reads them back
+# in render/tests/test_gltf_import.py).
+bash tools/check_gltf.sh target/debug/asmc
+
 # Fuzzing at CI size: every cargo-fuzz target for a minute, crashes fail.
 bash tools/fuzz.sh 60

@@ -122,7 +122,7 @@ impl<'a> Document<'a> {
         }));
         self.bin.extend_from_slice(bytes);
         // Every accessor here is 4-byte aligned.
-        while self.bin.len() % 4 != 0 {
+        while !self.bin.len().is_multiple_of(4) {
             self.bin.push(0);
         }
         self.views.len() - 1
@@ -302,7 +302,7 @@ impl<'a> Document<'a> {
         });
         let mut text = serde_json::to_vec(&doc)
             .unwrap_or_else(|e| unreachable!("glTF documents always serialise: {e}"));
-        while text.len() % 4 != 0 {
+        while !text.len().is_multiple_of(4) {
             text.push(b' ');
         }
         let total = 12 + 8 + text.len() + 8 + self.bin.len();
