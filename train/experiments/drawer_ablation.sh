@@ -1,29 +1,36 @@
 #!/usr/bin/env bash
-# The paper's table-2 ablation on the drawer, at CPU scale: render a subset of the drawer's states, train
-# the variants with the same settings, evaluate each exported model with `asmc eval --model` on the held-out
-# rendered test split (mAP50 and mAP50-95, COCO and YOLO conventions), and write OUT/results.md.
+# The paper's table-2 ablation on the drawer: render a subset of the drawer's states once, train each variant
+# with each seed under the same settings, evaluate every exported model with `asmc eval --model` on the
+# held-out rendered test split, and write OUT/results.md: per variant mean ± sample std (min–max) over the
+# seeds of mAP50 and mAP50-95 (COCO convention), for each previous-state protocol (`--prev-state all`: self,
+# predecessor, none) and for single-label (the runtime's decoder) and multi-label decoding.
 #
 # Usage: train/experiments/drawer_ablation.sh ASMC_BINARY RENDER_VENV TRAIN_VENV OUT
 # Settings (environment, defaults in brackets):
+#   PHASE     train: render, train, evaluate the test split -> OUT/results.md
+#             events: reuse the trained models; build and render assembly sequences of the same states
+#             and evaluate the runtime's events with `asmc eval --sequences` -> OUT/events.md  [train]
 #   CLASSES   the states rendered ["0 1 2 3 4 42 44 46 48 49 51": start, bottom, left, right, left+right and
 #             six errors made in start/bottom, 11 states like the paper's Drawer-small-err]
 #   SAMPLES   render jobs per state, split 70/10/20 by asmc build [40]
 #   SIZE      render and input size in pixels [128]        RENDER_SAMPLES  Cycles samples [8]
-#   MODEL     [yolov8n.yaml]  EPOCHS [20]  BATCH [32]  SEED [0]  DEVICE [cpu]
-#   VARIANTS  any of baseline state supcon state_supcon [baseline state_supcon]
+#   MODEL     [yolov8n.yaml]  EPOCHS [20]  BATCH [32]  DEVICE [cpu]
+#   SEEDS     the training seeds, one run per variant and seed ["0"]; runs go seed by seed, so a cut-short
+#             run has whole seeds of every variant
+#   VARIANTS  any of baseline state supcon state_supcon [baseline state supcon state_supcon]
 #   TRAIN_ARGS more asmc-train arguments for every variant, e.g. "--set nbs=16" (ultralytics accumulates
 #             gradients up to a nominal batch of 64: with a few hundred images that is a handful of steps
 #             per epoch, so small CPU runs want nbs = batch) []
-# The paper's own run would be MODEL=yolov9c.yaml SIZE=512 EPOCHS=150 SAMPLES=1500 on a GPU (DEVICE=0).
-#
-# A state-aware model is evaluated twice: as `asmc eval` feeds it (the previous image's labelled state, in
-# file-name order, which within one state's images is the state itself, as the runtime's confirmed state
-# is) and with the test images in a shuffled order, where the previous state is mostly another state.
+#   events phase: SEQUENCES sequences built [20]  SEQ_SAMPLES Cycles samples [8]  WINDOWS [5,9,15]
+# drawer_ablation_gpu.sh sets the paper's sizes (yolov9c, 512 px, 150 epochs) for one GPU.
+# A finished step is not redone: a run folder with model.onnx is evaluated again, not retrained; delete it to
+# retrain. Nothing downloads: asmc-train keeps ultralytics offline (train/README.md).
 set -euo pipefail
 asmc="$(realpath "$1")"
 render_venv="$(realpath "$2")"
 train_venv="$(realpath "$3")"
 out="$4"
+PHASE="${PHASE:-train}"
 CLASSES="${CLASSES:-0 1 2 3 4 42 44 46 48 49 51}"
 SAMPLES="${SAMPLES:-40}"
 SIZE="${SIZE:-128}"
@@ -31,51 +38,22 @@ RENDER_SAMPLES="${RENDER_SAMPLES:-8}"
 MODEL="${MODEL:-yolov8n.yaml}"
 EPOCHS="${EPOCHS:-20}"
 BATCH="${BATCH:-32}"
-SEED="${SEED:-0}"
+SEEDS="${SEEDS:-0}"
 DEVICE="${DEVICE:-cpu}"
-VARIANTS="${VARIANTS:-baseline state_supcon}"
+VARIANTS="${VARIANTS:-baseline state supcon state_supcon}"
 TRAIN_ARGS="${TRAIN_ARGS:-}"
-repo="$(cd "$(dirname "$0")/../.." && pwd)"
+SEQUENCES="${SEQUENCES:-20}"
+SEQ_SAMPLES="${SEQ_SAMPLES:-8}"
+WINDOWS="${WINDOWS:-5,9,15}"
+here="$(cd "$(dirname "$0")" && pwd)"
+repo="$(cd "$here/../.." && pwd)"
 mkdir -p "$out"
 out="$(realpath "$out")"
 build="$out/build"
 data="$build/dataset"
+py="$train_venv/bin/python"
+report() { "$py" "$here/ablation_report.py" "$@"; }
 t0=$SECONDS
-
-if [ ! -f "$data/render_report.json" ]; then
-  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$build" --samples "$SAMPLES" >/dev/null
-  "$render_venv/bin/python" - "$build/render" "$CLASSES" <<'PY'
-import pathlib, sys
-from asmc_render.jobs import keep_classes
-render, keep = pathlib.Path(sys.argv[1]), {int(c) for c in sys.argv[2].split()}
-n = keep_classes(render / "jobs.jsonl", render / "subset.jsonl", keep)
-print(f"{n} render jobs for {len(keep)} states", file=sys.stderr)
-PY
-  "$render_venv/bin/asmc-render" --jobs "$build/render/subset.jsonl" \
-    --build-dir "$build" --out "$data" --size "${SIZE}x${SIZE}" --samples "$RENDER_SAMPLES" --no-shadows --asmc "$asmc" \
-    2>"$out/render.log"
-fi
-render_s="$("$train_venv/bin/python" -c 'import json,sys; print(round(json.load(open(sys.argv[1]))["timing"]["total_s"]))' \
-  "$data/render_report.json")"
-count() { find "$data/images/$1" -name '*.png' | wc -l; }
-echo "dataset: $(count train) train, $(count val) val, $(count test) test images (render ${render_s} s)" >&2
-
-# The test images in a shuffled order (fixed seed), as links with a rank prefix, and their labels.
-shuffled="$out/test-shuffled"
-if [ ! -d "$shuffled" ]; then
-  "$render_venv/bin/python" - "$data" "$shuffled" <<'PY'
-import pathlib, random, sys
-data, dst = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
-images = sorted((data / "images/test").glob("*.png"))
-random.Random(0).shuffle(images)
-for sub in ("images", "labels"):
-    (dst / sub).mkdir(parents=True)
-for rank, image in enumerate(images):
-    stem = f"{rank:05d}-{image.stem}"
-    (dst / "images" / f"{stem}.png").symlink_to(image)
-    (dst / "labels" / f"{stem}.txt").symlink_to(data / "labels/test" / f"{image.stem}.txt")
-PY
-fi
 
 flags_of() {
   case "$1" in
@@ -87,47 +65,97 @@ flags_of() {
   esac
 }
 
-evaluate() {  # model tables images labels convention -> "map50 map50_95"
-  "$asmc" eval --model "$1" --tables "$2" --images "$3" --labels "$4" --convention "$5" --format json \
-    | "$train_venv/bin/python" -c 'import json,sys; m=json.load(sys.stdin); print("%.3f %.3f" % (m["map50"], m["map50_95"]))'
+# Render KIND (jobs or sequences) FILE, trimmed to CLASSES by asmc_render's keep_classes of that kind, into DIR.
+render_subset() {
+  local kind="$1" src="$2" dst="$3" dir="$4" size="$5" samples="$6" log="$7"
+  "$render_venv/bin/python" - "$kind" "$src" "$dst" "$CLASSES" <<'PY'
+import importlib
+import pathlib
+import sys
+
+kind, src, dst, keep = sys.argv[1], pathlib.Path(sys.argv[2]), pathlib.Path(sys.argv[3]), sys.argv[4]
+module = importlib.import_module(f"asmc_render.{kind}")
+n = module.keep_classes(src, dst, {int(c) for c in keep.split()})
+print(f"{n} {kind} kept for {len(keep.split())} states", file=sys.stderr)
+PY
+  "$render_venv/bin/asmc-render" "--$kind" "$dst" --build-dir "$(dirname "$(dirname "$src")")" --out "$dir" \
+    --size "${size}x${size}" --samples "$samples" --no-shadows --asmc "$asmc" 2>"$log"
 }
 
-rows=()
-for v in $VARIANTS; do
-  run="$out/$v"
-  if [ ! -f "$run/model.onnx" ]; then
-    # shellcheck disable=SC2046  # the flags are words
-    # shellcheck disable=SC2086
-    "$train_venv/bin/asmc-train" --build "$build" --data "$data" --model "$MODEL" $(flags_of "$v") $TRAIN_ARGS \
-      --epochs "$EPOCHS" --imgsz "$SIZE" --batch "$BATCH" --seed "$SEED" --device "$DEVICE" --out "$run" \
-      >"$run.log" 2>&1 || { tail -n 30 "$run.log"; exit 1; }
-  fi
-  train_s="$("$train_venv/bin/python" -c 'import json,sys; print(round(json.load(open(sys.argv[1]))["seconds"]))' \
-    "$run/summary.json")"
-  grep '^asmc-train: epoch' "$run.log" | tail -n 1 >&2 || true
-  for conv in coco yolo; do
-    read -r m50 m5095 < <(evaluate "$run/model.onnx" "$run/runtime.json" "$data/images/test" "$data/labels/test" "$conv")
-    rows+=("| $v | $conv | file order | $m50 | $m5095 | $train_s |")
-    case "$v" in state*)
-      read -r m50 m5095 < <(evaluate "$run/model.onnx" "$run/runtime.json" "$shuffled/images" "$shuffled/labels" "$conv")
-      rows+=("| $v | $conv | shuffled | $m50 | $m5095 | |") ;;
-    esac
+if [ ! -f "$data/render_report.json" ]; then
+  [ "$PHASE" = train ] || { echo "no rendered dataset in $data: run PHASE=train first" >&2; exit 2; }
+  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$build" --samples "$SAMPLES" >/dev/null
+  render_subset jobs "$build/render/jobs.jsonl" "$build/render/subset.jsonl" "$data" "$SIZE" "$RENDER_SAMPLES" \
+    "$out/render.log"
+fi
+render_s="$(report value "$data/render_report.json" timing.total_s)"
+count() { find "$data/images/$1" -name '*.png' | wc -l; }
+echo "dataset: $(count train) train, $(count val) val, $(count test) test images (render ${render_s} s)" >&2
+
+if [ "$PHASE" = train ]; then
+  for seed in $SEEDS; do
+    for v in $VARIANTS; do
+      run="$out/$v/seed$seed"
+      mkdir -p "$out/$v"
+      if [ ! -f "$run/model.onnx" ]; then
+        echo "$(date -u +%H:%M:%S) training $v seed $seed" >&2
+        # shellcheck disable=SC2046,SC2086  # the flags are words
+        "$train_venv/bin/asmc-train" --build "$build" --data "$data" --model "$MODEL" $(flags_of "$v") $TRAIN_ARGS \
+          --epochs "$EPOCHS" --imgsz "$SIZE" --batch "$BATCH" --seed "$seed" --device "$DEVICE" --out "$run" \
+          >"$run.log" 2>&1 || { tail -n 30 "$run.log"; exit 1; }
+        grep '^asmc-train: epoch' "$run.log" | tail -n 1 >&2 || true
+      fi
+      for decoding in single multi; do
+        extra=()
+        [ "$decoding" = multi ] && extra=(--multi-label)
+        "$asmc" eval --model "$run/model.onnx" --tables "$run/runtime.json" --images "$data/images/test" \
+          --labels "$data/labels/test" --prev-state all "${extra[@]}" --format json \
+          >"$run/eval-$decoding.json" 2>"$run/eval-$decoding.log" \
+          || { cat "$run/eval-$decoding.log" >&2; exit 1; }
+      done
+    done
+  done
+  {
+    echo "# Drawer ablation ($(date -u +%Y-%m-%dT%H:%MZ))"
+    echo
+    echo "States ${CLASSES}; ${SAMPLES} jobs per state rendered at ${SIZE}x${SIZE} (${RENDER_SAMPLES} Cycles samples, no"
+    echo "shadows): $(count train) train, $(count val) val, $(count test) test images, render ${render_s} s wall."
+    echo "${MODEL}, ${EPOCHS} epochs, batch ${BATCH}, SGD lr 0.01, seeds ${SEEDS}, device ${DEVICE}, extra: ${TRAIN_ARGS:-none}."
+    echo "Evaluated with \`asmc eval --model --prev-state all\` on the test split (conf 0.001, NMS IoU 0.45). A"
+    echo "baseline or supcon model has no previous-state input: its one number stands in all three columns."
+    echo
+    report maps "$out" "$VARIANTS" "$SEEDS"
+    echo "Total $((SECONDS - t0)) s wall."
+  } >"$out/results.md"
+  cat "$out/results.md"
+  exit 0
+fi
+
+[ "$PHASE" = events ] || { echo "PHASE must be train or events, not $PHASE" >&2; exit 2; }
+seqbuild="$out/seqbuild"
+seqdir="$out/sequences"
+if [ ! -f "$seqdir/render_report.json" ]; then
+  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$seqbuild" --sequences "$SEQUENCES" >/dev/null
+  render_subset sequences "$seqbuild/render/sequences.jsonl" "$seqbuild/render/sequences-subset.jsonl" "$seqdir" \
+    "$SIZE" "$SEQ_SAMPLES" "$out/render-sequences.log"
+fi
+seq_s="$(report value "$seqdir/render_report.json" timing.total_s)"
+for seed in $SEEDS; do
+  for v in $VARIANTS; do
+    run="$out/$v/seed$seed"
+    [ -f "$run/model.onnx" ] || { echo "no model in $run: run PHASE=train first" >&2; exit 2; }
+    "$asmc" eval --sequences "$seqdir" --model "$run/model.onnx" --tables "$run/runtime.json" --window "$WINDOWS" \
+      --format json >"$run/events.json" 2>"$run/events.log" || { cat "$run/events.log" >&2; exit 1; }
   done
 done
-
 {
-  echo "# Drawer ablation ($(date -u +%Y-%m-%dT%H:%MZ))"
+  echo "# Drawer ablation, events ($(date -u +%Y-%m-%dT%H:%MZ))"
   echo
-  echo "States ${CLASSES}; ${SAMPLES} jobs per state rendered at ${SIZE}x${SIZE} (${RENDER_SAMPLES} Cycles samples, no"
-  echo "shadows): $(count train) train, $(count val) val, $(count test) test images, render ${render_s} s wall."
-  echo "${MODEL}, ${EPOCHS} epochs, batch ${BATCH}, SGD lr 0.01, seed ${SEED}, device ${DEVICE}, extra: ${TRAIN_ARGS:-none}."
-  echo "Evaluated with \`asmc eval --model\` on the test split (conf 0.001, NMS IoU 0.45); the previous state is"
-  echo "the previous image's label in file order (mostly the same state) or in a shuffled order."
+  echo "The models of results.md (seeds ${SEEDS}) run by \`asmc eval --sequences --window ${WINDOWS}\` over"
+  echo "${SEQUENCES} sequences of \`asmc build --sequences\`, trimmed to states ${CLASSES} and rendered at ${SIZE}x${SIZE}"
+  echo "(${SEQ_SAMPLES} Cycles samples, no shadows, render ${seq_s} s wall)."
   echo
-  echo "| variant | convention | previous state | mAP50 | mAP50-95 | train s (wall) |"
-  echo "|---|---|---|---|---|---|"
-  printf '%s\n' "${rows[@]}"
-  echo
+  report events "$out" "$VARIANTS" "$SEEDS"
   echo "Total $((SECONDS - t0)) s wall."
-} >"$out/results.md"
-cat "$out/results.md"
+} >"$out/events.md"
+cat "$out/events.md"

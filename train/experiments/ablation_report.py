@@ -1,0 +1,146 @@
+"""Tables of a seeded ablation: mean ± sample std (min–max) over seeds, per variant.
+
+Usage:
+  python ablation_report.py maps   OUT "VARIANTS" "SEEDS"   # OUT/VARIANT/seedS/eval-{single,multi}.json
+  python ablation_report.py events OUT "VARIANTS" "SEEDS"   # OUT/VARIANT/seedS/events.json
+  python ablation_report.py value  FILE KEY                 # one number of a JSON file, rounded (for the logs)
+
+`maps` reads what `asmc eval --model --prev-state all --format json` wrote (a state-aware model: one report
+per previous-state protocol under `protocols`; a plain model: one report, fed no previous state, which
+stands in every protocol's column). `events` reads `asmc eval --sequences --format json`
+(asmc-sequence-eval/1). Both print Markdown on stdout. Only the standard library is used.
+"""
+
+import json
+import statistics
+import sys
+from pathlib import Path
+
+PROTOCOLS = ("self", "predecessor", "none")
+DECODINGS = (("single", "single-label"), ("multi", "multi-label"))
+
+
+def cell(values: list[float], digits: int = 3) -> str:
+    """`mean ± sample std (min–max)` of the seeds' values; `n/a` if none, the value alone if one."""
+    if not values:
+        return "n/a"
+    mean = statistics.fmean(values)
+    if len(values) == 1:
+        return f"{mean:.{digits}f} (1 seed)"
+    std = statistics.stdev(values)
+    return f"{mean:.{digits}f} ± {std:.{digits}f} ({min(values):.{digits}f}–{max(values):.{digits}f})"
+
+
+def protocol_maps(report: dict) -> dict[str, tuple[float, float]]:
+    """Protocol -> (mAP50, mAP50-95) of one `asmc eval --model` JSON report."""
+    if "protocols" in report:
+        return {p["prev_state"]: (p["map50"], p["map50_95"]) for p in report["protocols"]}
+    both = (report["map50"], report["map50_95"])
+    return dict.fromkeys(PROTOCOLS, both)
+
+
+def runs(out: Path, variants: list[str], seeds: list[str], name: str):
+    """(variant, seed, parsed JSON) of every run that has the file `name`."""
+    for variant in variants:
+        for seed in seeds:
+            path = out / variant / f"seed{seed}" / name
+            if path.is_file():
+                yield variant, seed, json.loads(path.read_text(encoding="utf-8"))
+
+
+def maps(out: Path, variants: list[str], seeds: list[str]) -> str:
+    lines = []
+    for metric, index in (("mAP50-95", 1), ("mAP50", 0)):
+        lines += [
+            f"**{metric}** (COCO convention), mean ± sample std (min–max) over the seeds",
+            "",
+            "| variant | decoding | seeds | prev = self | prev = predecessor | prev = none |",
+            "|---|---|---|---|---|---|",
+        ]
+        for variant in variants:
+            for short, long in DECODINGS:
+                got = [protocol_maps(r) for _, _, r in runs(out, [variant], seeds, f"eval-{short}.json")]
+                cols = [cell([g[p][index] for g in got if p in g]) for p in PROTOCOLS]
+                lines.append(f"| {variant} | {long} | {len(got)} | " + " | ".join(cols) + " |")
+        lines.append("")
+    lines += [
+        "Per seed, mAP50-95 single-label / multi-label with prev = self, and training wall time:",
+        "",
+        "| variant | " + " | ".join(f"seed {s}" for s in seeds) + " |",
+        "|---|" + "---|" * len(seeds),
+    ]
+    for variant in variants:
+        row = []
+        for seed in seeds:
+            run = out / variant / f"seed{seed}"
+            try:
+                single = protocol_maps(json.loads((run / "eval-single.json").read_text(encoding="utf-8")))
+                multi = protocol_maps(json.loads((run / "eval-multi.json").read_text(encoding="utf-8")))
+                secs = json.loads((run / "summary.json").read_text(encoding="utf-8"))["seconds"]
+                row.append(f"{single['self'][1]:.3f} / {multi['self'][1]:.3f}, {secs:.0f} s")
+            except (OSError, KeyError, ValueError):
+                row.append("missing")
+        lines.append(f"| {variant} | " + " | ".join(row) + " |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def events(out: Path, variants: list[str], seeds: list[str]) -> str:
+    """Per window, per variant: the error and progress events of `asmc eval --sequences`, over the seeds."""
+    got = list(runs(out, variants, seeds, "events.json"))
+    if not got:
+        return "No events.json found.\n"
+    first = got[0][2]
+    lines = [
+        f"{first.get('sequences', '?')} sequences, {first.get('frames', '?')} frames; "
+        "each cell mean ± sample std (min–max) over the seeds.",
+        "",
+    ]
+    windows = [w["window"] for w in first["windows"]]
+    fields = (
+        ("errors detected", lambda w: w["errors"]["detected"], 1),
+        ("errors missed", lambda w: w["errors"]["missed"], 1),
+        ("right error state", lambda w: w["errors"]["right_state"], 1),
+        ("frames to event, median", lambda w: w["errors"]["frames_to_event"]["median"], 1),
+        ("frames to event, p90", lambda w: w["errors"]["frames_to_event"]["p90"], 1),
+        ("false errors / 1,000 frames", lambda w: w["false_errors_per_1000_frames"], 2),
+        ("progress correct", lambda w: w["progress"]["correct"], 1),
+    )
+    for window in windows:
+        per = [(v, next(w for w in r["windows"] if w["window"] == window)) for v, _, r in got]
+        w0 = per[0][1]
+        lines += [
+            f"**window {window}** (min agreement {w0.get('min_agreement', '?')}; errors made "
+            f"{w0['errors']['made']}, progress events expected {w0['progress']['expected']})",
+            "",
+            "| variant | seeds | " + " | ".join(name for name, _, _ in fields) + " |",
+            "|---|---|" + "---|" * len(fields),
+        ]
+        for variant in variants:
+            mine = [w for v, w in per if v == variant]
+            cols = []
+            for _, get, digits in fields:
+                values = [get(w) for w in mine]
+                cols.append(cell([float(x) for x in values if x is not None], digits))
+            lines.append(f"| {variant} | {len(mine)} | " + " | ".join(cols) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) == 3 and argv[0] == "value":
+        value = json.loads(Path(argv[1]).read_text(encoding="utf-8"))
+        for key in argv[2].split("."):
+            value = value[key]
+        print(round(value))
+        return 0
+    if len(argv) != 4 or argv[0] not in ("maps", "events"):
+        print(__doc__, file=sys.stderr)
+        return 2
+    kind, out, variants, seeds = argv[0], Path(argv[1]), argv[2].split(), argv[3].split()
+    print(maps(out, variants, seeds) if kind == "maps" else events(out, variants, seeds))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
