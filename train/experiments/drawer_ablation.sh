@@ -21,8 +21,11 @@
 #   TRAIN_ARGS more asmc-train arguments for every variant, e.g. "--set nbs=16" (ultralytics accumulates
 #             gradients up to a nominal batch of 64: with a few hundred images that is a handful of steps
 #             per epoch, so small CPU runs want nbs = batch) []
+#   RENDER_ARGS more asmc-render arguments, after --no-shadows, e.g. "--device optix" or "--shadows" []
+#   EVAL_ARGS  more `asmc eval --model` arguments, e.g. "--backend onnxruntime" (faster than tract for a big
+#             model) []
 #   events phase: SEQUENCES sequences built [20]  SEQ_SAMPLES Cycles samples [8]  WINDOWS [5,9,15]
-# drawer_ablation_gpu.sh sets the paper's sizes (yolov9c, 512 px, 150 epochs) for one GPU.
+# drawer_ablation_gpu.sh sets the paper's sizes (yolov9c, 512 px, 150 epochs, 1,500 images a state) for one GPU.
 # A finished step is not redone: a run folder with model.onnx is evaluated again, not retrained; delete it to
 # retrain. Nothing downloads: asmc-train keeps ultralytics offline (train/README.md).
 set -euo pipefail
@@ -42,6 +45,8 @@ SEEDS="${SEEDS:-0}"
 DEVICE="${DEVICE:-cpu}"
 VARIANTS="${VARIANTS:-baseline state supcon state_supcon}"
 TRAIN_ARGS="${TRAIN_ARGS:-}"
+RENDER_ARGS="${RENDER_ARGS:-}"
+EVAL_ARGS="${EVAL_ARGS:-}"
 SEQUENCES="${SEQUENCES:-20}"
 SEQ_SAMPLES="${SEQ_SAMPLES:-8}"
 WINDOWS="${WINDOWS:-5,9,15}"
@@ -78,8 +83,9 @@ module = importlib.import_module(f"asmc_render.{kind}")
 n = module.keep_classes(src, dst, {int(c) for c in keep.split()})
 print(f"{n} {kind} kept for {len(keep.split())} states", file=sys.stderr)
 PY
+  # shellcheck disable=SC2086  # RENDER_ARGS are words
   "$render_venv/bin/asmc-render" "--$kind" "$dst" --build-dir "$(dirname "$(dirname "$src")")" --out "$dir" \
-    --size "${size}x${size}" --samples "$samples" --no-shadows --asmc "$asmc" 2>"$log"
+    --size "${size}x${size}" --samples "$samples" --no-shadows $RENDER_ARGS --asmc "$asmc" 2>"$log"
 }
 
 if [ ! -f "$data/render_report.json" ]; then
@@ -108,8 +114,9 @@ if [ "$PHASE" = train ]; then
       for decoding in single multi; do
         extra=()
         [ "$decoding" = multi ] && extra=(--multi-label)
+        # shellcheck disable=SC2086  # EVAL_ARGS are words
         "$asmc" eval --model "$run/model.onnx" --tables "$run/runtime.json" --images "$data/images/test" \
-          --labels "$data/labels/test" --prev-state all "${extra[@]}" --format json \
+          --labels "$data/labels/test" --prev-state all "${extra[@]}" $EVAL_ARGS --format json \
           >"$run/eval-$decoding.json" 2>"$run/eval-$decoding.log" \
           || { cat "$run/eval-$decoding.log" >&2; exit 1; }
       done
@@ -144,8 +151,9 @@ for seed in $SEEDS; do
   for v in $VARIANTS; do
     run="$out/$v/seed$seed"
     [ -f "$run/model.onnx" ] || { echo "no model in $run: run PHASE=train first" >&2; exit 2; }
+    # shellcheck disable=SC2086  # EVAL_ARGS are words
     "$asmc" eval --sequences "$seqdir" --model "$run/model.onnx" --tables "$run/runtime.json" --window "$WINDOWS" \
-      --format json >"$run/events.json" 2>"$run/events.log" || { cat "$run/events.log" >&2; exit 1; }
+      $EVAL_ARGS --format json >"$run/events.json" 2>"$run/events.log" || { cat "$run/events.log" >&2; exit 1; }
   done
 done
 {
