@@ -24,6 +24,8 @@
 #   RENDER_ARGS more asmc-render arguments, after --no-shadows, e.g. "--device optix" or "--shadows" []
 #   EVAL_ARGS  more `asmc eval --model` arguments, e.g. "--backend onnxruntime" (faster than tract for a big
 #             model) []
+#   EVAL_JOBS  evaluations run in the background at once, beside the next training (a GPU run's CPU cores
+#             are idle); 0: each right after its training, in the foreground [0]
 #   events phase: SEQUENCES sequences built [20]  SEQ_SAMPLES Cycles samples [8]  WINDOWS [5,9,15]
 # drawer_ablation_gpu.sh sets the paper's sizes (yolov9c, 512 px, 150 epochs, 1,500 images a state) for one GPU.
 # A finished step is not redone: a run folder with model.onnx is evaluated again, not retrained; delete it to
@@ -47,6 +49,7 @@ VARIANTS="${VARIANTS:-baseline state supcon state_supcon}"
 TRAIN_ARGS="${TRAIN_ARGS:-}"
 RENDER_ARGS="${RENDER_ARGS:-}"
 EVAL_ARGS="${EVAL_ARGS:-}"
+EVAL_JOBS="${EVAL_JOBS:-0}"
 SEQUENCES="${SEQUENCES:-20}"
 SEQ_SAMPLES="${SEQ_SAMPLES:-8}"
 WINDOWS="${WINDOWS:-5,9,15}"
@@ -88,6 +91,31 @@ PY
     --size "${size}x${size}" --samples "$samples" --no-shadows $RENDER_ARGS --asmc "$asmc" 2>"$log"
 }
 
+# RUN DECODING (single or multi): the test split's mAP under every previous-state protocol.
+eval_test() {
+  local run="$1" decoding="$2" extra=()
+  [ "$decoding" = multi ] && extra=(--multi-label)
+  # shellcheck disable=SC2086  # EVAL_ARGS are words
+  "$asmc" eval --model "$run/model.onnx" --tables "$run/runtime.json" --images "$data/images/test" \
+    --labels "$data/labels/test" --prev-state all "${extra[@]}" $EVAL_ARGS --format json \
+    >"$run/eval-$decoding.json" 2>"$run/eval-$decoding.log" || { cat "$run/eval-$decoding.log" >&2; return 1; }
+}
+
+# Run a command now (EVAL_JOBS=0) or as one of at most EVAL_JOBS background jobs, which overlap the next
+# training; settle waits for them all (a failed one stops the script).
+pending=()
+spawn() {
+  if [ "$EVAL_JOBS" -eq 0 ]; then "$@"; return; fi
+  while [ "$(jobs -rp | wc -l)" -ge "$EVAL_JOBS" ]; do wait -n; done
+  "$@" &
+  pending+=("$!")
+}
+settle() {
+  local pid
+  for pid in "${pending[@]}"; do wait "$pid"; done
+  pending=()
+}
+
 if [ ! -f "$data/render_report.json" ]; then
   [ "$PHASE" = train ] || { echo "no rendered dataset in $data: run PHASE=train first" >&2; exit 2; }
   "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$build" --samples "$SAMPLES" >/dev/null
@@ -111,17 +139,11 @@ if [ "$PHASE" = train ]; then
           >"$run.log" 2>&1 || { tail -n 30 "$run.log"; exit 1; }
         grep '^asmc-train: epoch' "$run.log" | tail -n 1 >&2 || true
       fi
-      for decoding in single multi; do
-        extra=()
-        [ "$decoding" = multi ] && extra=(--multi-label)
-        # shellcheck disable=SC2086  # EVAL_ARGS are words
-        "$asmc" eval --model "$run/model.onnx" --tables "$run/runtime.json" --images "$data/images/test" \
-          --labels "$data/labels/test" --prev-state all "${extra[@]}" $EVAL_ARGS --format json \
-          >"$run/eval-$decoding.json" 2>"$run/eval-$decoding.log" \
-          || { cat "$run/eval-$decoding.log" >&2; exit 1; }
-      done
+      spawn eval_test "$run" single
+      spawn eval_test "$run" multi
     done
   done
+  settle
   {
     echo "# Drawer ablation ($(date -u +%Y-%m-%dT%H:%MZ))"
     echo
@@ -146,16 +168,21 @@ if [ ! -f "$seqdir/render_report.json" ]; then
   render_subset sequences "$seqbuild/render/sequences.jsonl" "$seqbuild/render/sequences-subset.jsonl" "$seqdir" \
     "$SIZE" "$SEQ_SAMPLES" "$out/render-sequences.log"
 fi
+# RUN: the runtime's events over the rendered sequences, per window.
+eval_events() {
+  # shellcheck disable=SC2086  # EVAL_ARGS are words
+  "$asmc" eval --sequences "$seqdir" --model "$1/model.onnx" --tables "$1/runtime.json" --window "$WINDOWS" \
+    $EVAL_ARGS --format json >"$1/events.json" 2>"$1/events.log" || { cat "$1/events.log" >&2; return 1; }
+}
 seq_s="$(report value "$seqdir/render_report.json" timing.total_s)"
 for seed in $SEEDS; do
   for v in $VARIANTS; do
     run="$out/$v/seed$seed"
     [ -f "$run/model.onnx" ] || { echo "no model in $run: run PHASE=train first" >&2; exit 2; }
-    # shellcheck disable=SC2086  # EVAL_ARGS are words
-    "$asmc" eval --sequences "$seqdir" --model "$run/model.onnx" --tables "$run/runtime.json" --window "$WINDOWS" \
-      $EVAL_ARGS --format json >"$run/events.json" 2>"$run/events.log" || { cat "$run/events.log" >&2; exit 1; }
+    spawn eval_events "$run"
   done
 done
+settle
 {
   echo "# Drawer ablation, events ($(date -u +%Y-%m-%dT%H:%MZ))"
   echo

@@ -7,9 +7,11 @@
 #
 # Usage: train/experiments/drawer_ablation_gpu.sh ASMC_BINARY RENDER_VENV TRAIN_VENV OUT
 # Every setting of drawer_ablation.sh can still be given in the environment; these are only the defaults.
-# EVAL_ARGS defaults to "--backend onnxruntime": tract evaluates a YOLOv9-C on 3,300 test images x 3
-# previous-state protocols x 2 decodings x 12 models much more slowly (the ONNX Runtime backend needs
-# `pip install onnxruntime==1.31.1` where `python3` finds it, or ORT_DYLIB_PATH; docs/design.md).
+# The evaluations run on the CPU (one thread a session), 8 at a time beside the next training (EVAL_JOBS=8),
+# with ONNX Runtime (EVAL_ARGS="--backend onnxruntime", several times faster than tract): a YOLOv9-C on
+# 3,300 test images, 3 previous-state protocols x 2 decodings, is ~20,000 inferences a state-aware model.
+# asmc finds ONNX Runtime through ORT_DYLIB_PATH or the onnxruntime==1.31.1 package of `python3`
+# (docs/design.md): put TRAIN_VENV/bin first on PATH, the train venv has it (train/constraints.txt).
 # train/experiments/README.md says what to install and how long it should take.
 set -euo pipefail
 export MODEL="${MODEL:-yolov9c.yaml}"
@@ -21,4 +23,5 @@ export DEVICE="${DEVICE:-0}"
 export SEEDS="${SEEDS:-0 1 2}"
 export VARIANTS="${VARIANTS:-baseline state supcon state_supcon}"
 export EVAL_ARGS="${EVAL_ARGS:---backend onnxruntime}"
+export EVAL_JOBS="${EVAL_JOBS:-8}"
 exec bash "$(dirname "$0")/drawer_ablation.sh" "$@"
