@@ -6,8 +6,8 @@ Usage:
   python ablation_report.py value  FILE KEY                 # one number of a JSON file, rounded (for the logs)
 
 `maps` reads what `asmc eval --model --prev-state all --format json` wrote (a state-aware model: one report
-per previous-state protocol under `protocols`; a plain model: one report, fed no previous state, which
-stands in every protocol's column). `events` reads `asmc eval --sequences --format json`
+per previous-state protocol under `protocols`; a plain model: one report, in the `self` column, the others
+saying "same (no input)"). `events` reads `asmc eval --sequences --format json`
 (asmc-sequence-eval/1). Both print Markdown on stdout. Only the standard library is used.
 """
 
@@ -59,8 +59,11 @@ def maps(out: Path, variants: list[str], seeds: list[str]) -> str:
         ]
         for variant in variants:
             for short, long in DECODINGS:
-                got = [protocol_maps(r) for _, _, r in runs(out, [variant], seeds, f"eval-{short}.json")]
+                reports = [r for _, _, r in runs(out, [variant], seeds, f"eval-{short}.json")]
+                got = [protocol_maps(r) for r in reports]
                 cols = [cell([g[p][index] for g in got if p in g]) for p in PROTOCOLS]
+                if reports and not any("protocols" in r for r in reports):
+                    cols[1:] = ["same (no input)"] * (len(PROTOCOLS) - 1)
                 lines.append(f"| {variant} | {long} | {len(got)} | " + " | ".join(cols) + " |")
         lines.append("")
     lines += [

@@ -151,7 +151,7 @@ if [ "$PHASE" = train ]; then
     echo "shadows): $(count train) train, $(count val) val, $(count test) test images, render ${render_s} s wall."
     echo "${MODEL}, ${EPOCHS} epochs, batch ${BATCH}, SGD lr 0.01, seeds ${SEEDS}, device ${DEVICE}, extra: ${TRAIN_ARGS:-none}."
     echo "Evaluated with \`asmc eval --model --prev-state all\` on the test split (conf 0.001, NMS IoU 0.45). A"
-    echo "baseline or supcon model has no previous-state input: its one number stands in all three columns."
+    echo "baseline or supcon model has no previous-state input: its one number is in the self column."
     echo
     report maps "$out" "$VARIANTS" "$SEEDS"
     echo "Total $((SECONDS - t0)) s wall."
