@@ -26,7 +26,7 @@
 #             model) []
 #   EVAL_JOBS  evaluations run in the background at once, beside the next training (a GPU run's CPU cores
 #             are idle); 0: each right after its training, in the foreground [0]
-#   events phase: SEQUENCES sequences built [20]  SEQ_SAMPLES Cycles samples [8]  WINDOWS [5,9,15]
+#   events phase: SEQUENCES walks asked of asmc build (more come when the errors need them) [4]  SEQ_SAMPLES Cycles samples [8]  WINDOWS [5,9,15]
 # drawer_ablation_gpu.sh sets the paper's sizes (yolov9c, 512 px, 150 epochs, 1,500 images a state) for one GPU.
 # A finished step is not redone: a run folder with model.onnx is evaluated again, not retrained; delete it to
 # retrain. Nothing downloads: asmc-train keeps ultralytics offline (train/README.md).
@@ -50,7 +50,7 @@ TRAIN_ARGS="${TRAIN_ARGS:-}"
 RENDER_ARGS="${RENDER_ARGS:-}"
 EVAL_ARGS="${EVAL_ARGS:-}"
 EVAL_JOBS="${EVAL_JOBS:-0}"
-SEQUENCES="${SEQUENCES:-20}"
+SEQUENCES="${SEQUENCES:-4}"
 SEQ_SAMPLES="${SEQ_SAMPLES:-8}"
 WINDOWS="${WINDOWS:-5,9,15}"
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -73,9 +73,11 @@ flags_of() {
   esac
 }
 
-# Render KIND (jobs or sequences) FILE, trimmed to CLASSES by asmc_render's keep_classes of that kind, into DIR.
+# KIND (jobs or sequences) SRC DST DIR SIZE SAMPLES LOG [asmc-render args]: SRC trimmed to CLASSES by
+# asmc_render's keep_classes of that kind into DST, and DST rendered into DIR.
 render_subset() {
   local kind="$1" src="$2" dst="$3" dir="$4" size="$5" samples="$6" log="$7"
+  shift 7
   "$render_venv/bin/python" - "$kind" "$src" "$dst" "$CLASSES" <<'PY'
 import importlib
 import pathlib
@@ -88,7 +90,8 @@ print(f"{n} {kind} kept for {len(keep.split())} states", file=sys.stderr)
 PY
   # shellcheck disable=SC2086  # RENDER_ARGS are words
   "$render_venv/bin/asmc-render" "--$kind" "$dst" --build-dir "$(dirname "$(dirname "$src")")" --out "$dir" \
-    --size "${size}x${size}" --samples "$samples" --no-shadows $RENDER_ARGS --asmc "$asmc" 2>"$log"
+    --size "${size}x${size}" --samples "$samples" --no-shadows $RENDER_ARGS "$@" 2>"$log" \
+    || { tail -n 20 "$log" >&2; return 1; }
 }
 
 # RUN DECODING (single or multi): the test split's mAP under every previous-state protocol.
@@ -120,7 +123,7 @@ if [ ! -f "$data/render_report.json" ]; then
   [ "$PHASE" = train ] || { echo "no rendered dataset in $data: run PHASE=train first" >&2; exit 2; }
   "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$build" --samples "$SAMPLES" >/dev/null
   render_subset jobs "$build/render/jobs.jsonl" "$build/render/subset.jsonl" "$data" "$SIZE" "$RENDER_SAMPLES" \
-    "$out/render.log"
+    "$out/render.log" --asmc "$asmc"
 fi
 render_s="$(report value "$data/render_report.json" timing.total_s)"
 count() { find "$data/images/$1" -name '*.png' | wc -l; }
@@ -161,20 +164,29 @@ if [ "$PHASE" = train ]; then
 fi
 
 [ "$PHASE" = events ] || { echo "PHASE must be train or events, not $PHASE" >&2; exit 2; }
+# The sequences get a build of their own (the training build's jobs and dataset stay as they were); the
+# render's wall time goes into OUT/sequences.seconds, written when it is done.
 seqbuild="$out/seqbuild"
 seqdir="$out/sequences"
-if [ ! -f "$seqdir/render_report.json" ]; then
-  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$seqbuild" --sequences "$SEQUENCES" >/dev/null
+if [ ! -f "$out/sequences.seconds" ]; then
+  t1=$SECONDS
+  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$seqbuild" --sequences "$SEQUENCES" 2>"$out/seqbuild.log" \
+    >/dev/null || { cat "$out/seqbuild.log" >&2; exit 1; }
   render_subset sequences "$seqbuild/render/sequences.jsonl" "$seqbuild/render/sequences-subset.jsonl" "$seqdir" \
     "$SIZE" "$SEQ_SAMPLES" "$out/render-sequences.log"
+  echo "$((SECONDS - t1))" >"$out/sequences.seconds"
 fi
-# RUN: the runtime's events over the rendered sequences, per window.
+seq_s="$(cat "$out/sequences.seconds")"
+seq_n="$(find "$seqdir" -name truth.json | wc -l)"
+seq_frames="$(find "$seqdir" -path '*/frames/*.png' | wc -l)"
+# RUN: the runtime's events over the rendered sequences, per window (kept if RUN/events.json is there).
 eval_events() {
+  [ -f "$1/events.json" ] && return 0
   # shellcheck disable=SC2086  # EVAL_ARGS are words
   "$asmc" eval --sequences "$seqdir" --model "$1/model.onnx" --tables "$1/runtime.json" --window "$WINDOWS" \
-    $EVAL_ARGS --format json >"$1/events.json" 2>"$1/events.log" || { cat "$1/events.log" >&2; return 1; }
+    $EVAL_ARGS --format json >"$1/events.json.part" 2>"$1/events.log" || { cat "$1/events.log" >&2; return 1; }
+  mv "$1/events.json.part" "$1/events.json"
 }
-seq_s="$(report value "$seqdir/render_report.json" timing.total_s)"
 for seed in $SEEDS; do
   for v in $VARIANTS; do
     run="$out/$v/seed$seed"
@@ -187,8 +199,9 @@ settle
   echo "# Drawer ablation, events ($(date -u +%Y-%m-%dT%H:%MZ))"
   echo
   echo "The models of results.md (seeds ${SEEDS}) run by \`asmc eval --sequences --window ${WINDOWS}\` over"
-  echo "${SEQUENCES} sequences of \`asmc build --sequences\`, trimmed to states ${CLASSES} and rendered at ${SIZE}x${SIZE}"
-  echo "(${SEQ_SAMPLES} Cycles samples, no shadows, render ${seq_s} s wall)."
+  echo "the walks of \`asmc build --sequences ${SEQUENCES}\`, trimmed to states ${CLASSES} by keep_classes:"
+  echo "${seq_n} sequences, ${seq_frames} frames rendered at ${SIZE}x${SIZE} (${SEQ_SAMPLES} Cycles samples, no shadows;"
+  echo "build and render ${seq_s} s wall)."
   echo
   report events "$out" "$VARIANTS" "$SEEDS"
   echo "Total $((SECONDS - t0)) s wall."
