@@ -89,7 +89,11 @@ def maps(out: Path, variants: list[str], seeds: list[str]) -> str:
 
 
 def events(out: Path, variants: list[str], seeds: list[str]) -> str:
-    """Per window, per variant: the error and progress events of `asmc eval --sequences`, over the seeds."""
+    """Per window, per variant: the events of `asmc eval --sequences`, over the seeds.
+
+    A frames-to-event cell averages the seeds that detected an error (the others have none: null); other
+    events are those that answer nothing (progress or a repair to the wrong state, skip, back, unknown).
+    """
     got = list(runs(out, variants, seeds, "events.json"))
     if not got:
         return "No events.json found.\n"
@@ -108,13 +112,16 @@ def events(out: Path, variants: list[str], seeds: list[str]) -> str:
         ("frames to event, p90", lambda w: w["errors"]["frames_to_event"]["p90"], 1),
         ("false errors / 1,000 frames", lambda w: w["false_errors_per_1000_frames"], 2),
         ("progress correct", lambda w: w["progress"]["correct"], 1),
+        ("repairs detected", lambda w: w["repairs"]["detected"], 1),
+        ("other events", lambda w: w.get("other_events"), 1),
     )
     for window in windows:
         per = [(v, next(w for w in r["windows"] if w["window"] == window)) for v, _, r in got]
         w0 = per[0][1]
         lines += [
             f"**window {window}** (min agreement {w0.get('min_agreement', '?')}; errors made "
-            f"{w0['errors']['made']}, progress events expected {w0['progress']['expected']})",
+            f"{w0['errors']['made']}, progress events expected {w0['progress']['expected']}, repairs expected "
+            f"{w0['repairs']['expected']})",
             "",
             "| variant | seeds | " + " | ".join(name for name, _, _ in fields) + " |",
             "|---|---|" + "---|" * len(fields),
@@ -123,8 +130,11 @@ def events(out: Path, variants: list[str], seeds: list[str]) -> str:
             mine = [w for v, w in per if v == variant]
             cols = []
             for _, get, digits in fields:
-                values = [get(w) for w in mine]
-                cols.append(cell([float(x) for x in values if x is not None], digits))
+                values = [float(x) for x in (get(w) for w in mine) if x is not None]
+                text = cell(values, digits)
+                if values and len(values) < len(mine):
+                    text += f" [{len(values)} of {len(mine)} seeds]"
+                cols.append(text)
             lines.append(f"| {variant} | {len(mine)} | " + " | ".join(cols) + " |")
         lines.append("")
     return "\n".join(lines)

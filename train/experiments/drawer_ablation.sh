@@ -86,7 +86,8 @@ import sys
 kind, src, dst, keep = sys.argv[1], pathlib.Path(sys.argv[2]), pathlib.Path(sys.argv[3]), sys.argv[4]
 module = importlib.import_module(f"asmc_render.{kind}")
 n = module.keep_classes(src, dst, {int(c) for c in keep.split()})
-print(f"{n} {kind} kept for {len(keep.split())} states", file=sys.stderr)
+what = "render jobs" if kind == "jobs" else "frames"
+print(f"{n} {what} of {src.name} kept for {len(keep.split())} states", file=sys.stderr)
 PY
   # shellcheck disable=SC2086  # RENDER_ARGS are words
   "$render_venv/bin/asmc-render" "--$kind" "$dst" --build-dir "$(dirname "$(dirname "$src")")" --out "$dir" \
@@ -170,7 +171,7 @@ seqbuild="$out/seqbuild"
 seqdir="$out/sequences"
 if [ ! -f "$out/sequences.seconds" ]; then
   t1=$SECONDS
-  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$seqbuild" --sequences "$SEQUENCES" 2>"$out/seqbuild.log" \
+  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$seqbuild" --samples "$SAMPLES" --sequences "$SEQUENCES" 2>"$out/seqbuild.log" \
     >/dev/null || { cat "$out/seqbuild.log" >&2; exit 1; }
   render_subset sequences "$seqbuild/render/sequences.jsonl" "$seqbuild/render/sequences-subset.jsonl" "$seqdir" \
     "$SIZE" "$SEQ_SAMPLES" "$out/render-sequences.log"
