@@ -171,7 +171,7 @@ seqbuild="$out/seqbuild"
 seqdir="$out/sequences"
 if [ ! -f "$out/sequences.seconds" ]; then
   t1=$SECONDS
-  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$seqbuild" --samples "$SAMPLES" --sequences "$SEQUENCES" 2>"$out/seqbuild.log" \
+  "$asmc" build "$repo/examples/drawer/drawer.asm" -o "$seqbuild" --sequences "$SEQUENCES" 2>"$out/seqbuild.log" \
     >/dev/null || { cat "$out/seqbuild.log" >&2; exit 1; }
   render_subset sequences "$seqbuild/render/sequences.jsonl" "$seqbuild/render/sequences-subset.jsonl" "$seqdir" \
     "$SIZE" "$SEQ_SAMPLES" "$out/render-sequences.log"
