@@ -2,7 +2,7 @@
 
 Usage:
   python ablation_report.py maps   OUT "VARIANTS" "SEEDS"   # OUT/VARIANT/seedS/eval-{single,multi}.json
-  python ablation_report.py events OUT "VARIANTS" "SEEDS"   # OUT/VARIANT/seedS/events.json
+  python ablation_report.py events OUT "VARIANTS" "SEEDS" [NAME]  # OUT/VARIANT/seedS/NAME [events.json]
   python ablation_report.py value  FILE KEY                 # one number of a JSON file, rounded (for the logs)
 
 `maps` reads what `asmc eval --model --prev-state all --format json` wrote (a state-aware model: one report
@@ -88,15 +88,15 @@ def maps(out: Path, variants: list[str], seeds: list[str]) -> str:
     return "\n".join(lines)
 
 
-def events(out: Path, variants: list[str], seeds: list[str]) -> str:
+def events(out: Path, variants: list[str], seeds: list[str], name: str = "events.json") -> str:
     """Per window, per variant: the events of `asmc eval --sequences`, over the seeds.
 
     A frames-to-event cell averages the seeds that detected an error (the others have none: null); other
     events are those that answer nothing (progress or a repair to the wrong state, skip, back, unknown).
     """
-    got = list(runs(out, variants, seeds, "events.json"))
+    got = list(runs(out, variants, seeds, name))
     if not got:
-        return "No events.json found.\n"
+        return f"No {name} found.\n"
     first = got[0][2]
     lines = [
         f"{first.get('sequences', '?')} sequences, {first.get('frames', '?')} frames; "
@@ -147,11 +147,11 @@ def main(argv: list[str]) -> int:
             value = value[key]
         print(round(value))
         return 0
-    if len(argv) != 4 or argv[0] not in ("maps", "events"):
+    if not (len(argv) == 4 and argv[0] == "maps" or len(argv) in (4, 5) and argv[0] == "events"):
         print(__doc__, file=sys.stderr)
         return 2
-    kind, out, variants, seeds = argv[0], Path(argv[1]), argv[2].split(), argv[3].split()
-    print(maps(out, variants, seeds) if kind == "maps" else events(out, variants, seeds))
+    out, variants, seeds = Path(argv[1]), argv[2].split(), argv[3].split()
+    print(maps(out, variants, seeds) if argv[0] == "maps" else events(out, variants, seeds, *argv[4:]))
     return 0
 
 

@@ -26,7 +26,11 @@
 #             model) []
 #   EVAL_JOBS  evaluations run in the background at once, beside the next training (a GPU run's CPU cores
 #             are idle); 0: each right after its training, in the foreground [0]
-#   events phase: SEQUENCES walks asked of asmc build (more come when the errors need them) [4]  SEQ_SAMPLES Cycles samples [8]  WINDOWS [5,9,15]
+#   events phase: SEQUENCES walks asked of asmc build (more come when the errors need them) [4]
+#             SEQ_SAMPLES Cycles samples [8]  WINDOWS [5,9,15]
+#             SEQ_CONF  the detector's confidence threshold for the runtime [unset: the runtime's, 0.25];
+#             set, the results go to RUN/events-confX.json and OUT/events-confX.md (a weak model whose
+#             scores stay below 0.25 makes no event at all)
 # drawer_ablation_gpu.sh sets the paper's sizes (yolov9c, 512 px, 150 epochs, 1,500 images a state) for one GPU.
 # A finished step is not redone: a run folder with model.onnx is evaluated again, not retrained; delete it to
 # retrain. Nothing downloads: asmc-train keeps ultralytics offline (train/README.md).
@@ -180,13 +184,17 @@ fi
 seq_s="$(cat "$out/sequences.seconds")"
 seq_n="$(find "$seqdir" -name truth.json | wc -l)"
 seq_frames="$(find "$seqdir" -path '*/frames/*.png' | wc -l)"
-# RUN: the runtime's events over the rendered sequences, per window (kept if RUN/events.json is there).
+# RUN: the runtime's events over the rendered sequences, per window (kept if RUN/$name.json is there).
+name="events${SEQ_CONF:+-conf$SEQ_CONF}"
+conf=()
+[ -n "${SEQ_CONF:-}" ] && conf=(--conf "$SEQ_CONF")
 eval_events() {
-  [ -f "$1/events.json" ] && return 0
+  [ -f "$1/$name.json" ] && return 0
   # shellcheck disable=SC2086  # EVAL_ARGS are words
   "$asmc" eval --sequences "$seqdir" --model "$1/model.onnx" --tables "$1/runtime.json" --window "$WINDOWS" \
-    $EVAL_ARGS --format json >"$1/events.json.part" 2>"$1/events.log" || { cat "$1/events.log" >&2; return 1; }
-  mv "$1/events.json.part" "$1/events.json"
+    "${conf[@]}" $EVAL_ARGS --format json >"$1/$name.json.part" 2>"$1/$name.log" \
+    || { cat "$1/$name.log" >&2; return 1; }
+  mv "$1/$name.json.part" "$1/$name.json"
 }
 for seed in $SEEDS; do
   for v in $VARIANTS; do
@@ -199,12 +207,13 @@ settle
 {
   echo "# Drawer ablation, events ($(date -u +%Y-%m-%dT%H:%MZ))"
   echo
-  echo "The models of results.md (seeds ${SEEDS}) run by \`asmc eval --sequences --window ${WINDOWS}\` over"
+  echo "The models of results.md (seeds ${SEEDS}) run by \`asmc eval --sequences --window ${WINDOWS}\`"
+  echo "(detector confidence threshold ${SEQ_CONF:-0.25: the runtime default}) over"
   echo "the walks of \`asmc build --sequences ${SEQUENCES}\`, trimmed to states ${CLASSES} by keep_classes:"
   echo "${seq_n} sequences, ${seq_frames} frames rendered at ${SIZE}x${SIZE} (${SEQ_SAMPLES} Cycles samples, no shadows;"
   echo "build and render ${seq_s} s wall)."
   echo
-  report events "$out" "$VARIANTS" "$SEEDS"
+  report events "$out" "$VARIANTS" "$SEEDS" "$name.json"
   echo "Total $((SECONDS - t0)) s wall."
-} >"$out/events.md"
-cat "$out/events.md"
+} >"$out/$name.md"
+cat "$out/$name.md"
