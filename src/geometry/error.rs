@@ -16,7 +16,7 @@ pub enum MeshError {
     },
 
     #[error(
-        "mesh file `{}` has unsupported format `{ext}`; supported formats are .stl, .obj and .ply",
+        "mesh file `{}` has unsupported format `{ext}`; supported formats are .stl, .obj, .ply, .gltf and .glb",
         path.display()
     )]
     UnsupportedFormat { path: PathBuf, ext: String },
@@ -67,6 +67,31 @@ pub enum MeshError {
     InvalidPrimitive {
         shape: &'static str,
         message: String,
+    },
+
+    /// `mesh "F.glb" node "N"` where no node of the file is named `N`.
+    #[error("{name} has no node named `{node}`")]
+    NodeNotFound {
+        name: String,
+        node: String,
+        /// The file's node names, sorted, for the message's list and a
+        /// "did you mean".
+        names: Vec<String>,
+    },
+
+    #[error("{name} has {count} nodes named `{node}`; a `node` must name one")]
+    NodeAmbiguous {
+        name: String,
+        node: String,
+        count: usize,
+    },
+
+    /// A glTF scene of several mesh nodes, and no `node` to pick one.
+    #[error("{name} has {count} nodes with a mesh; say which with `node \"NAME\"`")]
+    SeveralMeshes {
+        name: String,
+        count: usize,
+        names: Vec<String>,
     },
 
     #[error("invalid mesh scale {scale}: it must be finite and greater than zero")]

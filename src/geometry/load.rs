@@ -1,5 +1,6 @@
 //! Reading part meshes from STL (ascii and binary), OBJ and PLY (ascii and
-//! binary) files. Garbage input gives a [`MeshError`], never a panic.
+//! binary) files, and glTF through [`super::gltf`]. Garbage input gives a
+//! [`MeshError`], never a panic.
 
 use std::io::{BufReader, Cursor};
 use std::path::Path;
@@ -12,7 +13,15 @@ pub use super::error::MeshError;
 use super::mesh::TriMesh;
 
 /// The extensions [`load_mesh`] reads, lower case.
-pub const SUPPORTED_EXTENSIONS: [&str; 3] = ["stl", "obj", "ply"];
+pub const SUPPORTED_EXTENSIONS: [&str; 5] = ["stl", "obj", "ply", "gltf", "glb"];
+
+/// Whether `path` names a glTF file (`.gltf` or `.glb`, any case), which
+/// has nodes to pick from and its own units.
+pub fn is_gltf(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
 
 /// Mesh files larger than this are refused before they are read: a part
 /// of an AR instruction is a few MB at most, and the parsers hold several
@@ -28,10 +37,16 @@ const MAX_FILE_VERTICES: usize = 3 * MAX_TRIANGLES;
 /// Reads the mesh at `path` and multiplies every coordinate by `scale`
 /// (e.g. 0.001 for a file in millimetres), then validates it. Polygons are
 /// split into triangle fans. The format is chosen by the extension, in any
-/// case.
+/// case. A glTF file is in metres by its spec, so `scale` does not apply
+/// to it; its only mesh node is read, its buffers from wherever they
+/// point (the resolver confines them with [`super::gltf::load_gltf`]).
 pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(MeshError::InvalidScale { scale });
+    }
+    if is_gltf(path) {
+        let anywhere = |dir: &Path, rel: &str| Some(dir.join(rel));
+        return super::gltf::load_gltf(path, None, &anywhere).map(|g| g.mesh);
     }
     let ext = path
         .extension()
@@ -72,7 +87,8 @@ pub enum MeshFormat {
 }
 
 impl MeshFormat {
-    /// The format of a lower-case extension in [`SUPPORTED_EXTENSIONS`].
+    /// The format of a lower-case STL, OBJ or PLY extension (glTF has its
+    /// own loader, [`super::gltf`]).
     pub fn from_extension(ext: &str) -> Option<MeshFormat> {
         match ext {
             "stl" => Some(MeshFormat::Stl),
@@ -83,7 +99,7 @@ impl MeshFormat {
     }
 }
 
-fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
+pub(super) fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
     crate::input::read_capped(path, MAX_MESH_BYTES).map_err(|e| match e {
         crate::input::ReadError::TooLarge { size, .. } => too_large_file(path, size),
         crate::input::ReadError::Io(source) => MeshError::Unreadable {
@@ -140,7 +156,7 @@ pub fn parse_mesh(
 type Raw = (Vec<[f64; 3]>, Vec<Vec<i64>>);
 
 /// Scales, triangulates (fans) and validates what a parser produced.
-fn build(
+pub(super) fn build(
     raw: Vec<[f64; 3]>,
     polygons: Vec<Vec<i64>>,
     scale: f64,
@@ -579,8 +595,11 @@ endsolid t
         let e = load_mesh(&d.path().join("missing.stl"), 1.0).unwrap_err();
         assert!(matches!(e, MeshError::NotFound { .. }));
         assert!(e.to_string().contains("does not exist"));
-        let e = load_mesh(&write(&d, "x.gltf", b"{}"), 1.0).unwrap_err();
-        assert!(e.to_string().contains(".stl, .obj and .ply"), "{e}");
+        let e = load_mesh(&write(&d, "x.step", b"{}"), 1.0).unwrap_err();
+        assert!(
+            e.to_string().contains(".stl, .obj, .ply, .gltf and .glb"),
+            "{e}"
+        );
         let dir = d.path().join("dir.stl");
         std::fs::create_dir(&dir).unwrap();
         assert!(matches!(

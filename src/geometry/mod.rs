@@ -11,6 +11,7 @@ pub mod collision;
 pub mod distinguish;
 pub mod error;
 pub mod frames;
+pub mod gltf;
 pub mod load;
 pub mod mesh;
 pub mod primitives;
