@@ -58,6 +58,7 @@ codes! {
     MESH_UNREADABLE = "mesh-unreadable";
     MESH_UNSUPPORTED = "mesh-unsupported";
     MESH_TOO_LARGE = "mesh-too-large";
+    MESH_NODE = "mesh-node";
     TOO_MANY_INSTANCES = "too-many-instances";
     BAD_MATERIAL = "bad-material";
     TEXTURE_MISSING = "texture-missing";

@@ -22,109 +22,154 @@ use super::error::MeshError;
 use super::load::{MAX_MESH_BYTES, MAX_TRIANGLES};
 use super::mesh::TriMesh;
 
-/// A mesh read from a glTF file, with the buffer files it used besides the
-/// file itself (inputs of a build, as the file is).
+/// A glTF file read and validated, its buffers loaded: the meshes of its
+/// nodes are taken from it by [`GltfFile::mesh`], so that parts naming
+/// several nodes of one file read and parse it once.
 #[derive(Debug)]
-pub struct GltfMesh {
-    pub mesh: TriMesh,
-    pub buffers: Vec<PathBuf>,
+pub struct GltfFile {
+    document: gltf::Document,
+    buffers: Vec<Vec<u8>>,
+    /// The external buffer files read (inputs of a build, as the file is).
+    pub buffer_files: Vec<PathBuf>,
+    /// The file, for messages; empty for one parsed from memory.
+    path: PathBuf,
+    /// `mesh file `PATH``, how messages name the file.
+    name: String,
 }
 
 /// Where an external buffer's URI leads, given the decoded relative path
 /// and the folder of the `.gltf` file: `None` when it leaves the project.
 pub type Confine<'a> = &'a dyn Fn(&Path, &str) -> Option<PathBuf>;
 
-/// Reads the glTF file at `path` (either kind, told apart by the content)
-/// and the mesh of `node`, or of its only mesh node when `node` is `None`.
-/// External buffers are looked up through `confine`.
+/// Reads the glTF file at `path` and the mesh of `node`, or of its only
+/// mesh node when `node` is `None`.
 pub fn load_gltf(
     path: &Path,
     node: Option<&str>,
     confine: Confine<'_>,
-) -> Result<GltfMesh, MeshError> {
-    if !path.exists() {
-        return Err(MeshError::NotFound {
-            path: path.to_path_buf(),
-        });
-    }
-    let bytes = super::load::read_limited(path)?;
-    let dir = path.parent().unwrap_or(Path::new(""));
-    let mut buffers = Vec::new();
-    // External buffers together may not pass the size limit either: the
-    // limit is on what one mesh makes the loader hold.
-    let mut budget = MAX_MESH_BYTES.saturating_sub(bytes.len() as u64);
-    let mut external = |uri: &str| -> Result<Vec<u8>, String> {
-        let decoded = percent_decode(uri)?;
-        let file = confine(dir, &decoded).ok_or_else(|| {
-            format!("buffer `{uri}` leaves the project directory; keep it beside the .gltf file")
-        })?;
-        let data = crate::input::read_capped(&file, budget).map_err(|e| match e {
-            crate::input::ReadError::TooLarge { .. } => format!(
-                "buffer `{uri}` makes the mesh larger than {} MiB",
-                MAX_MESH_BYTES >> 20
-            ),
-            crate::input::ReadError::Io(e) => {
-                format!("cannot read buffer file `{}`: {e}", file.display())
-            }
-        })?;
-        budget -= data.len() as u64;
-        buffers.push(file);
-        Ok(data)
-    };
-    let name = format!("mesh file `{}`", path.display());
-    let mesh = parse_gltf(&bytes, node, &name, &mut external).map_err(|e| match e {
-        MeshError::Parse {
-            format, message, ..
-        } => MeshError::Parse {
-            path: path.to_path_buf(),
-            format,
-            message,
-        },
-        other => other,
-    })?;
-    Ok(GltfMesh { mesh, buffers })
+) -> Result<(TriMesh, Vec<PathBuf>), MeshError> {
+    let file = GltfFile::open(path, confine)?;
+    Ok((file.mesh(node)?, file.buffer_files))
 }
 
-/// Parses glTF held in memory; `external` reads a buffer that is not in
-/// the file (its URI as written). As [`load_gltf`] after the file is read;
-/// a parse error names no path.
-pub fn parse_gltf(
-    bytes: &[u8],
-    node: Option<&str>,
-    name: &str,
-    external: &mut dyn FnMut(&str) -> Result<Vec<u8>, String>,
-) -> Result<TriMesh, MeshError> {
-    let parse = |message: String| MeshError::Parse {
-        path: PathBuf::new(),
+impl GltfFile {
+    /// Reads the glTF file at `path` (either kind, told apart by the
+    /// content) with its buffers; external ones are looked up through
+    /// `confine`.
+    pub fn open(path: &Path, confine: Confine<'_>) -> Result<GltfFile, MeshError> {
+        if !path.exists() {
+            return Err(MeshError::NotFound {
+                path: path.to_path_buf(),
+            });
+        }
+        let bytes = super::load::read_limited(path)?;
+        let dir = path.parent().unwrap_or(Path::new(""));
+        let mut files = Vec::new();
+        // External buffers together may not pass the size limit either: the
+        // limit is on what one mesh makes the loader hold.
+        let mut budget = MAX_MESH_BYTES.saturating_sub(bytes.len() as u64);
+        let mut external = |uri: &str| -> Result<Vec<u8>, String> {
+            let decoded = percent_decode(uri)?;
+            let file = confine(dir, &decoded).ok_or_else(|| {
+                format!(
+                    "buffer `{uri}` leaves the project directory; keep it beside the .gltf file"
+                )
+            })?;
+            let data = crate::input::read_capped(&file, budget).map_err(|e| match e {
+                crate::input::ReadError::TooLarge { .. } => format!(
+                    "buffer `{uri}` makes the mesh larger than {} MiB",
+                    MAX_MESH_BYTES >> 20
+                ),
+                crate::input::ReadError::Io(e) => {
+                    format!("cannot read buffer file `{}`: {e}", file.display())
+                }
+            })?;
+            budget -= data.len() as u64;
+            files.push(file);
+            Ok(data)
+        };
+        let name = format!("mesh file `{}`", path.display());
+        let mut file = GltfFile::parse(&bytes, &name, &mut external).map_err(|e| match e {
+            MeshError::Parse {
+                format, message, ..
+            } => MeshError::Parse {
+                path: path.to_path_buf(),
+                format,
+                message,
+            },
+            other => other,
+        })?;
+        file.path = path.to_path_buf();
+        file.buffer_files = files;
+        Ok(file)
+    }
+
+    /// Parses glTF held in memory; `external` reads a buffer that is not
+    /// in the file (its URI as written); `name` says in errors what it is.
+    pub fn parse(
+        bytes: &[u8],
+        name: &str,
+        external: &mut dyn FnMut(&str) -> Result<Vec<u8>, String>,
+    ) -> Result<GltfFile, MeshError> {
+        let parse = |message: String| parse_error(Path::new(""), message);
+        let (json, bin) = if bytes.starts_with(b"glTF") {
+            split_glb(bytes).map_err(parse)?
+        } else {
+            (bytes, None)
+        };
+        let document = gltf::Gltf::from_slice(json)
+            .map_err(|e| parse(e.to_string()))?
+            .document;
+        let buffers = document
+            .buffers()
+            .map(|b| buffer_data(&b, bin, external))
+            .collect::<Result<Vec<_>, String>>()
+            .map_err(parse)?;
+        Ok(GltfFile {
+            document,
+            buffers,
+            buffer_files: Vec::new(),
+            path: PathBuf::new(),
+            name: name.into(),
+        })
+    }
+
+    /// The mesh of `node` and the mesh nodes below it, or of the file's
+    /// only mesh node when `node` is `None`, in asmc's frame.
+    pub fn mesh(&self, node: Option<&str>) -> Result<TriMesh, MeshError> {
+        let parse = |message: String| parse_error(&self.path, message);
+        let pieces = select(&self.document, node, &self.name).map_err(|e| match e {
+            MeshError::Parse { message, .. } => parse(message),
+            other => other,
+        })?;
+        let mut raw = Vec::new();
+        let mut faces = Vec::new();
+        for (n, world) in pieces {
+            let label = node_label(&n);
+            let mesh = n.mesh().expect("select keeps nodes with a mesh");
+            for primitive in mesh.primitives() {
+                read_primitive(
+                    &primitive,
+                    &world,
+                    &self.buffers,
+                    &label,
+                    &mut raw,
+                    &mut faces,
+                )
+                .map_err(parse)?;
+            }
+        }
+        // Three corners a face: the fan of each is itself.
+        super::load::build(raw, faces, 1.0, &self.name)
+    }
+}
+
+fn parse_error(path: &Path, message: String) -> MeshError {
+    MeshError::Parse {
+        path: path.to_path_buf(),
         format: "glTF",
         message,
-    };
-    let (json, bin) = if bytes.starts_with(b"glTF") {
-        split_glb(bytes).map_err(parse)?
-    } else {
-        (bytes, None)
-    };
-    let document = gltf::Gltf::from_slice(json)
-        .map_err(|e| parse(e.to_string()))?
-        .document;
-    let buffers = document
-        .buffers()
-        .map(|b| buffer_data(&b, bin, external))
-        .collect::<Result<Vec<_>, String>>()
-        .map_err(parse)?;
-    let pieces = select(&document, node, name)?;
-    let mut raw = Vec::new();
-    let mut faces = Vec::new();
-    for (n, world) in pieces {
-        let label = node_label(&n);
-        let mesh = n.mesh().expect("select keeps nodes with a mesh");
-        for primitive in mesh.primitives() {
-            read_primitive(&primitive, &world, &buffers, &label, &mut raw, &mut faces)
-                .map_err(parse)?;
-        }
     }
-    // Three corners a triangle: the fan of each face is itself.
-    super::load::build(raw, faces, 1.0, name)
 }
 
 /// The JSON chunk and the BIN chunk of a GLB file, lengths checked.
@@ -307,11 +352,10 @@ fn select<'a>(
     }
     if out.is_empty() {
         return Err(match node {
-            Some(wanted) => MeshError::Parse {
-                path: PathBuf::new(),
-                format: "glTF",
-                message: format!("node `{wanted}` holds no mesh, nor do the nodes below it"),
-            },
+            Some(wanted) => parse_error(
+                Path::new(""),
+                format!("node `{wanted}` holds no mesh, nor do the nodes below it"),
+            ),
             None => MeshError::Empty { name: name.into() },
         });
     }
@@ -347,11 +391,10 @@ fn parents(document: &gltf::Document) -> Result<Vec<Option<usize>>, MeshError> {
 }
 
 fn not_a_forest(node: usize) -> MeshError {
-    MeshError::Parse {
-        path: PathBuf::new(),
-        format: "glTF",
-        message: format!("node {node} has two parents or is its own ancestor"),
-    }
+    parse_error(
+        Path::new(""),
+        format!("node {node} has two parents or is its own ancestor"),
+    )
 }
 
 /// The node's transform with its ancestors' applied, then glTF's y-up
@@ -525,9 +568,13 @@ mod tests {
         Err(format!("no file {uri}"))
     }
 
+    fn parse_gltf(bytes: &[u8], node: Option<&str>) -> Result<TriMesh, MeshError> {
+        GltfFile::parse(bytes)?.mesh(node)
+    }
+
     #[test]
     fn data_uri_triangle_is_turned_z_up() {
-        let m = parse_gltf(triangle_gltf("").as_bytes(), None, "m", &mut no_files).unwrap();
+        let m = parse_gltf(triangle_gltf("").as_bytes(), None).unwrap();
         assert_eq!(m.triangles, vec![[0, 1, 2]]);
         // glTF (x, y, z) + translation (0, 0, 2) is asmc (x, -z, y).
         let got: Vec<[f64; 3]> = m.vertices.iter().map(|p| [p.x, p.y, p.z]).collect();
@@ -540,14 +587,14 @@ mod tests {
     #[test]
     fn several_mesh_nodes_need_a_node_name() {
         let two = triangle_gltf(r#",{"name":"other","mesh":0}"#);
-        let e = parse_gltf(two.as_bytes(), None, "m", &mut no_files).unwrap_err();
+        let e = parse_gltf(two.as_bytes(), None).unwrap_err();
         assert!(
             matches!(&e, MeshError::SeveralMeshes { count: 2, names, .. } if names == &["other", "tri"]),
             "{e}"
         );
-        let m = parse_gltf(two.as_bytes(), Some("other"), "m", &mut no_files).unwrap();
+        let m = parse_gltf(two.as_bytes(), Some("other")).unwrap();
         assert_eq!(m.vertices[2], Point3::new(0.0, 0.0, 1.0));
-        let e = parse_gltf(two.as_bytes(), Some("trj"), "m", &mut no_files).unwrap_err();
+        let e = parse_gltf(two.as_bytes(), Some("trj")).unwrap_err();
         assert!(matches!(e, MeshError::NodeNotFound { .. }), "{e}");
     }
 
@@ -587,10 +634,10 @@ mod tests {
                 "bufferView",
             ),
         ] {
-            let e = parse_gltf(bad.as_bytes(), None, "m", &mut no_files).unwrap_err();
+            let e = parse_gltf(bad.as_bytes(), None).unwrap_err();
             assert!(e.to_string().contains(says), "{says}: {e}");
         }
-        let e = parse_gltf(b"glTF\x02\0\0\0\xff\0\0\0", None, "m", &mut no_files).unwrap_err();
+        let e = parse_gltf(b"glTF\x02\0\0\0\xff\0\0\0", None).unwrap_err();
         assert!(e.to_string().contains("truncated"), "{e}");
     }
 
@@ -616,7 +663,7 @@ mod tests {
                 bin
             }),
         );
-        let e = parse_gltf(patched.as_bytes(), None, "m", &mut no_files).unwrap_err();
+        let e = parse_gltf(patched.as_bytes(), None).unwrap_err();
         assert!(
             matches!(
                 e,
@@ -660,7 +707,7 @@ mod tests {
                 let len = (rng.next_u64() % 200) as usize;
                 data.extend((0..len).map(|_| rng.next_u64() as u8));
             }
-            let _ = parse_gltf(&data, None, "m", &mut no_files);
+            let _ = parse_gltf(&data, None);
         }
     }
 }

@@ -46,7 +46,7 @@ pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
     }
     if is_gltf(path) {
         let anywhere = |dir: &Path, rel: &str| Some(dir.join(rel));
-        return super::gltf::load_gltf(path, None, &anywhere).map(|g| g.mesh);
+        return super::gltf::load_gltf(path, None, &anywhere).map(|(mesh, _)| mesh);
     }
     let ext = path
         .extension()

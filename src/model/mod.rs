@@ -107,9 +107,12 @@ pub enum Geometry {
         radius: f64,
     },
     /// A mesh file, read and validated at resolve time; its coordinates
-    /// are in the assembly's units, already scaled to metres here.
+    /// are in the assembly's units (a glTF file's in metres, turned z-up),
+    /// already scaled to metres here.
     Mesh {
         path: PathBuf,
+        /// The glTF buffer files the mesh was read from besides `path`.
+        buffers: Vec<PathBuf>,
         mesh: Arc<TriMesh>,
     },
 }

@@ -170,8 +170,9 @@ impl Loaded {
                 let mut inputs: Vec<PathBuf> =
                     self.sources.files().map(|f| f.path.clone()).collect();
                 for p in &model.parts {
-                    if let Geometry::Mesh { path, .. } = &p.geometry {
+                    if let Geometry::Mesh { path, buffers, .. } = &p.geometry {
                         inputs.push(path.clone());
+                        inputs.extend(buffers.iter().cloned());
                     }
                     inputs.extend(p.material.texture.iter().cloned());
                     inputs.extend(p.material.normal_map.iter().cloned());

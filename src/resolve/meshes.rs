@@ -2,20 +2,31 @@
 //! broken file is a diagnostic on the `mesh` line, not a build failure.
 
 use super::confine::Reach;
-use crate::diagnostics::{codes, Diagnostic, Diagnostics};
+use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
+use crate::geometry::gltf::GltfFile;
+use crate::geometry::load::is_gltf;
 use crate::geometry::TriMesh;
 use crate::geometry::{load_mesh, MeshError};
 use crate::model::Geometry;
-use crate::syntax::ast::Spanned;
+use crate::source::Span;
+use crate::syntax::ast::MeshSource;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// A file's identity, the scale's bits and the glTF node: what makes two
+/// `mesh` lines the same mesh.
+type MeshKey = (PathBuf, u64, Option<String>);
+
 /// Opens the meshes of one assembly, each file once: parts that name the
-/// same file share its mesh (16 parts of one 25 MB mesh once took 835 MB).
+/// same file share its mesh (16 parts of one 25 MB mesh once took 835 MB),
+/// and parts that name different nodes of one glTF file share its parse.
 pub struct MeshLoader<'a> {
     reach: &'a Reach,
-    loaded: BTreeMap<(PathBuf, u64), Arc<TriMesh>>,
+    loaded: BTreeMap<MeshKey, (Arc<TriMesh>, Vec<PathBuf>)>,
+    /// glTF files by identity, or `None` once one failed (and was
+    /// reported: the next part naming it reports nothing more).
+    gltf: BTreeMap<PathBuf, Option<GltfFile>>,
 }
 
 impl<'a> MeshLoader<'a> {
@@ -23,42 +34,110 @@ impl<'a> MeshLoader<'a> {
         MeshLoader {
             reach,
             loaded: BTreeMap::new(),
+            gltf: BTreeMap::new(),
         }
     }
 
-    /// The geometry of a `mesh "PATH"` line, in metres at `scale`.
+    /// The geometry of a `mesh "PATH"` line, in metres at `scale` (a glTF
+    /// file is in metres whatever the scale).
     pub fn mesh(
         &mut self,
-        m: &Spanned<String>,
+        m: &MeshSource,
         dir: &Path,
         scale: f64,
         diags: &mut Diagnostics,
     ) -> Option<Geometry> {
-        let path = match self.reach.resolve(dir, &m.node) {
+        let path = match self.reach.resolve(dir, &m.path.node) {
             Ok(p) => p,
             Err(why) => {
-                diags.push(why.diagnostic("mesh", &m.node, m.span));
+                diags.push(why.diagnostic("mesh", &m.path.node, m.path.span));
                 return None;
             }
         };
-        let key = (crate::source::identity(&path), scale.to_bits());
-        if let Some(mesh) = self.loaded.get(&key) {
+        let identity = crate::source::identity(&path);
+        let node = m.node.as_ref().map(|n| n.node.clone());
+        let key = (identity.clone(), scale.to_bits(), node);
+        if let Some((mesh, buffers)) = self.loaded.get(&key) {
             return Some(Geometry::Mesh {
                 path,
+                buffers: buffers.clone(),
                 mesh: Arc::clone(mesh),
             });
         }
-        let mesh = Arc::new(load(m, &path, scale, diags)?);
-        self.loaded.insert(key, Arc::clone(&mesh));
-        Some(Geometry::Mesh { path, mesh })
+        let (mesh, buffers) = if is_gltf(&path) {
+            self.gltf_mesh(m, &path, identity, diags)?
+        } else if let Some(node) = &m.node {
+            diags.push(
+                Diagnostic::error(
+                    codes::MESH_NODE,
+                    node.span,
+                    "only a glTF file has nodes to pick from",
+                )
+                .label("not a glTF file")
+                .help("remove `node`, or use the .gltf or .glb export of the model"),
+            );
+            return None;
+        } else {
+            let mesh = load_mesh(&path, scale)
+                .map_err(|e| report(&e, m, diags))
+                .ok()?;
+            (mesh, Vec::new())
+        };
+        let mesh = Arc::new(mesh);
+        self.loaded
+            .insert(key, (Arc::clone(&mesh), buffers.clone()));
+        Some(Geometry::Mesh {
+            path,
+            buffers,
+            mesh,
+        })
+    }
+
+    fn gltf_mesh(
+        &mut self,
+        m: &MeshSource,
+        path: &Path,
+        identity: PathBuf,
+        diags: &mut Diagnostics,
+    ) -> Option<(TriMesh, Vec<PathBuf>)> {
+        let reach = self.reach;
+        let file = self.gltf.entry(identity).or_insert_with(|| {
+            let confine = |dir: &Path, rel: &str| reach.resolve(dir, rel).ok();
+            GltfFile::open(path, &confine)
+                .map_err(|e| report(&e, m, diags))
+                .ok()
+        });
+        let file = file.as_ref()?;
+        let mesh = file
+            .mesh(m.node.as_ref().map(|n| n.node.as_str()))
+            .map_err(|e| report(&e, m, diags))
+            .ok()?;
+        Some((mesh, file.buffer_files.clone()))
     }
 }
 
-fn load(m: &Spanned<String>, path: &Path, scale: f64, diags: &mut Diagnostics) -> Option<TriMesh> {
-    match load_mesh(path, scale) {
-        Ok(mesh) => Some(mesh),
-        Err(e) => {
-            let (code, label, help) = match &e {
+/// The diagnostic for a mesh that cannot be used, on its path or, for a
+/// node that is not there, on the node's name.
+fn report(e: &MeshError, m: &MeshSource, diags: &mut Diagnostics) {
+    let node_span = m.node.as_ref().map_or(m.path.span, |n| n.span);
+    let diagnostic = match e {
+        MeshError::NodeNotFound { node, names, .. } => {
+            node_diagnostic(e, node_span, "no such node").help(
+                suggest(node, names.iter().map(String::as_str))
+                    .unwrap_or_else(|| format!("the file's nodes are {}", listed(names))),
+            )
+        }
+        MeshError::NodeAmbiguous { .. } => {
+            node_diagnostic(e, node_span, "several nodes of this name")
+                .help("rename the nodes in the CAD tool, or export the part alone")
+        }
+        MeshError::SeveralMeshes { names, .. } => node_diagnostic(e, m.path.span, "which node?")
+            .help(format!(
+                "add `node \"NAME\"`; the file's nodes are {}",
+                listed(names)
+            )),
+        _ => {
+            let (code, label, help) = match e {
                 MeshError::NotFound { .. } => (
                     codes::MESH_MISSING,
                     "no such file",
@@ -72,20 +151,32 @@ fn load(m: &Spanned<String>, path: &Path, scale: f64, diags: &mut Diagnostics) -
                 MeshError::UnsupportedFormat { .. } => (
                     codes::MESH_UNSUPPORTED,
                     "unsupported format",
-                    "convert the mesh to STL, OBJ or PLY",
+                    "convert the mesh to STL, OBJ, PLY or glTF",
                 ),
                 _ => (
                     codes::MESH_UNREADABLE,
                     "cannot use this mesh",
-                    "re-export the mesh from your CAD tool as STL, OBJ or PLY",
+                    "re-export the mesh from your CAD tool as STL, OBJ, PLY or glTF",
                 ),
             };
-            diags.push(
-                Diagnostic::error(code, m.span, e.to_string())
-                    .label(label)
-                    .help(help),
-            );
-            None
+            Diagnostic::error(code, m.path.span, e.to_string())
+                .label(label)
+                .help(help)
         }
+    };
+    diags.push(diagnostic);
+}
+
+fn node_diagnostic(e: &MeshError, span: Span, label: &str) -> Diagnostic {
+    Diagnostic::error(codes::MESH_NODE, span, e.to_string()).label(label)
+}
+
+/// `` `a`, `b` and `c` ``, or "unnamed" when no node has a name.
+fn listed(names: &[String]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    match quoted.as_slice() {
+        [] => "all unnamed".into(),
+        [one] => one.clone(),
+        [rest @ .., last] => format!("{} and {last}", rest.join(", ")),
     }
 }

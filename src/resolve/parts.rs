@@ -122,7 +122,7 @@ fn resolve_part(
             }
             PartItem::Mesh(m) => {
                 let g = meshes.mesh(m, dir, scale, diags);
-                ok &= set_geometry(&mut geometry, g, m.span, diags);
+                ok &= set_geometry(&mut geometry, g, m.path.span, diags);
             }
             PartItem::Type(t) => {
                 if let Some(first) = type_name {

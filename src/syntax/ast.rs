@@ -136,10 +136,18 @@ pub struct Part {
 #[derive(Debug, Clone, PartialEq)]
 pub enum PartItem {
     Shape(Spanned<Shape>),
-    Mesh(Spanned<String>),
+    Mesh(MeshSource),
     Type(Ident),
     Material(Material),
     Mount(Mount),
+}
+
+/// `mesh "PATH"`, or `mesh "PATH" node "NAME"` for one node of a glTF
+/// scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeshSource {
+    pub path: Spanned<String>,
+    pub node: Option<Spanned<String>>,
 }
 
 /// `material { colour #8b5a2b roughness 0.6 … }`: how the renderers draw a

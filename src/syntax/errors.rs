@@ -170,6 +170,7 @@ fn rule_word(r: Rule) -> &'static str {
         cylinder_shape | kw_cylinder => "`cylinder`",
         sphere_shape | kw_sphere => "`sphere`",
         mesh | kw_mesh => "`mesh`",
+        kw_node => "`node`",
         type_decl | kw_type => "`type`",
         material | kw_material => "`material`",
         m_colour | kw_colour => "`colour`",

@@ -103,8 +103,10 @@ impl Convert {
                     items.push(PartItem::Shape(Spanned::new(node, pspan)));
                 }
                 Rule::mesh => {
-                    let s = self.string(p.into_inner().nth(1).expect("grammar: mesh path"));
-                    items.push(PartItem::Mesh(s));
+                    let mut strings = p.into_inner().filter(|q| q.as_rule() == Rule::string);
+                    let path = self.string(strings.next().expect("grammar: mesh path"));
+                    let node = strings.next().map(|n| self.string(n));
+                    items.push(PartItem::Mesh(MeshSource { path, node }));
                 }
                 Rule::type_decl => {
                     let t = self.ident(p.into_inner().nth(1).expect("grammar: type name"));
