@@ -569,7 +569,7 @@ mod tests {
     }
 
     fn parse_gltf(bytes: &[u8], node: Option<&str>) -> Result<TriMesh, MeshError> {
-        GltfFile::parse(bytes)?.mesh(node)
+        GltfFile::parse(bytes, "m", &mut no_files)?.mesh(node)
     }
 
     #[test]

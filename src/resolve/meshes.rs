@@ -180,3 +180,51 @@ fn listed(names: &[String]) -> String {
         [rest @ .., last] => format!("{} and {last}", rest.join(", ")),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::resolve::LoadOptions;
+    use crate::syntax::ast::Spanned;
+
+    fn source(path: &str, node: Option<&str>) -> MeshSource {
+        let span = Span::default();
+        MeshSource {
+            path: Spanned::new(path.into(), span),
+            node: node.map(|n| Spanned::new(n.into(), span)),
+        }
+    }
+
+    /// Four parts, two nodes of one glTF file and one STL file twice: the
+    /// glTF file is parsed once, each mesh built once and shared.
+    #[test]
+    fn each_file_is_read_once_and_each_mesh_shared() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/gltf");
+        let stl = tempfile::Builder::new()
+            .suffix(".stl")
+            .tempfile_in(&root)
+            .unwrap();
+        let mut bytes = Vec::new();
+        let cube = crate::geometry::box_mesh(0.01, 0.01, 0.01).unwrap();
+        crate::geometry::write_binary_stl(&cube, &mut bytes).unwrap();
+        std::fs::write(stl.path(), bytes).unwrap();
+        let stl_name = stl.path().file_name().unwrap().to_str().unwrap();
+        let reach = Reach::for_root(&root.join("x.asm"), &LoadOptions::default());
+        let mut loader = MeshLoader::new(&reach);
+        let mut diags = Diagnostics::default();
+        let mut mesh = |m: MeshSource| match loader.mesh(&m, &root, 0.001, &mut diags) {
+            Some(Geometry::Mesh { mesh, .. }) => mesh,
+            other => panic!("{other:?}"),
+        };
+        let body = mesh(source("car.glb", Some("body")));
+        let wheel = mesh(source("car.glb", Some("wheel")));
+        let body_again = mesh(source("car.glb", Some("body")));
+        let stl_a = mesh(source(stl_name, None));
+        let stl_b = mesh(source(stl_name, None));
+        assert!(Arc::ptr_eq(&body, &body_again) && Arc::ptr_eq(&stl_a, &stl_b));
+        assert!(!Arc::ptr_eq(&body, &wheel));
+        assert_eq!(loader.gltf.len(), 1, "car.glb parsed once");
+        assert_eq!(loader.loaded.len(), 3);
+        assert!(diags.items.is_empty());
+    }
+}
