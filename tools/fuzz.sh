@@ -82,6 +82,10 @@ seed() {
             { printf '\0'; cat "$f"; } >"$dir/stl_$(basename "$f")"
         done
         ;;
+    gltf)
+        # Buffers in the file only: the target reads no .bin.
+        cp "$root/tests/fixtures/gltf/car.glb" "$root/tests/fixtures/gltf/embedded.gltf" "$dir/"
+        ;;
     frame)
         cp "$root/tests/fixtures/runtime/ambiguous.png" "$dir/"
         cp "$root/tests/fixtures/runtime/frames/000.png" "$dir/frame_000.png"

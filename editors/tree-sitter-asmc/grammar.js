@@ -83,7 +83,7 @@ module.exports = grammar({
     cylinder_shape: ($) =>
       seq('cylinder', '(', 'r', ':', $.quantity, ',', 'h', ':', $.quantity, ')'),
     sphere_shape: ($) => seq('sphere', '(', 'r', ':', $.quantity, ')'),
-    mesh: ($) => seq('mesh', $.string),
+    mesh: ($) => seq('mesh', $.string, optional(seq('node', $.string))),
     type_decl: ($) => seq('type', field('type', $.identifier)),
     material: ($) =>
       seq(

@@ -68,20 +68,22 @@ impl GltfFile {
         // External buffers together may not pass the size limit either: the
         // limit is on what one mesh makes the loader hold.
         let mut budget = MAX_MESH_BYTES.saturating_sub(bytes.len() as u64);
-        let mut external = |uri: &str| -> Result<Vec<u8>, String> {
-            let decoded = percent_decode(uri)?;
+        let mut external = |uri: &str| -> Result<Vec<u8>, MeshError> {
+            let unreadable = |m: String| parse_error(Path::new(""), m);
+            let decoded = percent_decode(uri).map_err(unreadable)?;
             let file = confine(dir, &decoded).ok_or_else(|| {
-                format!(
+                unreadable(format!(
                     "buffer `{uri}` leaves the project directory; keep it beside the .gltf file"
-                )
+                ))
             })?;
             let data = crate::input::read_capped(&file, budget).map_err(|e| match e {
-                crate::input::ReadError::TooLarge { .. } => format!(
-                    "buffer `{uri}` makes the mesh larger than {} MiB",
-                    MAX_MESH_BYTES >> 20
-                ),
+                crate::input::ReadError::TooLarge { .. } => MeshError::TooLarge {
+                    name: format!("mesh file `{}` with its buffers", path.display()),
+                    what: format!("more than {} MiB", MAX_MESH_BYTES >> 20),
+                    max: format!("{} MiB", MAX_MESH_BYTES >> 20),
+                },
                 crate::input::ReadError::Io(e) => {
-                    format!("cannot read buffer file `{}`: {e}", file.display())
+                    unreadable(format!("cannot read buffer file `{}`: {e}", file.display()))
                 }
             })?;
             budget -= data.len() as u64;
@@ -109,7 +111,7 @@ impl GltfFile {
     pub fn parse(
         bytes: &[u8],
         name: &str,
-        external: &mut dyn FnMut(&str) -> Result<Vec<u8>, String>,
+        external: &mut dyn FnMut(&str) -> Result<Vec<u8>, MeshError>,
     ) -> Result<GltfFile, MeshError> {
         let parse = |message: String| parse_error(Path::new(""), message);
         let (json, bin) = if bytes.starts_with(b"glTF") {
@@ -123,8 +125,7 @@ impl GltfFile {
         let buffers = document
             .buffers()
             .map(|b| buffer_data(&b, bin, external))
-            .collect::<Result<Vec<_>, String>>()
-            .map_err(parse)?;
+            .collect::<Result<Vec<_>, MeshError>>()?;
         Ok(GltfFile {
             document,
             buffers,
@@ -216,39 +217,46 @@ fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), String> {
 fn buffer_data(
     buffer: &gltf::Buffer<'_>,
     bin: Option<&[u8]>,
-    external: &mut dyn FnMut(&str) -> Result<Vec<u8>, String>,
-) -> Result<Vec<u8>, String> {
+    external: &mut dyn FnMut(&str) -> Result<Vec<u8>, MeshError>,
+) -> Result<Vec<u8>, MeshError> {
     let index = buffer.index();
+    let parse = |message: String| parse_error(Path::new(""), message);
     let data = match buffer.source() {
         gltf::buffer::Source::Bin => bin
-            .ok_or_else(|| format!("buffer {index} is the GLB's BIN chunk, which the file lacks"))?
+            .ok_or_else(|| {
+                parse(format!(
+                    "buffer {index} is the GLB's BIN chunk, which the file lacks"
+                ))
+            })?
             .to_vec(),
         gltf::buffer::Source::Uri(uri) => {
             if let Some(rest) = uri.strip_prefix("data:") {
                 let (_, payload) = rest
                     .split_once(";base64,")
-                    .ok_or_else(|| format!("buffer {index}: a data: URI must be base64"))?;
+                    .ok_or_else(|| parse(format!("buffer {index}: a data: URI must be base64")))?;
                 base64::engine::general_purpose::STANDARD
                     .decode(payload)
-                    .map_err(|e| format!("buffer {index}: bad base64 in its data: URI: {e}"))?
+                    .map_err(|e| {
+                        parse(format!("buffer {index}: bad base64 in its data: URI: {e}"))
+                    })?
             } else if has_scheme(uri) || uri.starts_with('/') || uri.starts_with('\\') {
                 // http: and file: URIs included: a build reads only files of
                 // the project, and nothing from the network.
-                return Err(format!(
+                return Err(parse(format!(
                     "buffer {index} has URI `{uri}`; asmc reads buffers from data: URIs \
                      and relative paths only"
-                ));
+                )));
             } else {
                 external(uri)?
             }
         }
     };
     if data.len() < buffer.length() {
-        return Err(format!(
+        return Err(parse(format!(
             "buffer {index} has {} bytes, but its byteLength is {}",
             data.len(),
             buffer.length()
-        ));
+        )));
     }
     Ok(data)
 }
@@ -564,8 +572,8 @@ mod tests {
         )
     }
 
-    fn no_files(uri: &str) -> Result<Vec<u8>, String> {
-        Err(format!("no file {uri}"))
+    fn no_files(uri: &str) -> Result<Vec<u8>, MeshError> {
+        Err(parse_error(Path::new(""), format!("no file {uri}")))
     }
 
     fn parse_gltf(bytes: &[u8], node: Option<&str>) -> Result<TriMesh, MeshError> {

@@ -110,6 +110,10 @@ pub fn complete(index: &Index, text: &str, offset: usize) -> Vec<CompletionItem>
         "start" | "on" | "occupies" => return instances(index),
         _ => {}
     }
+    // `mesh "car.glb" ` may go on with the node to take from the scene.
+    if words.len() == 2 && words[0] == "mesh" && is_gltf_string(last) {
+        return vec![item("node", CompletionItemKind::KEYWORD, "glTF node")];
+    }
     if words.first() == Some(&"step") && words.contains(&"after") {
         return names(index, Kind::Step, None, CompletionItemKind::EVENT);
     }
@@ -135,6 +139,12 @@ pub fn complete(index: &Index, text: &str, offset: usize) -> Vec<CompletionItem>
         block if words.is_empty() => keywords(block),
         _ => Vec::new(),
     }
+}
+
+/// `"….gltf"` or `"….glb"`, closed, any case.
+fn is_gltf_string(word: &str) -> bool {
+    let path = word.strip_suffix('"').unwrap_or("");
+    path.starts_with('"') && crate::geometry::load::is_gltf(std::path::Path::new(&path[1..]))
 }
 
 /// `part.`, `part[1].`, `partition.member.` or `pack.`.
@@ -283,6 +293,20 @@ mod tests {
             block_of("part p {\n  material { colour #aabbcc "),
             Block::Material
         );
+    }
+
+    #[test]
+    fn a_gltf_mesh_offers_node() {
+        let labels = |text: &str| -> Vec<String> {
+            complete(&Index::default(), text, text.len())
+                .into_iter()
+                .map(|c| c.label)
+                .collect()
+        };
+        let part = "assembly a {\n  part p {\n    mesh ";
+        assert_eq!(labels(&format!("{part}\"car.GLB\" ")), ["node"]);
+        assert_eq!(labels(&format!("{part}\"m/car.gltf\" no")), ["node"]);
+        assert!(labels(&format!("{part}\"car.stl\" ")).is_empty());
     }
 
     #[test]

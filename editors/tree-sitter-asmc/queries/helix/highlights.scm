@@ -13,7 +13,7 @@
 
 [
   "title" "units" "connector" "fits" "symmetry" "plane"
-  "part" "shape" "mesh" "type" "mount" "at" "facing" "roll"
+  "part" "shape" "mesh" "node" "type" "mount" "at" "facing" "roll"
   "material" "colour" "color" "roughness" "texture" "normal_map"
   "partition" "start" "rotated" "about"
   "step" "after" "on" "turned" "occupies" "label"
