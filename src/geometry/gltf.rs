@@ -486,7 +486,7 @@ fn read_primitive(
                 .collect()
         }
     };
-    if indices.len() % 3 != 0 {
+    if !indices.len().is_multiple_of(3) {
         return Err(format!(
             "{label}: {} indices is not a whole number of triangles",
             indices.len()
