@@ -91,16 +91,8 @@ impl GltfFile {
             Ok(data)
         };
         let name = format!("mesh file `{}`", path.display());
-        let mut file = GltfFile::parse(&bytes, &name, &mut external).map_err(|e| match e {
-            MeshError::Parse {
-                format, message, ..
-            } => MeshError::Parse {
-                path: path.to_path_buf(),
-                format,
-                message,
-            },
-            other => other,
-        })?;
+        let mut file = GltfFile::parse(&bytes, &name, &mut external)
+            .map_err(|e| super::load::naming(e, path))?;
         file.path = path.to_path_buf();
         file.buffer_files = files;
         Ok(file)
@@ -139,10 +131,8 @@ impl GltfFile {
     /// only mesh node when `node` is `None`, in asmc's frame.
     pub fn mesh(&self, node: Option<&str>) -> Result<TriMesh, MeshError> {
         let parse = |message: String| parse_error(&self.path, message);
-        let pieces = select(&self.document, node, &self.name).map_err(|e| match e {
-            MeshError::Parse { message, .. } => parse(message),
-            other => other,
-        })?;
+        let pieces = select(&self.document, node, &self.name)
+            .map_err(|e| super::load::naming(e, &self.path))?;
         let mut raw = Vec::new();
         let mut faces = Vec::new();
         for (n, world) in pieces {

@@ -66,7 +66,12 @@ pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
     }
     let bytes = read_limited(path)?;
     let name = format!("mesh file `{}`", path.display());
-    parse_mesh(&bytes, format, scale, &name).map_err(|e| match e {
+    parse_mesh(&bytes, format, scale, &name).map_err(|e| naming(e, path))
+}
+
+/// A parse error of contents read from `path`, with the path in it.
+pub(super) fn naming(e: MeshError, path: &Path) -> MeshError {
+    match e {
         MeshError::Parse {
             format, message, ..
         } => MeshError::Parse {
@@ -75,7 +80,7 @@ pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
             message,
         },
         other => other,
-    })
+    }
 }
 
 /// The formats [`parse_mesh`] reads.

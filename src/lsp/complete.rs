@@ -295,14 +295,16 @@ mod tests {
         );
     }
 
+    /// What completion offers at the end of `text`, in a file of no names.
+    fn labels(text: &str) -> Vec<String> {
+        complete(&Index::default(), text, text.len())
+            .into_iter()
+            .map(|c| c.label)
+            .collect()
+    }
+
     #[test]
     fn a_gltf_mesh_offers_node() {
-        let labels = |text: &str| -> Vec<String> {
-            complete(&Index::default(), text, text.len())
-                .into_iter()
-                .map(|c| c.label)
-                .collect()
-        };
         let part = "assembly a {\n  part p {\n    mesh ";
         assert_eq!(labels(&format!("{part}\"car.GLB\" ")), ["node"]);
         assert_eq!(labels(&format!("{part}\"m/car.gltf\" no")), ["node"]);
@@ -311,12 +313,6 @@ mod tests {
 
     #[test]
     fn a_material_offers_its_fields_after_a_value() {
-        let labels = |text: &str| -> Vec<String> {
-            complete(&Index::default(), text, text.len())
-                .into_iter()
-                .map(|c| c.label)
-                .collect()
-        };
         let text = "assembly a {\n  part p {\n    material { colour #aabbcc ";
         assert_eq!(labels(text), MATERIAL);
         assert_eq!(labels(&format!("{text}rough")), MATERIAL);
