@@ -54,8 +54,8 @@ pub enum MeshError {
         max: usize,
     },
 
-    /// Beyond a limit of the loader ([`super::load::MAX_MESH_BYTES`],
-    /// [`super::load::MAX_TRIANGLES`]).
+    /// Beyond a limit of the loader ([`super::raw::MAX_MESH_BYTES`],
+    /// [`super::raw::MAX_TRIANGLES`]).
     #[error("{name} is too large: {what}, at most {max} are allowed")]
     TooLarge {
         name: String,

@@ -19,8 +19,8 @@ use gltf::mesh::Mode;
 use nalgebra::{Matrix4, Point3};
 
 use super::error::MeshError;
-use super::load::{MAX_MESH_BYTES, MAX_TRIANGLES};
 use super::mesh::TriMesh;
+use super::raw::{MAX_MESH_BYTES, MAX_TRIANGLES};
 
 /// A glTF file read and validated, its buffers loaded: the meshes of its
 /// nodes are taken from it by [`GltfFile::mesh`], so that parts naming
@@ -62,7 +62,7 @@ impl GltfFile {
                 path: path.to_path_buf(),
             });
         }
-        let bytes = super::load::read_limited(path)?;
+        let bytes = super::raw::read_limited(path)?;
         let dir = path.parent().unwrap_or(Path::new(""));
         let mut files = Vec::new();
         // External buffers together may not pass the size limit either: the
@@ -92,7 +92,7 @@ impl GltfFile {
         };
         let name = format!("mesh file `{}`", path.display());
         let mut file = GltfFile::parse(&bytes, &name, &mut external)
-            .map_err(|e| super::load::naming(e, path))?;
+            .map_err(|e| super::raw::naming(e, path))?;
         file.path = path.to_path_buf();
         file.buffer_files = files;
         Ok(file)
@@ -132,7 +132,7 @@ impl GltfFile {
     pub fn mesh(&self, node: Option<&str>) -> Result<TriMesh, MeshError> {
         let parse = |message: String| parse_error(&self.path, message);
         let pieces = select(&self.document, node, &self.name)
-            .map_err(|e| super::load::naming(e, &self.path))?;
+            .map_err(|e| super::raw::naming(e, &self.path))?;
         let mut raw = Vec::new();
         let mut faces = Vec::new();
         for (n, world) in pieces {
@@ -151,7 +151,7 @@ impl GltfFile {
             }
         }
         // Three corners a face: the fan of each is itself.
-        super::load::build(raw, faces, 1.0, &self.name)
+        super::raw::build(raw, faces, 1.0, &self.name)
     }
 }
 

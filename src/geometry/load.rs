@@ -5,12 +5,13 @@
 use std::io::{BufReader, Cursor};
 use std::path::Path;
 
-use nalgebra::Point3;
 use ply_rs::parser::Parser;
 use ply_rs::ply::Property;
 
 pub use super::error::MeshError;
 use super::mesh::TriMesh;
+use super::raw::{build, naming, read_limited, too_many_triangles, Raw, MAX_FILE_VERTICES};
+pub use super::raw::{MAX_MESH_BYTES, MAX_TRIANGLES};
 
 /// The extensions [`load_mesh`] reads, lower case.
 pub const SUPPORTED_EXTENSIONS: [&str; 5] = ["stl", "obj", "ply", "gltf", "glb"];
@@ -22,17 +23,6 @@ pub fn is_gltf(path: &Path) -> bool {
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
 }
-
-/// Mesh files larger than this are refused before they are read: a part
-/// of an AR instruction is a few MB at most, and the parsers hold several
-/// times the file in memory.
-pub const MAX_MESH_BYTES: u64 = 256 << 20;
-/// More triangles than this (after polygons are split) is refused: the
-/// collision, similarity and rendering stages all scale with it. A binary
-/// STL of this many triangles is 250 MB, just under [`MAX_MESH_BYTES`].
-pub const MAX_TRIANGLES: usize = 5_000_000;
-/// Vertices a file may list: three per triangle, as unindexed formats do.
-const MAX_FILE_VERTICES: usize = 3 * MAX_TRIANGLES;
 
 /// Reads the mesh at `path` and multiplies every coordinate by `scale`
 /// (e.g. 0.001 for a file in millimetres), then validates it. Polygons are
@@ -69,20 +59,6 @@ pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
     parse_mesh(&bytes, format, scale, &name).map_err(|e| naming(e, path))
 }
 
-/// A parse error of contents read from `path`, with the path in it.
-pub(super) fn naming(e: MeshError, path: &Path) -> MeshError {
-    match e {
-        MeshError::Parse {
-            format, message, ..
-        } => MeshError::Parse {
-            path: path.to_path_buf(),
-            format,
-            message,
-        },
-        other => other,
-    }
-}
-
 /// The formats [`parse_mesh`] reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum MeshFormat {
@@ -101,32 +77,6 @@ impl MeshFormat {
             "ply" => Some(MeshFormat::Ply),
             _ => None,
         }
-    }
-}
-
-pub(super) fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
-    crate::input::read_capped(path, MAX_MESH_BYTES).map_err(|e| match e {
-        crate::input::ReadError::TooLarge { size, .. } => too_large_file(path, size),
-        crate::input::ReadError::Io(source) => MeshError::Unreadable {
-            path: path.to_path_buf(),
-            source,
-        },
-    })
-}
-
-fn too_large_file(path: &Path, size: u64) -> MeshError {
-    MeshError::TooLarge {
-        name: format!("mesh file `{}`", path.display()),
-        what: format!("{} MiB", size >> 20),
-        max: format!("{} MiB", MAX_MESH_BYTES >> 20),
-    }
-}
-
-fn too_many_triangles(name: &str, count: u64) -> MeshError {
-    MeshError::TooLarge {
-        name: name.into(),
-        what: format!("{count} triangles"),
-        max: format!("{MAX_TRIANGLES} triangles"),
     }
 }
 
@@ -155,62 +105,6 @@ pub fn parse_mesh(
         MeshFormat::Ply => parse_ply(bytes, name)?.map_err(parse_error("PLY"))?,
     };
     build(vertices, polygons, scale, name)
-}
-
-/// Vertex positions as read, and faces as lists of (possibly bad) indices.
-type Raw = (Vec<[f64; 3]>, Vec<Vec<i64>>);
-
-/// Scales, triangulates (fans) and validates what a parser produced.
-pub(super) fn build(
-    raw: Vec<[f64; 3]>,
-    polygons: Vec<Vec<i64>>,
-    scale: f64,
-    name: &str,
-) -> Result<TriMesh, MeshError> {
-    let count = raw.len();
-    if count > MAX_FILE_VERTICES {
-        return Err(MeshError::TooLarge {
-            name: name.into(),
-            what: format!("{count} vertices"),
-            max: format!("{MAX_FILE_VERTICES} vertices"),
-        });
-    }
-    let fan_triangles: u64 = polygons
-        .iter()
-        .map(|p| p.len().saturating_sub(2) as u64)
-        .sum();
-    if fan_triangles > MAX_TRIANGLES as u64 {
-        return Err(too_many_triangles(name, fan_triangles));
-    }
-    let vertices: Vec<Point3<f64>> = raw
-        .iter()
-        .map(|v| Point3::new(v[0] * scale, v[1] * scale, v[2] * scale))
-        .collect();
-    let mut triangles = Vec::new();
-    for polygon in &polygons {
-        let tri = triangles.len();
-        let mut idx = Vec::with_capacity(polygon.len());
-        for &i in polygon {
-            if i < 0 || i as u64 >= count as u64 {
-                return Err(MeshError::IndexOutOfRange {
-                    name: name.into(),
-                    triangle: tri,
-                    vertex: i,
-                    count,
-                });
-            }
-            idx.push(i as u32);
-        }
-        for k in 1..idx.len().saturating_sub(1) {
-            triangles.push([idx[0], idx[k], idx[k + 1]]);
-        }
-    }
-    let mesh = TriMesh {
-        vertices,
-        triangles,
-    };
-    mesh.validate_named(name)?;
-    Ok(mesh)
 }
 
 /// The outer error is a limit, the inner one a parse failure (which gets

@@ -15,6 +15,7 @@ pub mod gltf;
 pub mod load;
 pub mod mesh;
 pub mod primitives;
+pub mod raw;
 pub mod sampling;
 pub mod similarity;
 pub mod spatial;
