@@ -1,37 +1,42 @@
 //! Reading part meshes from STL (ascii and binary), OBJ and PLY (ascii and
-//! binary) files. Garbage input gives a [`MeshError`], never a panic.
+//! binary) files, and glTF through [`super::gltf`]. Garbage input gives a
+//! [`MeshError`], never a panic.
 
 use std::io::{BufReader, Cursor};
 use std::path::Path;
 
-use nalgebra::Point3;
 use ply_rs::parser::Parser;
 use ply_rs::ply::Property;
 
 pub use super::error::MeshError;
 use super::mesh::TriMesh;
+use super::raw::{build, naming, read_limited, too_many_triangles, Raw, MAX_FILE_VERTICES};
+pub use super::raw::{MAX_MESH_BYTES, MAX_TRIANGLES};
 
 /// The extensions [`load_mesh`] reads, lower case.
-pub const SUPPORTED_EXTENSIONS: [&str; 3] = ["stl", "obj", "ply"];
+pub const SUPPORTED_EXTENSIONS: [&str; 5] = ["stl", "obj", "ply", "gltf", "glb"];
 
-/// Mesh files larger than this are refused before they are read: a part
-/// of an AR instruction is a few MB at most, and the parsers hold several
-/// times the file in memory.
-pub const MAX_MESH_BYTES: u64 = 256 << 20;
-/// More triangles than this (after polygons are split) is refused: the
-/// collision, similarity and rendering stages all scale with it. A binary
-/// STL of this many triangles is 250 MB, just under [`MAX_MESH_BYTES`].
-pub const MAX_TRIANGLES: usize = 5_000_000;
-/// Vertices a file may list: three per triangle, as unindexed formats do.
-const MAX_FILE_VERTICES: usize = 3 * MAX_TRIANGLES;
+/// Whether `path` names a glTF file (`.gltf` or `.glb`, any case), which
+/// has nodes to pick from and its own units.
+pub fn is_gltf(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf") || e.eq_ignore_ascii_case("glb"))
+}
 
 /// Reads the mesh at `path` and multiplies every coordinate by `scale`
 /// (e.g. 0.001 for a file in millimetres), then validates it. Polygons are
 /// split into triangle fans. The format is chosen by the extension, in any
-/// case.
+/// case. A glTF file is in metres by its spec, so `scale` does not apply
+/// to it; its only mesh node is read, its buffers from wherever they
+/// point (the resolver confines them with [`super::gltf::load_gltf`]).
 pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
     if !(scale.is_finite() && scale > 0.0) {
         return Err(MeshError::InvalidScale { scale });
+    }
+    if is_gltf(path) {
+        let anywhere = |dir: &Path, rel: &str| Some(dir.join(rel));
+        return super::gltf::load_gltf(path, None, &anywhere).map(|(mesh, _)| mesh);
     }
     let ext = path
         .extension()
@@ -51,16 +56,7 @@ pub fn load_mesh(path: &Path, scale: f64) -> Result<TriMesh, MeshError> {
     }
     let bytes = read_limited(path)?;
     let name = format!("mesh file `{}`", path.display());
-    parse_mesh(&bytes, format, scale, &name).map_err(|e| match e {
-        MeshError::Parse {
-            format, message, ..
-        } => MeshError::Parse {
-            path: path.to_path_buf(),
-            format,
-            message,
-        },
-        other => other,
-    })
+    parse_mesh(&bytes, format, scale, &name).map_err(|e| naming(e, path))
 }
 
 /// The formats [`parse_mesh`] reads.
@@ -72,7 +68,8 @@ pub enum MeshFormat {
 }
 
 impl MeshFormat {
-    /// The format of a lower-case extension in [`SUPPORTED_EXTENSIONS`].
+    /// The format of a lower-case STL, OBJ or PLY extension (glTF has its
+    /// own loader, [`super::gltf`]).
     pub fn from_extension(ext: &str) -> Option<MeshFormat> {
         match ext {
             "stl" => Some(MeshFormat::Stl),
@@ -80,32 +77,6 @@ impl MeshFormat {
             "ply" => Some(MeshFormat::Ply),
             _ => None,
         }
-    }
-}
-
-fn read_limited(path: &Path) -> Result<Vec<u8>, MeshError> {
-    crate::input::read_capped(path, MAX_MESH_BYTES).map_err(|e| match e {
-        crate::input::ReadError::TooLarge { size, .. } => too_large_file(path, size),
-        crate::input::ReadError::Io(source) => MeshError::Unreadable {
-            path: path.to_path_buf(),
-            source,
-        },
-    })
-}
-
-fn too_large_file(path: &Path, size: u64) -> MeshError {
-    MeshError::TooLarge {
-        name: format!("mesh file `{}`", path.display()),
-        what: format!("{} MiB", size >> 20),
-        max: format!("{} MiB", MAX_MESH_BYTES >> 20),
-    }
-}
-
-fn too_many_triangles(name: &str, count: u64) -> MeshError {
-    MeshError::TooLarge {
-        name: name.into(),
-        what: format!("{count} triangles"),
-        max: format!("{MAX_TRIANGLES} triangles"),
     }
 }
 
@@ -134,62 +105,6 @@ pub fn parse_mesh(
         MeshFormat::Ply => parse_ply(bytes, name)?.map_err(parse_error("PLY"))?,
     };
     build(vertices, polygons, scale, name)
-}
-
-/// Vertex positions as read, and faces as lists of (possibly bad) indices.
-type Raw = (Vec<[f64; 3]>, Vec<Vec<i64>>);
-
-/// Scales, triangulates (fans) and validates what a parser produced.
-fn build(
-    raw: Vec<[f64; 3]>,
-    polygons: Vec<Vec<i64>>,
-    scale: f64,
-    name: &str,
-) -> Result<TriMesh, MeshError> {
-    let count = raw.len();
-    if count > MAX_FILE_VERTICES {
-        return Err(MeshError::TooLarge {
-            name: name.into(),
-            what: format!("{count} vertices"),
-            max: format!("{MAX_FILE_VERTICES} vertices"),
-        });
-    }
-    let fan_triangles: u64 = polygons
-        .iter()
-        .map(|p| p.len().saturating_sub(2) as u64)
-        .sum();
-    if fan_triangles > MAX_TRIANGLES as u64 {
-        return Err(too_many_triangles(name, fan_triangles));
-    }
-    let vertices: Vec<Point3<f64>> = raw
-        .iter()
-        .map(|v| Point3::new(v[0] * scale, v[1] * scale, v[2] * scale))
-        .collect();
-    let mut triangles = Vec::new();
-    for polygon in &polygons {
-        let tri = triangles.len();
-        let mut idx = Vec::with_capacity(polygon.len());
-        for &i in polygon {
-            if i < 0 || i as u64 >= count as u64 {
-                return Err(MeshError::IndexOutOfRange {
-                    name: name.into(),
-                    triangle: tri,
-                    vertex: i,
-                    count,
-                });
-            }
-            idx.push(i as u32);
-        }
-        for k in 1..idx.len().saturating_sub(1) {
-            triangles.push([idx[0], idx[k], idx[k + 1]]);
-        }
-    }
-    let mesh = TriMesh {
-        vertices,
-        triangles,
-    };
-    mesh.validate_named(name)?;
-    Ok(mesh)
 }
 
 /// The outer error is a limit, the inner one a parse failure (which gets
@@ -579,8 +494,11 @@ endsolid t
         let e = load_mesh(&d.path().join("missing.stl"), 1.0).unwrap_err();
         assert!(matches!(e, MeshError::NotFound { .. }));
         assert!(e.to_string().contains("does not exist"));
-        let e = load_mesh(&write(&d, "x.gltf", b"{}"), 1.0).unwrap_err();
-        assert!(e.to_string().contains(".stl, .obj and .ply"), "{e}");
+        let e = load_mesh(&write(&d, "x.step", b"{}"), 1.0).unwrap_err();
+        assert!(
+            e.to_string().contains(".stl, .obj, .ply, .gltf and .glb"),
+            "{e}"
+        );
         let dir = d.path().join("dir.stl");
         std::fs::create_dir(&dir).unwrap();
         assert!(matches!(
