@@ -111,9 +111,13 @@ impl GltfFile {
         } else {
             (bytes, None)
         };
-        let document = gltf::Gltf::from_slice(json)
-            .map_err(|e| parse(e.to_string()))?
-            .document;
+        let root: gltf::json::Root =
+            gltf::json::deserialize::from_slice(json).map_err(|e| parse(e.to_string()))?;
+        // gltf-json 1.4.1's validation indexes a primitive's POSITION
+        // accessor before it checks that the accessor exists (a panic on a
+        // file that names one too many): checked here first.
+        primitive_accessors_exist(&root).map_err(parse)?;
+        let document = gltf::Document::from_json(root).map_err(|e| parse(e.to_string()))?;
         let buffers = document
             .buffers()
             .map(|b| buffer_data(&b, bin, external))
@@ -537,9 +541,46 @@ fn elements<'b>(
     Ok((0..count).map(move |i| &data[i * stride..i * stride + size]))
 }
 
+/// Every accessor a mesh primitive names is in the file.
+fn primitive_accessors_exist(root: &gltf::json::Root) -> Result<(), String> {
+    let count = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            let named = primitive
+                .attributes
+                .values()
+                .chain(primitive.indices.as_ref())
+                .map(|a| a.value());
+            if let Some(missing) = named.into_iter().find(|&a| a >= count) {
+                return Err(format!(
+                    "mesh {m}, primitive {p} names accessor {missing}, but the file has {count} accessors"
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_primitive_naming_a_missing_accessor_is_an_error_not_a_panic() {
+        // Found by the fuzzer: "accessors" misspelt, so there are none.
+        let bytes = include_bytes!("../../tests/fixtures/gltf/fuzz-position-accessor-missing.gltf");
+        let mut no_files = |uri: &str| -> Result<Vec<u8>, MeshError> {
+            Err(MeshError::NotFound { path: uri.into() })
+        };
+        let Err(err) = GltfFile::parse(bytes, "fuzzed", &mut no_files) else {
+            panic!("a primitive with no accessor loaded");
+        };
+        assert!(
+            err.to_string()
+                .contains("names accessor 0, but the file has 0 accessors"),
+            "{err}"
+        );
+    }
 
     /// A glTF of one node holding a triangle, its buffer in a data: URI.
     fn triangle_gltf(extra_nodes: &str) -> String {
