@@ -18,7 +18,7 @@ pub fn parse_unit(s: &str) -> Result<f32, String> {
     }
 }
 
-fn parse_agreement(s: &str) -> Result<f64, String> {
+pub fn parse_agreement(s: &str) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
     if v > 0.0 && v <= 1.0 {
         Ok(v)

@@ -1,7 +1,7 @@
 //! `asmc eval`: mAP50 and mAP50-95 of predictions against labels.
 
 use super::compile;
-use super::detector_args::parse_positive;
+use super::detector_args::{parse_agreement, parse_positive};
 use super::eval_sequences::{
     evaluate as evaluate_sequences, print as print_sequences, SequenceRequest,
 };
@@ -114,7 +114,7 @@ pub struct EvalArgs {
     window: Vec<usize>,
     /// With `--sequences`: the share of the window a state needs (default:
     /// the tables')
-    #[arg(long, value_name = "SHARE", requires = "sequences")]
+    #[arg(long, value_name = "SHARE", value_parser = parse_agreement, requires = "sequences")]
     min_agreement: Option<f64>,
 }
 
@@ -233,10 +233,6 @@ const RUN_CONF: f32 = 0.25;
 const MAP_CONF: f32 = 0.001;
 
 fn sequences(args: &EvalArgs, dir: &Path, tables: RuntimeTables) -> u8 {
-    if let Some(share) = args.min_agreement.filter(|s| !(*s > 0.0 && *s <= 1.0)) {
-        eprintln!("error: --min-agreement {share} must lie in (0, 1]");
-        return EXIT_USAGE;
-    }
     let req = SequenceRequest {
         dir,
         model: args

@@ -168,9 +168,11 @@ pub fn export(
     let mut results = Vec::new();
     for (k, file) in images.iter().enumerate() {
         let image_id = k + 1;
-        let Some(im) = dataset.images.iter().find(|i| i.name == file.stem) else {
+        // Both are sorted by stem (read_folders sorts its images).
+        let Ok(at) = dataset.images.binary_search_by(|i| i.name.cmp(&file.stem)) else {
             continue;
         };
+        let im = &dataset.images[at];
         for l in &im.labels {
             let bbox = pixels(&l.bbox, file);
             annotations.push(Annotation {
