@@ -11,7 +11,9 @@
 # error alert. Run 2 (--token-file): the page asks for the token, refuses a
 # wrong one, and streams once the right one is typed in. Run 3 (--tls): run 1
 # again over HTTPS and wss:// with the self-signed certificate the server
-# makes on its first start (kept in a scratch XDG_CONFIG_HOME).
+# makes on its first start (kept in a scratch XDG_CONFIG_HOME). Run 4: the
+# model with an embedding output on a clip with a colour it knows no state
+# for: the "no state I know" note, then "Fixed" (SCREENSHOT-unmodelled.png).
 #
 # Needs node + npm (puppeteer-core, pinned in tools/browser/package-lock.json,
 # is installed with `npm ci` into tools/browser/node_modules), chromium and
@@ -87,12 +89,25 @@ with open(out, "w") as o:
 PY
 ffmpeg -nostdin -loglevel error -y -f concat -safe 0 -i "$work/clip.txt" \
     -vf "fps=10,scale=320:240:flags=neighbor,format=yuv420p" -f yuv4mpegpipe "$work/clip.y4m"
+# The unmodelled walk (S0, orange, S0, S1; tools/make_runtime_fixtures.py), orange held longest.
+python3 - "$fixture/unmodelled/walk" "$work/walk.txt" <<'PY'
+import os, sys
+walk, out = sys.argv[1:3]
+frames = sorted(os.listdir(walk))
+with open(out, "w") as o:
+    for i in range(0, len(frames), 3):
+        for f in frames[i:i + 3]:
+            o.write("file '%s'\nduration %.3f\n" % (os.path.join(walk, f), (3.0 if i == 3 else 1.5) / 3))
+    o.write("file '%s'\n" % os.path.join(walk, frames[-1]))
+PY
+ffmpeg -nostdin -loglevel error -y -f concat -safe 0 -i "$work/walk.txt" \
+    -vf "fps=10,scale=320:240:flags=neighbor,format=yuv420p" -f yuv4mpegpipe "$work/walk.y4m"
 
 # Starts the server on a free port with extra flags; sets $base.
 start_server() {
     local name=$1; shift
     : >"$work/serve-$name.log"  # there before the server opens it: read below at once
-    "$asmc" serve --tables "$fixture/runtime.json" --model "$fixture/colour_stateyolo.onnx" \
+    "$asmc" serve --tables "$fixture/runtime.json" --model "$fixture/${model:-colour_stateyolo.onnx}" \
         --listen 127.0.0.1:0 "$@" 2>"$work/serve-$name.log" &
     server_pid=$!
     local port="" i
@@ -124,7 +139,7 @@ PY
 
 run_check() {
     local name=$1; shift
-    CHROMIUM=$chromium node tools/browser/check_client.mjs --base "$base" --clip "$work/clip.y4m" "$@" || {
+    CHROMIUM=$chromium node tools/browser/check_client.mjs --base "$base" --clip "${clip:-$work/clip.y4m}" "$@" || {
         echo "--- asmc serve ($name) said:" >&2; tail -20 "$work/serve-$name.log" >&2; exit 1; }
 }
 
@@ -144,4 +159,8 @@ grep -q '^asmc serve: certificate SHA-256 ' "$work/serve-tls.log" || {
 run_check tls --mode plain
 stop_server
 
-echo "ok: the workbench client works in chromium (error, repair, fixed; token prompt; over HTTPS)"
+model=colour_yolo_embedding.onnx start_server unmodelled
+clip=$work/walk.y4m run_check unmodelled --mode unmodelled ${shot:+--screenshot "${shot%.png}-unmodelled.png"}
+stop_server
+
+echo "ok: the workbench client works in chromium (error, repair, fixed; token prompt; over HTTPS; unmodelled)"

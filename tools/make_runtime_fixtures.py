@@ -12,7 +12,12 @@ colour. A frame filled with a class's colour is therefore detected as that
 class. The state-aware variant adds GAMMA to the logits of the classes that
 are plausible after the previous state (itself, its successors, its errors,
 an error's return and go-on classes), so an ambiguous colour is resolved by
-the previous state, as StateYOLO does.
+the previous state, as StateYOLO does. The embedding variant adds a second
+output `embedding`: the top-left quadrant's mean colour minus 0.5, unit
+length, with `asmc_embedding` statistics whose class means are the
+embeddings of the classes' own frames and whose threshold is EMBED_THRESHOLD,
+so an orange frame (detected as the red S0, about 0.10 away from it) looks
+like no known state.
 
 Deterministic: the same script writes byte-identical files. Run it from the
 repository root with a Python that has `onnx`, `numpy` and (for the cross-
@@ -176,6 +181,47 @@ def build_model(state_aware, anchors_first, t, protos=PROTOS, beta=BETA):
     return model
 
 
+EMBED_THRESHOLD = 0.05
+NOVEL = {"orange": (255, 100, 0), "dark_red": (235, 20, 10)}  # far from S0; near it
+# The walk of `asmc run`: S0 confirmed, an unmodelled change, undone, then progress.
+UNMODELLED_WALK = ["S0"] * 3 + ["orange"] * 3 + ["S0"] * 3 + ["S1"] * 3
+
+
+def add_embedding(model, t):
+    """`model` with the output `embedding` [1, 3] and the statistics of `t`'s classes."""
+    g = model.graph
+    g.initializer.extend([
+        numpy_helper.from_array(np.array([0], dtype=np.int64), "anchor_0"),
+        numpy_helper.from_array(np.array(0.5, dtype=np.float32), "half"),
+        numpy_helper.from_array(np.array([1], dtype=np.int64), "axis_1"),
+    ])
+    g.node.extend([
+        helper.make_node("Gather", ["colour_ac", "anchor_0"], ["tl_1x3"], axis=1),    # [1, 1, 3]
+        helper.make_node("Squeeze", ["tl_1x3", "axis_1"], ["tl"]),                     # [1, 3]
+        helper.make_node("Sub", ["tl", "half"], ["centred"]),
+        helper.make_node("Mul", ["centred", "centred"], ["centred_sq"]),
+        helper.make_node("ReduceSum", ["centred_sq", "axis_1"], ["norm_sq"], keepdims=1),
+        helper.make_node("Sqrt", ["norm_sq"], ["norm"]),
+        helper.make_node("Div", ["centred", "norm"], ["embedding"]),
+    ])
+    g.output.append(helper.make_tensor_value_info("embedding", TensorProto.FLOAT, [1, 3]))
+    classes = [{"class": i, "state": sid, "images": 1,
+                "mean": [round(float(v), 6) for v in embedding_of(letterboxed(colour))]}
+               for i, sid, _, _, _, colour in STATES]
+    stats = {"format": "asmc-embedding/1", "metric": "cosine", "dim": 3, "target_false_alarm": 0.05,
+             "threshold": EMBED_THRESHOLD, "calibration": {"split": "val", "images": NC}, "classes": classes}
+    helper.set_model_props(model, {"asmc_embedding": json.dumps(stats, sort_keys=True)})
+    onnx.checker.check_model(model)
+    return model
+
+
+def embedding_of(x):
+    """The embedding output in numpy."""
+    h = SIZE // 2
+    v = x[0, :, :h, :h].reshape(3, -1).mean(axis=1).astype(np.float64) - 0.5
+    return v / np.linalg.norm(v)
+
+
 def letterboxed(colour):
     """The model input for a uniformly coloured frame: exact for any resize."""
     canvas = np.full((3, SIZE, SIZE), 114 / 255.0, dtype=np.float32)
@@ -208,6 +254,29 @@ def png_bytes(w, h, colour):
             + chunk(b"IDAT", zlib.compress(raw, 9)) + chunk(b"IEND", b""))
 
 
+def write_unmodelled(out, colour_of):
+    """Frames of UNMODELLED_WALK, known images (the states' colours, labelled) and novel ones; the
+    cosine distance of each novel colour to the class it is detected as."""
+    colours = {**colour_of, **NOVEL}
+    for sub in ("walk", "known/images", "known/labels", "novel"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    for i, name in enumerate(UNMODELLED_WALK):
+        (out / "walk" / f"{i:03d}.png").write_bytes(png_bytes(FRAME_W, FRAME_H, colours[name]))
+    for i, sid, *_ in STATES:
+        (out / "known/images" / f"{sid}.png").write_bytes(png_bytes(FRAME_W, FRAME_H, colour_of[sid]))
+        (out / "known/labels" / f"{sid}.txt").write_text(f"{i} 0.5 0.5 1.0 1.0\n")
+    novel = {}
+    for name, colour in NOVEL.items():
+        (out / "novel" / f"{name}.png").write_bytes(png_bytes(FRAME_W, FRAME_H, colour))
+        x = letterboxed(colour)
+        scores = reference(x)
+        cls = int(scores[scores.max(axis=1).argmax()].argmax())
+        mean = embedding_of(letterboxed(STATES[cls][5]))
+        distance = 1.0 - float(embedding_of(x) @ mean)
+        novel[name] = {"class": cls, "distance": round(distance, 6), "far": distance > EMBED_THRESHOLD}
+    return novel
+
+
 # The walk: three frames per state (the vote needs 2 of 3).
 SEQUENCE = ["S0"] * 3 + ["E0"] * 3 + ["S1"] * 3 + ["S3"] * 3 + ["S2"] * 3 + [None] * 3 + ["S3"] * 3
 BLACK = (0, 0, 0)
@@ -230,6 +299,7 @@ def main():
     }
     for name, (aware, af) in variants.items():
         (OUT / name).write_bytes(build_model(aware, af, t).SerializeToString())
+    (OUT / "colour_yolo_embedding.onnx").write_bytes(add_embedding(build_model(False, False, t), t).SerializeToString())
 
     frames = OUT / "frames"
     frames.mkdir(exist_ok=True)
@@ -249,6 +319,7 @@ def main():
         p = None if prev is None else np.eye(NC, dtype=np.float64)[prev]
         s = reference(x, p, t)[0]
         expected["ambiguous"][label] = {"class": int(s.argmax()), "conf": round(float(s.max()), 6)}
+    expected["unmodelled"] = write_unmodelled(OUT / "unmodelled", colour_of)
     (OUT / "expected.json").write_text(json.dumps(expected, indent=2) + "\n")
 
     try:
@@ -268,6 +339,10 @@ def main():
             scores = out[:, 4:] if af else out[4:, :].T
             ref = reference(feeds["images"], None if prev is None else prev[0].astype(np.float64), t)
             assert np.allclose(scores, ref, atol=1e-5), (name, colour, scores, ref)
+    sess = ort.InferenceSession(str(OUT / "colour_yolo_embedding.onnx"), providers=["CPUExecutionProvider"])
+    for colour in [*colour_of.values(), *NOVEL.values()]:
+        x = letterboxed(colour)
+        assert np.allclose(sess.run(["embedding"], {"images": x})[0][0], embedding_of(x), atol=1e-5), colour
     print(f"wrote fixtures to {OUT}; onnxruntime {ort.__version__} agrees with the numpy reference")
 
 

@@ -5,6 +5,7 @@ use super::detector_args::{parse_agreement, parse_positive};
 use super::eval_sequences::{
     evaluate as evaluate_sequences, print as print_sequences, SequenceRequest,
 };
+use super::eval_unmodelled;
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::eval::{
     evaluate_plotted, Convention, Decoding, EvalError, EvalReport, ModelRun, PlotClass,
@@ -12,6 +13,7 @@ use asmc::eval::{
 };
 use asmc::project::Progress;
 use asmc::runtime::decode::PostprocessConfig;
+use asmc::runtime::novelty_check::NoveltyCheck;
 use asmc::runtime::predict::{predict, PredictOptions, Predicted};
 use asmc::runtime::prev_state::PrevStateProtocol;
 use asmc::runtime::tables::{ClassKind, RuntimeTables, TablesError};
@@ -38,7 +40,8 @@ pub struct EvalArgs {
     #[arg(long, default_value = "tract")]
     backend: asmc::runtime::backend::BackendKind,
     /// Confidence threshold for `--model` (default 0.001, the method's
-    /// protocol for mAP; with `--sequences` 0.25, the runtime's)
+    /// protocol for mAP; with `--sequences` or `--unmodelled` 0.25, the
+    /// runtime's)
     #[arg(long)]
     conf: Option<f32>,
     /// NMS IoU threshold for `--model`
@@ -116,6 +119,20 @@ pub struct EvalArgs {
     /// the tables')
     #[arg(long, value_name = "SHARE", value_parser = parse_agreement, requires = "sequences")]
     min_agreement: Option<f64>,
+    /// Judge single images with the model's embedding (`asmc-train
+    /// --embedding`): DIR holds images of states the model was not trained
+    /// on (e.g. error states of rules left out of its build), `--images`
+    /// and `--labels` images of known states. Reports how many of each are
+    /// flagged `unmodelled`: on known states the false alarms, on novel
+    /// ones the catches, and which known states the rest were taken for.
+    /// Confidence 0.25 (the runtime's), previous state all zeros
+    #[arg(
+        long,
+        value_name = "DIR",
+        requires_all = ["model", "tables", "images", "labels"],
+        conflicts_with_all = ["sequences", "predictions", "multi_label", "plots", "convention", "prev_state"]
+    )]
+    unmodelled: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -196,6 +213,24 @@ pub fn run(args: EvalArgs) -> u8 {
             dir,
             tables.expect("clap requires --tables with --sequences"),
         );
+    }
+    if let Some(novel) = &args.unmodelled {
+        let tables = tables.expect("clap requires --tables with --unmodelled");
+        let req = NoveltyCheck {
+            backend: args.backend,
+            model: args.model.as_deref().expect("clap requires --model"),
+            tables: &tables,
+            known_images: args.images.as_deref().expect("clap requires --images"),
+            known_labels: args.labels.as_deref().expect("clap requires --labels"),
+            novel_images: novel,
+            post: PostprocessConfig {
+                conf_threshold: args.conf.unwrap_or(RUN_CONF),
+                iou_threshold: args.iou,
+                ..PostprocessConfig::default()
+            },
+            strict: args.strict,
+        };
+        return eval_unmodelled::run(&req, &tables, matches!(args.format, EvalFormat::Json));
     }
     if args.model.is_some() && args.images.is_none() {
         eprintln!("error: --model runs the detector over --images DIR: name the labelled images");

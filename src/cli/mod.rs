@@ -8,6 +8,7 @@ mod completions;
 mod detector_args;
 mod eval;
 mod eval_sequences;
+mod eval_unmodelled;
 mod exit_codes;
 mod explain;
 mod export;

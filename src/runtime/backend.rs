@@ -7,6 +7,7 @@
 //! picks the backend, later calls with the same kind share it, and a call
 //! with the other kind is refused with an explanation.
 
+use super::novelty::{self, EmbeddingStats, Novelty};
 use super::tables::RuntimeTables;
 use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
@@ -209,28 +210,41 @@ impl Backend {
 /// The largest model file read: far above YOLOv9-E's 250 MB.
 pub const MAX_MODEL_BYTES: u64 = 2 << 30;
 
+/// What `asmc-train` writes into a model's `metadata_props`.
+#[derive(Debug, Clone, Default)]
+struct ModelMetadata {
+    build_id: Option<String>,
+    embedding: Option<String>,
+}
+
 /// Builds `model` the way ort-tract will, where a panic can be caught.
 /// tract panics on some malformed files (one flipped byte was enough), and
 /// a panic inside ort's C API aborts the process (exit 134); refused here,
 /// such a file is an error with a reason.
-fn check_for_tract(model: &Path) -> Result<Option<String>, String> {
+fn check_for_tract(model: &Path) -> Result<ModelMetadata, String> {
     use tract_onnx::prelude::{Framework, InferenceModelExt};
     let bytes = crate::input::read_capped(model, MAX_MODEL_BYTES).map_err(|e| e.to_string())?;
-    let built = quietly(|| -> tract_onnx::prelude::TractResult<Option<String>> {
+    let built = quietly(|| -> tract_onnx::prelude::TractResult<ModelMetadata> {
         let onnx = tract_onnx::onnx();
         let proto = onnx.proto_model_for_read(&mut &bytes[..])?;
         // ort-tract does not answer ort's metadata calls; the proto is here.
-        let build_id = proto
-            .metadata_props
-            .iter()
-            .find(|p| p.key == super::provenance::METADATA_KEY)
-            .map(|p| p.value.clone());
+        let value = |key: &str| {
+            proto
+                .metadata_props
+                .iter()
+                .find(|p| p.key == key)
+                .map(|p| p.value.clone())
+        };
+        let metadata = ModelMetadata {
+            build_id: value(super::provenance::METADATA_KEY),
+            embedding: value(novelty::METADATA_KEY),
+        };
         let parsed = onnx.parse(&proto, model.parent().and_then(|p| p.to_str()))?;
         parsed.model.into_optimized()?;
-        Ok(build_id)
+        Ok(metadata)
     });
     match built {
-        Ok(Ok(build_id)) => Ok(build_id),
+        Ok(Ok(metadata)) => Ok(metadata),
         Ok(Err(e)) => Err(format!("not a model tract can run: {e}")),
         Err(_) => Err("not a valid ONNX model (reading it failed inside tract)".into()),
     }
@@ -280,6 +294,9 @@ pub struct ModelIo {
     pub prev_state_shape: Vec<usize>,
     /// Name of the detection output.
     pub output: String,
+    /// The embedding output (`asmc-train --embedding`) and its width when
+    /// the model says.
+    pub embedding: Option<(String, Option<usize>)>,
     /// Input width in pixels.
     pub width: u32,
     /// Input height in pixels.
@@ -365,11 +382,23 @@ fn discover_io(
             .map(|(n, _)| n.clone())
             .ok_or("several outputs, none called `output0` or of rank 3")?,
     };
+    let embedding = outputs
+        .iter()
+        .find(|(n, _)| n == novelty::OUTPUT_NAME && n != &output)
+        .map(|(name, dims)| {
+            let width = dims
+                .as_ref()
+                .and_then(|d| d.last())
+                .and_then(|&w| usize::try_from(w).ok())
+                .filter(|&w| w > 0);
+            (name.clone(), width)
+        });
     Ok(ModelIo {
         image_input: image.0.clone(),
         prev_state_input,
         prev_state_shape,
         output,
+        embedding,
         width,
         height,
     })
@@ -400,6 +429,48 @@ fn provenance_note(
     })
 }
 
+/// The embedding statistics of a model with both the output and the
+/// metadata; a note for one with only one of them (unmodelled detection
+/// stays off, as for any model without an embedding); an error for
+/// statistics that do not fit the tables.
+fn novelty_of(
+    model: &Path,
+    io: &ModelIo,
+    stats: Option<String>,
+    tables: &RuntimeTables,
+) -> Result<(Option<EmbeddingStats>, Option<String>), BackendError> {
+    let off = |why: &str| {
+        Some(format!(
+            "model {}: {why}, so unmodelled states are not reported (export it with `asmc-train export --embedding`)",
+            model.display()
+        ))
+    };
+    match (&io.embedding, stats) {
+        (Some((_, width)), Some(text)) => EmbeddingStats::parse(&text, *width, tables)
+            .map(|s| (Some(s), None))
+            .map_err(|reason| BackendError::Mismatch {
+                path: model.to_path_buf(),
+                reason,
+            }),
+        (Some((name, _)), None) => Ok((
+            None,
+            off(&format!(
+                "it has an `{name}` output but no `{}` statistics",
+                novelty::METADATA_KEY
+            )),
+        )),
+        (None, Some(_)) => Ok((
+            None,
+            off(&format!(
+                "it carries `{}` statistics but no `{}` output",
+                novelty::METADATA_KEY,
+                novelty::OUTPUT_NAME
+            )),
+        )),
+        (None, None) => Ok((None, None)),
+    }
+}
+
 /// One loaded model session; not shareable across threads while running
 /// (`Session::run` takes `&mut`), so a server keeps a [`DetectorPool`].
 pub struct Detector {
@@ -407,6 +478,12 @@ pub struct Detector {
     io: ModelIo,
     path: PathBuf,
     build_id: Option<String>,
+    /// The statistics of the embedding output, when the model has both.
+    novelty: Option<EmbeddingStats>,
+    /// Why a model with half of what unmodelled detection needs goes without.
+    novelty_note: Option<String>,
+    /// The last inference's embedding (empty without the output).
+    embedding: Vec<f32>,
 }
 
 impl std::fmt::Debug for Detector {
@@ -425,15 +502,15 @@ impl Detector {
         model: &Path,
         tables: &RuntimeTables,
     ) -> Result<Detector, BackendError> {
-        let build_id = Self::check_file(backend, model)?;
-        Self::load_checked(backend, model, tables, build_id)
+        let metadata = Self::check_file(backend, model)?;
+        Self::load_checked(backend, model, tables, metadata)
     }
 
     /// Whether `model` is a file the backend can be handed without
     /// aborting the process; once per file, however many sessions load it.
-    /// On tract it also gives the model's build id, which ort-tract's
+    /// On tract it also gives the model's metadata, which ort-tract's
     /// sessions cannot report.
-    fn check_file(backend: &Backend, model: &Path) -> Result<Option<String>, BackendError> {
+    fn check_file(backend: &Backend, model: &Path) -> Result<ModelMetadata, BackendError> {
         let model_err = |reason: String| BackendError::Model {
             path: model.to_path_buf(),
             reason,
@@ -444,7 +521,7 @@ impl Detector {
         if backend.kind == BackendKind::Tract {
             return check_for_tract(model).map_err(model_err);
         }
-        Ok(None)
+        Ok(ModelMetadata::default())
     }
 
     /// As [`load`](Detector::load), for a file [`check_file`] passed.
@@ -452,7 +529,7 @@ impl Detector {
         backend: &Backend,
         model: &Path,
         tables: &RuntimeTables,
-        build_id: Option<String>,
+        metadata: ModelMetadata,
     ) -> Result<Detector, BackendError> {
         let model_err = |reason: String| BackendError::Model {
             path: model.to_path_buf(),
@@ -484,24 +561,49 @@ impl Detector {
             path: model.to_path_buf(),
             reason,
         })?;
-        let build_id = match backend.kind {
-            BackendKind::Tract => build_id,
-            BackendKind::OnnxRuntime => session
-                .metadata()
-                .ok()
-                .and_then(|m| m.custom(super::provenance::METADATA_KEY)),
+        let metadata = match backend.kind {
+            BackendKind::Tract => metadata,
+            BackendKind::OnnxRuntime => {
+                let props = session.metadata().ok();
+                let value = |key: &str| props.as_ref().and_then(|m| m.custom(key));
+                ModelMetadata {
+                    build_id: value(super::provenance::METADATA_KEY),
+                    embedding: value(novelty::METADATA_KEY),
+                }
+            }
         };
+        let (novelty, novelty_note) = novelty_of(model, &io, metadata.embedding, tables)?;
         Ok(Detector {
             session,
             io,
             path: model.to_path_buf(),
-            build_id,
+            build_id: metadata.build_id,
+            novelty,
+            novelty_note,
+            embedding: Vec::new(),
         })
     }
 
     /// The build id `asmc-train` wrote into the model, if any.
     pub fn build_id(&self) -> Option<&str> {
         self.build_id.as_deref()
+    }
+
+    /// The embedding statistics, when the model can tell unmodelled states.
+    pub fn novelty_stats(&self) -> Option<&EmbeddingStats> {
+        self.novelty.as_ref()
+    }
+
+    /// A one-line warning when the model has an embedding output without
+    /// statistics or statistics without the output.
+    pub fn novelty_note(&self) -> Option<&str> {
+        self.novelty_note.as_deref()
+    }
+
+    /// How far the last inferred frame is from `class` and the known
+    /// states; `None` for a model without embedding statistics.
+    pub fn judge(&self, class: usize) -> Option<Novelty> {
+        self.novelty.as_ref()?.judge(&self.embedding, class)
     }
 
     /// [`provenance::check`](super::provenance::check) of this model
@@ -586,6 +688,14 @@ impl Detector {
         let value = outputs.get(&self.io.output).ok_or_else(|| {
             BackendError::Inference(format!("the model produced no `{}`", self.io.output))
         })?;
+        if let (Some((name, _)), Some(_)) = (&self.io.embedding, &self.novelty) {
+            let value = outputs.get(name).ok_or_else(|| {
+                BackendError::Inference(format!("the model produced no `{name}`"))
+            })?;
+            let (_, data) = value.try_extract_tensor::<f32>().map_err(fail)?;
+            self.embedding.clear();
+            self.embedding.extend_from_slice(data);
+        }
         let (shape, data) = value.try_extract_tensor::<f32>().map_err(fail)?;
         let shape: Vec<usize> = shape.iter().map(|&d| d.max(0) as usize).collect();
         Ok(read(&shape, data))
@@ -602,6 +712,7 @@ pub struct DetectorPool {
     input: (u32, u32),
     /// The model file and its build id, as every session has them.
     model: Option<(PathBuf, Option<String>)>,
+    novelty_note: Option<String>,
 }
 
 /// A detector taken from the pool; returned when dropped.
@@ -618,9 +729,9 @@ impl DetectorPool {
         tables: &RuntimeTables,
         size: usize,
     ) -> Result<DetectorPool, BackendError> {
-        let build_id = Detector::check_file(backend, model)?;
+        let metadata = Detector::check_file(backend, model)?;
         let detectors = (0..size.max(1))
-            .map(|_| Detector::load_checked(backend, model, tables, build_id.clone()))
+            .map(|_| Detector::load_checked(backend, model, tables, metadata.clone()))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(DetectorPool::from_detectors(detectors))
     }
@@ -633,9 +744,11 @@ impl DetectorPool {
         let model = detectors
             .first()
             .map(|d| (d.path.clone(), d.build_id.clone()));
+        let novelty_note = detectors.first().and_then(|d| d.novelty_note.clone());
         DetectorPool {
             input,
             model,
+            novelty_note,
             size: detectors.len(),
             free: Mutex::new(detectors),
             available: Condvar::new(),
@@ -656,6 +769,11 @@ impl DetectorPool {
     /// tables name, else `None`.
     pub fn input_size_note(&self, tables: &RuntimeTables) -> Option<String> {
         input_size_note(self.input, tables)
+    }
+
+    /// [`Detector::novelty_note`] of the pool's model.
+    pub fn novelty_note(&self) -> Option<&str> {
+        self.novelty_note.as_deref()
     }
 
     /// [`Detector::provenance_note`] of the pool's model.

@@ -19,6 +19,9 @@ pub enum EventKind {
     Unknown,
     /// Back on the correct path after an error.
     Repaired,
+    /// A confirmed detection far from every state the model was trained
+    /// on: a configuration no rule modelled.
+    Unmodelled,
 }
 
 impl EventKind {
@@ -31,6 +34,7 @@ impl EventKind {
             EventKind::Error => "error",
             EventKind::Unknown => "unknown",
             EventKind::Repaired => "repaired",
+            EventKind::Unmodelled => "unmodelled",
         }
     }
 }
@@ -44,6 +48,23 @@ pub struct Detected {
     pub state: String,
     /// Its score.
     pub conf: f32,
+    /// Cosine distance of the frame's embedding to the class's mean, for a
+    /// model with an embedding (docs/formats.md#the-embedding-output).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f32>,
+    /// The distance is above the model's threshold: this frame votes for
+    /// `unmodelled`, not for the class.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub far: bool,
+}
+
+/// A known state an `unmodelled` configuration is nearest to.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NearState {
+    /// The state id.
+    pub state: String,
+    /// Cosine distance of the frame's embedding to the state's mean.
+    pub distance: f32,
 }
 
 /// A change of confirmed state and what the user should be told.
@@ -72,6 +93,9 @@ pub struct Event {
     /// Error events: how to repair it, in order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub repair: Option<Vec<String>>,
+    /// Unmodelled events: the nearest known states, nearest first.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub looks_like: Option<Vec<NearState>>,
 }
 
 /// One JSON line: a frame, what was detected, what is confirmed, and the
@@ -127,6 +151,8 @@ mod tests {
                 class: 1,
                 state: "S1".into(),
                 conf: 0.5,
+                distance: None,
+                far: false,
             }),
             confirmed: "S1".into(),
             event: Some(Event {
@@ -138,6 +164,7 @@ mod tests {
                 category: None,
                 message: None,
                 repair: None,
+                looks_like: None,
             }),
         };
         let line = r.to_json_line();

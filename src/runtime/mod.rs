@@ -5,17 +5,22 @@
 //! Stages, each its own module: [`frames`] reads images and [`video`]
 //! videos, cameras and streams (through ffmpeg), [`preprocess`]
 //! letterboxes them, [`backend`] runs the ONNX model on tract or ONNX
-//! Runtime, [`decode`] turns the output into detections, [`vote`] confirms
+//! Runtime, [`decode`] turns the output into detections, [`novelty`] judges
+//! whether a frame looks like any known state, [`vote`] confirms
 //! states over time and [`tracker`] classifies the changes into
 //! [`events`]. [`run`] and [`serve`] are the two front ends;
 //! [`predict`] runs the detector for `asmc eval --model`, feeding the
-//! previous states [`prev_state`] chooses.
+//! previous states [`prev_state`] chooses, and [`novelty_check`] judges
+//! image sets for `asmc eval --unmodelled`.
 
 #[cfg(feature = "backends")]
 pub mod backend;
 pub mod decode;
 pub mod events;
 pub mod frames;
+pub mod novelty;
+#[cfg(feature = "backends")]
+pub mod novelty_check;
 #[cfg(feature = "backends")]
 pub mod pipeline;
 #[cfg(feature = "backends")]

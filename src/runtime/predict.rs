@@ -136,7 +136,7 @@ fn stem_of(path: &Path) -> String {
 
 /// The class of the first label line of an image, if it has one (an
 /// image without a label file has none).
-fn labelled_state(label: &Path, nc: usize) -> Result<Option<usize>, String> {
+pub(super) fn labelled_state(label: &Path, nc: usize) -> Result<Option<usize>, String> {
     let Ok(text) = std::fs::read_to_string(label) else {
         return Ok(None);
     };

@@ -121,6 +121,9 @@ pub fn run(
     if let Some(note) = detector.input_size_note(&tables) {
         warn(&note);
     }
+    if let Some(note) = detector.novelty_note() {
+        warn(note);
+    }
     match input {
         Input::Frames(frames) => {
             track_frames(tables, &mut detector, &frames, opts, &mut json_lines(out))
@@ -171,9 +174,11 @@ impl<'a> Steps<'a> {
                 path: name(),
                 source,
             })?;
+        let first = dets.first();
+        let novelty = first.and_then(|d| detector.judge(d.class));
         let record = self
             .tracker
-            .step(dets.first().map(|d| (d.class, d.conf)), t_ms);
+            .step_judged(first.map(|d| (d.class, d.conf)), novelty, t_ms);
         if record.event.is_some() {
             self.events += 1;
         }

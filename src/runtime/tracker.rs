@@ -11,9 +11,16 @@
 //!   more parts mounted counts as `skip`, fewer or as many as `back`;
 //! * a full window without a confident detection → `unknown` once; the
 //!   confirmed state stays, because the assembly has not changed when the
-//!   camera merely looks away.
+//!   camera merely looks away;
+//! * with a model that has an embedding ([`super::novelty`]), a detection
+//!   far from its class votes for no class but for "unmodelled"; when that
+//!   wins the window → `unmodelled` once, with the nearest known states,
+//!   and the confirmed state stays (nothing known was reached). The next
+//!   known winner is classified as usual, and the confirmed state itself
+//!   winning again is `repaired` (the unmodelled change was undone).
 
-use super::events::{Detected, Event, EventKind, FrameRecord};
+use super::events::{Detected, Event, EventKind, FrameRecord, NearState};
+use super::novelty::Novelty;
 use super::tables::RuntimeTables;
 use super::vote::{SlidingVote, VoteOutcome};
 use std::sync::Arc;
@@ -27,6 +34,10 @@ pub struct Tracker {
     vote: SlidingVote,
     confirmed: usize,
     lost: bool,
+    /// An `unmodelled` event was the last one.
+    unmodelled: bool,
+    /// The nearest known states of the last frame judged far.
+    last_far: Vec<(usize, f32)>,
     frame: u64,
 }
 
@@ -58,7 +69,8 @@ impl Tracker {
         let vote = SlidingVote::new(
             window.unwrap_or(tables.vote.window),
             min_agreement.unwrap_or(tables.vote.min_agreement),
-            tables.num_classes(),
+            // One more than the classes: the frames far from their class.
+            tables.num_classes() + 1,
         );
         Tracker {
             reach: Arc::new(reachability(&tables)),
@@ -66,6 +78,8 @@ impl Tracker {
             tables,
             vote,
             lost: false,
+            unmodelled: false,
+            last_far: Vec::new(),
             frame: 0,
         }
     }
@@ -85,6 +99,11 @@ impl Tracker {
         self.lost
     }
 
+    /// True after an `unmodelled` event until a known state wins again.
+    pub fn is_unmodelled(&self) -> bool {
+        self.unmodelled
+    }
+
     /// Frames seen so far.
     pub fn frames_seen(&self) -> u64 {
         self.frame
@@ -101,19 +120,42 @@ impl Tracker {
     /// Feeds the strongest detection of the next frame (class, score) and
     /// returns that frame's record.
     pub fn step(&mut self, detection: Option<(usize, f32)>, t_ms: f64) -> FrameRecord {
+        self.step_judged(detection, None, t_ms)
+    }
+
+    /// As [`step`](Tracker::step), with how far the frame's embedding is
+    /// from the detected class (a model with an embedding output).
+    pub fn step_judged(
+        &mut self,
+        detection: Option<(usize, f32)>,
+        novelty: Option<Novelty>,
+        t_ms: f64,
+    ) -> FrameRecord {
         let detection = detection.filter(|&(c, _)| c < self.tables.num_classes());
+        let novelty = novelty.filter(|_| detection.is_some());
+        let far = novelty.as_ref().is_some_and(|n| n.far);
+        if let Some(n) = novelty.as_ref().filter(|n| n.far) {
+            self.last_far.clone_from(&n.nearest);
+        }
+        let unmodelled = self.tables.num_classes();
         let frame = self.frame;
         self.frame += 1;
-        let event = match self.vote.push(detection.map(|(c, _)| c)) {
+        let vote = detection.map(|(c, _)| if far { unmodelled } else { c });
+        let event = match self.vote.push(vote) {
+            VoteOutcome::Winner(c) if c == unmodelled => {
+                self.lost = false;
+                (!std::mem::replace(&mut self.unmodelled, true)).then(|| self.unmodelled_event())
+            }
             VoteOutcome::Winner(c) if c != self.confirmed => {
                 let from = self.confirmed;
                 self.confirmed = c;
                 self.lost = false;
+                self.unmodelled = false;
                 Some(self.classify(from, c))
             }
-            VoteOutcome::Winner(_) => {
+            VoteOutcome::Winner(c) => {
                 self.lost = false;
-                None
+                std::mem::take(&mut self.unmodelled).then(|| self.undone(c))
             }
             VoteOutcome::NoState if !self.lost => {
                 self.lost = true;
@@ -132,9 +174,49 @@ impl Tracker {
                 class,
                 state: self.state_id(class),
                 conf,
+                distance: novelty.as_ref().and_then(|n| n.distance),
+                far,
             }),
             confirmed: self.state_id(self.confirmed),
             event,
+        }
+    }
+
+    fn unmodelled_event(&self) -> Event {
+        let classes = &self.tables.classes;
+        let nearest = self
+            .last_far
+            .iter()
+            .map(|&(c, _)| format!("{} ({})", classes[c].name, classes[c].state))
+            .collect::<Vec<_>>()
+            .join(", ");
+        Event {
+            from: Some(self.state_id(self.confirmed)),
+            message: Some(format!(
+                "This looks like no state I know; the nearest known: {nearest}. Compare the assembly with the instructions."
+            )),
+            looks_like: Some(
+                self.last_far
+                    .iter()
+                    .map(|&(c, distance)| NearState {
+                        state: self.state_id(c),
+                        distance,
+                    })
+                    .collect(),
+            ),
+            ..blank_event(EventKind::Unmodelled)
+        }
+    }
+
+    /// The confirmed state `c` won again after an `unmodelled` event.
+    fn undone(&self, c: usize) -> Event {
+        if self.tables.classes[c].is_error() {
+            return self.classify(c, c);
+        }
+        Event {
+            from: Some(self.state_id(c)),
+            to: Some(self.state_id(c)),
+            ..blank_event(EventKind::Repaired)
         }
     }
 
@@ -205,6 +287,7 @@ fn blank_event(kind: EventKind) -> Event {
         category: None,
         message: None,
         repair: None,
+        looks_like: None,
     }
 }
 
@@ -304,5 +387,79 @@ mod tests {
         let r = t.step(Some((1, 0.9)), 0.0);
         assert_eq!(r.event.map(|e| e.event), Some(EventKind::Progress));
         assert_eq!(t.confirmed(), 1);
+    }
+
+    fn far(nearest: &[(usize, f32)]) -> Option<Novelty> {
+        Some(Novelty {
+            distance: Some(0.5),
+            far: true,
+            nearest: nearest.to_vec(),
+        })
+    }
+
+    #[test]
+    fn far_detections_confirm_unmodelled_once_and_keep_the_state() {
+        let mut t = Tracker::new(tables(), Some(3), Some(0.6));
+        for _ in 0..3 {
+            t.step(Some((1, 0.9)), 0.0);
+        }
+        let looks = [(2, 0.4), (3, 0.5)];
+        // One far frame of three is not yet a majority.
+        let r = t.step_judged(Some((2, 0.8)), far(&looks), 1.0);
+        assert!(r.event.is_none());
+        let d = r.detected.expect("detected");
+        assert!(d.far);
+        assert_eq!((d.state.as_str(), d.distance), ("S2", Some(0.5)));
+        let r = t.step_judged(Some((2, 0.8)), far(&looks), 2.0);
+        let e = r.event.expect("the second far frame wins the window");
+        assert_eq!(e.event, EventKind::Unmodelled);
+        assert_eq!(e.from.as_deref(), Some("S1"));
+        assert_eq!(e.to, None);
+        let near: Vec<(&str, f32)> = e
+            .looks_like
+            .iter()
+            .flatten()
+            .map(|n| (n.state.as_str(), n.distance))
+            .collect();
+        assert_eq!(near, vec![("S2", 0.4), ("S3", 0.5)]);
+        let message = e.message.expect("message");
+        assert!(message.contains("c (S2), done (S3)"), "{message}");
+        assert_eq!(r.confirmed, "S1", "no known state was reached");
+        assert!(t.is_unmodelled());
+        assert!(t
+            .step_judged(Some((2, 0.8)), far(&looks), 3.0)
+            .event
+            .is_none());
+        // The user undoes it: S1 wins the window again.
+        assert!(t.step(Some((1, 0.9)), 4.0).event.is_none());
+        let e = t.step(Some((1, 0.9)), 5.0).event.expect("undone");
+        assert_eq!(e.event, EventKind::Repaired);
+        assert_eq!(
+            (e.from.as_deref(), e.to.as_deref()),
+            (Some("S1"), Some("S1"))
+        );
+        assert!(!t.is_unmodelled());
+    }
+
+    #[test]
+    fn near_detections_vote_for_their_class_and_a_known_state_after_unmodelled_is_classified() {
+        let mut t = Tracker::new(tables(), None, None);
+        let near = Some(Novelty {
+            distance: Some(0.01),
+            far: false,
+            nearest: vec![(1, 0.01)],
+        });
+        let r = t.step_judged(Some((1, 0.9)), near, 0.0);
+        assert_eq!(r.event.map(|e| e.event), Some(EventKind::Progress));
+        let e = t.step_judged(Some((2, 0.9)), far(&[(2, 0.3)]), 1.0).event;
+        assert_eq!(e.map(|e| e.event), Some(EventKind::Unmodelled));
+        let e = t.step(Some((2, 0.9)), 2.0).event.expect("S2 confirmed");
+        assert_eq!(e.event, EventKind::Progress);
+        assert_eq!(t.confirmed(), 2);
+        // Without a detection the judgement is ignored.
+        assert!(t
+            .step_judged(None, far(&[(0, 0.9)]), 3.0)
+            .detected
+            .is_none());
     }
 }

@@ -4,6 +4,7 @@
 //
 //   node tools/browser/check_client.mjs --base URL --clip CLIP.y4m --mode plain [--screenshot OUT.png]
 //   node tools/browser/check_client.mjs --base URL --clip CLIP.y4m --mode token --token TOKEN
+//   node tools/browser/check_client.mjs --base URL --clip CLIP.y4m --mode unmodelled [--screenshot OUT.png]
 //
 // plain: the error's message, then its repair steps, then the "Fixed"
 //        confirmation appear in that order; the server's own /state agrees
@@ -32,14 +33,14 @@ const { values: opt } = parseArgs({
     timeout: { type: 'string', default: '60' },
   },
 });
-if (!opt.base || !opt.clip || !['plain', 'token'].includes(opt.mode) || (opt.mode === 'token' && !opt.token)) {
-  console.error('usage: check_client.mjs --base URL --clip CLIP.y4m --mode plain|token [--token T] [--screenshot OUT.png]');
+if (!opt.base || !opt.clip || !['plain', 'token', 'unmodelled'].includes(opt.mode) || (opt.mode === 'token' && !opt.token)) {
+  console.error('usage: check_client.mjs --base URL --clip CLIP.y4m --mode plain|token|unmodelled [--token T] [--screenshot OUT.png]');
   process.exit(2);
 }
 const base = opt.base.replace(/\/+$/, '');
 const deadlineS = Number(opt.timeout);
 const label = `client (${opt.mode}, ${new URL(opt.base).protocol.replace(':', '')})`;
-const EVENTS = ['progress', 'skip', 'back', 'error', 'repaired', 'unknown'];
+const EVENTS = ['progress', 'skip', 'back', 'error', 'repaired', 'unknown', 'unmodelled'];
 
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
@@ -87,6 +88,8 @@ function snapshot() {
     pictureNow: img('picture-now'),
     pictureThen: img('picture-then'),
     confirmation: vis('confirmation') ? text('confirmation') : '',
+    note: vis('note') ? text('note-text') : '',
+    noteKind: (document.getElementById('note') || { dataset: {} }).dataset.kind || '',
     next: text('next-step'),
     progress: text('progress'),
     state: text('state-name'),
@@ -113,6 +116,7 @@ function describe(s) {
     `  next: ${s.next.replace(/\s+/g, ' ')}`,
     `  alert: ${s.alert ? s.alertMessage + ' / repair: ' + s.repair.replace(/\s+/g, ' ') : '(hidden)'}`,
     `  confirmation: ${s.confirmation || '(hidden)'}`,
+    `  note: ${s.note ? s.noteKind + ': ' + s.note : '(hidden)'}`,
     `  token form: ${s.tokenForm ? 'shown ' + s.tokenError : 'hidden'}`,
     '  log (newest first):',
     ...s.log.map((l) => '    ' + l),
@@ -160,7 +164,8 @@ async function main() {
         window.__asmcViolations.push(`${e.violatedDirective} blocked ${e.blockedURI || 'inline'}`);
       });
     });
-    if (opt.mode === 'plain') await plain(page); else await withToken(page);
+    const modes = { plain, token: withToken, unmodelled };
+    await modes[opt.mode](page);
     // A failed connection attempt logs a console error in Chromium; the
     // token run makes one on purpose. Anything else is a fault.
     const real = problems.filter((p) => !(opt.mode === 'token' && /WebSocket|401/.test(p)));
@@ -224,6 +229,28 @@ async function plain(page) {
   await page.click('#reset');
   await until(page, 'the page to start over', (s) => s.log.some((l) => l.includes('Started over')), 10);
   console.log(`${label}: "Start over" reset the session (back at ${start.state})`);
+}
+
+// A model with an embedding output and a clip with a colour it takes for the
+// start state but far from it: the "no state I know" note with the nearest
+// known state, then "Fixed" once the start state is back.
+async function unmodelled(page) {
+  const graph = await getJson('/graph');
+  const start = graph.classes[graph.start];
+  const t0 = Date.now();
+  const secs = () => ((Date.now() - t0) / 1000).toFixed(1);
+  await page.goto(`${base}/?session=browser-unmodelled`, { waitUntil: 'domcontentloaded' });
+  const r = await until(page, 'the "no state I know" note',
+    (s) => s.noteKind === 'unmodelled' && /looks like no state I know/.test(s.note));
+  const nearest = start.name.replace(/_/g, ' ');
+  if (!r.s.note.includes(nearest)) fail(`the note "${r.s.note}" does not name the nearest state "${nearest}"`);
+  if (!/something unlike/.test(r.s.detected)) fail(`the camera line reads "${r.s.detected}" during the unmodelled frames`);
+  if (r.s.alert) fail('an error alert is shown for an unmodelled state');
+  if (opt.screenshot) await page.screenshot({ path: opt.screenshot });
+  console.log(`${label}: "no state I know" note after ${secs()} s naming "${nearest}"` +
+    `${opt.screenshot ? '; screenshot ' + opt.screenshot : ''}`);
+  await until(page, 'the "Fixed" confirmation once the start state is back', (s) => s.confirmation.includes('Fixed') && !s.note);
+  console.log(`${label}: "Fixed" after ${secs()} s, the note gone`);
 }
 
 async function withToken(page) {

@@ -217,6 +217,7 @@ pub fn serve(opts: &ServeOptions, listening: impl FnOnce(&Listening)) -> Result<
         .provenance_note(&tables, opts.strict)?
         .into_iter()
         .chain(pool.input_size_note(&tables))
+        .chain(pool.novelty_note().map(str::to_owned))
         .collect();
     let state = ServerState::new(tables, Arc::new(pool), config, backend.kind().as_str());
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -399,12 +399,13 @@ fn process(
         Ok(d) => d,
         Err(e) => return Outcome::Failed(e.to_string()),
     };
+    let novelty = dets.first().and_then(|d| detector.judge(d.class));
     drop(detector);
     let first = *t.first_frame.get_or_insert(received);
     let t_ms = (received.duration_since(first).as_secs_f64() * 10_000.0).round() / 10.0;
     let record = t
         .tracker
-        .step(dets.first().map(|d| (d.class, d.conf)), t_ms);
+        .step_judged(dets.first().map(|d| (d.class, d.conf)), novelty, t_ms);
     *session.snapshot.lock().unwrap_or_else(|p| p.into_inner()) = Snapshot {
         confirmed: t.tracker.confirmed(),
         lost: t.tracker.is_lost(),

@@ -424,7 +424,9 @@
     const prev = st.confirmed;
     if (m.detected) {
       const d = cls(m.detected.state) || clsAt(m.detected.class);
-      $('detected').textContent = 'Camera sees: ' + nameOf(d) + ' (' + Math.round((m.detected.conf || 0) * 100) + '%)';
+      $('detected').textContent = m.detected.far
+        ? 'Camera sees: something unlike “' + nameOf(d) + '” or any state it knows'
+        : 'Camera sees: ' + nameOf(d) + ' (' + Math.round((m.detected.conf || 0) * 100) + '%)';
       if (st.lost && m.event !== 'unknown') {
         st.lost = false;
         if ($('note').dataset.kind === 'unknown') setNote(null);
@@ -484,6 +486,15 @@
         log('repaired', 'Fixed: ' + nameOf(from) + ' → ' + nameOf(to));
         break;
       }
+      case 'unmodelled': {
+        const near = (m.looks_like || []).map((n) => '“' + nameOf(cls(n.state)) + '”');
+        setNote('unmodelled', 'This looks like no state I know' +
+          (near.length ? ' (nearest: ' + near.join(', ') + ')' : '') +
+          '. Compare the assembly with the instructions and undo the last change if it differs.');
+        beep();
+        log('unmodelled', 'Not a known state (still at ' + nameOf(from) + ')');
+        break;
+      }
       case 'unknown':
         st.lost = true;
         setNote('unknown', 'The assembly is out of view — point the camera at it.');
@@ -534,7 +545,7 @@
 
   const LOG_WORDS = {
     progress: 'Step', skip: 'Skip', back: 'Back', error: 'Mistake', repaired: 'Fixed',
-    unknown: 'View', info: 'Info', warn: 'Problem', conn: 'Link',
+    unknown: 'View', unmodelled: 'Unknown state', info: 'Info', warn: 'Problem', conn: 'Link',
   };
 
   function log(kind, text) {
