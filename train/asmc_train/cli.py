@@ -51,6 +51,11 @@ OUT gets: weights/last.pt and best.pt (ultralytics checkpoints), results.csv (pe
 metrics), model.onnx (inputs `images` and, state-aware, `prev_state`; output `output0` [1, 4+nc, A]) and
 runtime.json (the build's tables with `input` set to --imgsz, for `asmc run`/`asmc eval --tables`).
 `asmc-train export CKPT` re-exports a checkpoint; `asmc-train --resume --out OUT` continues a run.
+
+--supcon --embedding adds a second output `embedding` [1, D] (the SupCon projection, unit norm) and, in the
+model's metadata key asmc_embedding, each state's mean embedding over the validation images and the cosine
+distance beyond which `asmc run` reports a detection as `unmodelled` (no state it knows), chosen so that a
+fraction --unmodelled-false-alarm (default 0.05) of the validation images would be.
 """
 
 EPILOG = f"""\
@@ -65,6 +70,7 @@ Exit status: 0 done, 1 training or export failed, 2 bad arguments or inputs,
 FUSIONS = ("mlp", "add", "mul")
 PREV_SELF = 0.5
 PREV_NONE = 0.0
+DEFAULT_FALSE_ALARM = 0.05  # embedding.DEFAULT_FALSE_ALARM
 
 
 def _key_value(text: str) -> tuple[str, str]:
@@ -169,7 +175,39 @@ def train_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="any other ultralytics training argument, e.g. --set hsv_h=0.0 (repeatable)",
     )
+    _embedding_arguments(p)
     return p
+
+
+def _embedding_arguments(p: argparse.ArgumentParser) -> None:
+    e = p.add_argument_group("unmodelled detections (the runtime's `unmodelled` event)")
+    e.add_argument(
+        "--embedding",
+        action="store_true",
+        help="export the SupCon projection as a second output `embedding` [1, D], with each class's mean "
+        "embedding over the validation images and a distance threshold in the metadata key asmc_embedding "
+        "(needs --supcon)",
+    )
+    e.add_argument(
+        "--unmodelled-false-alarm",
+        type=float,
+        metavar="F",
+        help="the fraction of validation images farther from their class's mean than the threshold, i.e. "
+        f"the runtime's false-alarm rate on known states it aims at (default: {DEFAULT_FALSE_ALARM})",
+    )
+
+
+def _embedding_choice(a: argparse.Namespace, recorded, has_supcon: bool) -> tuple[bool, float] | str:
+    """(--embedding, F) from the arguments, else the run's record; or the usage error."""
+    embedding = a.embedding or bool(recorded and recorded.embedding)
+    false_alarm = a.unmodelled_false_alarm
+    if false_alarm is None:
+        false_alarm = recorded.unmodelled_false_alarm if recorded else DEFAULT_FALSE_ALARM
+    if not 0.0 <= false_alarm < 1.0:
+        return "--unmodelled-false-alarm must be at least 0 and below 1, e.g. 0.05"
+    if embedding and not has_supcon:
+        return "--embedding exports the SupCon projection head, which this model lacks: train with --supcon"
+    return embedding, false_alarm
 
 
 def export_parser() -> argparse.ArgumentParser:
@@ -185,6 +223,10 @@ def export_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--imgsz", type=int, metavar="PX", help="input size (default: the training size)")
     p.add_argument("--out", type=Path, metavar="DIR", help="where model.onnx and runtime.json go (default: the run)")
+    p.add_argument(
+        "--data", type=Path, metavar="DIR", help="the rendered dataset, for --embedding (default: the run's)"
+    )
+    _embedding_arguments(p)
     return p
 
 
@@ -213,12 +255,18 @@ def run_export(argv: list[str]) -> int:
     imgsz = a.imgsz or (recorded.imgsz if recorded else None)
     if build is None or imgsz is None:
         return _fail(f"{run_dir} has no asmc-train.json; pass --build and --imgsz")
+    from .export import load_model
     from .graph import TablesError
 
     try:
+        choice = _embedding_choice(a, recorded, load_model(a.checkpoint).supcon_head is not None)
+        if isinstance(choice, str):
+            return _fail(choice)
+        data = a.data or (Path(recorded.data) if recorded else Path(build) / "dataset")
+        embedding = (data, choice[1]) if choice[0] else None
         trained_on = recorded.build_id if recorded else None
-        onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz, trained_on)
-    except (TypeError, ValueError, TablesError) as e:  # not our checkpoint, or tables of another build
+        onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz, trained_on, embedding)
+    except (TypeError, ValueError, TablesError) as e:  # not our checkpoint, tables of another build, bad images
         return _fail(str(e))
     print(f"asmc-train: wrote {onnx_path} and {tables_path}", file=sys.stderr)
     return 0
@@ -258,6 +306,9 @@ def run_train(argv: list[str]) -> int:
             return _fail("--prev-self and --prev-none must be between 0 and 1, with a sum of at most 1")
         if a.supcon < 0:
             return _fail("--supcon must not be negative")
+        choice = _embedding_choice(a, None, a.supcon > 0)
+        if isinstance(choice, str):
+            return _fail(choice)
         config = TrainConfig(
             build=str(a.build),
             data=str(a.data or a.build / "dataset"),
@@ -278,6 +329,8 @@ def run_train(argv: list[str]) -> int:
             prev_none=a.prev_none,
             patience=a.patience,
             ultralytics={key: yaml.safe_load(value) for key, value in a.set},
+            embedding=choice[0],
+            unmodelled_false_alarm=choice[1],
         )
     quiet_settings()
     from ultralytics.nn.tasks import yaml_model_load
@@ -305,7 +358,10 @@ def run_train(argv: list[str]) -> int:
     summary = {"seconds": round(seconds, 1), "config": json.loads((config.out_dir / "asmc-train.json").read_text())}
     if not a.no_export:
         ckpt = trainer.best if trainer.best.exists() else trainer.last
-        onnx_path, tables_path = export_run(config.out_dir, ckpt, config.build_dir, config.imgsz, config.build_id)
+        embedding = (Path(config.data), config.unmodelled_false_alarm) if config.embedding else None
+        onnx_path, tables_path = export_run(
+            config.out_dir, ckpt, config.build_dir, config.imgsz, config.build_id, embedding
+        )
         summary.update(checkpoint=str(ckpt), onnx=str(onnx_path), tables=str(tables_path))
         print(
             f"asmc-train: wrote {onnx_path} (from {ckpt.name}) and {tables_path}\n"

@@ -46,6 +46,8 @@ class TrainConfig:
     patience: int = 100
     ultralytics: dict = field(default_factory=dict)  # extra trainer arguments (key=value from the CLI)
     build_id: str | None = None  # the build of the images trained on; `export` checks the tables against it
+    embedding: bool = False  # export the SupCon projection and its statistics (embedding.py)
+    unmodelled_false_alarm: float = 0.05  # embedding.DEFAULT_FALSE_ALARM
 
     @property
     def build_dir(self) -> Path:
