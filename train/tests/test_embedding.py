@@ -14,6 +14,7 @@ import torch
 from ultralytics.data.augment import LetterBox
 
 from asmc_train import cli
+from asmc_train.data import DatasetError
 from asmc_train.embedding import EMBEDDING_KEY, Calibration, labelled_images, letterbox, threshold_for
 from asmc_train.export import BUILD_ID_KEY, export_onnx
 from asmc_train.graph import load_tables
@@ -26,13 +27,18 @@ from .test_training import onnxruntime_or_skip
 IMGSZ = 64
 
 
-def _model(supcon: bool) -> StateDetectionModel:
+def _model(supcon: bool, state_aware: bool = True) -> StateDetectionModel:
     """An untrained model. Its layer-15 features are tiny (~1e-6) before any training, so the projection's
     bias alone would set the embedding (every image at cosine 1 from every other): without it, the
     embeddings of the images differ by what the features do and the statistics have something to show."""
     torch.manual_seed(0)
     model = StateDetectionModel(
-        "yolov8n.yaml", nc=4, verbose=False, num_states=4, fusion="mlp", supcon_weight=0.01 if supcon else 0.0
+        "yolov8n.yaml",
+        nc=4,
+        verbose=False,
+        num_states=4,
+        fusion="mlp" if state_aware else None,
+        supcon_weight=0.01 if supcon else 0.0,
     ).eval()
     if supcon:
         with torch.no_grad():
@@ -178,6 +184,34 @@ class EmbeddingExportTest(unittest.TestCase):
         session = self._session(self.plain)
         self.assertEqual([o.name for o in session.get_outputs()], ["output0"])
         self.assertEqual(session.get_modelmeta().custom_metadata_map, {BUILD_ID_KEY: BUILD_ID})
+
+    def test_a_model_without_the_previous_state_has_the_embedding_too(self):
+        path = Path(self.tmp.name) / "stateless" / "model.onnx"
+        with contextlib.redirect_stderr(io.StringIO()):
+            export_onnx(
+                _model(supcon=True, state_aware=False),
+                IMGSZ,
+                path,
+                BUILD_ID,
+                Calibration(self.build / "dataset", self.tables, 0.25),
+            )
+        session = self._session(path)
+        self.assertEqual([i.name for i in session.get_inputs()], ["images"])
+        self.assertEqual([o.name for o in session.get_outputs()], ["output0", "embedding"])
+        image = letterbox(labelled_images(self.build / "dataset", "val")[0][0], IMGSZ)[None]
+        _, z = session.run(None, {"images": image})
+        self.assertAlmostEqual(float(np.linalg.norm(z)), 1.0, places=5)
+        stats = json.loads(session.get_modelmeta().custom_metadata_map[EMBEDDING_KEY])
+        self.assertEqual(stats["calibration"], {"split": "val", "images": 12})
+
+    def test_without_validation_images_the_training_split_calibrates(self):
+        root = Path(self.tmp.name) / "no-val"
+        build = write_build(root, {"train": 2})
+        split, items = Calibration(build / "dataset", self.tables).images()
+        self.assertEqual((split, len(items)), ("train", 8))
+        self.assertEqual(sorted({state for _, state in items}), [0, 1, 2, 3])
+        with self.assertRaisesRegex(DatasetError, r"no labelled images in .*images/val \(nor train\)"):
+            Calibration(root / "elsewhere", self.tables).images()
 
     def test_export_subcommand_keeps_the_recorded_choice(self):
         run = Path(self.tmp.name) / "run"
