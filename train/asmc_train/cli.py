@@ -197,7 +197,7 @@ def _embedding_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _embedding_choice(a: argparse.Namespace, recorded, has_supcon: bool) -> tuple[bool, float] | str:
+def _embedding_choice(a: argparse.Namespace, recorded) -> tuple[bool, float] | str:
     """(--embedding, F) from the arguments, else the run's record; or the usage error."""
     embedding = a.embedding or bool(recorded and recorded.embedding)
     false_alarm = a.unmodelled_false_alarm
@@ -205,8 +205,6 @@ def _embedding_choice(a: argparse.Namespace, recorded, has_supcon: bool) -> tupl
         false_alarm = recorded.unmodelled_false_alarm if recorded else DEFAULT_FALSE_ALARM
     if not 0.0 <= false_alarm < 1.0:
         return "--unmodelled-false-alarm must be at least 0 and below 1, e.g. 0.05"
-    if embedding and not has_supcon:
-        return "--embedding exports the SupCon projection head, which this model lacks: train with --supcon"
     return embedding, false_alarm
 
 
@@ -255,18 +253,18 @@ def run_export(argv: list[str]) -> int:
     imgsz = a.imgsz or (recorded.imgsz if recorded else None)
     if build is None or imgsz is None:
         return _fail(f"{run_dir} has no asmc-train.json; pass --build and --imgsz")
-    from .export import load_model
     from .graph import TablesError
 
+    choice = _embedding_choice(a, recorded)
+    if isinstance(choice, str):
+        return _fail(choice)
     try:
-        choice = _embedding_choice(a, recorded, load_model(a.checkpoint).supcon_head is not None)
-        if isinstance(choice, str):
-            return _fail(choice)
         data = a.data or (Path(recorded.data) if recorded else Path(build) / "dataset")
         embedding = (data, choice[1]) if choice[0] else None
         trained_on = recorded.build_id if recorded else None
         onnx_path, tables_path = export_run(a.out or run_dir, a.checkpoint, Path(build), imgsz, trained_on, embedding)
-    except (TypeError, ValueError, TablesError) as e:  # not our checkpoint, tables of another build, bad images
+    # Not our checkpoint, tables of another build, --embedding without a SupCon head, unreadable images.
+    except (TypeError, ValueError, TablesError) as e:
         return _fail(str(e))
     print(f"asmc-train: wrote {onnx_path} and {tables_path}", file=sys.stderr)
     return 0
@@ -306,9 +304,13 @@ def run_train(argv: list[str]) -> int:
             return _fail("--prev-self and --prev-none must be between 0 and 1, with a sum of at most 1")
         if a.supcon < 0:
             return _fail("--supcon must not be negative")
-        choice = _embedding_choice(a, None, a.supcon > 0)
+        choice = _embedding_choice(a, None)
         if isinstance(choice, str):
             return _fail(choice)
+        if choice[0] and a.supcon == 0:
+            from .embedding import NO_SUPCON_HEAD
+
+            return _fail(NO_SUPCON_HEAD)
         config = TrainConfig(
             build=str(a.build),
             data=str(a.data or a.build / "dataset"),

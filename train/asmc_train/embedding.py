@@ -29,6 +29,7 @@ DEFAULT_FALSE_ALARM = 0.05
 PAD_VALUE = 114  # the runtime's letterbox grey (src/runtime/preprocess.rs), ultralytics' too
 BATCH = 16
 DECIMALS = 6
+NO_SUPCON_HEAD = "--embedding exports the SupCon projection head, which this model lacks: train with --supcon"
 
 
 class EmbeddingGraph(nn.Module):

@@ -20,7 +20,7 @@ import torch
 from torch import nn
 from ultralytics.nn.tasks import load_checkpoint
 
-from .embedding import EMBEDDING_KEY, Calibration, EmbeddingGraph, metadata_value, summary_line
+from .embedding import EMBEDDING_KEY, NO_SUPCON_HEAD, Calibration, EmbeddingGraph, metadata_value, summary_line
 from .graph import load_tables, tables_for_model
 from .model import StateDetectionModel
 
@@ -60,7 +60,7 @@ def export_onnx(
     if calibration is None:
         m.supcon_head = None  # training only
     elif m.supcon_head is None:
-        raise ValueError("the model has no SupCon head to export as the embedding; train with --supcon")
+        raise ValueError(NO_SUPCON_HEAD)
     m.criterion = None
     head = m.model[-1]
     head.export, head.format, head.dynamic = True, "onnx", False

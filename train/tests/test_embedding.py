@@ -237,6 +237,7 @@ class EmbeddingExportTest(unittest.TestCase):
         with contextlib.redirect_stderr(io.StringIO()) as err:
             self.assertEqual(cli.main(args), 2)
         self.assertIn("train with --supcon", err.getvalue())
+        self.assertEqual(sorted(p.name for p in ckpt.parent.parent.iterdir()), ["weights"])  # nothing written
         with contextlib.redirect_stderr(io.StringIO()) as err:
             self.assertEqual(cli.main(args[:-1] + ["--unmodelled-false-alarm", "1"]), 2)
         self.assertIn("--unmodelled-false-alarm must be", err.getvalue())
