@@ -2,7 +2,8 @@
 # The training package's unit tests, then
 # build -> render -> asmc-train -> asmc run / asmc eval, at tiny scale on the CPU (issue 10's CI check):
 # 80 64x64 drawer frames of 8 states (10 each, so SupCon has positives in a batch), a yolov8n-sized state-aware + SupCon model for 2 epochs, its ONNX export
-# run by `asmc run` (events must come out) and evaluated by `asmc eval --model` on the test split.
+# (with the embedding output and its statistics, checked with ONNX Runtime) run by `asmc run` (events must come out)
+# and evaluated by `asmc eval --model` on the test split.
 # Usage: tools/ci_train.sh ASMC_BINARY RENDER_VENV [TRAIN_VENV]
 # TRAIN_VENV (default .venv-train) gets `pip install -c train/constraints.txt -e 'train/[test]'` (a no-op
 # when it is up to date); ASMC_TRAIN_PIP_ARGS adds pip arguments (e.g. a CPU-only torch index) to that install.
@@ -65,11 +66,50 @@ PY
   )
 done
 
-"$train_venv/bin/asmc-train" --build "$out/build" --model yolov8n.yaml --state-aware --supcon \
+"$train_venv/bin/asmc-train" --build "$out/build" --model yolov8n.yaml --state-aware --supcon --embedding \
   --epochs 2 --imgsz 64 --batch 16 --seed 1 --out "$out/run" >"$out/train.log" 2>&1 \
   || { tail -n 40 "$out/train.log"; exit 1; }
 grep '^asmc-train:' "$out/train.log"
 echo "trained and exported after $((SECONDS - start)) s"
+# The embedding (docs/formats.md#the-embedding-output): a unit-norm second output, and statistics that ONNX
+# Runtime reproduces from the calibration images (64 px renders, the input size: no letterbox to do). With
+# one val image a state, the train split calibrates.
+"$train_venv/bin/python" - "$out" <<'PY'
+import json, pathlib, sys
+import numpy as np, onnxruntime
+from PIL import Image
+out = pathlib.Path(sys.argv[1])
+session = onnxruntime.InferenceSession(str(out / "run/model.onnx"))
+shapes = {o.name: o.shape for o in session.get_outputs()}
+stats = json.loads(session.get_modelmeta().custom_metadata_map["asmc_embedding"])
+assert list(stats) == ["format", "metric", "dim", "target_false_alarm", "threshold", "calibration", "classes"], stats
+assert (stats["format"], stats["metric"], stats["target_false_alarm"]) == ("asmc-embedding/1", "cosine", 0.05), stats
+assert list(shapes) == ["output0", "embedding"] and shapes["embedding"] == [1, stats["dim"]], shapes
+classes = json.loads((out / "run/runtime.json").read_text())["classes"]
+def first_classes(split):
+    return {p.stem: int(p.read_text().split()[0]) for p in sorted((out / f"build/dataset/labels/{split}").glob("*.txt"))}
+val = list(first_classes("val").values())
+split = "val" if len(set(val)) < len(val) else "train"
+z = {}
+for stem, c in first_classes(split).items():
+    rgb = np.asarray(Image.open(out / f"build/dataset/images/{split}/{stem}.png").convert("RGB"), np.float32)
+    feeds = {"images": rgb.transpose(2, 0, 1)[None] / 255, "prev_state": np.eye(len(classes), dtype=np.float32)[[c]]}
+    z.setdefault(c, []).append(session.run(["embedding"], feeds)[0][0].astype(np.float64))
+norms = [np.linalg.norm(v) for vs in z.values() for v in vs]
+assert max(abs(n - 1) for n in norms) < 1e-5, (min(norms), max(norms))
+def unit(v):
+    return v / np.linalg.norm(v)
+d = [1 - v @ unit(sum(vs) - v) for vs in z.values() if len(vs) > 1 for v in vs]  # each against the others of its state
+assert stats["calibration"] == {"split": split, "images": len(norms), "distances": len(d)}, stats["calibration"]
+assert [e["class"] for e in stats["classes"]] == sorted(z), [e["class"] for e in stats["classes"]]
+for e in stats["classes"]:
+    mean = np.asarray(e["mean"])
+    assert e["state"] == classes[e["class"]]["state"] and e["images"] == len(z[e["class"]]), e["class"]
+    assert abs(np.linalg.norm(mean) - 1) < 1e-5 and len(mean) == stats["dim"], e["class"]
+expected = sorted(d)[int(np.ceil(0.95 * len(d) - 1e-9)) - 1]
+assert abs(stats["threshold"] - expected) < 1e-4, (stats["threshold"], expected)
+print(f"embedding: dim {stats['dim']}, {len(norms)} {split} images of {len(z)} states, threshold {stats['threshold']}")
+PY
 
 # The frames in state order; a window of 1 confirms every change of the detected state, so events follow.
 # Two epochs leave the class scores near their initial bias (about 1e-5 for 88 classes): a tiny --conf.

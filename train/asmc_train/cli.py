@@ -192,8 +192,9 @@ def _embedding_arguments(p: argparse.ArgumentParser) -> None:
         "--unmodelled-false-alarm",
         type=float,
         metavar="F",
-        help="the fraction of validation images farther from their class's mean than the threshold, i.e. "
-        f"the runtime's false-alarm rate on known states it aims at (default: {DEFAULT_FALSE_ALARM})",
+        help="the fraction of validation images farther than the threshold from the mean of the other images "
+        "of their state, i.e. the runtime's false-alarm rate on known states it aims at "
+        f"(default: {DEFAULT_FALSE_ALARM})",
     )
 
 

@@ -4,8 +4,9 @@ The runtime flags a confirmed detection whose embedding is far from its class as
 needs from training: the SupCon projection as a second ONNX output, and, in the model's metadata under
 `asmc_embedding` (docs/formats.md), each class's mean embedding over the validation images and one cosine
 distance threshold, chosen so that a fraction `target_false_alarm` of the validation images would be
-flagged. The statistics are computed with the exported graph's PyTorch twin on the images as the runtime
-preprocesses them, so that they describe the numbers the runtime will see.
+flagged, each image measured against the mean of the other images of its state. The statistics are
+computed with the exported graph's PyTorch twin on the images as the runtime preprocesses them, so that
+they describe the numbers the runtime will see.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ DEFAULT_FALSE_ALARM = 0.05
 PAD_VALUE = 114  # the runtime's letterbox grey (src/runtime/preprocess.rs), ultralytics' too
 BATCH = 16
 DECIMALS = 6
+DEGENERATE_THRESHOLD = 1e-4  # a cosine distance at float32's rounding of the runtime's dot products
 NO_SUPCON_HEAD = "--embedding exports the SupCon projection head, which this model lacks: train with --supcon"
 
 
@@ -108,15 +110,18 @@ class Calibration:
     false_alarm: float = DEFAULT_FALSE_ALARM
 
     def images(self) -> tuple[str, list[tuple[Path, int]]]:
-        """The validation split's labelled images; the training split's where val has none (a tiny
-        render, as training itself falls back), with the split named in the statistics."""
+        """The validation split's labelled images; the training split's where no state has two in val
+        (a tiny render: an image is measured against the others of its state), with the split named in
+        the statistics."""
         for split in ("val", "train"):
             found = labelled_images(self.data_dir, split)
-            if found:
+            states = [s for _, s in found]
+            if any(states.count(s) > 1 for s in set(states)):
                 return split, found
         raise DatasetError(
-            f"no labelled images in {self.data_dir / 'images' / 'val'} (nor train) for the embedding statistics; "
-            "pass the rendered dataset the model was trained on (asmc-train --data DIR)"
+            f"no state has two labelled images in {self.data_dir / 'images' / 'val'} (nor in train) for the "
+            "embedding statistics; pass the rendered dataset the model was trained on (asmc-train --data DIR), "
+            "or render more images a state (asmc build --samples N)"
         )
 
     def statistics(self, graph: EmbeddingGraph, imgsz: int, state_aware: bool) -> dict:
@@ -141,13 +146,18 @@ class Calibration:
                 zs.append(graph(images, prev)[1].double())
         z = torch.cat(zs)
         labels = torch.tensor([s for _, s in items])
-        classes, means = [], {}
+        classes, means, distances = [], {}, []
         for c in sorted(set(labels.tolist())):
             members = z[labels == c]
-            means[c] = nn.functional.normalize(members.mean(0), dim=0)
+            total = members.sum(0)
+            means[c] = nn.functional.normalize(total, dim=0)
             classes.append({"class": c, "state": self.tables.classes[c].state, "images": len(members)})
-        # Clamped: rounding puts an image on its class's mean a hair below 0 (and -0.0 into the JSON).
-        distances = [max(0.0, 1.0 - float(z[i] @ means[int(labels[i])])) for i in range(len(items))]
+            # Each image against the mean of the others (leave one out): measured against a mean it is
+            # part of, an image looks nearer than a new frame will, and a state of one image would be at 0.
+            # A state of one image has no others and no distance. Clamped: -0.0 stays out of the JSON.
+            if len(members) > 1:
+                others = nn.functional.normalize(total[None] - members, dim=1)
+                distances += [max(0.0, 1.0 - float(v)) for v in (members * others).sum(1)]
         threshold = threshold_for(distances, self.false_alarm)
         for entry in classes:
             entry["mean"] = [round(float(v), DECIMALS) for v in means[entry["class"]]]
@@ -157,7 +167,7 @@ class Calibration:
             "dim": int(z.shape[1]),
             "target_false_alarm": self.false_alarm,
             "threshold": round(threshold, DECIMALS),
-            "calibration": {"split": split, "images": len(items)},
+            "calibration": {"split": split, "images": len(items), "distances": len(distances)},
             "classes": classes,
         }
 
@@ -168,9 +178,18 @@ def metadata_value(stats: dict) -> str:
 
 
 def summary_line(stats: dict) -> str:
+    """What the export says of the statistics; a warning too when the embeddings hardly differ, which
+    leaves the runtime a threshold that nearly every frame exceeds."""
     c = stats["calibration"]
-    split = "validation" if c["split"] == "val" else f"{c['split']} (no validation images)"
-    return (
+    split = "validation" if c["split"] == "val" else f"{c['split']} (too few validation images)"
+    line = (
         f"asmc-train: embedding statistics of {c['images']} {split} images over {len(stats['classes'])} "
         f"classes; threshold {stats['threshold']:g} (target false-alarm {stats['target_false_alarm']:g})"
     )
+    if stats["threshold"] < DEGENERATE_THRESHOLD:
+        line += (
+            f"\nasmc-train: warning: the images of a state have (nearly) the same embedding (threshold below "
+            f"{DEGENERATE_THRESHOLD:g}): the SupCon head has not learned to tell images apart yet, and `asmc run` "
+            "would report most frames as unmodelled; train longer"
+        )
+    return line

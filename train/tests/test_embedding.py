@@ -15,7 +15,14 @@ from ultralytics.data.augment import LetterBox
 
 from asmc_train import cli
 from asmc_train.data import DatasetError
-from asmc_train.embedding import EMBEDDING_KEY, Calibration, labelled_images, letterbox, threshold_for
+from asmc_train.embedding import (
+    EMBEDDING_KEY,
+    Calibration,
+    labelled_images,
+    letterbox,
+    summary_line,
+    threshold_for,
+)
 from asmc_train.export import BUILD_ID_KEY, export_onnx
 from asmc_train.graph import load_tables
 from asmc_train.model import StateDetectionModel
@@ -145,8 +152,13 @@ class EmbeddingExportTest(unittest.TestCase):
         for path, state in items:
             inputs = {"images": letterbox(path, IMGSZ)[None], "prev_state": np.eye(4, dtype=np.float32)[[state]]}
             z.setdefault(state, []).append(session.run(None, inputs)[1][0].astype(np.float64))
-        means = {c: np.mean(v, 0) / np.linalg.norm(np.mean(v, 0)) for c, v in z.items()}
-        distances = sorted(1 - v @ means[c] for c, vs in z.items() for v in vs)
+
+        def unit(v):
+            return v / np.linalg.norm(v)
+
+        means = {c: unit(np.mean(vs, 0)) for c, vs in z.items()}
+        # Each image against the mean of the other two of its state.
+        distances = sorted(1 - v @ unit(np.sum(vs, 0) - v) for vs in z.values() for v in vs)
         self.assertEqual(
             [k for k in stats], ["format", "metric", "dim", "target_false_alarm", "threshold", "calibration", "classes"]
         )
@@ -154,7 +166,7 @@ class EmbeddingExportTest(unittest.TestCase):
         self.assertEqual(stats["metric"], "cosine")
         self.assertEqual(stats["dim"], self.model.supcon_head.linear.out_features)
         self.assertEqual(stats["target_false_alarm"], 0.25)
-        self.assertEqual(stats["calibration"], {"split": "val", "images": 12})
+        self.assertEqual(stats["calibration"], {"split": "val", "images": 12, "distances": 12})
         self.assertGreater(distances[-1], 1e-3)  # the images' embeddings differ
         self.assertAlmostEqual(stats["threshold"], distances[9 - 1], delta=1e-4)  # ceil(0.75 x 12) = 9th
         self.assertEqual([c["class"] for c in stats["classes"]], [0, 1, 2, 3])
@@ -168,6 +180,13 @@ class EmbeddingExportTest(unittest.TestCase):
         line = "asmc-train: embedding statistics of 12 validation images over 4 classes; threshold"
         self.assertIn(line, self.err.getvalue())
         self.assertIn("(target false-alarm 0.25)", self.err.getvalue())
+        self.assertNotIn("warning", self.err.getvalue())  # the embeddings differ (above)
+
+    def test_embeddings_that_hardly_differ_are_warned_of(self):
+        stats = {"calibration": {"split": "val", "images": 8}, "classes": [{}], "threshold": 0.0}
+        line = summary_line({**stats, "target_false_alarm": 0.05})
+        self.assertIn("warning: the images of a state have (nearly) the same embedding", line)
+        self.assertIn("train longer", line)
 
     def test_statistics_are_deterministic(self):
         with contextlib.redirect_stderr(io.StringIO()):
@@ -202,16 +221,16 @@ class EmbeddingExportTest(unittest.TestCase):
         _, z = session.run(None, {"images": image})
         self.assertAlmostEqual(float(np.linalg.norm(z)), 1.0, places=5)
         stats = json.loads(session.get_modelmeta().custom_metadata_map[EMBEDDING_KEY])
-        self.assertEqual(stats["calibration"], {"split": "val", "images": 12})
+        self.assertEqual(stats["calibration"], {"split": "val", "images": 12, "distances": 12})
 
-    def test_without_validation_images_the_training_split_calibrates(self):
-        root = Path(self.tmp.name) / "no-val"
-        build = write_build(root, {"train": 2})
-        split, items = Calibration(build / "dataset", self.tables).images()
-        self.assertEqual((split, len(items)), ("train", 8))
-        self.assertEqual(sorted({state for _, state in items}), [0, 1, 2, 3])
-        with self.assertRaisesRegex(DatasetError, r"no labelled images in .*images/val \(nor train\)"):
-            Calibration(root / "elsewhere", self.tables).images()
+    def test_without_two_validation_images_of_a_state_the_training_split_calibrates(self):
+        for name, splits in (("no-val", {"train": 2}), ("one-val", {"train": 2, "val": 1})):
+            build = write_build(Path(self.tmp.name) / name, splits)
+            split, items = Calibration(build / "dataset", self.tables).images()
+            self.assertEqual((split, len(items)), ("train", 8), name)
+            self.assertEqual(sorted({state for _, state in items}), [0, 1, 2, 3])
+        with self.assertRaisesRegex(DatasetError, r"no state has two labelled images in .*images/val \(nor in train\)"):
+            Calibration(Path(self.tmp.name) / "elsewhere", self.tables).images()
 
     def test_export_subcommand_keeps_the_recorded_choice(self):
         run = Path(self.tmp.name) / "run"
