@@ -142,7 +142,7 @@ if [ ! -f "$run/model.onnx" ]; then
     --unmodelled-false-alarm "$FALSE_ALARM" --epochs "$EPOCHS" --imgsz "$SIZE" --batch "$BATCH" --seed "$SEED" \
     --device "$DEVICE" $TRAIN_ARGS --out "$run" >"$run.log" 2>&1 || { tail -n 30 "$run.log" >&2; exit 1; }
 fi
-grep -E '^asmc-train: (epoch|embedding)' "$run.log" | tail -n 2 >&2
+grep -E '^asmc-train: (epoch|embedding|warning)' "$run.log" | tail -n 3 >&2
 
 # The measurement. `asmc eval --unmodelled` is the runtime's side of issue 22 (docs/formats.md).
 # The report twice, for people and for tables (a few seconds each at this size).
