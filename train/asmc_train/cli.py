@@ -65,6 +65,29 @@ Exit status: 0 done, 1 training or export failed, 2 bad arguments or inputs,
 FUSIONS = ("mlp", "add", "mul")
 PREV_SELF = 0.5
 PREV_NONE = 0.0
+REAL_FRACTION = 0.05  # real.DEFAULT_FRACTION
+
+
+def _add_real_arguments(p: argparse.ArgumentParser) -> None:
+    r = p.add_argument_group(
+        "real images (the paper's table 3)",
+        "Labelled photos in the layout of docs/formats.md, 'Real images': REAL/data.yaml (optional `names`: each "
+        "class number -> a state id of runtime.json), REAL/images/train and REAL/labels/train. Training and "
+        "validation stay synthetic; score the real test split with `asmc eval --real REAL`.",
+    )
+    r.add_argument(
+        "--real",
+        type=Path,
+        metavar="DIR",
+        help="mix REAL/images/train into the synthetic training split (seeded by --seed, recorded in the run)",
+    )
+    r.add_argument(
+        "--real-fraction",
+        type=float,
+        metavar="F",
+        help="real training images = round(F x synthetic training images), drawn without replacement; fewer "
+        f"real images than that is an error (default: {REAL_FRACTION}, the paper's 5%%)",
+    )
 
 
 def _key_value(text: str) -> tuple[str, str]:
@@ -169,6 +192,7 @@ def train_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="any other ultralytics training argument, e.g. --set hsv_h=0.0 (repeatable)",
     )
+    _add_real_arguments(p)
     return p
 
 
@@ -258,6 +282,13 @@ def run_train(argv: list[str]) -> int:
             return _fail("--prev-self and --prev-none must be between 0 and 1, with a sum of at most 1")
         if a.supcon < 0:
             return _fail("--supcon must not be negative")
+        if a.real_fraction is not None and a.real is None:
+            return _fail("--real-fraction needs --real DIR, the folder of real labelled images")
+        real_fraction = REAL_FRACTION if a.real_fraction is None else a.real_fraction
+        if not 0.0 <= real_fraction <= 1.0:
+            return _fail("--real-fraction must be between 0 and 1 (0.05: 5% of the synthetic training images)")
+        if a.real is not None and not (a.real / "images" / "train").is_dir():
+            return _fail(f"--real {a.real}: no images/train folder (see `asmc-train --help`, real images)")
         config = TrainConfig(
             build=str(a.build),
             data=str(a.data or a.build / "dataset"),
@@ -278,6 +309,8 @@ def run_train(argv: list[str]) -> int:
             prev_none=a.prev_none,
             patience=a.patience,
             ultralytics={key: yaml.safe_load(value) for key, value in a.set},
+            real=None if a.real is None else str(a.real),
+            real_fraction=real_fraction,
         )
     quiet_settings()
     from ultralytics.nn.tasks import yaml_model_load

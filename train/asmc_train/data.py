@@ -66,7 +66,7 @@ def _check_builds(
     return stamped, None
 
 
-def _images_in(folder: Path) -> int:
+def count_images(folder: Path) -> int:
     return sum(1 for p in folder.glob("*") if p.suffix.lower() in IMAGE_SUFFIXES) if folder.is_dir() else 0
 
 
@@ -94,13 +94,13 @@ def load_data_dict(dataset_yaml: Path, data_dir: Path, tables: RuntimeTables) ->
     splits = {}
     for split in ("train", "val", "test"):
         splits[split] = (data_dir / "images" / split).resolve() if isinstance(spec.get(split), str) else None
-    if splits["train"] is None or _images_in(splits["train"]) == 0:
+    if splits["train"] is None or count_images(splits["train"]) == 0:
         raise DatasetError(
             f"no training images in {splits['train'] or data_dir}; render the build's jobs first "
             "(python -m asmc_render --jobs BUILD/render/jobs.jsonl --out BUILD/dataset)"
         )
     note = None
-    if splits["val"] is None or _images_in(splits["val"]) == 0:
+    if splits["val"] is None or count_images(splits["val"]) == 0:
         note = f"no images in {splits['val'] or 'the val split'}: validating (and picking best.pt) on the train split"
         splits["val"] = splits["train"]
     data = {
@@ -115,7 +115,7 @@ def load_data_dict(dataset_yaml: Path, data_dir: Path, tables: RuntimeTables) ->
         "build_id": build_id,
         "build_note": build_note,
     }
-    if splits["test"] is not None and _images_in(splits["test"]) > 0:
+    if splits["test"] is not None and count_images(splits["test"]) > 0:
         data["test"] = str(splits["test"])
     return data
 

@@ -14,11 +14,13 @@ from ultralytics.models.yolo.detect import DetectionTrainer, DetectionValidator
 from ultralytics.utils import colorstr
 from ultralytics.utils.torch_utils import unwrap_model
 
-from .data import StateDataset, load_data_dict
+from .data import StateDataset, count_images, load_data_dict
 from .graph import load_tables
 from .model import SUPCON_LAYER, StateDetectionModel
+from .real import DEFAULT_FRACTION, mix
 
 RUN_FILE = "asmc-train.json"
+REAL_STAGE = "real-train"  # OUT/real-train/{images,labels}/train: the real images mixed in, labels mapped
 
 
 @dataclass
@@ -46,6 +48,9 @@ class TrainConfig:
     patience: int = 100
     ultralytics: dict = field(default_factory=dict)  # extra trainer arguments (key=value from the CLI)
     build_id: str | None = None  # the build of the images trained on; `export` checks the tables against it
+    real: str | None = None  # --real: the real-image folder whose train split is mixed in
+    real_fraction: float = DEFAULT_FRACTION
+    real_train: list[str] = field(default_factory=list)  # the real images drawn (file names): --resume keeps them
 
     @property
     def build_dir(self) -> Path:
@@ -158,7 +163,24 @@ class StateTrainer(DetectionTrainer):
             if note:
                 print(f"asmc-train: {note}", file=sys.stderr)
         self.config.build_id = data["build_id"]
+        if self.config.real:
+            self._mix_real(data)
         return data
+
+    def _mix_real(self, data: dict) -> None:
+        """Adds the real training images to the synthetic train split; validation stays synthetic, as the
+        paper selects its checkpoints on synthetic images."""
+        c = self.config
+        synthetic = count_images(Path(data["train"]))
+        staged, c.real_train = mix(
+            Path(c.real), c.real_fraction, synthetic, c.seed, self.tables, c.real_train, c.out_dir / REAL_STAGE
+        )
+        data["train"] = [data["train"], str(staged)]
+        print(
+            f"asmc-train: {synthetic} synthetic + {len(c.real_train)} real training images "
+            f"({c.real_fraction:g} of {synthetic}, seed {c.seed}, from {c.real})",
+            file=sys.stderr,
+        )
 
     def get_model(self, cfg=None, weights=None, verbose=True):
         c = self.config
