@@ -55,6 +55,18 @@ def nearest_states(name: str, tables: RuntimeTables) -> list[str]:
     return sorted(states, key=lambda s: (edit_distance(name, s), s))[:NEAREST]
 
 
+def unknown_state(number: int, name: str, tables: RuntimeTables) -> str:
+    """Why `name` is no state id: a state's name in its place, or a typo (with the nearest ids)."""
+    named = next((c for c in tables.classes if c.name == name), None)
+    if named is not None:
+        s = named.state
+        return f"class {number} names {name!r}, the name of state {s}: `names` holds state ids; write {s}"
+    return (
+        f"class {number} names {name!r}, which is no state of {tables.path}; "
+        f"nearest state ids: {', '.join(nearest_states(name, tables))}"
+    )
+
+
 def class_map(real_dir: Path, tables: RuntimeTables) -> dict[int, int] | None:
     """Label class number -> build class index, from data.yaml's `names`; None: the numbers are indices."""
     path = real_dir / "data.yaml"
@@ -64,7 +76,11 @@ def class_map(real_dir: Path, tables: RuntimeTables) -> dict[int, int] | None:
         spec = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise RealDataError(f"{path}: not readable YAML ({e})") from None
-    names = spec.get("names") if isinstance(spec, dict) else None
+    if spec is None:
+        return None
+    if not isinstance(spec, dict):
+        raise RealDataError(f"{path}: not a mapping; write `names: [STATE_ID, ...]`, or leave data.yaml out")
+    names = spec.get("names")
     if names is None:
         return None
     if isinstance(names, list):
@@ -76,10 +92,7 @@ def class_map(real_dir: Path, tables: RuntimeTables) -> dict[int, int] | None:
     for number, name in sorted(names.items()):
         name = str(name)
         if name not in by_state:
-            raise RealDataError(
-                f"{path}: class {number} names {name!r}, which is no state of {tables.path}; "
-                f"nearest state ids: {', '.join(nearest_states(name, tables))}"
-            )
+            raise RealDataError(f"{path}: {unknown_state(number, name, tables)}")
         out[number] = by_state[name]
     return out
 

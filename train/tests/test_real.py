@@ -66,6 +66,14 @@ class RealTest(unittest.TestCase):
             self.read("[S0, E1]", {"a": "0 0.5 0.5 0.2 0.2\n"})
         self.assertIn("class 1 names 'E1', which is no state of", str(e.exception))
         self.assertIn("nearest state ids: E0, S1, S0", str(e.exception))
+        name = self.tables.classes[2].name
+        with self.assertRaises(RealDataError) as e:
+            self.read(f"[S0, {name!r}]", {"a": "0 0.5 0.5 0.2 0.2\n"})
+        hint = f"class 1 names {name!r}, the name of state S2: `names` holds state ids; write S2"
+        self.assertIn(hint, str(e.exception))
+        (self.dir / "real" / "data.yaml").write_text("- S0\n- S1\n")
+        with self.assertRaisesRegex(RealDataError, r"data\.yaml: not a mapping; write `names: \[STATE_ID, \.\.\.\]`"):
+            read_split(self.dir / "real", "train", self.tables)
 
     def test_classes_out_of_range_and_bad_lines_name_file_and_line(self):
         for names, text, message in (
