@@ -7,8 +7,8 @@ use super::eval_sequences::{
 };
 use super::exit_codes::{EXIT_FAILED, EXIT_OK, EXIT_USAGE};
 use asmc::eval::{
-    evaluate_plotted, Convention, Decoding, EvalError, EvalReport, ModelRun, PlotClass,
-    PlotRequest, SideBySide, StateOrder, DEFAULT_PLOTS_CONF,
+    evaluate_plotted, map_split, Convention, Decoding, EvalError, EvalReport, ModelRun, PlotClass,
+    PlotRequest, SetReport, StateOrder, TestSet, TestSets, DEFAULT_PLOTS_CONF, REAL_TEST_SPLIT,
 };
 use asmc::project::Progress;
 use asmc::runtime::decode::PostprocessConfig;
@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 #[derive(Args)]
 pub struct EvalArgs {
     /// YOLO label files `cls cx cy w h`, one STEM.txt per image
-    #[arg(long, value_name = "DIR", required_unless_present = "sequences")]
+    #[arg(long, value_name = "DIR", required_unless_present_any = ["sequences", "real"])]
     labels: Option<PathBuf>,
     /// YOLO prediction files `cls cx cy w h conf`, matched by stem; with
     /// `--model`, where the model's predictions are written (default: a
@@ -108,6 +108,20 @@ pub struct EvalArgs {
         conflicts_with_all = ["labels", "predictions", "images", "multi_label", "plots", "convention", "prev_state"]
     )]
     sequences: Option<PathBuf>,
+    /// With `--model`, also score the test split of the real-image folder
+    /// REAL (REAL/images/test, REAL/labels/test, and REAL/data.yaml's
+    /// `names`: each class number's state id; docs/formats.md, "Real
+    /// images") and report it apart from the synthetic test set of
+    /// `--images`/`--labels`, which may then be left out. With
+    /// `--predictions DIR` or `--plots DIR`, each set goes into a subfolder
+    /// `synthetic/` or `real/` of it
+    #[arg(
+        long,
+        value_name = "REAL",
+        requires = "model",
+        conflicts_with = "sequences"
+    )]
+    real: Option<PathBuf>,
     /// With `--sequences`: the vote windows to score, each in its own run,
     /// comma-separated (default: the tables' `vote.window`)
     #[arg(long, value_name = "N,...", value_delimiter = ',', value_parser = parse_positive, requires = "sequences")]
@@ -197,33 +211,160 @@ pub fn run(args: EvalArgs) -> u8 {
             tables.expect("clap requires --tables with --sequences"),
         );
     }
-    if args.model.is_some() && args.images.is_none() {
-        eprintln!("error: --model runs the detector over --images DIR: name the labelled images");
+    if let Err(e) = check_image_sets(&args) {
+        eprintln!("error: {e}");
         return EXIT_USAGE;
     }
     let scratch = tempfile_dir();
     let result = match (&args.model, &args.predictions) {
         (Some(model), out) => {
+            let run = ModelArgs {
+                model,
+                tables: tables
+                    .as_ref()
+                    .expect("clap requires --tables with --model"),
+                names: names.as_deref(),
+            };
             let out = out.clone().unwrap_or_else(|| scratch.clone());
-            let tables = tables
-                .as_ref()
-                .expect("clap requires --tables with --model");
-            run_model(&args, model, tables, &out, names.as_deref())
+            with_model(&args, &run, &out, &scratch)
         }
         (None, Some(p)) => {
-            let plots = plot_request(&args, tables.as_ref(), None);
-            evaluate_with(&args, p, names.as_deref(), plots.as_ref()).map(|r| vec![r])
+            let plots = plot_request(&args, args.plots.as_deref(), tables.as_ref(), None);
+            evaluate_with(&args, labels(&args), p, names.as_deref(), plots.as_ref())
+                .map(|r| Printed::One(SetReport::Single(r)))
         }
         (None, None) => unreachable!("clap requires --predictions without --model"),
     };
     let _ = std::fs::remove_dir_all(&scratch);
     match result {
-        Ok(reports) => {
-            print_reports(reports, args.format);
+        Ok(printed) => {
+            printed.print(args.format);
             EXIT_OK
         }
         Err(code) => code,
     }
+}
+
+/// `--model` runs over `--images`, whose labels `--labels` holds; with
+/// `--real` the two name the synthetic test set, given together or not at
+/// all.
+fn check_image_sets(args: &EvalArgs) -> Result<(), &'static str> {
+    match (&args.real, args.images.is_some(), args.labels.is_some()) {
+        (None, false, _) if args.model.is_some() => {
+            Err("--model runs the detector over --images DIR: name the labelled images")
+        }
+        (Some(_), true, false) | (Some(_), false, true) => Err(
+            "with --real, --images and --labels name the synthetic test set: give both, \
+             or neither to score the real test set alone",
+        ),
+        _ => Ok(()),
+    }
+}
+
+/// What `asmc eval` prints: one image set's figures, or `--real`'s two.
+enum Printed {
+    One(SetReport),
+    Sets(TestSets),
+}
+
+impl Printed {
+    fn print(&self, format: EvalFormat) {
+        match (self, format) {
+            (Printed::One(r), EvalFormat::Human) => print!("{}", r.to_table()),
+            (Printed::One(r), EvalFormat::Json) => println!("{}", r.to_json()),
+            (Printed::Sets(s), EvalFormat::Human) => print!("{}", s.to_table()),
+            (Printed::Sets(s), EvalFormat::Json) => println!("{}", s.to_json()),
+        }
+    }
+}
+
+/// The detector and the build it runs for.
+struct ModelArgs<'a> {
+    model: &'a Path,
+    tables: &'a RuntimeTables,
+    names: Option<&'a [String]>,
+}
+
+/// One labelled image set to run the detector over: where its
+/// predictions and figures go.
+struct ImageSet<'a> {
+    images: &'a Path,
+    labels: &'a Path,
+    out: PathBuf,
+    plots: Option<PathBuf>,
+}
+
+/// `--model`: the detector over `--images`, or with `--real` over both
+/// test sets.
+fn with_model(args: &EvalArgs, run: &ModelArgs, out: &Path, scratch: &Path) -> Result<Printed, u8> {
+    if let Some(real) = &args.real {
+        return real_and_synthetic(args, run, real, out, scratch).map(Printed::Sets);
+    }
+    let set = ImageSet {
+        images: args
+            .images
+            .as_deref()
+            .expect("checked: --images with --model"),
+        labels: labels(args),
+        out: out.to_path_buf(),
+        plots: args.plots.clone(),
+    };
+    run_model(args, run, &set, true).map(|r| Printed::One(SetReport::new(r)))
+}
+
+/// `--real`: the real test split, and the synthetic test set when
+/// `--images` names one, each scored on its own.
+fn real_and_synthetic(
+    args: &EvalArgs,
+    run: &ModelArgs,
+    real: &Path,
+    out: &Path,
+    scratch: &Path,
+) -> Result<TestSets, u8> {
+    // The real folder is read first: a mistake in it should not wait for
+    // the detector to finish the synthetic set.
+    let split = map_split(
+        real,
+        REAL_TEST_SPLIT,
+        run.tables,
+        &scratch.join("real-labels"),
+    )
+    .map_err(|e| {
+        eprintln!("error: {e}");
+        exit_code(&e)
+    })?;
+    let plots = |name: &str| args.plots.as_ref().map(|d| d.join(name));
+    let synthetic = match (&args.images, &args.labels) {
+        (Some(images), Some(labels)) => {
+            let set = ImageSet {
+                images,
+                labels,
+                out: out.join("synthetic"),
+                plots: plots("synthetic"),
+            };
+            let report = SetReport::new(run_model(args, run, &set, true)?);
+            Some(TestSet {
+                images: images.clone(),
+                report,
+            })
+        }
+        _ => None,
+    };
+    let set = ImageSet {
+        images: &split.images,
+        labels: &split.labels,
+        out: out.join("real"),
+        plots: plots("real"),
+    };
+    // The model's warnings were given with the synthetic set, if any.
+    let report = SetReport::new(run_model(args, run, &set, synthetic.is_none())?);
+    Ok(TestSets {
+        synthetic,
+        real: TestSet {
+            images: split.images,
+            report,
+        },
+    })
 }
 
 /// The runtime's confidence threshold (`asmc run --conf`'s default): the
@@ -263,18 +404,24 @@ fn sequences(args: &EvalArgs, dir: &Path, tables: RuntimeTables) -> u8 {
 fn labels(args: &EvalArgs) -> &Path {
     args.labels
         .as_deref()
-        .expect("clap requires --labels without --sequences")
+        .expect("clap requires --labels without --sequences or --real")
 }
 
-/// Runs the detector once per protocol (once for a model that is not
-/// state-aware) and evaluates each run.
+/// Runs the detector over one image set once per protocol (once for a
+/// model that is not state-aware) and evaluates each run; `warn`: say what
+/// does not fit the model.
 fn run_model(
     args: &EvalArgs,
-    model: &Path,
-    tables: &RuntimeTables,
-    out: &Path,
-    names: Option<&[String]>,
+    run: &ModelArgs,
+    set: &ImageSet,
+    warn: bool,
 ) -> Result<Vec<EvalReport>, u8> {
+    let ModelArgs {
+        model,
+        tables,
+        names,
+    } = *run;
+    let out = set.out.as_path();
     let protocols = protocols(&args.prev_state).map_err(|e| {
         eprintln!("error: {e}");
         EXIT_USAGE
@@ -301,11 +448,8 @@ fn run_model(
         backend: args.backend,
         model,
         tables,
-        images: args
-            .images
-            .as_deref()
-            .expect("checked: --images with --model"),
-        labels: labels(args),
+        images: set.images,
+        labels: set.labels,
         post: PostprocessConfig {
             conf_threshold: args.conf.unwrap_or(MAP_CONF),
             iou_threshold: args.iou,
@@ -325,10 +469,10 @@ fn run_model(
         eprintln!("error: {e}");
         EXIT_FAILED
     })?;
-    for note in notes {
+    for note in notes.iter().filter(|_| warn) {
         eprintln!("warning: {note}");
     }
-    if !state_aware && args.prev_state_given() {
+    if warn && !state_aware && args.prev_state_given() {
         eprintln!(
             "warning: {} has no previous-state input: --prev-state does not apply, the model ran once",
             model.display()
@@ -348,31 +492,16 @@ fn run_model(
                 prev_state: state_aware.then(|| protocol.to_string()),
             };
             let sub = (evaluated.len() > 1).then(|| protocol.short_name());
-            let plots = plot_request(args, Some(tables), sub);
-            evaluate_with(args, dir, names, plots.as_ref()).map(|r| r.with_model_run(run))
+            let plots = plot_request(args, set.plots.as_deref(), Some(tables), sub);
+            evaluate_with(args, set.labels, dir, names, plots.as_ref())
+                .map(|r| r.with_model_run(run))
         })
         .collect()
 }
 
-/// One report as before; several side by side.
-fn print_reports(mut reports: Vec<EvalReport>, format: EvalFormat) {
-    if reports.len() == 1 {
-        let report = reports.remove(0);
-        match format {
-            EvalFormat::Human => print!("{}", report.to_table()),
-            EvalFormat::Json => println!("{}", report.to_json()),
-        }
-    } else {
-        let all = SideBySide::new(reports);
-        match format {
-            EvalFormat::Human => print!("{}", all.to_table()),
-            EvalFormat::Json => println!("{}", all.to_json()),
-        }
-    }
-}
-
 fn evaluate_with(
     args: &EvalArgs,
+    labels: &Path,
     predictions: &Path,
     names: Option<&[String]>,
     plots: Option<&PlotRequest>,
@@ -381,16 +510,21 @@ fn evaluate_with(
         ConventionArg::Coco => Convention::Coco,
         ConventionArg::Yolo => Convention::Yolo,
     };
-    evaluate_plotted(labels(args), predictions, convention, names, plots).map_err(|e| {
+    evaluate_plotted(labels, predictions, convention, names, plots).map_err(|e| {
         eprintln!("error: {e}");
-        match e {
-            EvalError::MissingFolder { .. }
-            | EvalError::Io { .. }
-            | EvalError::Write { .. }
-            | EvalError::Plot { .. } => EXIT_USAGE,
-            _ => EXIT_FAILED,
-        }
+        exit_code(&e)
     })
+}
+
+/// 2 for a folder or file that cannot be read or written, 1 for bad data.
+fn exit_code(e: &EvalError) -> u8 {
+    match e {
+        EvalError::MissingFolder { .. }
+        | EvalError::Io { .. }
+        | EvalError::Write { .. }
+        | EvalError::Plot { .. } => EXIT_USAGE,
+        _ => EXIT_FAILED,
+    }
 }
 
 impl EvalArgs {
@@ -400,15 +534,17 @@ impl EvalArgs {
     }
 }
 
-/// `--plots`, into `DIR/SUB` for one of several protocols.
+/// The figures of one image set, into `DIR/SUB` for one of several
+/// protocols.
 fn plot_request(
     args: &EvalArgs,
+    dir: Option<&Path>,
     tables: Option<&RuntimeTables>,
     sub: Option<&str>,
 ) -> Option<PlotRequest> {
-    let dir = args.plots.as_ref()?;
+    let dir = dir?;
     Some(PlotRequest {
-        dir: sub.map_or_else(|| dir.clone(), |s| dir.join(s)),
+        dir: sub.map_or_else(|| dir.to_path_buf(), |s| dir.join(s)),
         order: tables.map_or_else(|| StateOrder::new(Vec::new()), state_order),
         conf: args.plots_conf,
     })

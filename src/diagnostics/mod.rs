@@ -18,4 +18,4 @@ pub use human::human_report;
 pub use json::json_report;
 pub use sarif::sarif_report;
 pub use short::short_report;
-pub use suggest::{suggest, suggested_name};
+pub use suggest::{nearest, suggest, suggested_name};

@@ -12,6 +12,19 @@ pub fn suggest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) ->
         .map(|(_, c)| format!("did you mean `{c}`?"))
 }
 
+/// The `n` candidates closest to `name`, nearest first (case aside, so that
+/// `s0` is nearest `S0`; ties by name): for an error that lists the known
+/// names when none is close enough for [`suggest`].
+pub fn nearest<'a>(name: &str, candidates: &'a [String], n: usize) -> Vec<&'a str> {
+    let lower = name.to_lowercase();
+    let mut ranked: Vec<(usize, &str)> = candidates
+        .iter()
+        .map(|c| (edit_distance(&lower, &c.to_lowercase()), c.as_str()))
+        .collect();
+    ranked.sort();
+    ranked.into_iter().take(n).map(|(_, c)| c).collect()
+}
+
 /// The name a "did you mean" help proposes, read back from its text (an
 /// editor offers it as a fix).
 pub fn suggested_name(help: &str) -> Option<&str> {
@@ -61,5 +74,13 @@ mod tests {
             suggest("prat", ["part", "step"]),
             Some("did you mean `part`?".into())
         );
+    }
+
+    #[test]
+    fn nearest_ranks_every_candidate_case_aside() {
+        let states: Vec<String> = ["S0", "S1", "S10", "E0"].map(String::from).into();
+        assert_eq!(nearest("s1", &states, 2), ["S1", "S0"]);
+        assert_eq!(nearest("E00", &states, 3), ["E0", "S0", "S10"]);
+        assert_eq!(nearest("x", &states, 9).len(), 4);
     }
 }

@@ -67,6 +67,11 @@ pub enum EvalError {
     #[error("`{}`: {message}", path.display())]
     Plot { path: PathBuf, message: String },
 
+    /// A file of a real-image folder that does not fit its layout as a
+    /// whole (no line is at fault).
+    #[error("{}: {message}", path.display())]
+    Layout { path: PathBuf, message: String },
+
     #[error("no ground-truth boxes in the dataset: mAP is undefined")]
     NoLabels,
 }

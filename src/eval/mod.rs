@@ -3,16 +3,20 @@
 //! YOLO validators' `ap_per_class` (`yolo`). Both reproduce their reference
 //! to 1e-6 on the committed fixtures (`tests/eval_reference.rs`).
 //! [`SideBySide`] sets the reports of several previous-state protocols
-//! beside each other.
+//! beside each other; [`TestSets`] the synthetic and the real test set of
+//! `--real` ([`map_split`] reads the real one) one after the other.
 
 mod coco;
 mod dataset;
 mod error;
 mod numpy_ops;
 mod plots;
+#[cfg(feature = "backends")]
+mod real_images;
 mod report;
 pub mod sequences;
 mod side_by_side;
+mod test_sets;
 mod thresholds;
 mod yolo;
 mod yolo_files;
@@ -26,8 +30,11 @@ pub use plots::{
     confusion_matrix, write_plots, ConfusionMatrix, PlotClass, StateOrder, DEFAULT_PLOTS_CONF,
     MAX_TICK_LABELS,
 };
+#[cfg(feature = "backends")]
+pub use real_images::{map_split, RealSplit, REAL_TEST_SPLIT};
 pub use report::{ClassAp, Convention, Decoding, EvalReport, ModelRun};
 pub use side_by_side::SideBySide;
+pub use test_sets::{SetReport, TestSet, TestSets};
 pub use yolo::yolo_map;
 pub use yolo_files::{read_dataset, read_folders};
 

@@ -43,19 +43,16 @@ pub fn read_folders(
         .par_iter()
         .map(|stem| {
             let labels = match labels.get(*stem) {
-                Some(path) => parse_file(path, num_classes, Kind::Label)?
+                Some(path) => read_label_file(path, num_classes)?
                     .into_iter()
-                    .map(|r| Label {
-                        class: r.class,
-                        bbox: r.bbox,
-                    })
+                    .map(|(_, label)| label)
                     .collect(),
                 None => Vec::new(),
             };
             let predictions = match predictions.get(*stem) {
                 Some(path) => parse_file(path, num_classes, Kind::Prediction)?
                     .into_iter()
-                    .map(|r| Prediction {
+                    .map(|(_, r)| Prediction {
                         class: r.class,
                         bbox: r.bbox,
                         confidence: r.confidence,
@@ -73,7 +70,27 @@ pub fn read_folders(
     Ok(Dataset { images })
 }
 
-fn list_txt_files(dir: &Path, what: &'static str) -> Result<BTreeMap<String, PathBuf>, EvalError> {
+/// One label file's boxes, each with its 1-based line number.
+pub(super) fn read_label_file(
+    path: &Path,
+    num_classes: Option<usize>,
+) -> Result<Vec<(usize, Label)>, EvalError> {
+    Ok(parse_file(path, num_classes, Kind::Label)?
+        .into_iter()
+        .map(|(line, r)| {
+            let label = Label {
+                class: r.class,
+                bbox: r.bbox,
+            };
+            (line, label)
+        })
+        .collect())
+}
+
+pub(super) fn list_txt_files(
+    dir: &Path,
+    what: &'static str,
+) -> Result<BTreeMap<String, PathBuf>, EvalError> {
     if !dir.is_dir() {
         return Err(EvalError::MissingFolder {
             what,
@@ -108,7 +125,12 @@ struct Row {
     confidence: f64,
 }
 
-fn parse_file(path: &Path, num_classes: Option<usize>, kind: Kind) -> Result<Vec<Row>, EvalError> {
+/// The file's rows, each with its 1-based line number.
+fn parse_file(
+    path: &Path,
+    num_classes: Option<usize>,
+    kind: Kind,
+) -> Result<Vec<(usize, Row)>, EvalError> {
     let text = fs::read_to_string(path).map_err(|source| EvalError::Io {
         path: path.to_path_buf(),
         source,
@@ -119,7 +141,8 @@ fn parse_file(path: &Path, num_classes: Option<usize>, kind: Kind) -> Result<Vec
         if fields.is_empty() {
             continue;
         }
-        rows.push(parse_row(&fields, num_classes, kind).map_err(|e| e.at(path, index + 1))?);
+        let row = parse_row(&fields, num_classes, kind).map_err(|e| e.at(path, index + 1))?;
+        rows.push((index + 1, row));
     }
     Ok(rows)
 }
