@@ -3,6 +3,8 @@
 # build -> render -> asmc-train -> asmc run / asmc eval, at tiny scale on the CPU (issue 10's CI check):
 # 80 64x64 drawer frames of 8 states (10 each, so SupCon has positives in a batch), a yolov8n-sized state-aware + SupCon model for 2 epochs, its ONNX export
 # run by `asmc run` (events must come out) and evaluated by `asmc eval --model` on the test split.
+# Mixed training (issue 22): no photos ship with asmc, so a second render of the same build with other seeds
+# and fewer samples per pixel stands in for real images; the run mixes 10 % of it in, `asmc eval --real` scores it.
 # Usage: tools/ci_train.sh ASMC_BINARY RENDER_VENV [TRAIN_VENV]
 # TRAIN_VENV (default .venv-train) gets `pip install -c train/constraints.txt -e 'train/[test]'` (a no-op
 # when it is up to date); ASMC_TRAIN_PIP_ARGS adds pip arguments (e.g. a CPU-only torch index) to that install.
@@ -45,6 +47,53 @@ PY
 echo "built and rendered after $((SECONDS - start)) s: $(ls "$out/build/dataset/images/train" | wc -l) train," \
   "$(ls "$out/build/dataset/images/test" | wc -l) test frames"
 
+# The stand-in for photos: the same scenes with other seeds (other poses, lights, backgrounds, camera draws) at
+# 2 samples per pixel, 3 training and 2 test images a state, converted to the real-image layout
+# (docs/formats.md, "Real images") with label numbers that are not the build's class indices, so that the
+# trainer and `asmc eval` must read them through data.yaml's state ids.
+"$render_venv/bin/python" - "$out/build/render" <<'PY'
+import json, pathlib, sys
+render = pathlib.Path(sys.argv[1])
+lines = (render / "ci-jobs.jsonl").read_text().splitlines()
+kept, per_state = [lines[0]], {}
+for text in lines[1:]:
+    job = json.loads(text)
+    if "scene" in job:
+        kept.append(text)
+        continue
+    k = per_state[job["state"]] = per_state.get(job["state"], -1) + 1
+    if k < 5:
+        seed = (job["seed"] * 6364136223846793005 + 1442695040888963407) % 2**64  # another draw, same scene
+        job.update(split="train" if k < 3 else "test", seed=seed)
+        kept.append(json.dumps(job))
+(render / "ci-photo-jobs.jsonl").write_text("\n".join(kept) + "\n")
+PY
+"$render_venv/bin/asmc-render" --jobs "$out/build/render/ci-photo-jobs.jsonl" --build-dir "$out/build" \
+  --out "$out/photos-render" --size 64x64 --samples 2 --no-shadows --asmc "$asmc" 2>"$out/render-photos.log" \
+  || { tail -n 20 "$out/render-photos.log"; exit 1; }
+"$render_venv/bin/python" - "$out/build/runtime.json" "$out/photos-render" "$out/photos" <<'PY'
+import json, pathlib, shutil, sys
+tables, rendered, real = (pathlib.Path(a) for a in sys.argv[1:])
+ids = [c["state"] for c in json.loads(tables.read_text())["classes"]]
+present = sorted(
+    {int(line.split()[0]) for f in rendered.glob("labels/*/*.txt") for line in f.read_text().splitlines() if line.strip()}
+)
+names = present[::-1]  # label number k is state names[k]: not the class index
+real.mkdir()
+(real / "data.yaml").write_text(f"# CI stand-in photos (renders)\nnames: [{', '.join(ids[c] for c in names)}]\n")
+for split in ("train", "test"):
+    (real / "images" / split).mkdir(parents=True)
+    (real / "labels" / split).mkdir(parents=True)
+    for image in sorted((rendered / "images" / split).glob("*.png")):
+        shutil.copyfile(image, real / "images" / split / f"photo-{image.name}")
+        lines = (rendered / "labels" / split / f"{image.stem}.txt").read_text().splitlines()
+        fields = [line.split(None, 1) for line in lines if line.strip()]
+        text = "".join(f"{names.index(int(cls))} {box}\n" for cls, box in fields)
+        (real / "labels" / split / f"photo-{image.stem}.txt").write_text(text)
+print(f"stand-in photos: {len(list(real.glob('images/train/*')))} train, {len(list(real.glob('images/test/*')))} test")
+PY
+echo "stand-in photos rendered and converted after $((SECONDS - start)) s"
+
 # Plain ultralytics reads the build's dataset.yaml from another working directory (issue 18): its own
 # checker finds every split's images, with no download.
 train_python="$(cd "$train_venv" && pwd)/bin/python"
@@ -66,10 +115,24 @@ PY
 done
 
 "$train_venv/bin/asmc-train" --build "$out/build" --model yolov8n.yaml --state-aware --supcon \
-  --epochs 2 --imgsz 64 --batch 16 --seed 1 --out "$out/run" >"$out/train.log" 2>&1 \
-  || { tail -n 40 "$out/train.log"; exit 1; }
+  --epochs 2 --imgsz 64 --batch 16 --seed 1 --real "$out/photos" --real-fraction 0.1 --out "$out/run" \
+  >"$out/train.log" 2>&1 || { tail -n 40 "$out/train.log"; exit 1; }
 grep '^asmc-train:' "$out/train.log"
 echo "trained and exported after $((SECONDS - start)) s"
+# The fraction is exact: round(0.1 x the synthetic training images) stand-in photos, recorded, staged, and
+# trained on (ultralytics' own count of the training images).
+"$train_venv/bin/python" - "$out" <<'PY'
+import json, pathlib, re, sys
+out = pathlib.Path(sys.argv[1])
+synthetic = len(list((out / "build/dataset/images/train").glob("*.png")))
+chosen = json.loads((out / "run/asmc-train.json").read_text())["real_train"]
+staged = sorted(p.name for p in (out / "run/real-train/images/train").iterdir())
+assert len(chosen) == int(0.1 * synthetic + 0.5), (len(chosen), synthetic)
+assert staged == sorted(chosen), (staged, chosen)
+used = re.findall(r"Using (\d+) train, \d+ val images", (out / "train.log").read_text())
+assert used and all(int(n) == synthetic + len(chosen) for n in used), (used, synthetic, len(chosen))
+print(f"mixed training: {len(chosen)} stand-in photos with {synthetic} synthetic images (round(0.1 x {synthetic}))")
+PY
 
 # The frames in state order; a window of 1 confirms every change of the detected state, so events follow.
 # Two epochs leave the class scores near their initial bias (about 1e-5 for 88 classes): a tiny --conf.
@@ -100,6 +163,20 @@ assert [p["prev_state"] for p in metrics["protocols"]] == ["self", "predecessor"
 assert all("map50" in p for p in metrics["protocols"]), text[:300]
 print(f"asmc run: {len(lines)} frames, {len(events)} events ({', '.join(sorted({e['event'] for e in events}))})")
 print(f"asmc eval --model: {text[:200]}")
+PY
+# The synthetic and the real (stand-in) test set, reported apart.
+"$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" --images "$out/build/dataset/images/test" \
+  --labels "$out/build/dataset/labels/test" --real "$out/photos" --format json >"$out/eval-real.json"
+"$asmc" eval --model "$out/run/model.onnx" --tables "$out/run/runtime.json" --images "$out/build/dataset/images/test" \
+  --labels "$out/build/dataset/labels/test" --real "$out/photos" | grep 'test set:'
+"$train_venv/bin/python" - "$out" <<'PY'
+import json, pathlib, sys
+out = pathlib.Path(sys.argv[1])
+report = json.loads((out / "eval-real.json").read_text())
+for name, images in (("synthetic", out / "build/dataset/images/test"), ("real", out / "photos/images/test")):
+    assert report[name]["images"] == len(list(images.glob("*.png"))), (name, report[name]["images"])
+    assert "map50" in report[name], json.dumps(report)[:300]
+print(f"asmc eval --real: synthetic mAP50 {report['synthetic']['map50']:.4f}, real {report['real']['map50']:.4f}")
 PY
 # Synthetic sequences (issue 19): rendered tiny, run through the runtime by `asmc eval --sequences` with
 # the trained model (its numbers mean nothing after 2 epochs: the report must come out), then with the
