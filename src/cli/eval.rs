@@ -322,14 +322,11 @@ fn real_and_synthetic(
     scratch: &Path,
 ) -> Result<TestSets, u8> {
     // The real folder is read first: a mistake in it should not wait for
-    // the detector to finish the synthetic set.
-    let split = map_split(
-        real,
-        REAL_TEST_SPLIT,
-        run.tables,
-        &scratch.join("real-labels"),
-    )
-    .map_err(|e| {
+    // the detector to finish the synthetic set. A folder left by an
+    // earlier process of the same id would add its files as images.
+    let mapped = scratch.join("real-labels");
+    let _ = std::fs::remove_dir_all(&mapped);
+    let split = map_split(real, REAL_TEST_SPLIT, run.tables, &mapped).map_err(|e| {
         eprintln!("error: {e}");
         exit_code(&e)
     })?;
