@@ -10,6 +10,7 @@ pub mod fmt;
 pub mod generate;
 pub mod geometry;
 pub mod graph;
+pub mod import;
 pub mod input;
 pub mod interpreter;
 pub mod lsp;

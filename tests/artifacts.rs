@@ -256,22 +256,8 @@ fn toy_car_has_the_industreal_state_codes() {
         .filter(|c| c.kind == ClassKind::Correct)
         .map(|c| c.present.iter().map(|p| p.to_string()).collect())
         .collect();
-    // IndustReal class id: code (issue 4).
-    for code in [
-        "10000000000",
-        "10010010000",
-        "10010100000",
-        "10010110000",
-        "11100000000",
-        "11110010000",
-        "11110100000",
-        "11110110000",
-        "11110111100",
-        "11110111110",
-        "11110110001",
-        "11110111101",
-        "11110111111",
-    ] {
+    // Every IndustReal class (issue 4), as the importer reads them.
+    for code in asmc::import::industreal::codes::CLASS_CODES {
         assert!(
             codes.iter().any(|c| c == code),
             "code {code} is not a correct state"

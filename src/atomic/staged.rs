@@ -121,6 +121,23 @@ impl StagedDir {
     /// A new output file `rel` (a relative path that stays inside),
     /// created in the staging folder with its parent folders.
     pub fn create_file(&mut self, rel: &str) -> std::io::Result<std::fs::File> {
+        std::fs::File::create(self.claim(rel)?)
+    }
+
+    /// The output file `rel` as a hard link to `from`, or a copy of it
+    /// where no link can be made (another file system); true when linked.
+    /// A link shares the bytes: the output is never written through.
+    pub fn link_or_copy(&mut self, rel: &str, from: &Path) -> std::io::Result<bool> {
+        let to = self.claim(rel)?;
+        if std::fs::hard_link(from, &to).is_ok() {
+            return Ok(true);
+        }
+        std::fs::copy(from, &to)?;
+        Ok(false)
+    }
+
+    /// The staging path of the new output `rel`, its parent folders made.
+    fn claim(&mut self, rel: &str) -> std::io::Result<PathBuf> {
         let parts: Option<Vec<&std::ffi::OsStr>> = Path::new(rel)
             .components()
             .map(|c| match c {
@@ -140,7 +157,7 @@ impl StagedDir {
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent)?;
         }
-        std::fs::File::create(path)
+        Ok(path)
     }
 
     /// Writes the whole output file `rel`.

@@ -13,6 +13,7 @@ mod explain;
 mod export;
 mod files;
 mod format;
+mod import;
 mod lsp;
 mod preview;
 mod run;
@@ -66,6 +67,9 @@ enum Command {
     Eval(eval::EvalArgs),
     /// A rendered dataset in another format: COCO detection JSON
     Export(export::ExportArgs),
+    /// Another dataset's annotated real images as real images of a build's
+    /// states (IndustReal)
+    Import(import::ImportArgs),
     /// Visible pixels per object of camera views (the renderer's
     /// pre-screen; JSON lines on stdin and stdout)
     Visibility(visibility::VisibilityArgs),
@@ -104,6 +108,7 @@ pub fn main() -> ExitCode {
         Command::Test(args) => test::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Export(args) => export::run(args),
+        Command::Import(args) => import::run(args),
         Command::Visibility(args) => visibility::run(args),
         Command::Run(args) => run::run_command(args),
         Command::Serve(args) => serve::serve_command(args),
