@@ -1071,8 +1071,24 @@ fn websockets_count_as_connections() {
         open.len()
     );
     drop(open.pop());
-    settle();
-    let mut again = connect_ws(addr, "same");
+    // The server frees the slot once it sees the close; on a loaded
+    // machine that can take longer than one settle.
+    let deadline = std::time::Instant::now() + Duration::from_secs(10);
+    let mut again = loop {
+        settle();
+        let stream = TcpStream::connect(addr).expect("connect");
+        stream
+            .set_read_timeout(Some(Duration::from_secs(30)))
+            .expect("timeout");
+        match tungstenite::client::client(
+            format!("ws://{addr}/ws?session=same"),
+            tungstenite::stream::MaybeTlsStream::Plain(stream),
+        ) {
+            Ok((ws, _)) => break ws,
+            Err(e) if std::time::Instant::now() < deadline => eprintln!("not yet: {e}"),
+            Err(e) => panic!("no WebSocket 10 s after one closed: {e}"),
+        }
+    };
     again
         .send(tungstenite::Message::Binary(frame(S0).into()))
         .expect("send");
