@@ -245,6 +245,11 @@ fn industreal_codes_become_the_toy_cars_classes_with_the_split_kept() {
     let out = dir.path().join("real");
     let run = import(&recordings, toy_car(), &out);
     assert!(run.status.success(), "{}", stderr(&run));
+    assert!(
+        !stderr(&run).contains("are not the toy car's"),
+        "{}",
+        stderr(&run)
+    );
     let tables = read_json(&toy_car().join("runtime.json"));
     let class = |n: usize| class_of(&tables, CODES[n - 1]);
     let (c1, c5, c10, c13, c22) = (class(1), class(5), class(10), class(13), class(22));
@@ -516,4 +521,30 @@ fn a_build_or_output_that_does_not_fit_is_refused() {
         std::fs::read_to_string(foreign.join("notes.txt")).expect("kept"),
         "my own file"
     );
+}
+
+/// Any 11-part build fits the codes' width; one whose parts are not the toy
+/// car's (the drawer has 11 too) is imported with a warning that says so.
+#[test]
+fn another_eleven_part_build_is_imported_with_a_warning() {
+    let dir = tempfile::tempdir().expect("tmp");
+    let recordings = dir.path().join("recordings");
+    fixture(&recordings);
+    let drawer = dir.path().join("drawer");
+    common::asmc_ok(
+        asmc()
+            .arg("build")
+            .arg(common::root().join("examples/drawer/drawer.asm"))
+            .arg("-o")
+            .arg(&drawer)
+            .args(["--samples", "1", "--no-pictures"]),
+    );
+    let run = import(&recordings, &drawer, &dir.path().join("out"));
+    assert!(run.status.success(), "{}", stderr(&run));
+    let text = stderr(&run);
+    assert!(
+        text.contains("warning: the parts of `drawer` are not the toy car's in IndustReal's order (bit 1 is `"),
+        "{text}"
+    );
+    assert!(text.contains("examples/toy_car/toy_car.asm"), "{text}");
 }

@@ -29,7 +29,7 @@ Each box's category is an 11-bit IndustReal state code, one bit per component (b
 its id in IndustReal's class table 1-22). The code is read as a presence vector: it maps to the \
 first correct state of the build, in class order, with exactly those parts. The toy car \
 (examples/toy_car) declares its 11 parts in IndustReal's order, so all 22 codes map; a build \
-with another number of parts is refused.\n\n\
+with another number of parts is refused, and one with other parts than the toy car's is warned about.\n\n\
 Left out and counted: frames without boxes (IndustReal's background), frames with a box of \
 IndustReal's error class (error_state, id 23: it says only that something is wrong, not which \
 error state), of a code that matches no correct state, of an unknown category, of two states, or \
@@ -95,6 +95,11 @@ fn import_industreal(a: &IndustrealArgs) -> u8 {
     };
     let imported = recordings::read_recordings(&a.recordings)
         .and_then(|recs| industreal::import(&recs, &tables));
+    if imported.is_ok() {
+        if let Some(note) = industreal::codes::parts_note(&tables) {
+            eprintln!("warning: {note}");
+        }
+    }
     let import = match imported {
         Ok(i) => i,
         Err(e) => return fail(&e),

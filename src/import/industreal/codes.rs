@@ -42,6 +42,49 @@ const ERROR_CLASS: i64 = 23;
 /// The name of IndustReal's error class.
 pub const ERROR_NAME: &str = "error_state";
 const CODE_BITS: usize = 11;
+/// The toy car's part instances (examples/toy_car), declared in the order
+/// of IndustReal's components: the bit order of a code.
+const TOY_CAR_PARTS: [&str; CODE_BITS] = [
+    "base",
+    "front_chassis",
+    "front_chassis_pin",
+    "rear_chassis",
+    "short_rear_chassis",
+    "front_rear_chassis_pin",
+    "rear_rear_chassis_pin",
+    "front_bracket",
+    "front_bracket_screw",
+    "front_wheel_assembly",
+    "rear_wheel_assembly",
+];
+
+/// A warning when the build's parts are not the toy car's in IndustReal's
+/// order: any 11-part build fits the codes' width, and the drawer has 11
+/// parts too, so a wrong `--build` would map codes to meaningless states.
+pub fn parts_note(tables: &RuntimeTables) -> Option<String> {
+    let differ: Vec<String> = tables
+        .parts
+        .iter()
+        .zip(TOY_CAR_PARTS)
+        .enumerate()
+        .filter(|(_, (have, want))| have.as_str() != *want)
+        .map(|(bit, (have, want))| format!("bit {} is `{have}`, not `{want}`", bit + 1))
+        .collect();
+    if differ.is_empty() {
+        return None;
+    }
+    Some(format!(
+        "the parts of `{}` are not the toy car's in IndustReal's order ({}{}); each code's bits are read \
+         in the build's part order, so check the mapping below (the toy car is examples/toy_car/toy_car.asm)",
+        tables.assembly,
+        differ.iter().take(3).cloned().collect::<Vec<_>>().join(", "),
+        if differ.len() > 3 {
+            format!(" and {} more", differ.len() - 3)
+        } else {
+            String::new()
+        }
+    ))
+}
 
 /// What an IndustReal category stands for.
 #[derive(Debug, Clone, PartialEq, Eq)]
