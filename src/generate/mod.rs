@@ -329,8 +329,9 @@ fn collision(
     u_boxes: &OnceCell<Vec<(usize, Aabb)>>,
     candidate: &Configuration,
 ) -> Option<String> {
+    // A part `swap` moves counts as new, and no longer stands where it did.
     let new: Vec<usize> = (0..candidate.poses.len())
-        .filter(|&i| candidate.poses[i].is_some() && u.poses[i].is_none())
+        .filter(|&i| candidate.poses[i].is_some() && candidate.poses[i] != u.poses[i])
         .collect();
     let boxes = u_boxes.get_or_init(|| {
         u.placed()
@@ -346,7 +347,7 @@ fn collision(
         let pose_a = candidate.poses[a]?;
         let sa = &shapes.of(model, a).surface;
         let wa = transform_aabb(sa.bounds(), &pose_a);
-        for &(b, wb) in boxes {
+        for &(b, wb) in boxes.iter().filter(|(b, _)| !new.contains(b)) {
             // The first test of models_interpenetrate, on boxes made once:
             // most placed parts are far from the new one.
             if !wa.overlaps(&wb, 0.0) {

@@ -1,5 +1,6 @@
-//! The actions: `place … on … [turned] [flipped about]` and `omit`, each
-//! turning one binding of the rule's variables into a configuration.
+//! The placing actions: `place … on … [turned] [flipped about]`, `swap …
+//! with …` and `add … on …`, each turning one binding of the rule's
+//! variables into a configuration. The skipping ones are in `skips.rs`.
 
 use super::context::EdgeContext;
 use super::value::PartVal;
@@ -115,24 +116,130 @@ fn turned_over(cx: &EdgeContext, at: MountAt, flipped: Option<(i8, usize)>) -> I
         * frame
 }
 
-/// `omit`: for each step leaving `v` whose part is not placed in `u` and
-/// whose target mount is on a part placed in `u` and free there, that step
-/// applied to `u`. Returns the skipped-to step with its configuration.
-pub fn omit(cx: &EdgeContext) -> Vec<(usize, Configuration)> {
-    let u = cx.u();
-    let mut out = Vec::new();
-    for step in cx.next_steps() {
-        let t = &cx.model.steps[step];
-        let target = t.matings[0].target;
-        let applies = t.added().iter().all(|&i| !u.is_placed(i))
-            && u.is_placed(target.instance)
-            && !u.occupied.contains(&target);
-        if !applies {
-            continue;
-        }
-        if let Some(config) = u.apply(cx.model, cx.shapes, t) {
-            out.push((step, config));
-        }
+/// What `swap` made: the configuration and the site the step's part took.
+pub struct Swapped {
+    pub config: Configuration,
+    pub site: MountAt,
+}
+
+/// `swap what with other`: `what` (not placed in `u`) goes on the mount the
+/// placed `other` sits on, and `other` goes on `expected`, each through its
+/// first mount whose kind fits.
+pub fn swap(cx: &EdgeContext, what: &PartVal, other: &PartVal) -> Result<Swapped, String> {
+    let (model, shapes, u) = (cx.model, cx.shapes, cx.u());
+    let (p, q) = (single(what)?, single(other)?);
+    if u.is_placed(p) {
+        return Err(format!("{} is already placed", what.name));
     }
-    out
+    let seat = cx
+        .seat(q)
+        .ok_or_else(|| format!("{} is not mounted on anything", other.name))?;
+    let carries = (0..model.part_of(q).mounts.len())
+        .map(|mount| MountAt { instance: q, mount })
+        .any(|at| at != seat.moving && u.occupied.contains(&at));
+    if carries {
+        return Err(format!("{} carries other parts", other.name));
+    }
+    let first = &cx.step().matings[0];
+    let expected = first.target;
+    if expected.instance == q {
+        return Err(format!(
+            "{} is mounted on {} itself",
+            model.mount_name(expected),
+            other.name
+        ));
+    }
+    let fits = |instance, site: MountAt| {
+        cx.fitting_mount(instance, site).ok_or_else(|| {
+            format!(
+                "no mount of {} fits {}",
+                model.instances[instance].name,
+                model.mount_name(site)
+            )
+        })
+    };
+    let (p_own, q_own) = (fits(p, seat.target)?, fits(q, expected)?);
+    // Both sites are on parts that stay: `other` carries nothing.
+    let (Some(seat_parent), Some(expected_parent)) =
+        (u.poses[seat.target.instance], u.poses[expected.instance])
+    else {
+        return Err("a site of the swap is not on a placed part".into());
+    };
+    let mut config = u.clone();
+    config.occupied.remove(&seat.moving);
+    config.poses.set(
+        p,
+        Some(mate(
+            &seat_parent,
+            shapes.frame(model, seat.target),
+            shapes.frame(model, p_own),
+            seat.turned,
+        )),
+    );
+    config.poses.set(
+        q,
+        Some(mate(
+            &expected_parent,
+            shapes.frame(model, expected),
+            shapes.frame(model, q_own),
+            first.turned,
+        )),
+    );
+    config.occupied.extend([p_own, q_own, expected]);
+    Ok(Swapped {
+        config,
+        site: seat.target,
+    })
+}
+
+/// `add what on site`: the step done as it should be (`v`), and `what`
+/// mounted on `site` as well, through its first mount whose kind fits.
+pub fn add(cx: &EdgeContext, what: &PartVal, site: MountAt) -> Result<Configuration, String> {
+    let (model, shapes, v) = (cx.model, cx.shapes, cx.v());
+    let q = single(what)?;
+    if v.is_placed(q) {
+        return Err(format!("{} is placed once the step is done", what.name));
+    }
+    let Some(parent) = v.poses[site.instance] else {
+        return Err(format!(
+            "{} is not on a placed part",
+            model.mount_name(site)
+        ));
+    };
+    if v.occupied.contains(&site) {
+        return Err(format!(
+            "{} is taken once the step is done",
+            model.mount_name(site)
+        ));
+    }
+    let own = cx.fitting_mount(q, site).ok_or_else(|| {
+        format!(
+            "no mount of {} fits {}",
+            what.name,
+            model.mount_name(site)
+        )
+    })?;
+    let mut config = v.clone();
+    config.poses.set(
+        q,
+        Some(mate(
+            &parent,
+            shapes.frame(model, site),
+            shapes.frame(model, own),
+            0.0,
+        )),
+    );
+    config.occupied.extend([own, site]);
+    Ok(config)
+}
+
+/// The one instance of a part value; groups are only placed whole.
+fn single(part: &PartVal) -> Result<usize, String> {
+    match part.instances.as_slice() {
+        [one] => Ok(*one),
+        _ => Err(format!(
+            "{} is a group, and only single parts can be swapped or added",
+            part.name
+        )),
+    }
 }

@@ -5,7 +5,7 @@ use crate::geometry::{Aabb, PointIndex, SimilarityCache};
 use crate::graph::config::Configuration;
 use crate::graph::lattice::{CorrectEdge, Lattice};
 use crate::graph::shapes::Shapes;
-use crate::model::{InstanceId, Model, MountAt, StepDef};
+use crate::model::{InstanceId, MatingDef, Model, MountAt, StepDef};
 use nalgebra::Point3;
 use std::cell::OnceCell;
 use std::collections::BTreeSet;
@@ -138,6 +138,77 @@ impl<'a> EdgeContext<'a> {
             out.push(self.instance_value(i));
         }
         out
+    }
+
+    /// Every part placed in `u`, one instance each, in instance order.
+    pub fn placed(&self) -> Vec<PartVal> {
+        self.u()
+            .placed()
+            .map(|(i, _)| self.instance_value(i))
+            .collect()
+    }
+
+    /// Parts not placed in `v` of the types of the step's part, the first
+    /// instance of each type: a second one of what the step mounts.
+    pub fn twins(&self) -> Vec<PartVal> {
+        let mut seen: BTreeSet<&str> = BTreeSet::new();
+        let mut out = Vec::new();
+        for i in self.step().added() {
+            let t = self.model.part_of(i).type_name.as_str();
+            if !seen.insert(t) {
+                continue;
+            }
+            let twin = (0..self.model.instances.len())
+                .find(|&j| !self.v().is_placed(j) && self.model.part_of(j).type_name == t);
+            out.extend(twin.map(|j| self.instance_value(j)));
+        }
+        out
+    }
+
+    /// The mating by which `instance` sits in `u`: both of its mounts are
+    /// occupied there. `None` for the start part.
+    pub fn seat(&self, instance: InstanceId) -> Option<&MatingDef> {
+        let u = self.u();
+        self.model
+            .steps
+            .iter()
+            .flat_map(|s| &s.matings)
+            .find(|m| {
+                m.moving.instance == instance
+                    && u.occupied.contains(&m.moving)
+                    && u.occupied.contains(&m.target)
+            })
+    }
+
+    /// The first mount of `instance` whose kind fits into `site`.
+    pub fn fitting_mount(&self, instance: InstanceId, site: MountAt) -> Option<MountAt> {
+        let kind = &self.model.mount(site).kind;
+        self.model
+            .part_of(instance)
+            .mounts
+            .iter()
+            .position(|m| self.model.fits(&m.kind, kind))
+            .map(|mount| MountAt { instance, mount })
+    }
+
+    /// Whether step `step` waits for step `other`, directly or through
+    /// other steps of its `after`.
+    pub fn waits_for(&self, step: usize, other: usize) -> bool {
+        let steps = &self.model.steps;
+        let mut seen = vec![false; steps.len()];
+        let mut stack = vec![step];
+        while let Some(s) = stack.pop() {
+            for &a in &steps[s].after {
+                if a == other {
+                    return true;
+                }
+                if !seen[a] {
+                    seen[a] = true;
+                    stack.push(a);
+                }
+            }
+        }
+        false
     }
 
     /// The steps that leave `v`.

@@ -55,6 +55,14 @@ impl Env<'_> {
         })
     }
 
+    /// The part `e` names, for the action `action`.
+    pub fn part(&self, e: &Expr, action: &str) -> Result<PartVal, String> {
+        match self.eval(e)? {
+            Value::Part(p) => Ok(p),
+            other => Err(format!("`{action}` needs a part, got {other:?}")),
+        }
+    }
+
     pub fn truth(&self, e: &Expr) -> Result<bool, String> {
         match self.eval(e)? {
             Value::Bool(b) => Ok(b),
@@ -77,6 +85,8 @@ impl Env<'_> {
             Binding::Extent => Value::Length(cx.extent),
             Binding::Sites => Value::List(cx.sites().into_iter().map(Value::Mount).collect()),
             Binding::Spares => Value::List(cx.spares().into_iter().map(Value::Part).collect()),
+            Binding::Placed => Value::List(cx.placed().into_iter().map(Value::Part).collect()),
+            Binding::Twins => Value::List(cx.twins().into_iter().map(Value::Part).collect()),
         })
     }
 
@@ -116,6 +126,11 @@ impl Env<'_> {
                 Value::List(self.mirrored(*m).into_iter().map(Value::Mount).collect())
             }
             (Func::Similar, [Value::Part(p), Value::Part(q)]) => Value::Bool(self.similar(p, q)?),
+            (Func::Fits, [Value::Part(p), Value::Mount(site)]) => Value::Bool(match p.instances[..] {
+                [one] => cx.fitting_mount(one, *site).is_some(),
+                // A group goes on only by the step's own matings.
+                _ => false,
+            }),
             (func, args) => return Err(format!("bad call {func:?}({args:?})")),
         })
     }

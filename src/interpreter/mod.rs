@@ -7,13 +7,14 @@ mod actions;
 pub mod context;
 mod eval;
 mod plan;
+mod skips;
 pub mod value;
 
 pub use context::EdgeContext;
 
 use crate::graph::config::Configuration;
 use crate::graph::Cause;
-use crate::model::{Action, Piece, RuleDef, Template};
+use crate::model::{Action, Piece, RuleDef, Skip, Template};
 use eval::Env;
 use value::Value;
 
@@ -91,29 +92,72 @@ fn act(env: &mut Env, out: &mut Vec<Generated>) -> Result<(), String> {
                 None => 0.0,
             };
             let cause = cause(env, Some(cx.model.mount_name(site)));
-            out.push(match actions::place(cx, &part, site, extra, *flipped) {
-                Ok(config) => Generated::Candidate {
-                    config,
-                    cause,
-                    allow_overlap: env.rule.allow_overlap,
-                },
-                Err(why) => Generated::NotApplicable { cause, why },
-            });
+            let placed = actions::place(cx, &part, site, extra, *flipped);
+            out.push(generated(env, cause, placed));
         }
-        Action::Omit => {
-            for (step, config) in actions::omit(cx) {
-                env.next = Some(step);
-                let cause = cause(env, None);
-                env.next = None;
-                out.push(Generated::Candidate {
-                    config,
-                    cause,
-                    allow_overlap: env.rule.allow_overlap,
-                });
-            }
+        Action::Swap { what, with } => {
+            let (part, other) = (env.part(what, "swap")?, env.part(with, "swap … with")?);
+            let (site, swapped) = match actions::swap(cx, &part, &other) {
+                Ok(s) => (Some(cx.model.mount_name(s.site)), Ok(s.config)),
+                Err(why) => (None, Err(why)),
+            };
+            let cause = cause(env, site);
+            out.push(generated(env, cause, swapped));
         }
+        Action::Add { what, on } => {
+            let part = env.part(what, "add")?;
+            let Value::Mount(site) = env.eval(on)? else {
+                return Err("`add … on` needs a mount".into());
+            };
+            let cause = cause(env, Some(cx.model.mount_name(site)));
+            out.push(generated(env, cause, actions::add(cx, &part, site)));
+        }
+        Action::Omit(Skip::Count(1)) => {
+            let done = skips::omit(cx).into_iter().map(|(s, c)| (s, Ok(c)));
+            skipped(env, Ok(done.collect()), out);
+        }
+        Action::Omit(Skip::Count(n)) => skipped(env, skips::omit_count(cx, *n), out),
+        Action::Omit(Skip::Until { step, .. }) => {
+            skipped(env, skips::omit_until(cx, step), out)
+        }
+        Action::Early => skipped(env, Ok(skips::early(cx)), out),
     }
     Ok(())
+}
+
+/// A candidate, or a `not_applicable` saying why there is none.
+fn generated(env: &Env, cause: Cause, config: Result<Configuration, String>) -> Generated {
+    match config {
+        Ok(config) => Generated::Candidate {
+            config,
+            cause,
+            allow_overlap: env.rule.allow_overlap,
+        },
+        Err(why) => Generated::NotApplicable { cause, why },
+    }
+}
+
+/// The steps a skipping action did in `u`, each with `next` naming it;
+/// `Err` when the action found no step to do at all.
+fn skipped(
+    env: &mut Env,
+    done: Result<Vec<skips::Done>, String>,
+    out: &mut Vec<Generated>,
+) {
+    let done = match done {
+        Ok(done) => done,
+        Err(why) => {
+            let cause = cause(env, None);
+            out.push(Generated::NotApplicable { cause, why });
+            return;
+        }
+    };
+    for (step, config) in done {
+        env.next = Some(step);
+        let cause = cause(env, None);
+        env.next = None;
+        out.push(generated(env, cause, config));
+    }
 }
 
 fn cause(env: &Env, site: Option<String>) -> Cause {

@@ -131,10 +131,12 @@ pub enum Binding {
     Extent,
     Sites,
     Spares,
+    Placed,
+    Twins,
 }
 
 impl Binding {
-    pub const ALL: [(Binding, &'static str); 8] = [
+    pub const ALL: [(Binding, &'static str); 10] = [
         (Binding::Part, "part"),
         (Binding::Own, "own"),
         (Binding::Expected, "expected"),
@@ -143,6 +145,8 @@ impl Binding {
         (Binding::Extent, "extent"),
         (Binding::Sites, "sites"),
         (Binding::Spares, "spares"),
+        (Binding::Placed, "placed"),
+        (Binding::Twins, "twins"),
     ];
 
     pub fn ty(self) -> Type {
@@ -153,7 +157,9 @@ impl Binding {
             Binding::Next => Type::Step,
             Binding::Extent => Type::Length,
             Binding::Sites => Type::List(Box::new(Type::Mount)),
-            Binding::Spares => Type::List(Box::new(Type::Part)),
+            Binding::Spares | Binding::Placed | Binding::Twins => {
+                Type::List(Box::new(Type::Part))
+            }
         }
     }
 }
@@ -165,15 +171,17 @@ pub enum Func {
     Free,
     Distance,
     Similar,
+    Fits,
 }
 
 impl Func {
-    pub const ALL: [(Func, &'static str); 5] = [
+    pub const ALL: [(Func, &'static str); 6] = [
         (Func::Mirrored, "mirrored"),
         (Func::Compatible, "compatible"),
         (Func::Free, "free"),
         (Func::Distance, "distance"),
         (Func::Similar, "similar"),
+        (Func::Fits, "fits"),
     ];
 
     pub fn signature(self) -> (Vec<Type>, Type) {
@@ -183,6 +191,7 @@ impl Func {
             Func::Free => (vec![Type::Mount], Type::Bool),
             Func::Distance => (vec![Type::Mount, Type::Mount], Type::Length),
             Func::Similar => (vec![Type::Part, Type::Part], Type::Bool),
+            Func::Fits => (vec![Type::Part, Type::Mount], Type::Bool),
         }
     }
 }
@@ -278,7 +287,24 @@ pub enum Action {
         /// Axis index 0..2 with its sign, of the part's own frame.
         flipped: Option<(i8, usize)>,
     },
-    Omit,
+    /// `swap what with other`: `what` goes where the placed `other` sits,
+    /// `other` goes on `expected`.
+    Swap { what: Expr, with: Expr },
+    /// `add what on site`: the step done, and `what` placed on `site` too.
+    Add { what: Expr, on: Expr },
+    Omit(Skip),
+    /// `early`: a step that waits for this one done in its place.
+    Early,
+}
+
+/// How far an `omit` skips.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Skip {
+    /// `omit` (1) or `omit N`: this many steps, the first being the edge's.
+    Count(usize),
+    /// `omit until STEP`: every step before `step`, which is done. The name
+    /// is checked against the assembly's steps when a rule is selected.
+    Until { step: String, span: Span },
 }
 
 /// A `message`/`repair` text with `{name}` holes.

@@ -4,7 +4,7 @@
 use super::confine::Reach;
 use super::imports::{Importer, Pack};
 use super::parts::{self, axis_vector};
-use super::rules::{resolve_pack, select, ResolvedPack};
+use super::rules::{check_skipped_steps, resolve_pack, select, ResolvedPack};
 use super::steps::{self, Names};
 use super::{render, units};
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics, Severity};
@@ -98,6 +98,7 @@ pub fn resolve_assembly(
         }
     }
     model.rules = select(&packs, &errors, scale, diags);
+    check_skipped_steps(&model.rules, &model, diags);
     (diags.count(Severity::Error) == errors_before).then_some(model)
 }
 

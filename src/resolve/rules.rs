@@ -5,7 +5,7 @@ use super::exprs::{self, Scope};
 use super::imports::Pack;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
-use crate::model::{Action, ForDef, ParamValue, Piece, RuleDef, Template, Type};
+use crate::model::{Action, Expr, ForDef, Model, ParamValue, Piece, RuleDef, Skip, Template, Type};
 use crate::source::{Sources, Span};
 use crate::syntax::ast::{self, RuleItem};
 use std::collections::BTreeMap;
@@ -193,18 +193,27 @@ fn resolve_rule(
                 fors.extend(resolve_for(f, action_at.is_some(), &mut scope, diags));
             }
             RuleItem::Place(p) => {
-                if let Some(first) = action_at {
-                    diags.push(two_actions(p.span, first));
-                }
-                action_at = Some(p.span);
-                action = resolve_place(p, &scope, diags);
+                let a = resolve_place(p, &scope, diags);
+                one_action(p.span, a, &mut action_at, &mut action, diags);
             }
-            RuleItem::Omit(span) => {
-                if let Some(first) = action_at {
-                    diags.push(two_actions(*span, first));
-                }
-                action_at = Some(*span);
-                action = Some(Action::Omit);
+            RuleItem::Swap(s) => {
+                let what = typed(&s.what, &Type::Part, &scope, diags);
+                let with = typed(&s.with, &Type::Part, &scope, diags);
+                let a = what.zip(with).map(|(what, with)| Action::Swap { what, with });
+                one_action(s.span, a, &mut action_at, &mut action, diags);
+            }
+            RuleItem::Add(a) => {
+                let what = typed(&a.what, &Type::Part, &scope, diags);
+                let on = typed(&a.on, &Type::Mount, &scope, diags);
+                let act = what.zip(on).map(|(what, on)| Action::Add { what, on });
+                one_action(a.span, act, &mut action_at, &mut action, diags);
+            }
+            RuleItem::Omit(o) => {
+                let a = resolve_skip(o.skip.as_ref(), diags).map(Action::Omit);
+                one_action(o.span, a, &mut action_at, &mut action, diags);
+            }
+            RuleItem::Early(span) => {
+                one_action(*span, Some(Action::Early), &mut action_at, &mut action, diags);
             }
         }
     }
@@ -216,7 +225,7 @@ fn resolve_rule(
                 format!("rule `{}` has no action", rule.name.node),
             )
             .label("this rule does nothing")
-            .help("end the rule with `place PART on MOUNT` or `omit`"),
+            .help("end the rule with an action: `place PART on MOUNT`, `swap PART with PART`, `add PART on MOUNT`, `omit` or `early`"),
         );
     }
     let message = template(message, DEFAULT_MESSAGE, &scope, sources, diags);
@@ -245,6 +254,80 @@ fn two_actions(span: Span, first: Span) -> Diagnostic {
         .label("second action")
         .with_secondary(first, "first action")
         .help("split the rule in two, one per action")
+}
+
+/// Records the rule's action at `span`; a rule has one.
+fn one_action(
+    span: Span,
+    resolved: Option<Action>,
+    action_at: &mut Option<Span>,
+    action: &mut Option<Action>,
+    diags: &mut Diagnostics,
+) {
+    if let Some(first) = *action_at {
+        diags.push(two_actions(span, first));
+    }
+    *action_at = Some(span);
+    *action = resolved;
+}
+
+/// An expression that must have type `want`.
+fn typed(e: &ast::Expr, want: &Type, scope: &Scope, diags: &mut Diagnostics) -> Option<Expr> {
+    let e = exprs::resolve(e, scope, diags)?;
+    exprs::expect(&e, want, diags)?;
+    Some(e)
+}
+
+fn resolve_skip(skip: Option<&ast::Skip>, diags: &mut Diagnostics) -> Option<Skip> {
+    match skip {
+        None => Some(Skip::Count(1)),
+        Some(ast::Skip::Count(n)) if n.node == 0 => {
+            diags.push(
+                Diagnostic::error(codes::RULE_ACTION, n.span, "`omit 0` skips no step")
+                    .label("zero steps")
+                    .help("write `omit` to skip the step, or `omit N` to skip N steps in a row"),
+            );
+            None
+        }
+        Some(ast::Skip::Count(n)) => Some(Skip::Count(
+            usize::try_from(n.node).unwrap_or(usize::MAX),
+        )),
+        Some(ast::Skip::Until(step)) => Some(Skip::Until {
+            step: step.node.clone(),
+            span: step.span,
+        }),
+    }
+}
+
+/// Every `omit until STEP` of the selected rules must name a step of the
+/// assembly; a pack alone cannot know its steps.
+pub fn check_skipped_steps(rules: &[RuleDef], model: &Model, diags: &mut Diagnostics) {
+    let ids = || model.steps.iter().map(|s| s.id.as_str());
+    for rule in rules {
+        let Action::Omit(Skip::Until { step, span }) = &rule.action else {
+            continue;
+        };
+        if ids().any(|id| id == step) {
+            continue;
+        }
+        let known: Vec<&str> = ids().collect();
+        diags.push(
+            Diagnostic::error(
+                codes::UNKNOWN_STEP,
+                *span,
+                format!(
+                    "rule `{}` skips until step `{step}`, but assembly `{}` has no step `{step}`",
+                    rule.qualified(),
+                    model.name
+                ),
+            )
+            .label("unknown step")
+            .help(
+                suggest(step, known.iter().copied())
+                    .unwrap_or_else(|| format!("its steps are {}", known.join(", "))),
+            ),
+        );
+    }
 }
 
 fn resolve_place(p: &ast::Place, scope: &Scope, diags: &mut Diagnostics) -> Option<Action> {

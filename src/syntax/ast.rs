@@ -338,7 +338,10 @@ pub enum RuleItem {
     AllowOverlap(Span),
     For(ForClause),
     Place(Place),
-    Omit(Span),
+    Swap(Swap),
+    Add(Add),
+    Omit(Omit),
+    Early(Span),
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -356,6 +359,35 @@ pub struct Place {
     pub turned: Option<Expr>,
     pub flipped: Option<Spanned<Axis>>,
     pub span: Span,
+}
+
+/// `swap WHAT with OTHER`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Swap {
+    pub what: Expr,
+    pub with: Expr,
+    pub span: Span,
+}
+
+/// `add WHAT on SITE`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Add {
+    pub what: Expr,
+    pub on: Expr,
+    pub span: Span,
+}
+
+/// `omit`, `omit N` or `omit until STEP`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Omit {
+    pub skip: Option<Skip>,
+    pub span: Span,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Skip {
+    Count(Spanned<u64>),
+    Until(Ident),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -70,7 +70,29 @@ impl Convert {
                     span,
                 })
             }
-            _ => RuleItem::Omit(span),
+            Rule::swap => {
+                let what = self.expr(inner.next().expect("grammar: swap what"));
+                inner.next(); // kw_with
+                let with = self.expr(inner.next().expect("grammar: swap with"));
+                RuleItem::Swap(Swap { what, with, span })
+            }
+            Rule::add => {
+                let what = self.expr(inner.next().expect("grammar: add what"));
+                inner.next(); // kw_on
+                let on = self.expr(inner.next().expect("grammar: add on"));
+                RuleItem::Add(Add { what, on, span })
+            }
+            Rule::omit => {
+                let skip = inner.next().map(|p| match p.as_rule() {
+                    Rule::omit_until => Skip::Until(
+                        self.ident(p.into_inner().nth(1).expect("grammar: until step")),
+                    ),
+                    _ => Skip::Count(self.int(p.into_inner().next().expect("grammar: omit count"))),
+                });
+                RuleItem::Omit(Omit { skip, span })
+            }
+            Rule::early => RuleItem::Early(span),
+            other => unreachable!("grammar: {other:?} is no rule item"),
         }
     }
 }
