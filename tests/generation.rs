@@ -353,3 +353,69 @@ fn radius_query_finds_what_the_full_scan_finds() {
         assert!(planned.contains(&("p0".into(), site.into())), "{planned:?}");
     }
 }
+
+/// Where instance `name` stands in `state`, in millimetres.
+fn position_mm(model: &asmc::model::Model, state: &asmc::graph::State, name: &str) -> [f64; 3] {
+    let i = model.instances.iter().position(|p| p.name == name).unwrap();
+    let t = state.config.poses[i].expect("placed").translation.vector * 1000.0;
+    [t.x, t.y, t.z].map(|c| (c * 1000.0).round() / 1000.0)
+}
+
+#[test]
+fn swapped_parts_exchange_their_holes_and_stand_on_the_board() {
+    let path = "rules/tests/extra/swapped_parts.asm";
+    let (model, g) = compile(path, &std::fs::read_to_string(path).unwrap());
+    let swapped: Vec<_> = g.states().filter(|s| s.kind == StateKind::Error).collect();
+    assert_eq!(swapped.len(), 1, "{:?}", g.dropped);
+    // The long peg (50 mm) in h1 at x = -30, the short one (20 mm) in h2
+    // at x = +30, each with its foot on the board's top face (z = 5).
+    assert_eq!(position_mm(&model, swapped[0], "long"), [-30.0, 0.0, 30.0]);
+    assert_eq!(position_mm(&model, swapped[0], "short"), [30.0, 0.0, 15.0]);
+}
+
+#[test]
+fn a_swap_into_a_part_that_carries_another_is_not_applicable() {
+    // The post carries the cap: swapping the block with the post would
+    // leave the cap in the air.
+    let asm = "use \"swap.rules\"
+assembly s {
+  connector peg fits hole
+  part board { shape box(100, 100, 10)
+    mount a: hole at (-30, 0, 5) facing +z
+    mount b: hole at ( 30, 0, 5) facing +z }
+  part post { shape box(10, 10, 40)
+    mount end: peg at (0, 0, -20) facing -z
+    mount top: hole at (0, 0, 20) facing +z }
+  part cap { shape box(12, 12, 4)  mount base: peg at (0, 0, -2) facing -z }
+  part block { shape box(20, 20, 20)  mount base: peg at (0, 0, -10) facing -z }
+  start board
+  step post { mount post.end on board.a }
+  step cap { mount cap.base on post.top }
+  step block { mount block.base on board.b }
+}";
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("swap.rules"),
+        "rule swap { for other in placed where other.type == \"post\"  swap part with other }",
+    )
+    .unwrap();
+    let path = dir.path().join("s.asm");
+    let (_, g) = compile(path.to_str().unwrap(), asm);
+    assert!(errors_of_step(&g, "block").is_empty());
+    let why: Vec<&str> = g
+        .dropped
+        .iter()
+        .filter(|d| d.step == "block")
+        .map(|d| d.detail.as_str())
+        .collect();
+    assert_eq!(why, ["post carries other parts"]);
+    // Before the cap is on, the post carries nothing, but the cap's mount
+    // is on the post: the post cannot go on itself.
+    let cap: Vec<&str> = g
+        .dropped
+        .iter()
+        .filter(|d| d.step == "cap")
+        .map(|d| d.detail.as_str())
+        .collect();
+    assert_eq!(cap, ["post.top is a mount of post itself"]);
+}

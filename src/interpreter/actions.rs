@@ -144,7 +144,7 @@ pub fn swap(cx: &EdgeContext, what: &PartVal, other: &PartVal) -> Result<Swapped
     let expected = first.target;
     if expected.instance == q {
         return Err(format!(
-            "{} is mounted on {} itself",
+            "{} is a mount of {} itself",
             model.mount_name(expected),
             other.name
         ));
@@ -212,13 +212,9 @@ pub fn add(cx: &EdgeContext, what: &PartVal, site: MountAt) -> Result<Configurat
             model.mount_name(site)
         ));
     }
-    let own = cx.fitting_mount(q, site).ok_or_else(|| {
-        format!(
-            "no mount of {} fits {}",
-            what.name,
-            model.mount_name(site)
-        )
-    })?;
+    let own = cx
+        .fitting_mount(q, site)
+        .ok_or_else(|| format!("no mount of {} fits {}", what.name, model.mount_name(site)))?;
     let mut config = v.clone();
     config.poses.set(
         q,

@@ -169,15 +169,11 @@ impl<'a> EdgeContext<'a> {
     /// occupied there. `None` for the start part.
     pub fn seat(&self, instance: InstanceId) -> Option<&MatingDef> {
         let u = self.u();
-        self.model
-            .steps
-            .iter()
-            .flat_map(|s| &s.matings)
-            .find(|m| {
-                m.moving.instance == instance
-                    && u.occupied.contains(&m.moving)
-                    && u.occupied.contains(&m.target)
-            })
+        self.model.steps.iter().flat_map(|s| &s.matings).find(|m| {
+            m.moving.instance == instance
+                && u.occupied.contains(&m.moving)
+                && u.occupied.contains(&m.target)
+        })
     }
 
     /// The first mount of `instance` whose kind fits into `site`.

@@ -126,11 +126,13 @@ impl Env<'_> {
                 Value::List(self.mirrored(*m).into_iter().map(Value::Mount).collect())
             }
             (Func::Similar, [Value::Part(p), Value::Part(q)]) => Value::Bool(self.similar(p, q)?),
-            (Func::Fits, [Value::Part(p), Value::Mount(site)]) => Value::Bool(match p.instances[..] {
-                [one] => cx.fitting_mount(one, *site).is_some(),
-                // A group goes on only by the step's own matings.
-                _ => false,
-            }),
+            (Func::Fits, [Value::Part(p), Value::Mount(site)]) => {
+                Value::Bool(match p.instances[..] {
+                    [one] => cx.fitting_mount(one, *site).is_some(),
+                    // A group goes on only by the step's own matings.
+                    _ => false,
+                })
+            }
             (func, args) => return Err(format!("bad call {func:?}({args:?})")),
         })
     }

@@ -117,9 +117,7 @@ fn act(env: &mut Env, out: &mut Vec<Generated>) -> Result<(), String> {
             skipped(env, Ok(done.collect()), out);
         }
         Action::Omit(Skip::Count(n)) => skipped(env, skips::omit_count(cx, *n), out),
-        Action::Omit(Skip::Until { step, .. }) => {
-            skipped(env, skips::omit_until(cx, step), out)
-        }
+        Action::Omit(Skip::Until { step, .. }) => skipped(env, skips::omit_until(cx, step), out),
         Action::Early => skipped(env, Ok(skips::early(cx)), out),
     }
     Ok(())
@@ -139,11 +137,7 @@ fn generated(env: &Env, cause: Cause, config: Result<Configuration, String>) -> 
 
 /// The steps a skipping action did in `u`, each with `next` naming it;
 /// `Err` when the action found no step to do at all.
-fn skipped(
-    env: &mut Env,
-    done: Result<Vec<skips::Done>, String>,
-    out: &mut Vec<Generated>,
-) {
+fn skipped(env: &mut Env, done: Result<Vec<skips::Done>, String>, out: &mut Vec<Generated>) {
     let done = match done {
         Ok(done) => done,
         Err(why) => {

@@ -44,7 +44,10 @@ const RULE: &[&str] = &[
     "allow overlap",
     "for",
     "place",
+    "swap",
+    "add",
     "omit",
+    "early",
 ];
 const SHAPES: &[(&str, &str)] = &[
     ("box", "box(, , )"),

@@ -204,6 +204,14 @@ impl Index {
                             self.expr(&scope, t);
                         }
                     }
+                    RuleItem::Swap(s) => {
+                        self.expr(&scope, &s.what);
+                        self.expr(&scope, &s.with);
+                    }
+                    RuleItem::Add(a) => {
+                        self.expr(&scope, &a.what);
+                        self.expr(&scope, &a.on);
+                    }
                     _ => {}
                 }
             }

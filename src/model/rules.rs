@@ -157,9 +157,7 @@ impl Binding {
             Binding::Next => Type::Step,
             Binding::Extent => Type::Length,
             Binding::Sites => Type::List(Box::new(Type::Mount)),
-            Binding::Spares | Binding::Placed | Binding::Twins => {
-                Type::List(Box::new(Type::Part))
-            }
+            Binding::Spares | Binding::Placed | Binding::Twins => Type::List(Box::new(Type::Part)),
         }
     }
 }
@@ -289,9 +287,15 @@ pub enum Action {
     },
     /// `swap what with other`: `what` goes where the placed `other` sits,
     /// `other` goes on `expected`.
-    Swap { what: Expr, with: Expr },
+    Swap {
+        what: Expr,
+        with: Expr,
+    },
     /// `add what on site`: the step done, and `what` placed on `site` too.
-    Add { what: Expr, on: Expr },
+    Add {
+        what: Expr,
+        on: Expr,
+    },
     Omit(Skip),
     /// `early`: a step that waits for this one done in its place.
     Early,

@@ -199,7 +199,9 @@ fn resolve_rule(
             RuleItem::Swap(s) => {
                 let what = typed(&s.what, &Type::Part, &scope, diags);
                 let with = typed(&s.with, &Type::Part, &scope, diags);
-                let a = what.zip(with).map(|(what, with)| Action::Swap { what, with });
+                let a = what
+                    .zip(with)
+                    .map(|(what, with)| Action::Swap { what, with });
                 one_action(s.span, a, &mut action_at, &mut action, diags);
             }
             RuleItem::Add(a) => {
@@ -213,7 +215,13 @@ fn resolve_rule(
                 one_action(o.span, a, &mut action_at, &mut action, diags);
             }
             RuleItem::Early(span) => {
-                one_action(*span, Some(Action::Early), &mut action_at, &mut action, diags);
+                one_action(
+                    *span,
+                    Some(Action::Early),
+                    &mut action_at,
+                    &mut action,
+                    diags,
+                );
             }
         }
     }
@@ -289,9 +297,9 @@ fn resolve_skip(skip: Option<&ast::Skip>, diags: &mut Diagnostics) -> Option<Ski
             );
             None
         }
-        Some(ast::Skip::Count(n)) => Some(Skip::Count(
-            usize::try_from(n.node).unwrap_or(usize::MAX),
-        )),
+        Some(ast::Skip::Count(n)) => {
+            Some(Skip::Count(usize::try_from(n.node).unwrap_or(usize::MAX)))
+        }
         Some(ast::Skip::Until(step)) => Some(Skip::Until {
             step: step.node.clone(),
             span: step.span,

@@ -84,9 +84,9 @@ impl Convert {
             }
             Rule::omit => {
                 let skip = inner.next().map(|p| match p.as_rule() {
-                    Rule::omit_until => Skip::Until(
-                        self.ident(p.into_inner().nth(1).expect("grammar: until step")),
-                    ),
+                    Rule::omit_until => {
+                        Skip::Until(self.ident(p.into_inner().nth(1).expect("grammar: until step")))
+                    }
                     _ => Skip::Count(self.int(p.into_inner().next().expect("grammar: omit count"))),
                 });
                 RuleItem::Omit(Omit { skip, span })
