@@ -206,7 +206,10 @@ module.exports = grammar({
             $.allow_overlap,
             $.for_clause,
             $.place,
+            $.swap,
+            $.add,
             $.omit,
+            $.early,
           ),
         ),
         '}',
@@ -233,7 +236,11 @@ module.exports = grammar({
         optional(seq('turned', $._expression)),
         optional(seq('flipped', 'about', $.axis)),
       ),
-    omit: (_) => 'omit',
+    swap: ($) => seq('swap', $._expression, 'with', $._expression),
+    add: ($) => seq('add', $._expression, 'on', $._expression),
+    omit: ($) =>
+      seq('omit', optional(choice($.integer, seq('until', field('step', $.identifier))))),
+    early: (_) => 'early',
 
     _value: ($) => choice($.value_list, $.quantity, $.string, $.identifier),
     value_list: ($) => seq('[', optional(commaSep1($._value)), ']'),

@@ -20,12 +20,12 @@
   "render" "camera" "size" "image" "samples" "per" "state"
   "split" "backgrounds" "min_visible" "seed"
   "category" "param" "message" "repair" "allow" "overlap"
-  "place" "flipped"
+  "place" "flipped" "swap" "add" "omit" "until"
 ] @keyword
 
 ["for" "in" "where"] @keyword.repeat
 
-(omit) @keyword
+(early) @keyword
 
 ["not" "and" "or"] @keyword.operator
 
@@ -45,6 +45,7 @@
 (rule name: (identifier) @function)
 (step name: (identifier) @label)
 (after step: (identifier) @label)
+(omit step: (identifier) @label)
 (mount name: (identifier) @property)
 (mount kind: (identifier) @type)
 (connector kind: (identifier) @type)
