@@ -322,6 +322,39 @@ rule listed {
 }
 "#;
 
+const ACTION_FORMS: &str = r#"rule s { for o in placed where o.type!=part.type swap part  with o }
+rule a { for t in twins for s in sites where fits( t,s ) add t on s }
+rule two { omit   2 }
+rule until { omit until   fasten }
+rule e {
+  early
+}
+"#;
+
+const ACTION_FORMS_FORMATTED: &str = r#"rule s {
+  for o in placed where o.type != part.type
+  swap part with o
+}
+
+rule a {
+  for t in twins
+  for s in sites where fits(t, s)
+  add t on s
+}
+
+rule two {
+  omit 2
+}
+
+rule until {
+  omit until fasten
+}
+
+rule e {
+  early
+}
+"#;
+
 /// Every example, with its expected canonical form where the test pins it.
 const EXAMPLES: &[(&str, &str)] = &[
     (DRAWER, DRAWER_FORMATTED),
@@ -330,6 +363,7 @@ const EXAMPLES: &[(&str, &str)] = &[
     (RENDER, RENDER_FORMATTED),
     (OTHER_FORMS, OTHER_FORMS_FORMATTED),
     (RULE_FORMS, RULE_FORMS_FORMATTED),
+    (ACTION_FORMS, ACTION_FORMS_FORMATTED),
 ];
 
 fn all_examples() -> Vec<&'static str> {
