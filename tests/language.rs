@@ -95,3 +95,41 @@ fn errors_block_selects_and_tunes_rules() {
     assert_eq!(wl.params["radius"], asmc::model::ParamValue::Fraction(0.15));
     assert_eq!(model.rules.len(), 5);
 }
+
+#[test]
+fn new_actions_check_their_operands_where_they_are_written() {
+    let text = "rule s { swap part with expected }\n\
+                rule a { add part on part }\n\
+                rule f { for x in placed where fits(x, expected)  add x on expected }\n";
+    let loaded = asmc::project::load_text(std::path::Path::new("t.rules"), text.to_string());
+    let found: Vec<(String, &str, String)> = loaded
+        .diagnostics
+        .items
+        .iter()
+        .map(|d| {
+            let span = d.primary.span;
+            (
+                d.code.to_string(),
+                &text[span.start..span.end],
+                d.message.clone(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        found,
+        [
+            (
+                "asm::type-mismatch".into(),
+                "expected",
+                "expected a part, found a mount".into()
+            ),
+            (
+                "asm::type-mismatch".into(),
+                "part",
+                "expected a mount, found a part".into()
+            ),
+        ],
+        "{}",
+        loaded.render_plain()
+    );
+}
