@@ -401,21 +401,16 @@ assembly s {
     .unwrap();
     let path = dir.path().join("s.asm");
     let (_, g) = compile(path.to_str().unwrap(), asm);
+    let why = |step: &str| -> Vec<&str> {
+        g.dropped
+            .iter()
+            .filter(|d| d.step == step)
+            .map(|d| d.detail.as_str())
+            .collect()
+    };
     assert!(errors_of_step(&g, "block").is_empty());
-    let why: Vec<&str> = g
-        .dropped
-        .iter()
-        .filter(|d| d.step == "block")
-        .map(|d| d.detail.as_str())
-        .collect();
-    assert_eq!(why, ["post carries other parts"]);
+    assert_eq!(why("block"), ["post carries other parts"]);
     // Before the cap is on, the post carries nothing, but the cap's mount
     // is on the post: the post cannot go on itself.
-    let cap: Vec<&str> = g
-        .dropped
-        .iter()
-        .filter(|d| d.step == "cap")
-        .map(|d| d.detail.as_str())
-        .collect();
-    assert_eq!(cap, ["post.top is a mount of post itself"]);
+    assert_eq!(why("cap"), ["post.top is a mount of post itself"]);
 }
