@@ -82,6 +82,9 @@ codes! {
     TYPE_MISMATCH = "type-mismatch";
     UNKNOWN_FUNCTION = "unknown-function";
     WRONG_ARITY = "wrong-arity";
+    UNKNOWN_ARGUMENT = "unknown-argument";
+    BAD_RANGE = "bad-range";
+    UNUSED_PARAM = "unused-param";
     UNKNOWN_PLACEHOLDER = "unknown-placeholder";
     RULE_ACTION = "rule-action";
     // render settings

@@ -8,12 +8,20 @@ use crate::graph::config::Configuration;
 use crate::model::MountAt;
 use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 
+/// `turned ANGLE about AXIS`: the angle and the signed axis of the mating
+/// mount's frame it turns about.
+#[derive(Debug, Clone, Copy)]
+pub struct Turn {
+    pub angle: f64,
+    pub about: (i8, usize),
+}
+
 /// `place what on site`. `Err` says why the placement does not apply.
 pub fn place(
     cx: &EdgeContext,
     what: &PartVal,
     site: MountAt,
-    extra_turn: f64,
+    turn: Turn,
     flipped: Option<(i8, usize)>,
 ) -> Result<Configuration, String> {
     let (model, shapes, u) = (cx.model, cx.shapes, cx.u());
@@ -30,10 +38,27 @@ pub fn place(
         return Err(format!("{} cannot be mounted on itself", what.name));
     }
     let first = &cx.step().matings[0];
-    let turned = first.turned + extra_turn;
+    // About the facing axis a turn adds to the step's own, as `mate` turns;
+    // about another axis it turns the mating mount's frame (`tilted`).
+    let (sign, axis) = turn.about;
+    let facing = axis == 2;
+    let turned = first.turned
+        + if facing {
+            f64::from(sign) * turn.angle
+        } else {
+            0.0
+        };
+    let tilt = (!facing).then(|| tilt(axis, f64::from(sign) * turn.angle));
+    let mating_frame = |at: MountAt| {
+        let frame = turned_over(cx, at, flipped);
+        match tilt {
+            Some(t) => frame * t.inverse(),
+            None => frame,
+        }
+    };
     let site_frame = shapes.frame(model, site);
     // The pose the step's own part would take on the site.
-    let own_frame = turned_over(cx, first.moving, flipped);
+    let own_frame = mating_frame(first.moving);
     let own_pose = mate(&site_parent, site_frame, &own_frame, turned);
     let mut config = u.clone();
     config.occupied.insert(site);
@@ -76,17 +101,25 @@ pub fn place(
                 mount,
             };
             config.occupied.insert(own);
-            mate(
-                &site_parent,
-                site_frame,
-                &turned_over(cx, own, flipped),
-                turned,
-            )
+            mate(&site_parent, site_frame, &mating_frame(own), turned)
         }
         None => own_pose,
     };
     config.poses.set(*other, Some(pose));
     Ok(config)
+}
+
+/// A rotation by `angle` about axis `axis` (0 or 1) of a mount frame.
+/// Mating through `frame * tilt.inverse()` turns the part about that axis
+/// of its mating mount as `mate` leaves it (after the step's own turn),
+/// through the mount's origin.
+fn tilt(axis: usize, angle: f64) -> Isometry3<f64> {
+    let mut v = Vector3::zeros();
+    v[axis] = 1.0;
+    Isometry3::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_axis_angle(&Unit::new_normalize(v), angle),
+    )
 }
 
 /// The frame of mount `at` on its part turned over: a half turn about one

@@ -3,7 +3,10 @@
 use super::context::EdgeContext;
 use super::value::{number, PartVal, Value};
 use crate::geometry::{mirrored_sites, Axis, Plane};
-use crate::model::{Binding, CmpOp, Expr, ExprKind, Func, Member, ParamValue, RuleDef, Var};
+use crate::model::{
+    range_values, Binding, CmpOp, Expr, ExprKind, Func, Member, ParamValue, RangeError, RuleDef,
+    Var, MAX_RANGE,
+};
 
 /// What the names of one rule are bound to while it runs on one edge.
 pub struct Env<'a> {
@@ -112,10 +115,20 @@ impl Env<'_> {
                 let (pa, pb) = (cx.mount_position(*a), cx.mount_position(*b));
                 Value::Length((pa - pb).norm())
             }
-            (Func::Mirrored, [Value::Mount(m)]) => {
-                Value::List(self.mirrored(*m).into_iter().map(Value::Mount).collect())
+            (Func::Mirrored, [Value::Mount(m), tolerance]) => {
+                let tolerance = self.length(tolerance)?;
+                Value::List(
+                    self.mirrored(*m, tolerance)
+                        .into_iter()
+                        .map(Value::Mount)
+                        .collect(),
+                )
             }
-            (Func::Similar, [Value::Part(p), Value::Part(q)]) => Value::Bool(self.similar(p, q)?),
+            (Func::Similar, [Value::Part(p), Value::Part(q), size, surface]) => {
+                let (size, surface) = (self.fraction(size)?, self.fraction(surface)?);
+                Value::Bool(self.similar(p, q, size, surface)?)
+            }
+            (Func::Range, [from, to, step]) => self.range(from, to, step)?,
             (func, args) => return Err(format!("bad call {func:?}({args:?})")),
         })
     }
@@ -123,7 +136,7 @@ impl Env<'_> {
     /// The free or occupied sites whose mirror image is within `tolerance`
     /// of `m`, across the planes through the state's centre and the
     /// assembly's declared symmetry planes.
-    fn mirrored(&self, m: crate::model::MountAt) -> Vec<crate::model::MountAt> {
+    fn mirrored(&self, m: crate::model::MountAt, tolerance: f64) -> Vec<crate::model::MountAt> {
         let cx = self.cx;
         let sites = cx.site_index();
         let mut planes: Vec<Plane> = Plane::through_centre(&cx.bounds).to_vec();
@@ -131,7 +144,6 @@ impl Env<'_> {
             axis: Axis::ALL[p.axis],
             coord: p.at,
         }));
-        let tolerance = self.length_param("tolerance", 0.02);
         mirrored_sites(&sites.index, &cx.mount_position(m), &planes, tolerance)
             .into_iter()
             .map(|i| sites.sites[i])
@@ -139,7 +151,7 @@ impl Env<'_> {
             .collect()
     }
 
-    fn similar(&self, p: &PartVal, q: &PartVal) -> Result<bool, String> {
+    fn similar(&self, p: &PartVal, q: &PartVal, size: f64, surface: f64) -> Result<bool, String> {
         let ([a], [b]) = (p.instances.as_slice(), q.instances.as_slice()) else {
             // Groups are compared member by member by no rule of the method.
             return Ok(false);
@@ -149,8 +161,6 @@ impl Env<'_> {
             &cx.shapes.of(cx.model, *a).surface,
             &cx.shapes.of(cx.model, *b).surface,
         );
-        let size = self.fraction_param("size", 0.30);
-        let surface = self.fraction_param("surface", 0.05);
         // A poisoned lock means another edge's thread panicked, and the
         // build is failing anyway.
         cx.similarity
@@ -160,21 +170,56 @@ impl Env<'_> {
             .map_err(|e| e.to_string())
     }
 
-    /// A length parameter: a fraction is of the state's extent.
-    fn length_param(&self, name: &str, default_fraction: f64) -> f64 {
-        match self.rule.params.get(name) {
-            Some(ParamValue::Length(l)) => *l,
-            Some(ParamValue::Fraction(f)) => f * self.cx.extent,
-            _ => default_fraction * self.cx.extent,
+    /// A length argument: a fraction is of the state's extent.
+    fn length(&self, v: &Value) -> Result<f64, String> {
+        match v {
+            Value::Length(l) => Ok(*l),
+            Value::Fraction(f) => Ok(f * self.cx.extent),
+            other => Err(format!("expected a length, got {other:?}")),
         }
     }
 
-    /// A fraction parameter; a length is taken relative to the extent.
-    fn fraction_param(&self, name: &str, default: f64) -> f64 {
-        match self.rule.params.get(name) {
-            Some(ParamValue::Fraction(f)) => *f,
-            Some(ParamValue::Length(l)) if self.cx.extent > 0.0 => l / self.cx.extent,
-            _ => default,
+    /// A fraction argument; a length is taken relative to the extent.
+    fn fraction(&self, v: &Value) -> Result<f64, String> {
+        match v {
+            Value::Fraction(f) => Ok(*f),
+            Value::Length(l) if self.cx.extent > 0.0 => Ok(l / self.cx.extent),
+            Value::Length(_) => Ok(0.0),
+            other => Err(format!("expected a fraction, got {other:?}")),
+        }
+    }
+
+    /// `range(from, to, step)`: fractions stay fractions when all three
+    /// are, and are lengths of the extent beside a length.
+    fn range(&self, from: &Value, to: &Value, step: &Value) -> EvalResult {
+        let all_fractions = [from, to, step]
+            .iter()
+            .all(|v| matches!(v, Value::Fraction(_)));
+        let make: fn(f64) -> Value = match (from, all_fractions) {
+            (_, true) => Value::Fraction,
+            (Value::Angle(_), _) => Value::Angle,
+            (Value::Number(_), _) => Value::Number,
+            _ => Value::Length,
+        };
+        let raw = |v: &Value| match v {
+            Value::Fraction(f) if all_fractions => Some(*f),
+            v => self.number(v),
+        };
+        let (Some(a), Some(b), Some(c)) = (raw(from), raw(to), raw(step)) else {
+            return Err(format!("`range` of {from:?}, {to:?}, {step:?}"));
+        };
+        match range_values(a, b, c) {
+            Ok(values) => Ok(Value::List(values.into_iter().map(make).collect())),
+            Err(RangeError::Step) => Err(format!(
+                "`range`'s step is {}, and must be greater than zero",
+                self.display(step)
+            )),
+            Err(RangeError::TooLong(n)) => Err(format!(
+                "`range` from {} to {} in steps of {} has {n} elements; at most {MAX_RANGE} are allowed",
+                self.display(from),
+                self.display(to),
+                self.display(step)
+            )),
         }
     }
 

@@ -77,6 +77,7 @@ fn act(env: &mut Env, out: &mut Vec<Generated>) -> Result<(), String> {
             what,
             on,
             turned,
+            turned_about,
             flipped,
         } => {
             let Value::Part(part) = env.eval(what)? else {
@@ -85,13 +86,17 @@ fn act(env: &mut Env, out: &mut Vec<Generated>) -> Result<(), String> {
             let Value::Mount(site) = env.eval(on)? else {
                 return Err("`place … on` needs a mount".into());
             };
-            let extra = match turned.as_ref().map(|t| env.eval(t)).transpose()? {
+            let angle = match turned.as_ref().map(|t| env.eval(t)).transpose()? {
                 Some(Value::Angle(a)) => a,
                 Some(other) => return Err(format!("`turned` needs an angle, got {other:?}")),
                 None => 0.0,
             };
+            let turn = actions::Turn {
+                angle,
+                about: *turned_about,
+            };
             let cause = cause(env, Some(cx.model.mount_name(site)));
-            out.push(match actions::place(cx, &part, site, extra, *flipped) {
+            out.push(match actions::place(cx, &part, site, turn, *flipped) {
                 Ok(config) => Generated::Candidate {
                     config,
                     cause,

@@ -226,8 +226,13 @@ impl Index {
                 self.expr(scope, a);
                 self.expr(scope, b);
             }
-            ast::ExprKind::Call(_, args) | ast::ExprKind::List(args) => {
+            ast::ExprKind::Call(_, args) => {
                 for a in args {
+                    self.expr(scope, &a.value);
+                }
+            }
+            ast::ExprKind::List(items) => {
+                for a in items {
                     self.expr(scope, a);
                 }
             }

@@ -2,8 +2,10 @@
 //! metres, angles in radians), instances expanded. Built by `resolve`, read
 //! by every later stage; it holds no syntax, only spans for diagnostics.
 
+pub mod range;
 pub mod rules;
 
+pub use range::{range_values, RangeError, MAX_RANGE};
 pub use rules::*;
 
 use crate::geometry::TriMesh;

@@ -165,17 +165,46 @@ pub enum Func {
     Free,
     Distance,
     Similar,
+    Range,
 }
 
+/// A named argument of a function (`size: 20%`): optional, a fraction of
+/// the state's extent or a length, with its default fraction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NamedArg {
+    pub name: &'static str,
+    pub default: f64,
+}
+
+const SIMILAR_ARGS: &[NamedArg] = &[
+    NamedArg {
+        name: "size",
+        default: 0.30,
+    },
+    NamedArg {
+        name: "surface",
+        default: 0.05,
+    },
+];
+
+const MIRRORED_ARGS: &[NamedArg] = &[NamedArg {
+    name: "tolerance",
+    default: 0.02,
+}];
+
 impl Func {
-    pub const ALL: [(Func, &'static str); 5] = [
+    pub const ALL: [(Func, &'static str); 6] = [
         (Func::Mirrored, "mirrored"),
         (Func::Compatible, "compatible"),
         (Func::Free, "free"),
         (Func::Distance, "distance"),
         (Func::Similar, "similar"),
+        (Func::Range, "range"),
     ];
 
+    /// The positional parameters and the result. `range` is generic (its
+    /// three arguments share a type), so its entry is checked on its own
+    /// by the resolver.
     pub fn signature(self) -> (Vec<Type>, Type) {
         match self {
             Func::Mirrored => (vec![Type::Mount], Type::List(Box::new(Type::Mount))),
@@ -183,6 +212,17 @@ impl Func {
             Func::Free => (vec![Type::Mount], Type::Bool),
             Func::Distance => (vec![Type::Mount, Type::Mount], Type::Length),
             Func::Similar => (vec![Type::Part, Type::Part], Type::Bool),
+            Func::Range => (vec![Type::Any; 3], Type::List(Box::new(Type::Any))),
+        }
+    }
+
+    /// The named arguments, in the order they follow the positional ones
+    /// in a resolved call (an omitted one is its default there).
+    pub fn named(self) -> &'static [NamedArg] {
+        match self {
+            Func::Similar => SIMILAR_ARGS,
+            Func::Mirrored => MIRRORED_ARGS,
+            _ => &[],
         }
     }
 }
@@ -246,6 +286,8 @@ pub enum CmpOp {
 pub enum ExprKind {
     Var(Var),
     Member(Box<Expr>, Member),
+    /// The positional arguments, then every named one of
+    /// [`Func::named`] in its order, defaults filled in.
     Call(Func, Vec<Expr>),
     List(Vec<Expr>),
     Literal(ParamValue),
@@ -275,6 +317,9 @@ pub enum Action {
         what: Expr,
         on: Expr,
         turned: Option<Expr>,
+        /// The axis of the site's mount frame `turned` is about, with its
+        /// sign; +z (the facing axis) when not given.
+        turned_about: (i8, usize),
         /// Axis index 0..2 with its sign, of the part's own frame.
         flipped: Option<(i8, usize)>,
     },

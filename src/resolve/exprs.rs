@@ -1,8 +1,11 @@
 //! Rule expressions: names bound, calls checked, types inferred.
 
+use super::calls;
+pub use super::types::expect;
+use super::types::mismatch;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
-use crate::model::{Binding, CmpOp, Expr, ExprKind, Func, Member, ParamValue, Type, Var};
+use crate::model::{Binding, CmpOp, Expr, ExprKind, Member, ParamValue, Type, Var};
 use crate::source::Span;
 use crate::syntax::ast::{self, BinOp};
 use std::collections::BTreeMap;
@@ -78,45 +81,21 @@ pub fn resolve(e: &ast::Expr, scope: &Scope, diags: &mut Diagnostics) -> Option<
             binary(*op, l, r, e.span, diags)?
         }
         ast::ExprKind::Call(name, args) => {
-            let Some((func, _)) = Func::ALL.iter().find(|(_, n)| *n == name.node) else {
-                let known: Vec<&str> = Func::ALL.iter().map(|(_, n)| *n).collect();
-                diags.push(
-                    Diagnostic::error(
-                        codes::UNKNOWN_FUNCTION,
-                        name.span,
-                        format!("there is no function `{}`", name.node),
-                    )
-                    .label("unknown function")
-                    .help(
-                        suggest(&name.node, known.iter().copied())
-                            .unwrap_or_else(|| format!("the functions are {}", known.join(", "))),
-                    ),
-                );
-                return None;
-            };
-            let (params, ret) = func.signature();
-            if params.len() != args.len() {
-                diags.push(
-                    Diagnostic::error(
-                        codes::WRONG_ARITY,
-                        e.span,
-                        format!(
-                            "`{}` takes {}, but {} given",
-                            name.node,
-                            plural(params.len(), "argument"),
-                            plural_was(args.len())
-                        ),
-                    )
-                    .label("wrong number of arguments"),
-                );
-                return None;
-            }
-            let args: Vec<Option<Expr>> = args.iter().map(|a| resolve(a, scope, diags)).collect();
-            let args: Vec<Expr> = args.into_iter().collect::<Option<_>>()?;
-            for (arg, want) in args.iter().zip(&params) {
-                expect(arg, want, diags)?;
-            }
-            (ExprKind::Call(*func, args), ret)
+            let func = calls::lookup(name, diags)?;
+            let slots = calls::match_args(func, name, args, e.span, diags)?;
+            // Every argument is resolved, so that each reports its errors.
+            let resolved: Vec<Option<Option<Expr>>> = slots
+                .iter()
+                .map(|a| a.map(|a| resolve(a, scope, diags)))
+                .collect();
+            let slots: Vec<Option<Expr>> = resolved
+                .into_iter()
+                .map(|slot| match slot {
+                    None => Some(None),
+                    Some(arg) => arg.map(Some),
+                })
+                .collect::<Option<_>>()?;
+            calls::typed(func, slots, e.span, diags)?
         }
     };
     Some(Expr {
@@ -247,44 +226,4 @@ fn binary(
         return None;
     }
     Some((ExprKind::Compare(cmp, l, r), Type::Bool))
-}
-
-/// Checks that `e` has type `want`, with a diagnostic when not.
-pub fn expect(e: &Expr, want: &Type, diags: &mut Diagnostics) -> Option<()> {
-    if e.ty.compatible(want) {
-        Some(())
-    } else {
-        diags.push(mismatch(e, want, ""));
-        None
-    }
-}
-
-fn mismatch(e: &Expr, want: &Type, help: &str) -> Diagnostic {
-    let d = Diagnostic::error(
-        codes::TYPE_MISMATCH,
-        e.span,
-        format!("expected {}, found {}", want.describe(), e.ty.describe()),
-    )
-    .label(format!("this is {}", e.ty.describe()));
-    if help.is_empty() {
-        d
-    } else {
-        d.help(help)
-    }
-}
-
-fn plural(n: usize, word: &str) -> String {
-    if n == 1 {
-        format!("1 {word}")
-    } else {
-        format!("{n} {word}s")
-    }
-}
-
-fn plural_was(n: usize) -> String {
-    if n == 1 {
-        "1 was".into()
-    } else {
-        format!("{n} were")
-    }
 }

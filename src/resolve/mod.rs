@@ -4,6 +4,7 @@
 
 mod ancestry;
 mod assembly;
+mod calls;
 mod confine;
 pub use confine::{project_dir, LoadOptions, PROJECT_MARKER};
 mod exprs;
@@ -17,7 +18,9 @@ mod render;
 pub use render::MAX_SAMPLES;
 mod rules;
 mod steps;
+mod types;
 mod units;
+mod unused_params;
 
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::model::{Model, RuleDef};

@@ -4,6 +4,7 @@
 use super::exprs::{self, Scope};
 use super::imports::Pack;
 use super::units;
+use super::unused_params;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
 use crate::model::{Action, ForDef, ParamValue, Piece, RuleDef, Template, Type};
 use crate::source::{Sources, Span};
@@ -224,7 +225,7 @@ fn resolve_rule(
     if diags.count(crate::diagnostics::Severity::Error) > errors_before {
         return None;
     }
-    Some(RuleDef {
+    let def = RuleDef {
         pack: pack.to_string(),
         name: rule.name.node.clone(),
         category: category
@@ -237,7 +238,9 @@ fn resolve_rule(
         fors,
         action: action?,
         span: rule.span,
-    })
+    };
+    unused_params::check(rule, &def, diags);
+    Some(def)
 }
 
 fn two_actions(span: Span, first: Span) -> Diagnostic {
@@ -267,6 +270,10 @@ fn resolve_place(p: &ast::Place, scope: &Scope, diags: &mut Diagnostics) -> Opti
         what,
         on,
         turned,
+        turned_about: p
+            .turned_about
+            .as_ref()
+            .map_or((1, 2), |a| (a.node.sign, a.node.axis)),
         flipped: p.flipped.as_ref().map(|a| (a.node.sign, a.node.axis)),
     })
 }

@@ -354,6 +354,9 @@ pub struct Place {
     pub what: Expr,
     pub on: Expr,
     pub turned: Option<Expr>,
+    /// `turned … about AXIS`: an axis of the site's mount frame; without
+    /// it the turn is about the facing axis (+z).
+    pub turned_about: Option<Spanned<Axis>>,
     pub flipped: Option<Spanned<Axis>>,
     pub span: Span,
 }
@@ -395,10 +398,17 @@ pub struct Expr {
 pub enum ExprKind {
     Not(Box<Expr>),
     Binary(BinOp, Box<Expr>, Box<Expr>),
-    Call(Ident, Vec<Expr>),
+    Call(Ident, Vec<Arg>),
     List(Vec<Expr>),
     Qty(Quantity),
     Str(String),
     /// `name` or `name.member`.
     Path(Vec<Ident>),
+}
+
+/// A call's argument: positional, or named (`size: 20%`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Arg {
+    pub name: Option<Ident>,
+    pub value: Expr,
 }

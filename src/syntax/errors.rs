@@ -232,6 +232,7 @@ fn rule_word(r: Rule) -> &'static str {
         kw_state => "`state`",
         value | value_list => "a value",
         expr | call | list | path => "an expression",
+        named_arg => "a named argument like `size: 20%`",
         op_not => "`not`",
         op_or => "`or`",
         op_and => "`and`",

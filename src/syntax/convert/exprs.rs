@@ -91,7 +91,7 @@ impl Convert {
             Rule::call => {
                 let mut inner = pair.into_inner();
                 let name = self.ident(inner.next().expect("grammar: call name"));
-                ExprKind::Call(name, inner.map(|e| self.expr(e)).collect())
+                ExprKind::Call(name, inner.map(|a| self.arg(a)).collect())
             }
             Rule::list => ExprKind::List(pair.into_inner().map(|e| self.expr(e)).collect()),
             Rule::qty => ExprKind::Qty(self.qty(pair)),
@@ -99,5 +99,21 @@ impl Convert {
             _ => ExprKind::Path(pair.into_inner().map(|i| self.ident(i)).collect()),
         };
         Expr { kind, span }
+    }
+
+    fn arg(&mut self, pair: Pair<Rule>) -> Arg {
+        if pair.as_rule() != Rule::named_arg {
+            return Arg {
+                name: None,
+                value: self.expr(pair),
+            };
+        }
+        let mut inner = pair.into_inner();
+        let name = self.ident(inner.next().expect("grammar: argument name"));
+        let value = self.expr(inner.next().expect("grammar: argument value"));
+        Arg {
+            name: Some(name),
+            value,
+        }
     }
 }

@@ -49,12 +49,14 @@ impl Convert {
                 inner.next(); // kw_on
                 let on = self.expr(inner.next().expect("grammar: place on"));
                 let mut turned = None;
+                let mut turned_about = None;
                 let mut flipped = None;
                 for p in inner {
                     match p.as_rule() {
                         Rule::place_turned => {
-                            turned =
-                                Some(self.expr(p.into_inner().nth(1).expect("grammar: turned")))
+                            let mut parts = p.into_inner().skip(1);
+                            turned = Some(self.expr(parts.next().expect("grammar: turned")));
+                            turned_about = parts.nth(1).map(|a| self.axis(a));
                         }
                         _ => {
                             flipped =
@@ -66,6 +68,7 @@ impl Convert {
                     what,
                     on,
                     turned,
+                    turned_about,
                     flipped,
                     span,
                 })
