@@ -12,7 +12,7 @@ use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
 use crate::geometry::distinguish::{
     group_pose_difference_below, DifferenceMemo, Placement, DEFAULT_THRESHOLD,
 };
-use crate::geometry::{Aabb, MeshError, SimilarityCache};
+use crate::geometry::{Aabb, MeshError, MirrorMemo, SimilarityCache};
 use crate::graph::config::{ConfigKey, Configuration, KeyIndex};
 use crate::graph::lattice::{CorrectEdge, Lattice};
 use crate::graph::shapes::Shapes;
@@ -88,6 +88,7 @@ pub fn build(
     let lattice = Lattice::build(model, &shapes, max_states).map_err(|e| too_many(e.limit))?;
     let similarity = Mutex::new(SimilarityCache::new());
     let memo = DifferenceMemo::new(DEFAULT_THRESHOLD);
+    let mirrors = MirrorMemo::default();
     let mut errors: Vec<ErrorState> = Vec::new();
     let mut error_keys = KeyIndex::default();
     let mut dropped = Vec::new();
@@ -99,7 +100,16 @@ pub fn build(
         let known = (errors.as_slice(), &error_keys);
         let outcomes: Vec<Result<Vec<Checked>, BuildError>> = batch
             .par_iter()
-            .map(|edge| check_edge(model, &shapes, &lattice, *edge, (&similarity, &memo), known))
+            .map(|edge| {
+                check_edge(
+                    model,
+                    &shapes,
+                    &lattice,
+                    *edge,
+                    (&similarity, &memo, &mirrors),
+                    known,
+                )
+            })
             .collect();
         for outcome in outcomes {
             for checked in outcome? {
@@ -180,10 +190,10 @@ fn check_edge(
     shapes: &Shapes,
     lattice: &Lattice,
     edge: CorrectEdge,
-    (similarity, memo): (&Mutex<SimilarityCache>, &DifferenceMemo),
+    (similarity, memo, mirrors): (&Mutex<SimilarityCache>, &DifferenceMemo, &MirrorMemo),
     (errors, error_keys): (&[ErrorState], &KeyIndex),
 ) -> Result<Vec<Checked>, BuildError> {
-    let cx = EdgeContext::new(model, shapes, lattice, edge, similarity);
+    let cx = EdgeContext::new(model, shapes, lattice, edge, similarity, mirrors);
     let u_boxes = OnceCell::new();
     let mut out = Vec::new();
     for rule in &model.rules {

@@ -35,5 +35,8 @@ pub use sampling::sample_surface;
 pub use similarity::{size_difference, surface_distance, SimilarityCache};
 pub use spatial::PointIndex;
 pub use surface::SurfaceModel;
-pub use symmetry::{mirror_across, mirror_frame, mirror_point, mirrored_sites, Axis, Plane};
+pub use symmetry::{
+    mirror_across, mirror_frame, mirror_images, mirror_point, mirrored_sites, Axis, MirrorMemo,
+    Placed, Plane,
+};
 pub use write::write_binary_stl;

@@ -3,9 +3,12 @@
 //! `symmetry plane` an assembly declares.
 
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use std::collections::HashMap;
+use std::sync::Mutex;
 
 use super::mesh::Aabb;
 use super::spatial::PointIndex;
+use super::surface::SurfaceModel;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Axis {
@@ -104,6 +107,103 @@ pub fn mirrored_sites(
     out
 }
 
+/// One placed part: its prepared surface and its pose.
+#[derive(Debug, Clone, Copy)]
+pub struct Placed<'a> {
+    pub surface: &'a SurfaceModel,
+    pub pose: Isometry3<f64>,
+}
+
+/// Share of the surface samples that may lie off the mirrored surface in
+/// [`mirror_images`]: room for tessellation and small mesh defects, while a
+/// feature that covers more of the surface (a notch, a second hole) counts.
+pub const MIRROR_OFF_SHARE: f64 = 0.01;
+
+/// Whether `b` is the mirror image of `a` across `plane`, within
+/// `tolerance` (metres): of the surface samples of `a`, mirrored, and those
+/// of `b`, mirrored, at most [`MIRROR_OFF_SHARE`] lie farther than
+/// `tolerance` from the other part's surface. Closest points are exact (on
+/// the mesh, not on samples), so a symmetric part scores 0 whatever its
+/// triangles. With `a` and `b` one part it says whether that part is
+/// symmetric across `plane`. The count stops once too many samples are
+/// off, so an asymmetric pair costs a few dozen queries and a symmetric
+/// one every sample, twice.
+pub fn mirror_images(a: Placed<'_>, b: Placed<'_>, plane: &Plane, tolerance: f64) -> bool {
+    let total = a.surface.samples().len() + b.surface.samples().len();
+    let allowed = (MIRROR_OFF_SHARE * total as f64).floor() as usize;
+    let off = count_off(a, b, plane, tolerance, allowed);
+    off <= allowed && off + count_off(b, a, plane, tolerance, allowed - off) <= allowed
+}
+
+/// [`mirror_images`] remembered by part and exact pose: a build asks about
+/// the same two mounts of the same parts in every state that holds them,
+/// and the answer depends on nothing else. Keys are the exact bits of the
+/// inputs, so a remembered answer is the one computing it again would
+/// give, in whatever order the threads ask.
+#[derive(Default)]
+pub struct MirrorMemo {
+    known: Mutex<HashMap<MirrorKey, bool>>,
+}
+
+/// Both parts (an id the caller gives each surface) with their poses, the
+/// plane and the tolerance, as bits.
+type MirrorKey = ([usize; 2], [[u64; 7]; 2], usize, [u64; 2]);
+
+impl MirrorMemo {
+    pub fn mirror_images(
+        &self,
+        ids: [usize; 2],
+        a: Placed<'_>,
+        b: Placed<'_>,
+        plane: &Plane,
+        tolerance: f64,
+    ) -> bool {
+        let key = (
+            ids,
+            [pose_bits(&a.pose), pose_bits(&b.pose)],
+            plane.axis.index(),
+            [plane.coord.to_bits(), tolerance.to_bits()],
+        );
+        if let Some(&known) = self.lock().get(&key) {
+            return known;
+        }
+        let answer = mirror_images(a, b, plane, tolerance);
+        self.lock().insert(key, answer);
+        answer
+    }
+
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<MirrorKey, bool>> {
+        // Poisoned only by a panic on another thread, which fails the build.
+        self.known.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+fn pose_bits(pose: &Isometry3<f64>) -> [u64; 7] {
+    let (q, t) = (pose.rotation.coords, pose.translation.vector);
+    [q.x, q.y, q.z, q.w, t.x, t.y, t.z].map(f64::to_bits)
+}
+
+/// How many samples of `from`, mirrored, lie farther than `tolerance` from
+/// `onto`'s surface, counted up to one past `limit`.
+fn count_off(
+    from: Placed<'_>,
+    onto: Placed<'_>,
+    plane: &Plane,
+    tolerance: f64,
+    limit: usize,
+) -> usize {
+    let into = onto.pose.inverse();
+    from.surface
+        .samples()
+        .iter()
+        .filter(|s| {
+            let mirrored = mirror_across(plane, &(from.pose * *s));
+            onto.surface.distance_to_surface(&(into * mirrored)) > tolerance
+        })
+        .take(limit + 1)
+        .count()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,6 +243,99 @@ mod tests {
         let back = mirror_frame(&plane, &m);
         assert!((back.translation.vector - f.translation.vector).norm() < 1e-12);
         assert!(back.rotation.angle_to(&f.rotation) < 1e-9);
+    }
+
+    fn placed(surface: &SurfaceModel, x: f64) -> Placed<'_> {
+        Placed {
+            surface,
+            pose: Isometry3::translation(x, 0.0, 0.0),
+        }
+    }
+
+    /// A board 200 × 20 × 100 with a 30 × 10 × 100 notch cut from its left
+    /// end, as a closed mesh: the outline in the x-y plane extruded in z.
+    fn notched_board() -> SurfaceModel {
+        use crate::geometry::TriMesh;
+        let outline = [
+            (-0.1, -0.01),
+            (0.1, -0.01),
+            (0.1, 0.01),
+            (-0.07, 0.01),
+            (-0.07, 0.0),
+            (-0.1, 0.0),
+        ];
+        let n = outline.len() as u32;
+        let mut vertices = Vec::new();
+        for z in [-0.05, 0.05] {
+            vertices.extend(outline.iter().map(|&(x, y)| Point3::new(x, y, z)));
+        }
+        let mut triangles = Vec::new();
+        for i in 0..n {
+            let j = (i + 1) % n;
+            triangles.push([i, j, n + j]);
+            triangles.push([i, n + j, n + i]);
+        }
+        // The two caps, fanned from the corner at (0.1, -0.01): the outline
+        // is star-shaped from there.
+        for k in 2..n {
+            let next = (k + 1) % n;
+            triangles.push([1, next, k]);
+            triangles.push([n + 1, n + k, n + next]);
+        }
+        SurfaceModel::new(&TriMesh {
+            vertices,
+            triangles,
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn a_box_is_its_own_mirror_image_and_a_notched_board_is_not() {
+        use crate::geometry::box_mesh;
+        let board = SurfaceModel::new(&box_mesh(0.2, 0.02, 0.1).unwrap()).unwrap();
+        let through_x = Plane {
+            axis: Axis::X,
+            coord: 0.0,
+        };
+        let tolerance = 0.004;
+        assert!(mirror_images(
+            placed(&board, 0.0),
+            placed(&board, 0.0),
+            &through_x,
+            tolerance
+        ));
+        // Off the plane, its image is elsewhere.
+        assert!(!mirror_images(
+            placed(&board, 0.05),
+            placed(&board, 0.05),
+            &through_x,
+            tolerance
+        ));
+        // Two boards either side of the plane are each other's image.
+        assert!(mirror_images(
+            placed(&board, -0.3),
+            placed(&board, 0.3),
+            &through_x,
+            tolerance
+        ));
+        let notched = notched_board();
+        assert!(!mirror_images(
+            placed(&notched, 0.0),
+            placed(&notched, 0.0),
+            &through_x,
+            tolerance
+        ));
+        // Across z = 0 the notch maps onto itself.
+        let through_z = Plane {
+            axis: Axis::Z,
+            coord: 0.0,
+        };
+        assert!(mirror_images(
+            placed(&notched, 0.0),
+            placed(&notched, 0.0),
+            &through_z,
+            tolerance
+        ));
     }
 
     /// The drawer's back: l1 mirrored in x is r1 and in z is l2.

@@ -1,7 +1,7 @@
 //! What a rule can see of one correct edge `u -> v`.
 
 use super::value::PartVal;
-use crate::geometry::{Aabb, PointIndex, SimilarityCache};
+use crate::geometry::{Aabb, MirrorMemo, PointIndex, SimilarityCache};
 use crate::graph::config::Configuration;
 use crate::graph::lattice::{CorrectEdge, Lattice};
 use crate::graph::shapes::Shapes;
@@ -17,6 +17,7 @@ pub struct EdgeContext<'a> {
     pub lattice: &'a Lattice,
     pub edge: CorrectEdge,
     pub similarity: &'a Mutex<SimilarityCache>,
+    pub mirrors: &'a MirrorMemo,
     /// Bounding box of `u` and its longest side.
     pub bounds: Aabb,
     pub extent: f64,
@@ -38,6 +39,7 @@ impl<'a> EdgeContext<'a> {
         lattice: &'a Lattice,
         edge: CorrectEdge,
         similarity: &'a Mutex<SimilarityCache>,
+        mirrors: &'a MirrorMemo,
     ) -> Self {
         let bounds = lattice.states[edge.from]
             .bounds
@@ -49,6 +51,7 @@ impl<'a> EdgeContext<'a> {
             lattice,
             edge,
             similarity,
+            mirrors,
             bounds,
             extent,
             sites: OnceCell::new(),

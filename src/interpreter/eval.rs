@@ -2,7 +2,7 @@
 
 use super::context::EdgeContext;
 use super::value::{number, PartVal, Value};
-use crate::geometry::{mirrored_sites, Axis, Plane};
+use crate::geometry::{mirrored_sites, Axis, Placed, Plane};
 use crate::model::{
     range_values, Binding, CmpOp, Expr, ExprKind, Func, Member, ParamValue, RangeError, RuleDef,
     Var, MAX_RANGE,
@@ -133,9 +133,10 @@ impl Env<'_> {
         })
     }
 
-    /// The free or occupied sites whose mirror image is within `tolerance`
-    /// of `m`, across the planes through the state's centre and the
-    /// assembly's declared symmetry planes.
+    /// The free or occupied sites whose position, mirrored across one of
+    /// the planes through the state's centre or the assembly's declared
+    /// symmetry planes, is within `tolerance` of `m`, and whose part is the
+    /// mirror image of `m`'s across that plane (docs/language.md#functions).
     fn mirrored(&self, m: crate::model::MountAt, tolerance: f64) -> Vec<crate::model::MountAt> {
         let cx = self.cx;
         let sites = cx.site_index();
@@ -144,11 +145,48 @@ impl Env<'_> {
             axis: Axis::ALL[p.axis],
             coord: p.at,
         }));
-        mirrored_sites(&sites.index, &cx.mount_position(m), &planes, tolerance)
-            .into_iter()
-            .map(|i| sites.sites[i])
-            .filter(|&s| s != m)
-            .collect()
+        let mut out: Vec<usize> = planes
+            .iter()
+            .flat_map(|plane| {
+                mirrored_sites(&sites.index, &cx.mount_position(m), &[*plane], tolerance)
+                    .into_iter()
+                    .filter(|&k| sites.sites[k] != m)
+                    .filter(move |&k| self.parts_mirror(m, sites.sites[k], plane, tolerance))
+            })
+            .collect();
+        out.sort_unstable();
+        out.dedup();
+        out.into_iter().map(|k| sites.sites[k]).collect()
+    }
+
+    /// Whether the part carrying `b` is the mirror image across `plane` of
+    /// the part carrying `a` (or, one part carrying both, symmetric across
+    /// it). A part the state does not place (`own`, before the step) is
+    /// taken where the step puts it.
+    fn parts_mirror(
+        &self,
+        a: crate::model::MountAt,
+        b: crate::model::MountAt,
+        plane: &Plane,
+        tolerance: f64,
+    ) -> bool {
+        let cx = self.cx;
+        let placed = |at: crate::model::MountAt| {
+            let pose = cx.u().poses[at.instance].or(cx.v().poses[at.instance])?;
+            Some(Placed {
+                surface: &cx.shapes.of(cx.model, at.instance).surface,
+                pose,
+            })
+        };
+        match (placed(a), placed(b)) {
+            (Some(pa), Some(pb)) => {
+                let part = |at: crate::model::MountAt| cx.model.instances[at.instance].part;
+                cx.mirrors
+                    .mirror_images([part(a), part(b)], pa, pb, plane, tolerance)
+            }
+            // Nothing to compare with: the positions decide.
+            _ => true,
+        }
     }
 
     fn similar(&self, p: &PartVal, q: &PartVal, size: f64, surface: f64) -> Result<bool, String> {
