@@ -353,3 +353,80 @@ fn radius_query_finds_what_the_full_scan_finds() {
         assert!(planned.contains(&("p0".into(), site.into())), "{planned:?}");
     }
 }
+
+const SCREWS_INSIDE: &str = "tests/fixtures/generate/screws_inside.asm";
+
+/// The screws of this fixture sit 9 mm inside the panel: at the default
+/// collision depth of 1 mm the screw put in the mirrored hole collides; at
+/// 10 mm it is kept, an error state of its own.
+#[test]
+fn a_deeper_collision_setting_keeps_a_placement_the_default_drops() {
+    let text = std::fs::read_to_string(common::root().join(SCREWS_INSIDE)).unwrap();
+    let (_, g) = compile(SCREWS_INSIDE, &text);
+    assert!(errors_of_step(&g, "first").is_empty());
+    let dropped = |g: &ExtendedGraph| {
+        g.dropped
+            .iter()
+            .filter(|d| d.step == "first" && d.reason == "collision")
+            .count()
+    };
+    assert_eq!(dropped(&g), 2);
+    let deeper = text.replace("  start panel", "  start panel\n  errors { collision 10mm }");
+    let (model, g2) = compile(SCREWS_INSIDE, &deeper);
+    assert_eq!(model.generation.collision, 0.01);
+    let first = errors_of_step(&g2, "first");
+    assert!(
+        first.iter().any(|causes| causes.contains(&cause(
+            "std.symmetric_location",
+            "first",
+            "screw[0]",
+            "panel.b"
+        ))),
+        "{first:?}"
+    );
+    assert_eq!(dropped(&g2), 0);
+    assert!(g2.states().count() > g.states().count());
+}
+
+/// A screw turned about its axis looks the same at the default 1% and is
+/// dropped; at `indistinguishable 0%` nothing looks like the intended state
+/// unless it is it, and the turned screw is kept.
+#[test]
+fn indistinguishable_zero_keeps_the_turned_screw() {
+    let text = std::fs::read_to_string(common::root().join(DRAWER)).unwrap();
+    let tuned = text.replace("  start back", "  start back\n  errors { indistinguishable 0% }");
+    assert_ne!(tuned, text);
+    let (model, g) = compile(DRAWER, &tuned);
+    assert_eq!(model.generation.indistinguishable, 0.0);
+    for step in ["screw_left", "screw_right"] {
+        let errors = errors_of_step(&g, step);
+        assert!(
+            errors
+                .iter()
+                .any(|causes| causes.iter().any(|c| c.0 == "std.wrong_orientation")),
+            "{step}: {errors:?}"
+        );
+        assert!(!g
+            .dropped
+            .iter()
+            .any(|d| d.step == step && d.reason == "indistinguishable"));
+    }
+}
+
+/// The thresholds at their defaults, written out, give the graph of no
+/// setting at all, byte for byte.
+#[test]
+fn default_thresholds_written_out_change_nothing() {
+    let text = std::fs::read_to_string(common::root().join(DRAWER)).unwrap();
+    let written = text.replace(
+        "  start back",
+        "  start back\n  errors {\n    indistinguishable 1%\n    collision 1mm\n  }",
+    );
+    assert_ne!(written, text);
+    let (m1, g1) = compile(DRAWER, &text);
+    let (m2, g2) = compile(DRAWER, &written);
+    assert_eq!(
+        asmc::emit::graph_json::emit(&m1, &g1),
+        asmc::emit::graph_json::emit(&m2, &g2)
+    );
+}

@@ -8,10 +8,8 @@
 //! reason; equal candidates merge and keep every cause.
 
 use crate::geometry::bounds::transform_aabb;
-use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
-use crate::geometry::distinguish::{
-    group_pose_difference_below, DifferenceMemo, Placement, DEFAULT_THRESHOLD,
-};
+use crate::geometry::collision::models_interpenetrate;
+use crate::geometry::distinguish::{group_pose_difference_below, DifferenceMemo, Placement};
 use crate::geometry::{Aabb, MeshError, SimilarityCache};
 use crate::graph::config::{ConfigKey, Configuration, KeyIndex};
 use crate::graph::lattice::{CorrectEdge, Lattice};
@@ -87,7 +85,7 @@ pub fn build(
     };
     let lattice = Lattice::build(model, &shapes, max_states).map_err(|e| too_many(e.limit))?;
     let similarity = Mutex::new(SimilarityCache::new());
-    let memo = DifferenceMemo::new(DEFAULT_THRESHOLD);
+    let memo = DifferenceMemo::new(model.generation.indistinguishable);
     let mut errors: Vec<ErrorState> = Vec::new();
     let mut error_keys = KeyIndex::default();
     let mut dropped = Vec::new();
@@ -271,7 +269,8 @@ fn drop_of(cause: &Cause, reason: &'static str, detail: String) -> Dropped {
 
 /// Visually indistinguishable from the intended state `v`: the same parts,
 /// and those whose poses differ look the same in both (the geometry
-/// module's measure, below 1% of the part's size). A candidate with other
+/// module's measure, below the assembly's `indistinguishable` share of
+/// the part's size, 1% by default). A candidate with other
 /// parts than `v` (an omission, a confused part) always differs.
 fn indistinguishable(
     model: &Model,
@@ -298,6 +297,7 @@ fn indistinguishable(
     if moved.is_empty() {
         return Some("the same placement as the correct state".into());
     }
+    let threshold = model.generation.indistinguishable;
     let difference = match moved.as_slice() {
         [one] => memo.below(
             model.instances[one.0].part,
@@ -307,16 +307,22 @@ fn indistinguishable(
         ),
         _ => {
             let group: Vec<Placement> = moved.iter().map(|(_, p)| *p).collect();
-            group_pose_difference_below(&group, DEFAULT_THRESHOLD)
+            group_pose_difference_below(&group, threshold)
         }
     };
     difference.map(|difference| {
         format!(
             "differs from the correct placement by {:.2}% of the part's size (threshold {}%)",
             difference * 100.0,
-            DEFAULT_THRESHOLD * 100.0
+            percent(threshold)
         )
     })
+}
+
+/// A share as the author wrote it: `0.5` for 0.005, not
+/// `0.49999999999999994`.
+fn percent(share: f64) -> f64 {
+    (share * 100.0 * 1e9).round() / 1e9
 }
 
 /// A part the candidate places that passes through a part already placed.
@@ -353,7 +359,7 @@ fn collision(
                 continue;
             }
             let (sb, pose_b) = (&shapes.of(model, b).surface, u.poses[b].as_ref()?);
-            if models_interpenetrate(sa, &pose_a, sb, pose_b, DEFAULT_TOLERANCE) {
+            if models_interpenetrate(sa, &pose_a, sb, pose_b, model.generation.collision) {
                 return Some(format!(
                     "{} would pass through {}",
                     model.instances[a].name, model.instances[b].name

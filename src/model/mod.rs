@@ -3,8 +3,10 @@
 //! by every later stage; it holds no syntax, only spans for diagnostics.
 
 pub mod rules;
+pub mod thresholds;
 
 pub use rules::*;
+pub use thresholds::*;
 
 use crate::geometry::TriMesh;
 use crate::source::Span;
@@ -28,6 +30,8 @@ pub struct Model {
     /// The rules that run, in order, with parameters already overridden.
     pub rules: Vec<RuleDef>,
     pub render: RenderSettings,
+    pub generation: GenerationThresholds,
+    pub lints: LintThresholds,
     pub symmetry_planes: Vec<Plane>,
     pub span: Span,
 }

@@ -3,11 +3,12 @@
 //! collided and none of which survived, so the detector will learn no
 //! mistake for it. A step whose candidates equal states kept for another
 //! step is represented by those; one whose candidates only look like the
-//! correct state (a symmetric part) has nothing to fix.
+//! correct state (a symmetric part), equal a correct state or do not apply
+//! has nothing to fix.
 
 use crate::diagnostics::{codes, Diagnostic};
 use crate::geometry::bounds::posed_bounds;
-use crate::geometry::collision::{models_interpenetrate, penetration_depth, DEFAULT_TOLERANCE};
+use crate::geometry::collision::{models_interpenetrate, penetration_depth};
 use crate::geometry::{Aabb, SurfaceModel};
 use crate::graph::ExtendedGraph;
 use crate::graph::StateKind;
@@ -23,7 +24,7 @@ pub fn generation_warnings(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnost
 }
 
 /// One warning per step that kept no error state, made none that another
-/// step keeps, and lost candidates to collisions; the label counts the
+/// step keeps, and lost candidates to collisions; the message counts the
 /// candidates by why they were dropped.
 fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic> {
     let mut kept: BTreeMap<&str, usize> = BTreeMap::new();
@@ -45,10 +46,10 @@ fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic>
         let Some(reasons) = dropped.get(step.id.as_str()) else {
             continue;
         };
-        if kept.contains_key(step.id.as_str())
-            || reasons.contains_key("duplicate")
-            || !reasons.contains_key("collision")
-        {
+        // Drops of the other reasons alone leave nothing to fix: a
+        // symmetric part, a mistake that is another correct state, a rule
+        // with nothing to do here.
+        if kept.contains_key(step.id.as_str()) || !reasons.contains_key("collision") {
             continue;
         }
         let total: usize = reasons.values().sum();
@@ -56,25 +57,30 @@ fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic>
             .iter()
             .map(|(r, n)| format!("{n} {}", r.replace('_', " ")))
             .collect();
+        let counts = counts.join(", ");
         out.push(
             Diagnostic::warning(
                 codes::STEP_WITHOUT_ERRORS,
                 step.span,
                 match total {
-                    1 => format!("step `{}` gets no error states: its one error candidate was dropped", step.id),
-                    _ => format!("step `{}` gets no error states: all {total} of its error candidates were dropped", step.id),
+                    1 => format!("step `{}` gets no error states: its one error candidate was dropped ({counts})", step.id),
+                    _ => format!("step `{}` gets no error states: all {total} of its error candidates were dropped ({counts})", step.id),
                 },
             )
-            .label(format!("dropped: {}", counts.join(", ")))
-            .help("the wrong placements pass more than 1 mm into placed parts: check that this step's mounts lie on their parts' surfaces (`asm::mount-off-surface`) and that the parts' sizes are right; graph.json's `dropped` lists each candidate with its reason"),
+            .label("no error state is made at this step")
+            .help(format!(
+                "the wrong placements pass more than {} into placed parts: check that this step's mounts lie on their parts' surfaces (`asm::mount-off-surface`) and that the parts' sizes are right, or, if the parts really go that deep, raise `collision` in the `errors` block; graph.json's `dropped` lists each candidate with its reason",
+                millimetres(model.generation.collision)
+            )),
         );
     }
     out
 }
 
 /// One warning per pair of parts that pass into each other, by more than
-/// the collision depth, in a correct state with every part placed: a
-/// mount misplaced or a size wrong, which the error states inherit.
+/// the `check` block's `interpenetration` depth, in a correct state with
+/// every part placed: a mount misplaced or a size wrong, which the error
+/// states inherit.
 fn parts_interpenetrating(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic> {
     let Some(full) = graph
         .states()
@@ -107,10 +113,11 @@ fn parts_interpenetrating(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnosti
     let mut surfaces: Vec<Option<Option<SurfaceModel>>> = std::iter::repeat_with(|| None)
         .take(graph.meshes.len())
         .collect();
+    let depth_allowed = model.lints.interpenetration;
     let mut out = Vec::new();
     for (k, (a, pose_a)) in placed.iter().enumerate() {
         for (l, (b, pose_b)) in placed.iter().enumerate().skip(k + 1) {
-            if !bounds[k].overlaps(&bounds[l], DEFAULT_TOLERANCE) {
+            if !bounds[k].overlaps(&bounds[l], depth_allowed) {
                 continue;
             }
             for p in [part(*a), part(*b)] {
@@ -122,7 +129,7 @@ fn parts_interpenetrating(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnosti
             else {
                 continue;
             };
-            if !models_interpenetrate(sa, pose_a, sb, pose_b, DEFAULT_TOLERANCE) {
+            if !models_interpenetrate(sa, pose_a, sb, pose_b, depth_allowed) {
                 continue;
             }
             // The later of the two steps, where the overlap is made.
@@ -138,13 +145,17 @@ fn parts_interpenetrating(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnosti
                     format!("once assembled, `{na}` and `{nb}` pass {} into each other", millimetres(depth)),
                 )
                 .label("the step that makes them overlap")
-                .help("check the positions and facings of the mounts this step mates, and the parts' sizes: real parts do not overlap, and every error state made from this state inherits it"),
+                .help(format!(
+                    "check the positions and facings of the mounts this step mates, and the parts' sizes: real parts do not overlap, and every error state made from this state inherits it (parts may share up to {}; `check {{ interpenetration … }}` sets that depth)",
+                    millimetres(depth_allowed)
+                )),
             );
         }
     }
     out
 }
 
+/// To a tenth of a millimetre, the precision of the depths measured.
 fn millimetres(metres: f64) -> String {
     format!("{:.1} mm", metres * 1000.0)
 }

@@ -1,12 +1,12 @@
 //! One assembly → `Model`: settings, parts, start, partitions, steps,
-//! render settings and the rules that will run.
+//! render settings, thresholds and the rules that will run.
 
 use super::confine::Reach;
 use super::imports::{Importer, Pack};
 use super::parts::{self, axis_vector};
 use super::rules::{resolve_pack, select, ResolvedPack};
 use super::steps::{self, Names};
-use super::{render, units};
+use super::{render, thresholds, units};
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics, Severity};
 use crate::model::{Model, Plane, StartDef};
 use crate::source::{Sources, Span};
@@ -32,8 +32,8 @@ pub fn resolve_assembly(
     let mut connectors = BTreeSet::new();
     let (mut part_items, mut partition_items, mut step_items) =
         (Vec::new(), Vec::new(), Vec::new());
-    let (mut starts, mut errors, mut renders, mut symmetries) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut starts, mut errors, mut renders, mut checks, mut symmetries) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for item in &a.items {
         match item {
             Item::Title(t) => {
@@ -53,6 +53,7 @@ pub fn resolve_assembly(
             Item::Step(s) => step_items.push(s),
             Item::Errors(e) => errors.push(e),
             Item::Render(r) => renders.push(r),
+            Item::Check(c) => checks.push(c),
             Item::Symmetry(s) => symmetries.push(s),
         }
     }
@@ -61,7 +62,8 @@ pub fn resolve_assembly(
         .and_then(|u| units::length_scale(&u.node))
         .unwrap_or(0.001);
 
-    let parts = parts::resolve_parts(&part_items, scale, dir, reach, diags);
+    let lints = thresholds::resolve_lints(&checks, scale, diags);
+    let parts = parts::resolve_parts(&part_items, scale, &lints, dir, reach, diags);
     if parts.too_many {
         return None;
     }
@@ -81,6 +83,8 @@ pub fn resolve_assembly(
         steps: Vec::new(),
         rules: Vec::new(),
         render: render::resolve_render(&renders, dir, reach, diags),
+        generation: thresholds::resolve_generation(&errors, scale, diags),
+        lints,
         symmetry_planes: Vec::new(),
         span: a.span,
     };

@@ -7,20 +7,9 @@
 
 use super::units::LENGTH_UNITS;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
-use crate::model::{Geometry, PartDef};
+use crate::model::{Geometry, LintThresholds, PartDef};
 use crate::source::Span;
 use nalgebra::{Point3, Vector2, Vector3};
-
-/// Parts larger than this (10 m) or smaller than this (1 mm) across are
-/// taken for a `units` mistake.
-const LARGEST_PLAUSIBLE: f64 = 10.0;
-const SMALLEST_PLAUSIBLE: f64 = 0.001;
-
-/// A mount farther than this from its part's surface is off it: 0.5 mm,
-/// or 1% of the part's bounding-box diagonal for parts over 5 cm, so that
-/// a triangulated curve or a chamfer does not count.
-const SURFACE_TOLERANCE: f64 = 0.0005;
-const SURFACE_TOLERANCE_SHARE: f64 = 0.01;
 
 /// The part's extent in metres: its largest bounding-box side.
 fn extent(geometry: &Geometry) -> f64 {
@@ -43,17 +32,25 @@ fn diagonal(geometry: &Geometry) -> f64 {
 
 /// `shape_span` is the part's `shape` or `mesh` line; `scale` the metres
 /// per written unit.
-pub fn lint_part(part: &PartDef, shape_span: Span, scale: f64, diags: &mut Diagnostics) {
+pub fn lint_part(
+    part: &PartDef,
+    shape_span: Span,
+    scale: f64,
+    limits: &LintThresholds,
+    diags: &mut Diagnostics,
+) {
     let across = extent(&part.geometry);
-    if across > 0.0 && !(SMALLEST_PLAUSIBLE..=LARGEST_PLAUSIBLE).contains(&across) {
-        diags.push(implausible(part, shape_span, across, scale));
+    if across > 0.0 && !(limits.smallest..=limits.largest).contains(&across) {
+        diags.push(implausible(part, shape_span, across, scale, limits));
         // Off-surface distances of a part of the wrong size mean nothing.
         return;
     }
     if matches!(part.geometry, Geometry::Mesh { .. }) {
         return;
     }
-    let tolerance = SURFACE_TOLERANCE.max(SURFACE_TOLERANCE_SHARE * diagonal(&part.geometry));
+    let tolerance = limits
+        .surface
+        .max(limits.surface_share * diagonal(&part.geometry));
     for m in &part.mounts {
         let signed = signed_distance(&part.geometry, &m.origin);
         if signed.abs() <= tolerance {
@@ -77,7 +74,7 @@ pub fn lint_part(part: &PartDef, shape_span: Span, scale: f64, diags: &mut Diagn
             )
             .label(format!("{where_} the part, off its surface"))
             .help(format!(
-                "{fix}; a mount more than {} off the surface makes the error placements generated around it collide, and they are dropped",
+                "{fix}; a mount more than {} off the surface makes the error placements generated around it collide, and they are dropped (`check {{ surface … }}` sets this tolerance)",
                 length(tolerance, scale)
             )),
         );
@@ -100,14 +97,22 @@ fn signed_distance(geometry: &Geometry, p: &Point3<f64>) -> f64 {
     }
 }
 
-fn implausible(part: &PartDef, span: Span, across: f64, scale: f64) -> Diagnostic {
-    let too_big = across > LARGEST_PLAUSIBLE;
-    // The unit under which the same numbers give a plausible part.
+fn implausible(
+    part: &PartDef,
+    span: Span,
+    across: f64,
+    scale: f64,
+    limits: &LintThresholds,
+) -> Diagnostic {
+    let too_big = across > limits.largest;
+    // The unit under which the same numbers give a plausible part, and
+    // one of at least a centimetre: a millimetre part is rarer than a
+    // `units` mistake.
     let better = LENGTH_UNITS
         .into_iter()
         .filter(|(_, _, s)| *s != scale)
         .map(|(symbol, _, s)| (symbol, across / scale * s))
-        .find(|(_, a)| (0.01..=LARGEST_PLAUSIBLE).contains(a));
+        .find(|(_, a)| (limits.smallest.max(0.01)..=limits.largest).contains(a));
     let help = match better {
         Some((unit, a)) => format!(
             "the numbers read as {unit} give {}: write `units {unit}` at the top of the assembly, or convert the numbers",
@@ -129,7 +134,11 @@ fn implausible(part: &PartDef, span: Span, across: f64, scale: f64) -> Diagnosti
         "read in the assembly's units, {}",
         written_unit(scale).1
     ))
-    .help(help)
+    .help(format!(
+        "{help}; if the part really is this size, widen the plausible sizes, {} to {} here, with `check {{ sizes … to … }}`",
+        metres(limits.smallest),
+        metres(limits.largest)
+    ))
 }
 
 /// The symbol and name of the assembly's unit, from its scale.

@@ -17,6 +17,7 @@ mod render;
 pub use render::MAX_SAMPLES;
 mod rules;
 mod steps;
+mod thresholds;
 mod units;
 
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};

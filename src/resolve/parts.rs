@@ -5,7 +5,7 @@ use super::meshes::MeshLoader;
 use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
-use crate::model::{Geometry, Instance, Material, MountDef, PartDef};
+use crate::model::{Geometry, Instance, LintThresholds, Material, MountDef, PartDef};
 use crate::source::Span;
 use crate::syntax::ast::{self, Facing, PartItem, Shape};
 use nalgebra::{Point3, Vector3};
@@ -30,6 +30,7 @@ pub struct Parts {
 pub fn resolve_parts(
     items: &[&ast::Part],
     scale: f64,
+    lints: &LintThresholds,
     dir: &Path,
     reach: &Reach,
     diags: &mut Diagnostics,
@@ -45,7 +46,7 @@ pub fn resolve_parts(
             continue;
         }
         seen.insert(&part.name.node, part.name.span);
-        let Some(def) = resolve_part(part, scale, dir, reach, &mut meshes, diags) else {
+        let Some(def) = resolve_part(part, scale, lints, dir, reach, &mut meshes, diags) else {
             continue;
         };
         if instances.len() + def.count > MAX_INSTANCES {
@@ -87,6 +88,7 @@ pub fn resolve_parts(
 fn resolve_part(
     part: &ast::Part,
     scale: f64,
+    lints: &LintThresholds,
     dir: &Path,
     reach: &Reach,
     meshes: &mut MeshLoader<'_>,
@@ -176,7 +178,7 @@ fn resolve_part(
         span: part.span,
     };
     if let Some(shape_span) = checked_geometry {
-        super::lints::lint_part(&def, shape_span, scale, diags);
+        super::lints::lint_part(&def, shape_span, scale, lints, diags);
     }
     Some(def)
 }

@@ -435,15 +435,18 @@ pub fn value(v: &ast::Value, bare_length: Option<f64>) -> ParamValue {
     }
 }
 
-/// The rules that run for an assembly: all of every imported pack when it
-/// has no `errors` block, else those the block names, tuned by `with`.
+/// The rules that run for an assembly: all of every imported pack when no
+/// `errors` block has a `use` line, else those the blocks name, tuned by
+/// `with`.
 pub fn select(
     packs: &[ResolvedPack],
     errors: &[&ast::Errors],
     length_scale: f64,
     diags: &mut Diagnostics,
 ) -> Vec<RuleDef> {
-    if errors.is_empty() {
+    // Blocks of settings alone (`errors { collision 2mm }`) tune the
+    // checks, not the choice of rules.
+    if errors.iter().all(|e| e.uses.is_empty()) {
         return packs.iter().flat_map(|p| p.rules.iter().cloned()).collect();
     }
     let mut chosen: Vec<RuleDef> = Vec::new();

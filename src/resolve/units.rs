@@ -71,7 +71,7 @@ pub fn angle(q: &Quantity) -> Result<f64, Diagnostic> {
     }
 }
 
-fn out_of_range(q: &Quantity, message: String, help: String) -> Diagnostic {
+pub fn out_of_range(q: &Quantity, message: String, help: String) -> Diagnostic {
     Diagnostic::error(codes::NUMBER_OUT_OF_RANGE, q.span, message)
         .label("out of range")
         .help(help)

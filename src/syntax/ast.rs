@@ -107,6 +107,7 @@ pub enum Item {
     Step(Step),
     Errors(Errors),
     Render(Render),
+    Check(Check),
     Symmetry(Symmetry),
 }
 
@@ -259,7 +260,18 @@ pub struct Mating {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Errors {
     pub uses: Vec<RuleUse>,
+    pub settings: Vec<ErrorsSetting>,
     pub span: Span,
+}
+
+/// A setting line of an `errors` block: the thresholds of generation's
+/// checks (docs/language.md#error-state-generation).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ErrorsSetting {
+    /// `indistinguishable 1%`
+    Indistinguishable(Spanned<Quantity>),
+    /// `collision 1mm`
+    Collision(Spanned<Quantity>),
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -311,6 +323,24 @@ pub enum RenderItem {
     Backgrounds(Spanned<String>),
     MinVisible(Quantity),
     Seed(Spanned<u64>),
+}
+
+/// `check { … }`: the thresholds of the geometry lints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Check {
+    pub items: Vec<CheckItem>,
+    pub span: Span,
+}
+
+/// Each spanned over its whole line.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CheckItem {
+    /// `surface 0.5mm or 1%`: one or two quantities, a length and a share.
+    Surface(Spanned<Vec<Quantity>>),
+    /// `sizes 1mm to 10m`
+    Sizes(Spanned<(Quantity, Quantity)>),
+    /// `interpenetration 1mm`
+    Interpenetration(Spanned<Quantity>),
 }
 
 #[derive(Debug, Clone, PartialEq)]

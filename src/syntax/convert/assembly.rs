@@ -1,5 +1,5 @@
 //! The assembly and its items: parts, mounts, the start, steps and their
-//! matings, and the `errors` block's rule uses.
+//! matings, and the `errors` block's rule uses and settings.
 
 use super::converter::Convert;
 use super::literals::plane_index;
@@ -51,15 +51,13 @@ impl Convert {
             }
             Rule::start => Item::Start(self.start(inner, span)),
             Rule::step => Item::Step(self.step(inner, span)),
-            Rule::errors => Item::Errors(Errors {
-                uses: inner
-                    .flat_map(|u| u.into_inner().skip(1))
-                    .map(|p| self.rule_use(p))
-                    .collect(),
-                span,
-            }),
+            Rule::errors => Item::Errors(self.errors(inner, span)),
             Rule::render => Item::Render(Render {
                 items: inner.map(|p| self.render_item(p)).collect(),
+                span,
+            }),
+            Rule::check => Item::Check(Check {
+                items: inner.map(|p| self.check_item(p)).collect(),
                 span,
             }),
             other => unreachable!("grammar: unexpected item {other:?}"),
@@ -255,6 +253,32 @@ impl Convert {
             target,
             turned,
             occupies,
+            span,
+        }
+    }
+
+    fn errors(&mut self, inner: Pairs<Rule>, span: Span) -> Errors {
+        let mut uses = Vec::new();
+        let mut settings = Vec::new();
+        for p in inner {
+            let pspan = self.span(&p);
+            let kind = p.as_rule();
+            let mut line = p.into_inner().skip(1);
+            match kind {
+                Rule::errors_use => uses.extend(line.map(|u| self.rule_use(u))),
+                Rule::e_indistinguishable => {
+                    let q = self.qty(line.next().expect("grammar: indistinguishable"));
+                    settings.push(ErrorsSetting::Indistinguishable(Spanned::new(q, pspan)));
+                }
+                _ => {
+                    let q = self.qty(line.next().expect("grammar: collision"));
+                    settings.push(ErrorsSetting::Collision(Spanned::new(q, pspan)));
+                }
+            }
+        }
+        Errors {
+            uses,
+            settings,
             span,
         }
     }

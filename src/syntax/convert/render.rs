@@ -1,4 +1,4 @@
-//! The `render` block.
+//! The `render` and `check` blocks.
 
 use super::converter::Convert;
 use crate::syntax::ast::*;
@@ -69,6 +69,31 @@ impl Convert {
                 RenderItem::MinVisible(self.qty(inner.next().expect("grammar: min_visible")))
             }
             _ => RenderItem::Seed(self.int(inner.next().expect("grammar: seed"))),
+        }
+    }
+}
+
+impl Convert {
+    pub(super) fn check_item(&mut self, pair: Pair<Rule>) -> CheckItem {
+        let span = self.span(&pair);
+        let kind = pair.as_rule();
+        // The keywords (`surface`, `or`, `to`) aside, only quantities.
+        let mut q: Vec<Quantity> = pair
+            .into_inner()
+            .filter(|p| p.as_rule() == Rule::qty)
+            .map(|p| self.qty(p))
+            .collect();
+        match kind {
+            Rule::c_surface => CheckItem::Surface(Spanned::new(q, span)),
+            Rule::c_sizes => {
+                let to = q.pop().expect("grammar: sizes to");
+                let from = q.pop().expect("grammar: sizes from");
+                CheckItem::Sizes(Spanned::new((from, to), span))
+            }
+            _ => CheckItem::Interpenetration(Spanned::new(
+                q.pop().expect("grammar: interpenetration"),
+                span,
+            )),
         }
     }
 }

@@ -1,0 +1,174 @@
+//! The setting lines of `errors` blocks (`indistinguishable 1%`,
+//! `collision 1mm`) and the `check` block → the thresholds of generation
+//! and of the geometry lints; each is set once, over all blocks.
+
+use super::render::set_twice;
+use super::units;
+use crate::diagnostics::{codes, Diagnostic, Diagnostics};
+use crate::model::{GenerationThresholds, LintThresholds};
+use crate::source::Span;
+use crate::syntax::ast::{self, CheckItem, ErrorsSetting, Quantity, Unit};
+use std::collections::BTreeMap;
+
+/// `scale` is the metres per bare number (the assembly's `units`).
+pub fn resolve_generation(
+    blocks: &[&ast::Errors],
+    scale: f64,
+    diags: &mut Diagnostics,
+) -> GenerationThresholds {
+    let mut out = GenerationThresholds::default();
+    let mut seen = BTreeMap::new();
+    for setting in blocks.iter().flat_map(|b| &b.settings) {
+        // A value given again is reported as set twice, not read.
+        let (key, span, slot, value) = match setting {
+            ErrorsSetting::Indistinguishable(q) => (
+                "indistinguishable",
+                q.span,
+                &mut out.indistinguishable,
+                share(&q.node),
+            ),
+            ErrorsSetting::Collision(q) => {
+                ("collision", q.span, &mut out.collision, depth(&q.node, scale))
+            }
+        };
+        if first_time(&mut seen, key, span, diags) {
+            match value {
+                Ok(v) => *slot = v,
+                Err(d) => diags.push(d),
+            }
+        }
+    }
+    out
+}
+
+/// `scale` as for [`resolve_generation`].
+pub fn resolve_lints(blocks: &[&ast::Check], scale: f64, diags: &mut Diagnostics) -> LintThresholds {
+    let mut out = LintThresholds::default();
+    let mut seen = BTreeMap::new();
+    for item in blocks.iter().flat_map(|b| &b.items) {
+        let (key, span) = match item {
+            CheckItem::Surface(s) => ("surface", s.span),
+            CheckItem::Sizes(s) => ("sizes", s.span),
+            CheckItem::Interpenetration(q) => ("interpenetration", q.span),
+        };
+        if !first_time(&mut seen, key, span, diags) {
+            continue;
+        }
+        let set = match item {
+            CheckItem::Surface(s) => surface(&s.node, scale, &mut out),
+            CheckItem::Sizes(s) => sizes(&s.node, scale, &mut out),
+            CheckItem::Interpenetration(q) => {
+                depth(&q.node, scale).map(|v| out.interpenetration = v)
+            }
+        };
+        if let Err(d) = set {
+            diags.push(d);
+        }
+    }
+    out
+}
+
+fn first_time(
+    seen: &mut BTreeMap<&'static str, Span>,
+    key: &'static str,
+    span: Span,
+    diags: &mut Diagnostics,
+) -> bool {
+    match seen.get(key) {
+        Some(first) => {
+            diags.push(set_twice(key, span, *first));
+            false
+        }
+        None => {
+            seen.insert(key, span);
+            true
+        }
+    }
+}
+
+/// `surface 0.5mm`, `surface 2%` or `surface 0.5mm or 1%`: what is not
+/// written keeps its default.
+fn surface(q: &[Quantity], scale: f64, out: &mut LintThresholds) -> Result<(), Diagnostic> {
+    let is_share = |q: &Quantity| q.unit.as_ref().is_some_and(|u| u.node == Unit::Percent);
+    if let [a, b] = q {
+        if is_share(a) == is_share(b) {
+            return Err(Diagnostic::error(
+                codes::WRONG_UNIT,
+                b.span,
+                "`surface` takes a length and a percentage, one of each",
+            )
+            .label(if is_share(a) { "a second percentage" } else { "a second length" })
+            .help("write `surface 0.5mm or 1%`: a mount may lie off the surface by the larger of the length and that share of the part's diagonal"));
+        }
+    }
+    for q in q {
+        if is_share(q) {
+            out.surface_share = share(q)?;
+        } else {
+            out.surface = depth(q, scale)?;
+        }
+    }
+    Ok(())
+}
+
+/// `sizes 1mm to 10m`: both lengths above zero, the first the smaller.
+fn sizes(
+    (from, to): &(Quantity, Quantity),
+    scale: f64,
+    out: &mut LintThresholds,
+) -> Result<(), Diagnostic> {
+    let (smallest, largest) = (size(from, scale)?, size(to, scale)?);
+    if smallest >= largest {
+        return Err(Diagnostic::error(
+            codes::NUMBER_OUT_OF_RANGE,
+            to.span,
+            "the largest plausible size must be larger than the smallest",
+        )
+        .label("not above the smallest")
+        .help("write the smallest size first: `sizes 1mm to 10m`"));
+    }
+    out.smallest = smallest;
+    out.largest = largest;
+    Ok(())
+}
+
+fn size(q: &Quantity, scale: f64) -> Result<f64, Diagnostic> {
+    let m = units::length(q, scale)?;
+    if m > 0.0 {
+        Ok(m)
+    } else {
+        Err(units::out_of_range(
+            q,
+            "a part size must be larger than zero".into(),
+            "write a length such as `1mm`".into(),
+        ))
+    }
+}
+
+/// A depth or distance: a length, zero or more.
+fn depth(q: &Quantity, scale: f64) -> Result<f64, Diagnostic> {
+    let m = units::length(q, scale)?;
+    if m >= 0.0 {
+        Ok(m)
+    } else {
+        Err(units::out_of_range(
+            q,
+            "this threshold cannot be negative".into(),
+            "write a length of zero or more, such as `1mm`".into(),
+        ))
+    }
+}
+
+/// A share of a part's size: 0% or more, below 100%.
+fn share(q: &Quantity) -> Result<f64, Diagnostic> {
+    let f = units::fraction(q)?;
+    if (0.0..1.0).contains(&f) {
+        Ok(f)
+    } else {
+        Err(units::out_of_range(
+            q,
+            format!("a share of {}% is out of range", q.value),
+            "write a percentage from 0% up to, but not including, 100%".into(),
+        ))
+    }
+}
