@@ -121,3 +121,89 @@ fn many_diagnostics_are_capped_per_file_with_a_count() {
     let json = asmc::diagnostics::json_report(&sorted, &loaded.sources);
     assert_eq!(json.matches("asm::never-mounted").count(), 1000);
 }
+
+/// The codes `asmc check` reports for `rel` with `text` put before its
+/// closing brace.
+fn codes_with(rel: &str, text: &str) -> Vec<String> {
+    let source = std::fs::read_to_string(common::root().join(rel)).expect("fixture readable");
+    let end = source.rfind('}').expect("an assembly");
+    let edited = format!("{}{text}\n}}\n", &source[..end]);
+    let loaded = project::load_text(Path::new(rel), edited);
+    loaded
+        .sorted()
+        .iter()
+        .map(|d| d.code.0.to_string())
+        .collect()
+}
+
+#[test]
+fn check_settings_silence_and_trigger_the_geometry_lints() {
+    let off = "tests/fixtures/check/mount_off_surface.asm";
+    let warned = |codes: &[String], code: &str| codes.iter().filter(|c| *c == code).count();
+    // The holes are 6 mm inside the board; the tolerance is 3.2 mm (1% of
+    // its diagonal).
+    assert_eq!(warned(&codes_with(off, ""), "mount-off-surface"), 2);
+    assert_eq!(
+        warned(
+            &codes_with(off, "check { surface 7mm }"),
+            "mount-off-surface"
+        ),
+        0
+    );
+    assert_eq!(
+        warned(
+            &codes_with(off, "check { surface 0.5mm or 10% }"),
+            "mount-off-surface"
+        ),
+        0
+    );
+    // The pegs' holes are on the face: a tighter tolerance flags no more.
+    assert_eq!(
+        warned(
+            &codes_with(off, "check { surface 1mm or 0% }"),
+            "mount-off-surface"
+        ),
+        2
+    );
+
+    let size = "tests/fixtures/check/implausible_size.asm";
+    assert_eq!(warned(&codes_with(size, ""), "implausible-size"), 1);
+    assert_eq!(
+        warned(
+            &codes_with(size, "check { sizes 1mm to 1000m }"),
+            "implausible-size"
+        ),
+        0
+    );
+    // A 60 cm board is too large for an assembly of at most 50 cm.
+    assert_eq!(
+        warned(
+            &codes_with(size, "check { sizes 1mm to 50cm }"),
+            "implausible-size"
+        ),
+        2
+    );
+}
+
+#[test]
+fn interpenetration_setting_silences_parts_interpenetrate() {
+    let rel = "tests/fixtures/generate/screws_inside.asm";
+    let interpenetrating = |extra: &str| {
+        std::env::set_current_dir(common::root()).expect("cd to the crate root");
+        let source = std::fs::read_to_string(rel).expect("fixture readable");
+        let text = source.replace("  start panel", &format!("  start panel\n  {extra}"));
+        let assembly = project::load_text(Path::new(rel), text)
+            .into_assembly()
+            .expect("the fixture checks");
+        let graph = project::generate(&assembly.model, &BuildOptions::default(), &mut Silent)
+            .expect("the fixture generates");
+        project::generation_warnings(&assembly.model, &graph)
+            .iter()
+            .filter(|d| d.code == codes::PARTS_INTERPENETRATE)
+            .count()
+    };
+    // The screws sit 6 to 9 mm inside the panel.
+    assert_eq!(interpenetrating(""), 2);
+    assert_eq!(interpenetrating("check { interpenetration 5mm }"), 2);
+    assert_eq!(interpenetrating("check { interpenetration 10mm }"), 0);
+}

@@ -371,7 +371,10 @@ fn a_deeper_collision_setting_keeps_a_placement_the_default_drops() {
             .count()
     };
     assert_eq!(dropped(&g), 2);
-    let deeper = text.replace("  start panel", "  start panel\n  errors { collision 10mm }");
+    let deeper = text.replace(
+        "  start panel",
+        "  start panel\n  errors { collision 10mm }",
+    );
     let (model, g2) = compile(SCREWS_INSIDE, &deeper);
     assert_eq!(model.generation.collision, 0.01);
     let first = errors_of_step(&g2, "first");
@@ -394,7 +397,10 @@ fn a_deeper_collision_setting_keeps_a_placement_the_default_drops() {
 #[test]
 fn indistinguishable_zero_keeps_the_turned_screw() {
     let text = std::fs::read_to_string(common::root().join(DRAWER)).unwrap();
-    let tuned = text.replace("  start back", "  start back\n  errors { indistinguishable 0% }");
+    let tuned = text.replace(
+        "  start back",
+        "  start back\n  errors { indistinguishable 0% }",
+    );
     assert_ne!(tuned, text);
     let (model, g) = compile(DRAWER, &tuned);
     assert_eq!(model.generation.indistinguishable, 0.0);

@@ -11,7 +11,13 @@ use pest::iterators::Pair;
 fn is_block(rule_kind: Rule) -> bool {
     matches!(
         rule_kind,
-        Rule::assembly | Rule::part | Rule::step | Rule::errors | Rule::render | Rule::rule
+        Rule::assembly
+            | Rule::part
+            | Rule::step
+            | Rule::errors
+            | Rule::render
+            | Rule::check
+            | Rule::rule
     )
 }
 

@@ -7,7 +7,8 @@
 //! # The canonical style
 //!
 //! * Two spaces of indentation per block level, one item per line.
-//! * A block (`assembly`, `part`, `step`, `errors`, `render`, `rule`) is
+//! * A block (`assembly`, `part`, `step`, `errors`, `render`, `check`,
+//!   `rule`) is
 //!   written `HEADER {`, its items one level deeper, then `}` alone on a
 //!   line. An empty block without comments is `HEADER {}`.
 //! * A `step` that holds exactly one `mount` line, was written on one line

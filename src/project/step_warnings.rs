@@ -108,8 +108,10 @@ fn parts_interpenetrating(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnosti
         .iter()
         .map(|(i, pose)| posed_bounds(&graph.meshes[part(*i)], pose))
         .collect();
-    // Surface models only for parts whose boxes overlap deeper than the
-    // tolerance: at hundreds of parts most pairs never need one.
+    // Surface models only for parts whose boxes share some volume: at
+    // hundreds of parts most pairs never need one. Not by more than the
+    // depth allowed: a small part sunk in a large one lies deeper in it
+    // than their boxes overlap.
     let mut surfaces: Vec<Option<Option<SurfaceModel>>> = std::iter::repeat_with(|| None)
         .take(graph.meshes.len())
         .collect();
@@ -117,7 +119,7 @@ fn parts_interpenetrating(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnosti
     let mut out = Vec::new();
     for (k, (a, pose_a)) in placed.iter().enumerate() {
         for (l, (b, pose_b)) in placed.iter().enumerate().skip(k + 1) {
-            if !bounds[k].overlaps(&bounds[l], depth_allowed) {
+            if !bounds[k].overlaps(&bounds[l], 0.0) {
                 continue;
             }
             for p in [part(*a), part(*b)] {

@@ -135,7 +135,7 @@ fn implausible(
         written_unit(scale).1
     ))
     .help(format!(
-        "{help}; if the part really is this size, widen the plausible sizes, {} to {} here, with `check {{ sizes … to … }}`",
+        "{help}; if the part really is this size, widen the plausible sizes ({} to {}) with `check {{ sizes … to … }}`",
         metres(limits.smallest),
         metres(limits.largest)
     ))

@@ -27,9 +27,12 @@ pub fn resolve_generation(
                 &mut out.indistinguishable,
                 share(&q.node),
             ),
-            ErrorsSetting::Collision(q) => {
-                ("collision", q.span, &mut out.collision, depth(&q.node, scale))
-            }
+            ErrorsSetting::Collision(q) => (
+                "collision",
+                q.span,
+                &mut out.collision,
+                depth(&q.node, scale),
+            ),
         };
         if first_time(&mut seen, key, span, diags) {
             match value {
@@ -42,7 +45,11 @@ pub fn resolve_generation(
 }
 
 /// `scale` as for [`resolve_generation`].
-pub fn resolve_lints(blocks: &[&ast::Check], scale: f64, diags: &mut Diagnostics) -> LintThresholds {
+pub fn resolve_lints(
+    blocks: &[&ast::Check],
+    scale: f64,
+    diags: &mut Diagnostics,
+) -> LintThresholds {
     let mut out = LintThresholds::default();
     let mut seen = BTreeMap::new();
     for item in blocks.iter().flat_map(|b| &b.items) {
