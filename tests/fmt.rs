@@ -522,6 +522,20 @@ fn errors_block_formats() {
 }
 
 #[test]
+fn threshold_settings_format_one_a_line() {
+    let out = check_properties(
+        "assembly a { errors { use std.omission indistinguishable 0.5 % collision 2mm } \
+         check { surface 0.5 mm or 1%  sizes 1mm to 10 m interpenetration 1 } }",
+    );
+    assert_eq!(
+        out,
+        "assembly a {\n  errors {\n    use std.omission\n    indistinguishable 0.5%\n    \
+         collision 2mm\n  }\n\n  check {\n    surface 0.5mm or 1%\n    sizes 1mm to 10m\n    \
+         interpenetration 1\n  }\n}\n"
+    );
+}
+
+#[test]
 fn crlf_input_gives_lf_output() {
     let src = DRAWER.replace('\n', "\r\n");
     assert_eq!(fmt(&src), DRAWER_FORMATTED);

@@ -56,6 +56,7 @@ module.exports = grammar({
         $.step,
         $.errors,
         $.render,
+        $.check,
         $.symmetry,
       ),
 
@@ -142,8 +143,11 @@ module.exports = grammar({
     occupies: ($) => seq('occupies', commaSep1($.mount_ref)),
     label: ($) => seq('label', choice($.integer, $.string)),
 
-    errors: ($) => seq('errors', '{', repeat($.errors_use), '}'),
+    errors: ($) =>
+      seq('errors', '{', repeat(choice($.errors_use, $.indistinguishable, $.collision)), '}'),
     errors_use: ($) => seq('use', commaSep1($.rule_use)),
+    indistinguishable: ($) => seq('indistinguishable', $.quantity),
+    collision: ($) => seq('collision', $.quantity),
     rule_use: ($) =>
       seq(
         field('pack', $.identifier),
@@ -189,6 +193,12 @@ module.exports = grammar({
     backgrounds: ($) => seq('backgrounds', $.string),
     min_visible: ($) => seq('min_visible', $.quantity),
     seed: ($) => seq('seed', $.integer),
+
+    check: ($) =>
+      seq('check', '{', repeat(choice($.surface, $.sizes, $.interpenetration)), '}'),
+    surface: ($) => seq('surface', $.quantity, optional(seq('or', $.quantity))),
+    sizes: ($) => seq('sizes', $.quantity, 'to', $.quantity),
+    interpenetration: ($) => seq('interpenetration', $.quantity),
 
     // ---- rule packs -----------------------------------------------------
 

@@ -22,11 +22,12 @@ const ASSEMBLY: &[&str] = &[
     "step",
     "errors",
     "render",
+    "check",
 ];
 const PART: &[&str] = &["shape", "mesh", "type", "material", "mount"];
 pub(super) const MATERIAL: &[&str] = &["colour", "roughness", "texture", "normal_map"];
 const STEP: &[&str] = &["mount", "label"];
-const ERRORS: &[&str] = &["use"];
+const ERRORS: &[&str] = &["use", "indistinguishable", "collision"];
 const RENDER: &[&str] = &[
     "camera",
     "image",
@@ -36,6 +37,7 @@ const RENDER: &[&str] = &[
     "min_visible",
     "seed",
 ];
+const CHECK: &[&str] = &["surface", "sizes", "interpenetration"];
 const RULE: &[&str] = &[
     "category",
     "param",
@@ -226,6 +228,7 @@ pub(super) enum Block {
     Step,
     Errors,
     Render,
+    Check,
     Rule,
     Other,
 }
@@ -239,6 +242,7 @@ fn keywords(block: Block) -> Vec<CompletionItem> {
         Block::Step => STEP,
         Block::Errors => ERRORS,
         Block::Render => RENDER,
+        Block::Check => CHECK,
         Block::Rule => RULE,
         Block::Other => &[],
     };
@@ -273,6 +277,7 @@ pub(super) fn block_of(text: &str) -> Block {
         "step" => Block::Step,
         "errors" => Block::Errors,
         "render" => Block::Render,
+        "check" => Block::Check,
         "rule" => Block::Rule,
         _ => Block::Other,
     }
@@ -301,6 +306,13 @@ mod tests {
             .into_iter()
             .map(|c| c.label)
             .collect()
+    }
+
+    #[test]
+    fn threshold_settings_are_offered_in_their_blocks() {
+        assert_eq!(labels("assembly a {\n  check {\n    "), CHECK);
+        assert_eq!(labels("assembly a {\n  errors {\n    "), ERRORS);
+        assert!(labels("assembly a {\n  ").contains(&"check".to_string()));
     }
 
     #[test]

@@ -64,7 +64,21 @@ assembly shelf {
 //                                            ^^^^ variable.parameter.asmc
 //                                                      ^^^^^ entity.name.namespace.asmc
 //                                                            ^^^^^^^^^^^^ entity.name.function.rule.asmc
+    indistinguishable 0.5%
+//  ^^^^^^^^^^^^^^^^^ keyword.other.asmc
+//                    ^^^ constant.numeric.asmc
+//                       ^ keyword.other.unit.asmc
+    collision 2mm
+//  ^^^^^^^^^ keyword.other.asmc
   }
+  check { surface 0.5mm or 1%  sizes 1mm to 10m  interpenetration 1mm }
+//^^^^^ keyword.other.asmc
+//        ^^^^^^^ keyword.other.asmc
+//                      ^^ keyword.other.asmc
+//                             ^^^^^ keyword.other.asmc
+//                                       ^^ keyword.other.asmc
+//                                               ^^^^^^^^^^^^^^^^ keyword.other.asmc
+//                                                                ^ constant.numeric.asmc
   render { image 640 x 480 camera { size 1280x720 } }
 //                   ^ keyword.operator.times.asmc
 //                                       ^^^^ constant.numeric.asmc

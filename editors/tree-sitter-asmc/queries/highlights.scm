@@ -16,9 +16,10 @@
   "material" "colour" "color" "roughness" "texture" "normal_map"
   "partition" "start" "rotated" "about"
   "step" "after" "on" "turned" "occupies" "label"
-  "errors" "with"
+  "errors" "with" "indistinguishable" "collision"
   "render" "camera" "size" "image" "samples" "per" "state"
   "split" "backgrounds" "min_visible" "seed"
+  "check" "surface" "sizes" "to" "interpenetration"
   "category" "param" "message" "repair" "allow" "overlap"
   "place" "flipped"
 ] @keyword
