@@ -4,9 +4,11 @@
 
 pub mod range;
 pub mod rules;
+pub mod thresholds;
 
 pub use range::{range_values, RangeError, MAX_RANGE};
 pub use rules::*;
+pub use thresholds::*;
 
 use crate::geometry::TriMesh;
 use crate::source::Span;
@@ -30,6 +32,8 @@ pub struct Model {
     /// The rules that run, in order, with parameters already overridden.
     pub rules: Vec<RuleDef>,
     pub render: RenderSettings,
+    pub generation: GenerationThresholds,
+    pub lints: LintThresholds,
     pub symmetry_planes: Vec<Plane>,
     pub span: Span,
 }

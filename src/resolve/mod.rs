@@ -18,6 +18,7 @@ mod render;
 pub use render::MAX_SAMPLES;
 mod rules;
 mod steps;
+mod thresholds;
 mod types;
 mod units;
 mod unused_params;
