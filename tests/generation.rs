@@ -414,3 +414,36 @@ assembly s {
     // is on the post: the post cannot go on itself.
     assert_eq!(why("cap"), ["post.top is a mount of post itself"]);
 }
+
+#[test]
+fn omit_with_more_steps_than_the_assembly_has_is_not_applicable_and_quick() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("skip.rules"),
+        "rule all { omit 18446744073709551615 }",
+    )
+    .unwrap();
+    let asm = "use \"skip.rules\"
+assembly k {
+  connector peg fits hole
+  part board { shape box(100, 100, 10)
+    mount a: hole at (-30, 0, 5) facing +z
+    mount b: hole at ( 30, 0, 5) facing +z }
+  part peg[2] { shape cylinder(r: 4, h: 20)  mount foot: peg at (0, 0, -10) facing -z }
+  start board
+  step one { mount peg[0].foot on board.a }
+  step two { mount peg[1].foot on board.b }
+}";
+    let path = dir.path().join("k.asm");
+    let (_, g) = compile(path.to_str().unwrap(), asm);
+    assert_eq!(g.states().filter(|s| s.kind == StateKind::Error).count(), 0);
+    let reasons: Vec<(&str, &str)> = g
+        .dropped
+        .iter()
+        .map(|d| (d.step.as_str(), d.reason))
+        .collect();
+    assert_eq!(
+        reasons,
+        [("one", "not_applicable"), ("two", "not_applicable")]
+    );
+}

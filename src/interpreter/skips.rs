@@ -23,7 +23,11 @@ pub fn omit(cx: &EdgeContext) -> Vec<(usize, Configuration)> {
 /// `u`. `Err` when the steps run out first.
 pub fn omit_count(cx: &EdgeContext, n: usize) -> Result<Vec<Done>, String> {
     let mut frontier: BTreeSet<usize> = BTreeSet::from([cx.edge.to]);
+    // Stops where the steps run out, so that a huge `N` costs nothing.
     for _ in 1..n {
+        if frontier.is_empty() {
+            break;
+        }
         frontier = frontier
             .iter()
             .flat_map(|&s| cx.lattice.edges_from(s).map(|e| e.to))
