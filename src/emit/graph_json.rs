@@ -108,9 +108,22 @@ pub struct JsonCause<'a> {
     pub expected: Option<&'a str>,
     pub message: &'a str,
     pub repair: &'a str,
-    /// The correct states before and after the intended step.
+    /// The states before and after the intended step: correct states, but
+    /// for a chained error `from` is the error state it was made in.
     pub from: String,
     pub to: String,
+    /// A chained error: the errors before it, first to last, each the error
+    /// state made and its first cause's rule and step. Empty (and left out)
+    /// for an error made on a correct state.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub chain: Vec<JsonLink<'a>>,
+}
+
+#[derive(Serialize)]
+pub struct JsonLink<'a> {
+    pub state: &'a str,
+    pub rule: &'a str,
+    pub step: &'a str,
 }
 
 #[derive(Serialize)]
@@ -133,6 +146,8 @@ struct JsonDropped<'a> {
     part: &'a str,
     #[serde(skip_serializing_if = "Option::is_none")]
     site: Option<&'a str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    made_in: Option<&'a str>,
     reason: &'static str,
     detail: &'a str,
 }
@@ -151,8 +166,27 @@ pub fn causes_of<'a>(g: &'a ExtendedGraph, s: &'a State) -> Vec<JsonCause<'a>> {
             repair: &c.cause.repair,
             from: g.state(c.from).id.clone(),
             to: g.state(c.to).id.clone(),
+            chain: chain_of(g, c.from),
         })
         .collect()
+}
+
+/// The error states a cause made in `from` follows, along each one's first
+/// cause back to the correct state, first to last.
+fn chain_of(g: &ExtendedGraph, from: usize) -> Vec<JsonLink<'_>> {
+    let mut out = Vec::new();
+    let mut at = g.state(from);
+    while at.kind == StateKind::Error {
+        let first = &at.causes[0];
+        out.push(JsonLink {
+            state: &at.id,
+            rule: &first.cause.rule,
+            step: &first.cause.step,
+        });
+        at = g.state(first.from);
+    }
+    out.reverse();
+    out
 }
 
 /// One state, at the indentation of the `states` list.
@@ -232,6 +266,7 @@ pub fn write(
         step: &d.step,
         part: &d.part,
         site: d.site.as_deref(),
+        made_in: d.made_in.map(|e| g.state(e).id.as_str()),
         reason: d.reason,
         detail: &d.detail,
     });

@@ -5,7 +5,11 @@
 //! Error-state generation (docs/language.md#error-state-generation): every
 //! rule on every correct edge; candidates equal to a correct state, visually
 //! indistinguishable from the intended one, or colliding are dropped with a
-//! reason; equal candidates merge and keep every cause.
+//! reason; equal candidates merge and keep every cause. With `depth N`,
+//! the rules run again on the error states of the depth before (`chain`).
+
+mod chain;
+mod names;
 
 use crate::geometry::bounds::transform_aabb;
 use crate::geometry::collision::{models_interpenetrate, DEFAULT_TOLERANCE};
@@ -14,11 +18,12 @@ use crate::geometry::distinguish::{
 };
 use crate::geometry::{Aabb, MeshError, SimilarityCache};
 use crate::graph::config::{ConfigKey, Configuration, KeyIndex};
-use crate::graph::lattice::{CorrectEdge, Lattice};
+use crate::graph::lattice::Lattice;
 use crate::graph::shapes::Shapes;
 use crate::graph::{Cause, Dropped, EdgeKind, ExtendedGraph, State, StateCause, StateKind};
-use crate::interpreter::{run_rule, EdgeContext, Generated};
+use crate::interpreter::{run_rule, Before, EdgeContext, Generated};
 use crate::model::Model;
+use chain::Work;
 use petgraph::graph::{DiGraph, NodeIndex};
 use rayon::prelude::*;
 use std::cell::OnceCell;
@@ -54,6 +59,17 @@ pub enum BuildError {
          split the assembly"
     )]
     TooManyPoses { states: usize, instances: usize },
+    #[error("{}", too_many_errors(*.limit, *.correct, *.depth, *.at_depth, .rule, *.count))]
+    TooManyErrorStates {
+        limit: usize,
+        correct: usize,
+        depth: usize,
+        /// Error states of `depth`, the one past the limit included.
+        at_depth: usize,
+        /// The rule that made most of them, and how many.
+        rule: String,
+        count: usize,
+    },
     #[error("a part's geometry is unusable: {0}")]
     Mesh(#[from] MeshError),
     #[error("rule `{rule}` failed on step `{step}`: {message}")]
@@ -64,8 +80,29 @@ pub enum BuildError {
     },
 }
 
-/// Builds the extended graph. `progress` is called after each correct
-/// edge with (done, total).
+fn too_many_errors(
+    limit: usize,
+    correct: usize,
+    depth: usize,
+    at_depth: usize,
+    rule: &str,
+    count: usize,
+) -> String {
+    let fix = if depth > 1 {
+        "lower `depth` in the `errors` block, select fewer rules"
+    } else {
+        "select fewer rules in the `errors` block, constrain the steps with `after`"
+    };
+    format!(
+        "the assembly has more than {limit} states: {correct} correct, and at depth {depth} \
+         rule `{rule}` made {count} of the {at_depth} error states of that depth; {fix} or \
+         raise --max-states"
+    )
+}
+
+/// Builds the extended graph. `progress` is called after each piece of
+/// work (a correct edge, or a step on an error state of a chain) with
+/// (done, total so far).
 pub fn build(
     model: &Model,
     options: &BuildOptions,
@@ -86,65 +123,182 @@ pub fn build(
         }
     };
     let lattice = Lattice::build(model, &shapes, max_states).map_err(|e| too_many(e.limit))?;
-    let similarity = Mutex::new(SimilarityCache::new());
-    let memo = DifferenceMemo::new(DEFAULT_THRESHOLD);
-    let mut errors: Vec<ErrorState> = Vec::new();
-    let mut error_keys = KeyIndex::default();
-    let mut dropped = Vec::new();
-    let mut done = 0;
-    // The rules and the geometry checks of a batch of edges run on every
-    // core; their outcomes are then merged in edge order, exactly as one
-    // thread would, so the graph does not depend on the thread count.
-    for batch in lattice.edges.chunks(EDGE_BATCH) {
-        let known = (errors.as_slice(), &error_keys);
-        let outcomes: Vec<Result<Vec<Checked>, BuildError>> = batch
-            .par_iter()
-            .map(|edge| check_edge(model, &shapes, &lattice, *edge, (&similarity, &memo), known))
-            .collect();
-        for outcome in outcomes {
-            for checked in outcome? {
-                let (key, config, state_cause, verdict) = match checked {
-                    Checked::Dropped(d) => {
-                        dropped.push(d);
-                        continue;
-                    }
-                    Checked::Error {
-                        key,
-                        config,
-                        cause,
-                        verdict,
-                    } => (key, config, cause, verdict),
-                };
-                if let Some(e) = error_with(&errors, &error_keys, &lattice, &key, &config) {
-                    if !errors[e].causes.contains(&state_cause) {
-                        errors[e].causes.push(state_cause);
-                    }
-                    continue;
+    let mut found = Found {
+        errors: Vec::new(),
+        keys: KeyIndex::default(),
+        names: Vec::new(),
+        dropped: Vec::new(),
+    };
+    let shared = Shared {
+        model,
+        shapes: &shapes,
+        lattice: &lattice,
+        similarity: Mutex::new(SimilarityCache::new()),
+        memo: DifferenceMemo::new(DEFAULT_THRESHOLD),
+    };
+    let mut work: Vec<Work> = lattice
+        .edges
+        .iter()
+        .map(|&edge| Work { edge, on: None })
+        .collect();
+    let (mut done, mut total) = (0, 0);
+    for depth in 1..=model.errors.depth {
+        total += work.len();
+        let first = found.errors.len();
+        let level = Level {
+            depth,
+            first,
+            max_states,
+        };
+        found
+            .run(&shared, &work, &level, &mut |k| progress(done + k, total))
+            .map_err(|e| match e {
+                BuildError::TooManyErrorStates { .. } if max_states < options.max_states => {
+                    too_many(max_states)
                 }
-                match verdict {
-                    Verdict::Keep => {}
-                    Verdict::Drop(reason, detail) => {
-                        dropped.push(drop_of(&state_cause.cause, reason, detail));
-                        continue;
-                    }
-                    Verdict::Unchecked => {
-                        unreachable!("only candidates equal to an earlier error state go unchecked")
-                    }
-                }
-                if lattice.states.len() + errors.len() >= max_states {
-                    return Err(too_many(max_states));
-                }
-                error_keys.insert(&key, errors.len());
-                errors.push(ErrorState {
-                    config,
-                    causes: vec![state_cause],
-                });
-            }
-            done += 1;
-            progress(done, lattice.edges.len());
+                e => e,
+            })?;
+        done += work.len();
+        let names = names::error_names(&lattice, &found.errors[first..], &found.names);
+        found.names.extend(names);
+        if depth == model.errors.depth {
+            break;
+        }
+        work = chain::next_work(
+            model,
+            &shapes,
+            &lattice,
+            &found.errors,
+            first..found.errors.len(),
+        );
+        if work.is_empty() {
+            break;
         }
     }
-    Ok(assemble(model, &shapes, lattice, errors, dropped))
+    Ok(assemble(model, &shapes, lattice, found))
+}
+
+/// What every piece of work reads.
+struct Shared<'a> {
+    model: &'a Model,
+    shapes: &'a Shapes,
+    lattice: &'a Lattice,
+    similarity: Mutex<SimilarityCache>,
+    memo: DifferenceMemo,
+}
+
+/// The error states found so far, their names (those of the depths done),
+/// and the candidates dropped.
+struct Found {
+    errors: Vec<ErrorState>,
+    keys: KeyIndex,
+    names: Vec<String>,
+    dropped: Vec<Dropped>,
+}
+
+/// One depth of generation: the errors it makes start at `first`.
+struct Level {
+    depth: usize,
+    first: usize,
+    max_states: usize,
+}
+
+impl Found {
+    /// Runs the rules on `work` and merges what they make. The rules and
+    /// the geometry checks of a batch run on every core; their outcomes are
+    /// then merged in work order, exactly as one thread would, so the graph
+    /// does not depend on the thread count. `progress` gets the pieces done.
+    fn run(
+        &mut self,
+        shared: &Shared,
+        work: &[Work],
+        level: &Level,
+        progress: &mut dyn FnMut(usize),
+    ) -> Result<(), BuildError> {
+        let n = shared.lattice.states.len();
+        let mut done = 0;
+        for batch in work.chunks(EDGE_BATCH) {
+            let outcomes: Vec<Result<Vec<Checked>, BuildError>> = batch
+                .par_iter()
+                .map(|w| check_edge(shared, w, self))
+                .collect();
+            for outcome in outcomes {
+                for checked in outcome? {
+                    let (key, config, state_cause, verdict) = match checked {
+                        Checked::Dropped(d) => {
+                            self.dropped.push(d);
+                            continue;
+                        }
+                        Checked::Error {
+                            key,
+                            config,
+                            cause,
+                            verdict,
+                        } => (key, config, cause, verdict),
+                    };
+                    if let Some(e) =
+                        error_with(&self.errors, &self.keys, shared.lattice, &key, &config)
+                    {
+                        if !self.errors[e].causes.contains(&state_cause) {
+                            self.errors[e].causes.push(state_cause);
+                        }
+                        continue;
+                    }
+                    match verdict {
+                        Verdict::Keep => {}
+                        Verdict::Drop(reason, detail) => {
+                            let on = chained(state_cause.from, n);
+                            self.dropped
+                                .push(drop_of(&state_cause.cause, on, reason, detail));
+                            continue;
+                        }
+                        Verdict::Unchecked => {
+                            unreachable!(
+                                "only candidates equal to an earlier error state go unchecked"
+                            )
+                        }
+                    }
+                    if n + self.errors.len() >= level.max_states {
+                        return Err(self.too_many(n, level, &state_cause));
+                    }
+                    self.keys.insert(&key, self.errors.len());
+                    self.errors.push(ErrorState {
+                        config,
+                        causes: vec![state_cause],
+                    });
+                }
+                done += 1;
+                progress(done);
+            }
+        }
+        Ok(())
+    }
+
+    /// The bound, with the rule that made most of the states of this depth
+    /// (the one whose candidate overflowed counts too).
+    fn too_many(&self, correct: usize, level: &Level, last: &StateCause) -> BuildError {
+        let mut by_rule: BTreeMap<&str, usize> = BTreeMap::new();
+        let made = &self.errors[level.first..];
+        for e in made {
+            *by_rule.entry(&e.causes[0].cause.rule).or_default() += 1;
+        }
+        *by_rule.entry(&last.cause.rule).or_default() += 1;
+        let (rule, count) = by_rule
+            .iter()
+            .fold(None, |best: Option<(&str, usize)>, (&r, &c)| match best {
+                Some((_, b)) if b >= c => best,
+                _ => Some((r, c)),
+            })
+            .expect("the overflowing candidate counts");
+        BuildError::TooManyErrorStates {
+            limit: level.max_states,
+            correct,
+            depth: level.depth,
+            at_depth: made.len() + 1,
+            rule: rule.to_string(),
+            count,
+        }
+    }
 }
 
 /// Correct edges whose rules run side by side before their outcomes merge:
@@ -172,18 +326,32 @@ enum Verdict {
     Unchecked,
 }
 
-/// Runs every rule on `edge` and checks each candidate: not applicable,
-/// equal to a correct state, equal to an error state of `known`, or else
-/// distinguishable from the intended state and free of collisions.
-fn check_edge(
-    model: &Model,
-    shapes: &Shapes,
-    lattice: &Lattice,
-    edge: CorrectEdge,
-    (similarity, memo): (&Mutex<SimilarityCache>, &DifferenceMemo),
-    (errors, error_keys): (&[ErrorState], &KeyIndex),
-) -> Result<Vec<Checked>, BuildError> {
-    let cx = EdgeContext::new(model, shapes, lattice, edge, similarity);
+/// Runs every rule on the step of `work` and checks each candidate: not
+/// applicable, equal to a correct state, equal to an error state `found`
+/// already holds, or else distinguishable from the intended state and free
+/// of collisions.
+fn check_edge(shared: &Shared, work: &Work, found: &Found) -> Result<Vec<Checked>, BuildError> {
+    let Shared {
+        model,
+        shapes,
+        lattice,
+        ..
+    } = *shared;
+    let (errors, error_keys, memo) = (&found.errors, &found.keys, &shared.memo);
+    let (edge, n) = (work.edge, lattice.states.len());
+    let (before, from) = match &work.on {
+        None => (Before::correct(lattice, edge), edge.from),
+        Some(on) => (
+            Before {
+                u: &errors[on.error].config,
+                name: &found.names[on.error],
+                bounds: on.bounds,
+                v: &on.intended,
+            },
+            n + on.error,
+        ),
+    };
+    let cx = EdgeContext::new(model, shapes, lattice, edge, before, &shared.similarity);
     let u_boxes = OnceCell::new();
     let mut out = Vec::new();
     for rule in &model.rules {
@@ -200,7 +368,8 @@ fn check_edge(
                     allow_overlap,
                 } => (config, cause, allow_overlap),
                 Generated::NotApplicable { cause, why } => {
-                    out.push(Checked::Dropped(drop_of(&cause, "not_applicable", why)));
+                    let on = chained(from, n);
+                    out.push(Checked::Dropped(drop_of(&cause, on, "not_applicable", why)));
                     continue;
                 }
             };
@@ -210,7 +379,8 @@ fn check_edge(
                     "same configuration as correct state {}",
                     lattice.states[s].name
                 );
-                out.push(Checked::Dropped(drop_of(&cause, "duplicate", detail)));
+                let on = chained(from, n);
+                out.push(Checked::Dropped(drop_of(&cause, on, "duplicate", detail)));
                 continue;
             }
             let verdict = if error_with(errors, error_keys, lattice, &key, &config).is_some() {
@@ -230,7 +400,7 @@ fn check_edge(
                 config,
                 cause: StateCause {
                     cause,
-                    from: edge.from,
+                    from,
                     to: edge.to,
                 },
                 verdict,
@@ -258,8 +428,15 @@ struct ErrorState {
     causes: Vec<StateCause>,
 }
 
-fn drop_of(cause: &Cause, reason: &'static str, detail: String) -> Dropped {
+/// The state `from` when it is an error state (a chain goes on from it):
+/// the `n` correct states come first.
+fn chained(from: usize, n: usize) -> Option<usize> {
+    (from >= n).then_some(from)
+}
+
+fn drop_of(cause: &Cause, made_in: Option<usize>, reason: &'static str, detail: String) -> Dropped {
     Dropped {
+        made_in,
         rule: cause.rule.clone(),
         step: cause.step.clone(),
         part: cause.part.clone(),
@@ -400,26 +577,26 @@ fn add_error_and_repair_edges(graph: &mut DiGraph<State, EdgeKind>) {
 
 /// The final graph: correct states in lattice order, then error states in
 /// order of discovery; step, error and repair edges.
-fn assemble(
-    model: &Model,
-    shapes: &Shapes,
-    lattice: Lattice,
-    errors: Vec<ErrorState>,
-    dropped: Vec<Dropped>,
-) -> ExtendedGraph {
+fn assemble(model: &Model, shapes: &Shapes, lattice: Lattice, found: Found) -> ExtendedGraph {
+    let Found {
+        errors,
+        names,
+        dropped,
+        ..
+    } = found;
     let extent = lattice
         .states
         .iter()
         .filter_map(|s| s.bounds)
         .map(|b| b.extent())
         .fold(0.0, f64::max);
-    // One list per correct state, shared with the error states made from it.
-    let done: Vec<Arc<[String]>> = lattice
+    // One list per correct state, shared with the error states made from it
+    // (and, in a chain, from those): indexed by class.
+    let mut done: Vec<Arc<[String]>> = lattice
         .states
         .iter()
         .map(|s| s.done.iter().map(|&s| model.steps[s].id.clone()).collect())
         .collect();
-    let names = error_names(&lattice, &errors);
     let n = lattice.states.len();
     let mut graph: DiGraph<State, EdgeKind> = DiGraph::new();
     // The lattice's configurations move into the graph: at hundreds of
@@ -437,14 +614,15 @@ fn assemble(
         });
     }
     for (i, (e, name)) in errors.into_iter().zip(names).enumerate() {
-        let from = e.causes[0].from;
+        let steps_done = Arc::clone(&done[e.causes[0].from]);
+        done.push(Arc::clone(&steps_done));
         graph.add_node(State {
             id: format!("E{i}"),
             index: n + i,
             kind: StateKind::Error,
             name,
             label: None,
-            steps_done: Arc::clone(&done[from]),
+            steps_done,
             config: e.config,
             causes: e.causes,
         });
@@ -470,54 +648,4 @@ fn assemble(
             .map(|p| std::sync::Arc::clone(&p.mesh))
             .collect(),
     }
-}
-
-/// `wrong_location(left)`; where one rule makes several errors of a step,
-/// the shortest of these that is unique: with the site
-/// (`wrong_location(left)@back.r2`), with the state it was made in
-/// (`wrong_location(right) in screw_left`), with both, else numbered
-/// (`quarter_turn(insert)#2`).
-fn error_names(lattice: &Lattice, errors: &[ErrorState]) -> Vec<String> {
-    let options: Vec<[String; 4]> = errors
-        .iter()
-        .map(|e| {
-            let c = &e.causes[0].cause;
-            let rule = c.rule.rsplit('.').next().unwrap_or(&c.rule);
-            let base = format!("{rule}({})", c.step);
-            let sited = match &c.site {
-                Some(site) => format!("{base}@{site}"),
-                None => base.clone(),
-            };
-            let from = &lattice.states[e.causes[0].from].name;
-            [
-                base.clone(),
-                sited.clone(),
-                format!("{base} in {from}"),
-                format!("{sited} in {from}"),
-            ]
-        })
-        .collect();
-    // How often each form of name occurs, per form.
-    let mut uses: [BTreeMap<&str, usize>; 4] = Default::default();
-    for names in &options {
-        for (k, name) in names.iter().enumerate() {
-            *uses[k].entry(name).or_default() += 1;
-        }
-    }
-    let mut numbered: BTreeMap<&str, usize> = BTreeMap::new();
-    let mut out: Vec<String> = Vec::with_capacity(errors.len());
-    for names in &options {
-        let unique = (0..4).find(|&k| uses[k][names[k].as_str()] == 1);
-        let name = match unique {
-            Some(k) => names[k].clone(),
-            None => {
-                // Same rule, step, site and state: number them in order.
-                let k = numbered.entry(&names[3]).or_default();
-                *k += 1;
-                format!("{}#{k}", names[0])
-            }
-        };
-        out.push(name);
-    }
-    out
 }

@@ -43,9 +43,11 @@ impl StateKind {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateCause {
     pub cause: Cause,
-    /// Index of the correct state before the step.
+    /// Index of the state before the step: a correct state, or for a
+    /// chained error the error state the step was done in.
     pub from: usize,
-    /// Index of the correct state the step should have reached.
+    /// Index of the correct state the step should have reached (in a
+    /// chain: where the whole chain, done right, would be).
     pub to: usize,
 }
 
@@ -94,6 +96,8 @@ pub struct Dropped {
     pub step: String,
     pub part: String,
     pub site: Option<String>,
+    /// In a chain, the error state the step was done in.
+    pub made_in: Option<usize>,
     /// `indistinguishable`, `collision`, `duplicate`, `not_applicable`.
     pub reason: &'static str,
     pub detail: String,

@@ -1,4 +1,6 @@
-//! What a rule can see of one correct edge `u -> v`.
+//! What a rule can see of one step done wrong: the state `u` it is done in
+//! (a correct state, or an error state a chain goes on from) and the state
+//! `v` it should reach.
 
 use super::value::PartVal;
 use crate::geometry::{Aabb, PointIndex, SimilarityCache};
@@ -15,12 +17,41 @@ pub struct EdgeContext<'a> {
     pub model: &'a Model,
     pub shapes: &'a Shapes,
     pub lattice: &'a Lattice,
+    /// The correct edge of the step: its `to` gives the steps that come
+    /// next. On a correct state, its `from` is `u`.
     pub edge: CorrectEdge,
+    before: Before<'a>,
     pub similarity: &'a Mutex<SimilarityCache>,
     /// Bounding box of `u` and its longest side.
     pub bounds: Aabb,
     pub extent: f64,
     sites: OnceCell<SiteIndex>,
+}
+
+/// The state a step is done in, and the state the step should reach from
+/// it: a correct edge's ends, or an error state and the step done right
+/// on it.
+#[derive(Clone, Copy)]
+pub struct Before<'a> {
+    pub u: &'a Configuration,
+    /// `u`'s name, for `{state}`.
+    pub name: &'a str,
+    /// `u`'s world box.
+    pub bounds: Option<Aabb>,
+    pub v: &'a Configuration,
+}
+
+impl<'a> Before<'a> {
+    /// The ends of a correct edge.
+    pub fn correct(lattice: &'a Lattice, edge: CorrectEdge) -> Self {
+        let u = &lattice.states[edge.from];
+        Before {
+            u: &u.config,
+            name: &u.name,
+            bounds: u.bounds,
+            v: &lattice.states[edge.to].config,
+        }
+    }
 }
 
 /// The sites of `u` (`EdgeContext::sites`) and a k-d tree over their world
@@ -37,9 +68,10 @@ impl<'a> EdgeContext<'a> {
         shapes: &'a Shapes,
         lattice: &'a Lattice,
         edge: CorrectEdge,
+        before: Before<'a>,
         similarity: &'a Mutex<SimilarityCache>,
     ) -> Self {
-        let bounds = lattice.states[edge.from]
+        let bounds = before
             .bounds
             .unwrap_or_else(|| Aabb::from_point(Point3::origin()));
         let extent = bounds.extent();
@@ -48,6 +80,7 @@ impl<'a> EdgeContext<'a> {
             shapes,
             lattice,
             edge,
+            before,
             similarity,
             bounds,
             extent,
@@ -68,11 +101,16 @@ impl<'a> EdgeContext<'a> {
     }
 
     pub fn u(&self) -> &Configuration {
-        &self.lattice.states[self.edge.from].config
+        self.before.u
     }
 
     pub fn v(&self) -> &Configuration {
-        &self.lattice.states[self.edge.to].config
+        self.before.v
+    }
+
+    /// `u`'s name.
+    pub fn state_name(&self) -> &str {
+        self.before.name
     }
 
     pub fn step(&self) -> &StepDef {

@@ -225,7 +225,7 @@ impl Env<'_> {
             Value::Part(p) => p.name.clone(),
             Value::Mount(at) => m.mount_name(*at),
             Value::Step(s) => m.steps[*s].id.clone(),
-            Value::State => self.cx.lattice.states[self.cx.edge.from].name.clone(),
+            Value::State => self.cx.state_name().to_string(),
             Value::List(items) => items
                 .iter()
                 .map(|i| self.display(i))

@@ -1,4 +1,5 @@
-//! The rule interpreter. A rule runs once for every correct edge `u -> v`:
+//! The rule interpreter. A rule runs once for every correct edge `u -> v`
+//! (and, in a chain, for a step done on an error state standing in for `u`):
 //! its `for` clauses range over their product, the `where` filters prune,
 //! and the action turns each binding into a candidate error state. No rule
 //! is written here; they all come from rule packs.
@@ -9,7 +10,7 @@ mod eval;
 mod plan;
 pub mod value;
 
-pub use context::EdgeContext;
+pub use context::{Before, EdgeContext};
 
 use crate::graph::config::Configuration;
 use crate::graph::Cause;

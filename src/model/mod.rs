@@ -27,6 +27,8 @@ pub struct Model {
     pub steps: Vec<StepDef>,
     /// The rules that run, in order, with parameters already overridden.
     pub rules: Vec<RuleDef>,
+    /// The `errors` block's settings of generation.
+    pub errors: ErrorSettings,
     pub render: RenderSettings,
     pub symmetry_planes: Vec<Plane>,
     pub span: Span,
@@ -227,6 +229,20 @@ impl Camera {
             width: 1280,
             height: 720,
         }
+    }
+}
+
+/// How error states are generated (docs/language.md#errors-block).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ErrorSettings {
+    /// How many errors a chain holds at most: 1 makes errors on correct
+    /// states only, 2 also on those errors, and so on.
+    pub depth: usize,
+}
+
+impl Default for ErrorSettings {
+    fn default() -> Self {
+        ErrorSettings { depth: 1 }
     }
 }
 

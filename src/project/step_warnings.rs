@@ -33,7 +33,9 @@ fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic>
         }
     }
     let mut dropped: BTreeMap<&str, BTreeMap<&str, usize>> = BTreeMap::new();
-    for d in &graph.dropped {
+    // Candidates of a chain are dropped on error states, which say nothing
+    // of the step's mounts.
+    for d in graph.dropped.iter().filter(|d| d.made_in.is_none()) {
         *dropped
             .entry(d.step.as_str())
             .or_default()

@@ -6,7 +6,7 @@ use super::imports::{Importer, Pack};
 use super::parts::{self, axis_vector};
 use super::rules::{resolve_pack, select, ResolvedPack};
 use super::steps::{self, Names};
-use super::{render, units};
+use super::{error_settings, render, units};
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics, Severity};
 use crate::model::{Model, Plane, StartDef};
 use crate::source::{Sources, Span};
@@ -80,6 +80,7 @@ pub fn resolve_assembly(
         },
         steps: Vec::new(),
         rules: Vec::new(),
+        errors: error_settings::resolve_error_settings(&errors, diags),
         render: render::resolve_render(&renders, dir, reach, diags),
         symmetry_planes: Vec::new(),
         span: a.span,

@@ -106,6 +106,41 @@ pub fn pixels(q: &Quantity) -> Result<u64, Diagnostic> {
     }
 }
 
+/// A whole number of at least 1, without a unit (`depth 2`); `what` names
+/// it in the messages (`a depth`).
+pub fn positive_count(q: &Quantity, what: &str) -> Result<usize, Diagnostic> {
+    if let Some(unit) = &q.unit {
+        return Err(Diagnostic::error(
+            codes::WRONG_UNIT,
+            unit.span,
+            format!(
+                "{what} is a plain count, but it has the unit `{}`",
+                unit.node.as_str()
+            ),
+        )
+        .label("no unit here")
+        .help(format!(
+            "write the whole number alone: `{}`",
+            q.value.round().max(1.0)
+        )));
+    }
+    if q.value >= 1.0 && q.value.fract() == 0.0 && q.value <= u32::MAX as f64 {
+        return Ok(q.value as usize);
+    }
+    let help = if q.value < 1.0 {
+        "1 is the least (and the default)".to_string()
+    } else if q.value <= u32::MAX as f64 {
+        format!("write a whole number, such as `{}`", q.value.floor())
+    } else {
+        format!("write a whole number from 1 to {}", u32::MAX)
+    };
+    Err(out_of_range(
+        q,
+        format!("{what} is a whole number of at least 1, not {}", q.value),
+        help,
+    ))
+}
+
 /// A quantity as a rule value: its unit decides its type. A bare number is
 /// a plain number unless `bare_length` says lengths are meant.
 pub fn value(q: &Quantity, bare_length: Option<f64>) -> ParamValue {

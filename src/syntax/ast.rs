@@ -259,7 +259,30 @@ pub struct Mating {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Errors {
     pub uses: Vec<RuleUse>,
+    pub settings: Vec<ErrorSetting>,
     pub span: Span,
+}
+
+/// A setting of an `errors` block, as written (units unchecked).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ErrorSetting {
+    /// `depth N`: how many errors a chain may hold.
+    Depth { value: Quantity, span: Span },
+}
+
+impl ErrorSetting {
+    /// The keyword, as a duplicate is reported.
+    pub fn key(&self) -> &'static str {
+        match self {
+            ErrorSetting::Depth { .. } => "depth",
+        }
+    }
+
+    pub fn span(&self) -> Span {
+        match self {
+            ErrorSetting::Depth { span, .. } => *span,
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

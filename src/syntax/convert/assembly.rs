@@ -1,5 +1,5 @@
 //! The assembly and its items: parts, mounts, the start, steps and their
-//! matings, and the `errors` block's rule uses.
+//! matings, and the `errors` block's rule uses and settings.
 
 use super::converter::Convert;
 use super::literals::plane_index;
@@ -51,13 +51,7 @@ impl Convert {
             }
             Rule::start => Item::Start(self.start(inner, span)),
             Rule::step => Item::Step(self.step(inner, span)),
-            Rule::errors => Item::Errors(Errors {
-                uses: inner
-                    .flat_map(|u| u.into_inner().skip(1))
-                    .map(|p| self.rule_use(p))
-                    .collect(),
-                span,
-            }),
+            Rule::errors => self.errors(inner, span),
             Rule::render => Item::Render(Render {
                 items: inner.map(|p| self.render_item(p)).collect(),
                 span,
@@ -257,6 +251,31 @@ impl Convert {
             occupies,
             span,
         }
+    }
+
+    fn errors(&mut self, inner: Pairs<Rule>, span: Span) -> Item {
+        let (mut uses, mut settings) = (Vec::new(), Vec::new());
+        for item in inner {
+            let item_span = self.span(&item);
+            match item.as_rule() {
+                Rule::errors_use => {
+                    uses.extend(item.into_inner().skip(1).map(|p| self.rule_use(p)));
+                }
+                Rule::e_depth => {
+                    let qty = item.into_inner().nth(1).expect("grammar: depth value");
+                    settings.push(ErrorSetting::Depth {
+                        value: self.qty(qty),
+                        span: item_span,
+                    });
+                }
+                other => unreachable!("grammar: unexpected errors item {other:?}"),
+            }
+        }
+        Item::Errors(Errors {
+            uses,
+            settings,
+            span,
+        })
     }
 
     pub(super) fn rule_use(&mut self, pair: Pair<Rule>) -> RuleUse {
