@@ -142,8 +142,9 @@ module.exports = grammar({
     occupies: ($) => seq('occupies', commaSep1($.mount_ref)),
     label: ($) => seq('label', choice($.integer, $.string)),
 
-    errors: ($) => seq('errors', '{', repeat($.errors_use), '}'),
+    errors: ($) => seq('errors', '{', repeat(choice($.errors_use, $.depth)), '}'),
     errors_use: ($) => seq('use', commaSep1($.rule_use)),
+    depth: ($) => seq('depth', $.quantity),
     rule_use: ($) =>
       seq(
         field('pack', $.identifier),

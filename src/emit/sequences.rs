@@ -62,6 +62,11 @@ impl Walkable {
             .filter(|s| s.kind == StateKind::Error)
             .filter_map(|s| {
                 let c = s.causes.first()?;
+                // A chained error is made in an error state, which no walk
+                // along the correct graph passes.
+                if g.state(c.from).kind != StateKind::Correct {
+                    return None;
+                }
                 Some(ErrorSite {
                     error: s.index,
                     made_in: c.from,

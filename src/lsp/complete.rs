@@ -26,7 +26,7 @@ const ASSEMBLY: &[&str] = &[
 const PART: &[&str] = &["shape", "mesh", "type", "material", "mount"];
 pub(super) const MATERIAL: &[&str] = &["colour", "roughness", "texture", "normal_map"];
 const STEP: &[&str] = &["mount", "label"];
-const ERRORS: &[&str] = &["use"];
+const ERRORS: &[&str] = &["use", "depth"];
 const RENDER: &[&str] = &[
     "camera",
     "image",
@@ -318,5 +318,12 @@ mod tests {
         assert_eq!(labels(&format!("{text}rough")), MATERIAL);
         assert!(labels(&format!("{text}roughness ")).is_empty());
         assert!(labels("assembly a {\n  part p {\n    ").contains(&"material".to_string()));
+    }
+
+    #[test]
+    fn an_errors_block_offers_its_setting_beside_use() {
+        let text = "assembly a {\n  errors {\n    ";
+        assert_eq!(labels(text), ["use", "depth"]);
+        assert_eq!(labels(&format!("{text}depth 2\n    ")), ["use", "depth"]);
     }
 }

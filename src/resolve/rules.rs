@@ -435,15 +435,16 @@ pub fn value(v: &ast::Value, bare_length: Option<f64>) -> ParamValue {
     }
 }
 
-/// The rules that run for an assembly: all of every imported pack when it
-/// has no `errors` block, else those the block names, tuned by `with`.
+/// The rules that run for an assembly: all of every imported pack when its
+/// `errors` blocks name none (it has none, or they only hold settings such
+/// as `depth`), else those the blocks name, tuned by `with`.
 pub fn select(
     packs: &[ResolvedPack],
     errors: &[&ast::Errors],
     length_scale: f64,
     diags: &mut Diagnostics,
 ) -> Vec<RuleDef> {
-    if errors.is_empty() {
+    if errors.iter().all(|e| e.uses.is_empty()) {
         return packs.iter().flat_map(|p| p.rules.iter().cloned()).collect();
     }
     let mut chosen: Vec<RuleDef> = Vec::new();

@@ -19,6 +19,10 @@ pub enum EventKind {
     Unknown,
     /// Back on the correct path after an error.
     Repaired,
+    /// A chained error undone back to the error it was made on: one
+    /// mistake is left, whose message and repair the event carries.
+    #[serde(rename = "partly_repaired")]
+    PartlyRepaired,
     /// A confirmed detection far from every state the model was trained
     /// on: a configuration no rule modelled.
     Unmodelled,
@@ -34,6 +38,7 @@ impl EventKind {
             EventKind::Error => "error",
             EventKind::Unknown => "unknown",
             EventKind::Repaired => "repaired",
+            EventKind::PartlyRepaired => "partly_repaired",
             EventKind::Unmodelled => "unmodelled",
         }
     }
@@ -78,19 +83,19 @@ pub struct Event {
     /// The newly confirmed state id (absent for `unknown`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub to: Option<String>,
-    /// Error events: the error state id.
+    /// Error and partly_repaired events: the error state id.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub state: Option<String>,
-    /// Error events: the rule that describes the error.
+    /// Error and partly_repaired events: the rule that describes the error.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rule: Option<String>,
-    /// Error events: the error category.
+    /// Error and partly_repaired events: the error category.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub category: Option<String>,
-    /// Error events: what went wrong, for the user.
+    /// Error and partly_repaired events: what went wrong, for the user.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub message: Option<String>,
-    /// Error events: how to repair it, in order.
+    /// Error and partly_repaired events: how to repair it, in order.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub repair: Option<Vec<String>>,
     /// Unmodelled events: the nearest known states, nearest first.

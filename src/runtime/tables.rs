@@ -140,10 +140,12 @@ pub struct ClassEntry {
     /// Repair instructions, in order (error states); `null` otherwise.
     #[serde(default)]
     pub repair: Option<Vec<String>>,
-    /// Error states: the correct class a repair returns to.
+    /// Error states: the class a repair returns to: a correct class, or
+    /// for a chained error the (earlier) error class it was made on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub return_to: Option<usize>,
-    /// Error states: the correct class the erroneous step was meant to reach.
+    /// Error states: the correct class the erroneous step was meant to
+    /// reach (for a chained error, where its whole chain done right is).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub then: Option<usize>,
     /// Error states: the rule application that produced the state.
@@ -388,6 +390,17 @@ impl RuntimeTables {
             }
             if c.is_error() && c.return_to.is_none() {
                 return Err(format!("error class {i} ({}) has no `return_to`", c.state));
+            }
+            // A chained error returns to the error it was made on, which
+            // comes before it: the tracker follows these back to a correct
+            // class.
+            if let Some(back) = c.return_to.filter(|&r| self.classes[r].is_error()) {
+                if back >= i {
+                    return Err(format!(
+                        "error class {i} ({}) returns to error class {back}, which does not come before it",
+                        c.state
+                    ));
+                }
             }
         }
         if self.start >= n {

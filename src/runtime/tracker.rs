@@ -3,9 +3,14 @@
 //! each change of confirmed state (docs/formats.md#asmc-run-events).
 //!
 //! Classification of a change `from → to`:
-//! * `to` is an error state → `error`, with its cause and repair;
-//! * `from` is an error and `to` is its `return_to` or `then` → `repaired`;
-//!   any other correct `to` is judged as if leaving `return_to`;
+//! * `to` is the error state a chained error `from` was made on (its
+//!   `return_to`) → `partly_repaired`, with the cause and repair of the
+//!   error left;
+//! * any other error state `to` → `error`, with its cause and repair (an
+//!   error made on an error too);
+//! * `from` is an error and `to` is the `return_to` or `then` of it or of
+//!   an error of its chain → `repaired`; any other correct `to` is judged
+//!   as if leaving the correct state the chain started from;
 //! * `to` is a valid successor → `progress`; reachable further ahead → `skip`;
 //!   `from` reachable from `to` → `back`; on a parallel branch (neither),
 //!   more parts mounted counts as `skip`, fewer or as many as `back`;
@@ -234,8 +239,13 @@ impl Tracker {
         };
         if target.is_error() {
             let cause = target.cause.as_ref();
+            let partly = classes[from].is_error() && classes[from].return_to == Some(to);
             return Event {
-                event: EventKind::Error,
+                event: if partly {
+                    EventKind::PartlyRepaired
+                } else {
+                    EventKind::Error
+                },
                 state: Some(target.state.clone()),
                 rule: cause.map(|c| c.rule.clone()),
                 category: cause.map(|c| c.category.clone()),
@@ -244,18 +254,21 @@ impl Tracker {
                 ..base
             };
         }
-        let source = &classes[from];
-        let from = if source.is_error() {
+        let mut from = from;
+        // Up the chain of errors to the correct state it started from.
+        while classes[from].is_error() {
+            let source = &classes[from];
             if source.return_to == Some(to) || source.then == Some(to) {
                 return Event {
                     event: EventKind::Repaired,
                     ..base
                 };
             }
-            source.return_to.unwrap_or(from)
-        } else {
-            from
-        };
+            match source.return_to {
+                Some(back) => from = back,
+                None => break,
+            }
+        }
         let kind = if classes[from].next.contains(&to) {
             EventKind::Progress
         } else if self.reach[from][to] {
@@ -346,6 +359,95 @@ mod tests {
         // S1 and S4 are parallel: S1 → S4 has as many parts mounted → back.
         assert_eq!(walk(&[Some(1), Some(4)]), vec![Some(Progress), Some(Back)]);
         assert_eq!(walk(&[Some(4), Some(2)]), vec![Some(Progress), Some(Skip)]);
+    }
+
+    /// S0 → S1 → S2; E0 (class 3) is an error of the step S0 → S1, and E1
+    /// (class 4) an error of the step S1 → S2 made on E0: a chain.
+    fn chained_tables() -> Arc<RuntimeTables> {
+        let cause = |step: &str, message: &str, repair: &str| {
+            format!(
+                r#"{{ "rule": "std.wrong_location", "category": "execution", "step": "{step}", "part": "p", "message": "{message}", "repair": "{repair}" }}"#
+            )
+        };
+        let text = format!(
+            r#"{{
+          "format": "asmc-runtime/1", "assembly": "t", "parts": ["a", "b", "c"],
+          "classes": [
+            {{ "index": 0, "state": "S0", "kind": "correct", "name": "start", "present": [1,0,0], "next": [1], "errors": [3], "repair": null }},
+            {{ "index": 1, "state": "S1", "kind": "correct", "name": "b", "present": [1,1,0], "next": [2], "errors": [], "repair": null }},
+            {{ "index": 2, "state": "S2", "kind": "correct", "name": "c", "present": [1,1,1], "next": [], "errors": [], "repair": null }},
+            {{ "index": 3, "state": "E0", "kind": "error", "name": "wrong(b)", "present": [1,1,0], "errors": [4],
+              "return_to": 0, "then": 1, "cause": {}, "repair": ["move b"] }},
+            {{ "index": 4, "state": "E1", "kind": "error", "name": "wrong(b) + wrong(c)", "present": [1,1,1],
+              "return_to": 3, "then": 2, "cause": {}, "repair": ["move c"] }}
+          ],
+          "start": 0, "prev_state_encoding": "one_hot",
+          "vote": {{ "window": 1, "min_agreement": 1.0 }}, "input": {{ "width": 8, "height": 8 }}
+        }}"#,
+            cause("b", "b is wrong", "move b"),
+            cause("c", "c is wrong", "move c"),
+        );
+        Arc::new(RuntimeTables::from_json(&text).expect("valid"))
+    }
+
+    fn events(tables: Arc<RuntimeTables>, path: &[usize]) -> Vec<Event> {
+        let mut t = Tracker::new(tables, None, None);
+        path.iter()
+            .map(|&c| t.step(Some((c, 0.9)), 0.0).event.expect("a change"))
+            .collect()
+    }
+
+    #[test]
+    fn a_chained_error_is_an_error_and_undoing_it_a_partial_repair() {
+        use EventKind::*;
+        let kinds = |path: &[usize]| -> Vec<EventKind> {
+            events(chained_tables(), path)
+                .into_iter()
+                .map(|e| e.event)
+                .collect()
+        };
+        let seen = events(chained_tables(), &[3, 4, 3, 0]);
+        // The error made on the error: its own message and repair.
+        assert_eq!(seen[1].event, Error);
+        assert_eq!(
+            (seen[1].state.as_deref(), seen[1].message.as_deref()),
+            (Some("E1"), Some("c is wrong"))
+        );
+        assert_eq!(seen[1].repair, Some(vec!["move c".to_string()]));
+        // Undone to E0: one mistake is left, and the event says which.
+        assert_eq!(seen[2].event, PartlyRepaired);
+        assert_eq!(
+            (seen[2].from.as_deref(), seen[2].to.as_deref()),
+            (Some("E1"), Some("E0"))
+        );
+        assert_eq!(
+            (seen[2].state.as_deref(), seen[2].message.as_deref()),
+            (Some("E0"), Some("b is wrong"))
+        );
+        assert_eq!(seen[2].repair, Some(vec!["move b".to_string()]));
+        assert_eq!(seen[3].event, Repaired);
+        // Both repaired at once, back to where the chain started, to where
+        // its first step should have led, or to where the whole chain
+        // should have led.
+        assert_eq!(kinds(&[3, 4, 0]), [Error, Error, Repaired]);
+        assert_eq!(kinds(&[3, 4, 1]), [Error, Error, Repaired]);
+        assert_eq!(kinds(&[3, 4, 2]), [Error, Error, Repaired]);
+        // Seen straight from the start, the chained error is still undone
+        // to E0 in part; reaching E0 from a correct state is an error.
+        assert_eq!(kinds(&[4, 3]), [Error, PartlyRepaired]);
+        assert_eq!(kinds(&[1, 3]), [Progress, Error]);
+    }
+
+    #[test]
+    fn a_chain_that_returns_forward_is_refused() {
+        let text = chained_tables()
+            .to_json()
+            .replace("\"return_to\": 3", "\"return_to\": 4");
+        let err = RuntimeTables::from_json(&text).unwrap_err().to_string();
+        assert!(
+            err.contains("returns to error class 4, which does not come before it"),
+            "{err}"
+        );
     }
 
     #[test]

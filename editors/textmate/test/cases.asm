@@ -58,6 +58,9 @@ assembly shelf {
 //                 ^^^^^^^^ entity.name.function.rule.asmc
 //                               ^^^^^^ variable.parameter.asmc
   errors {
+    depth 2
+//  ^^^^^ keyword.other.asmc
+//        ^ constant.numeric.asmc
     use std.wrong_location with radius = 15%, size = 2, extra.quarter_turn
 //  ^^^ keyword.control.import.asmc
 //                         ^^^^ keyword.other.asmc

@@ -16,7 +16,7 @@
   "material" "colour" "color" "roughness" "texture" "normal_map"
   "partition" "start" "rotated" "about"
   "step" "after" "on" "turned" "occupies" "label"
-  "errors" "with"
+  "errors" "with" "depth"
   "render" "camera" "size" "image" "samples" "per" "state"
   "split" "backgrounds" "min_visible" "seed"
   "category" "param" "message" "repair" "allow" "overlap"
