@@ -479,6 +479,15 @@
         log('error', 'Mistake: ' + (m.message || nameOf(e)));
         break;
       }
+      case 'partly_repaired': {
+        // A chained error undone back to the error it was made on: the
+        // alert now shows the mistake that is left.
+        const e = cls(m.state) || to;
+        setNote(null);
+        showAlert(e, m.message, m.repair);
+        log('repaired', 'Partly fixed: one mistake left, ' + (m.message || nameOf(e)));
+        break;
+      }
       case 'repaired': {
         hideAlert();
         setNote(null);
