@@ -437,7 +437,7 @@ fn a_deeper_collision_setting_keeps_a_placement_the_default_drops() {
         "  start panel\n  errors { collision 10mm }",
     );
     let (model, g2) = compile(SCREWS_INSIDE, &deeper);
-    assert_eq!(model.generation.collision, 0.01);
+    assert_eq!(model.errors.collision, 0.01);
     let first = errors_of_step(&g2, "first");
     assert!(
         first.iter().any(|causes| causes.contains(&cause(
@@ -464,7 +464,7 @@ fn indistinguishable_zero_keeps_the_turned_screw() {
     );
     assert_ne!(tuned, text);
     let (model, g) = compile(DRAWER, &tuned);
-    assert_eq!(model.generation.indistinguishable, 0.0);
+    assert_eq!(model.errors.indistinguishable, 0.0);
     for step in ["screw_left", "screw_right"] {
         let errors = errors_of_step(&g, step);
         assert!(

@@ -144,8 +144,14 @@ module.exports = grammar({
     label: ($) => seq('label', choice($.integer, $.string)),
 
     errors: ($) =>
-      seq('errors', '{', repeat(choice($.errors_use, $.indistinguishable, $.collision)), '}'),
+      seq(
+        'errors',
+        '{',
+        repeat(choice($.errors_use, $.depth, $.indistinguishable, $.collision)),
+        '}',
+      ),
     errors_use: ($) => seq('use', commaSep1($.rule_use)),
+    depth: ($) => seq('depth', $.quantity),
     indistinguishable: ($) => seq('indistinguishable', $.quantity),
     collision: ($) => seq('collision', $.quantity),
     rule_use: ($) =>

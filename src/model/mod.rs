@@ -10,6 +10,8 @@ pub use range::{range_values, RangeError, MAX_RANGE};
 pub use rules::*;
 pub use thresholds::*;
 
+use crate::geometry::collision::DEFAULT_TOLERANCE;
+use crate::geometry::distinguish::DEFAULT_THRESHOLD;
 use crate::geometry::TriMesh;
 use crate::source::Span;
 use nalgebra::{Isometry3, Point3, Vector3};
@@ -31,8 +33,9 @@ pub struct Model {
     pub steps: Vec<StepDef>,
     /// The rules that run, in order, with parameters already overridden.
     pub rules: Vec<RuleDef>,
+    /// The `errors` block's settings of generation.
+    pub errors: ErrorSettings,
     pub render: RenderSettings,
-    pub generation: GenerationThresholds,
     pub lints: LintThresholds,
     pub symmetry_planes: Vec<Plane>,
     pub span: Span,
@@ -232,6 +235,33 @@ impl Camera {
             cy: 360.0,
             width: 1280,
             height: 720,
+        }
+    }
+}
+
+/// How error states are generated: the settings of the `errors` blocks
+/// (docs/language.md#errors-block), with the defaults that apply without a
+/// setting.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ErrorSettings {
+    /// How many errors a chain holds at most: 1 makes errors on correct
+    /// states only, 2 also on those errors, and so on.
+    pub depth: usize,
+    /// A candidate whose moved parts differ from the intended placement by
+    /// less than this share of their size is dropped as indistinguishable
+    /// (docs/language.md#error-state-generation, step 3).
+    pub indistinguishable: f64,
+    /// A candidate whose new part passes deeper than this, in metres, into
+    /// a placed part is dropped as a collision (step 4).
+    pub collision: f64,
+}
+
+impl Default for ErrorSettings {
+    fn default() -> Self {
+        ErrorSettings {
+            depth: 1,
+            indistinguishable: DEFAULT_THRESHOLD,
+            collision: DEFAULT_TOLERANCE,
         }
     }
 }

@@ -1,30 +1,6 @@
-//! The thresholds an assembly may set, with the defaults that apply
-//! without a setting: those of generation's checks (`errors {
-//! indistinguishable 1%  collision 1mm }`) and those of the geometry lints
-//! (`check { … }`). All lengths in metres, shares as fractions.
-
-use crate::geometry::collision::DEFAULT_TOLERANCE;
-use crate::geometry::distinguish::DEFAULT_THRESHOLD;
-
-/// docs/language.md#error-state-generation, steps 3 and 4.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GenerationThresholds {
-    /// A candidate whose moved parts differ from the intended placement by
-    /// less than this share of their size is dropped as indistinguishable.
-    pub indistinguishable: f64,
-    /// A candidate whose new part passes deeper than this into a placed
-    /// part is dropped as a collision.
-    pub collision: f64,
-}
-
-impl Default for GenerationThresholds {
-    fn default() -> Self {
-        GenerationThresholds {
-            indistinguishable: DEFAULT_THRESHOLD,
-            collision: DEFAULT_TOLERANCE,
-        }
-    }
-}
+//! The thresholds of the geometry lints an assembly may set (`check { …
+//! }`), with the defaults that apply without a setting. All lengths in
+//! metres, shares as fractions.
 
 /// Parts larger than this (10 m) or smaller than this (1 mm) across are
 /// taken for a `units` mistake.

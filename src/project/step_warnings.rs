@@ -34,7 +34,9 @@ fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic>
         }
     }
     let mut dropped: BTreeMap<&str, BTreeMap<&str, usize>> = BTreeMap::new();
-    for d in &graph.dropped {
+    // Candidates of a chain are dropped on error states, which say nothing
+    // of the step's mounts.
+    for d in graph.dropped.iter().filter(|d| d.made_in.is_none()) {
         *dropped
             .entry(d.step.as_str())
             .or_default()
@@ -70,7 +72,7 @@ fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic>
             .label("no error state is made at this step")
             .help(format!(
                 "the wrong placements pass more than {} into placed parts: check that this step's mounts lie on their parts' surfaces (`asm::mount-off-surface`) and that the parts' sizes are right, or, if the parts really go that deep, raise `collision` in the `errors` block; graph.json's `dropped` lists each candidate with its reason",
-                millimetres(model.generation.collision)
+                millimetres(model.errors.collision)
             )),
         );
     }

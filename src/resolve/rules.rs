@@ -533,9 +533,9 @@ pub fn value(v: &ast::Value, bare_length: Option<f64>) -> ParamValue {
     }
 }
 
-/// The rules that run for an assembly: all of every imported pack when no
-/// `errors` block has a `use` line, else those the blocks name, tuned by
-/// `with`.
+/// The rules that run for an assembly: all of every imported pack when its
+/// `errors` blocks name none (it has none, or they only hold settings such
+/// as `depth`), else those the blocks name, tuned by `with`.
 pub fn select(
     packs: &[ResolvedPack],
     errors: &[&ast::Errors],

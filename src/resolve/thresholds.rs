@@ -1,50 +1,51 @@
-//! The setting lines of `errors` blocks (`indistinguishable 1%`,
-//! `collision 1mm`) and the `check` block → the thresholds of generation
-//! and of the geometry lints; each is set once, over all blocks.
+//! The setting lines of `errors` blocks (`depth 2`, `indistinguishable
+//! 1%`, `collision 1mm`) and the `check` block → how error states are
+//! generated and the thresholds of the geometry lints; each is set once,
+//! over all blocks.
 
 use super::render::set_twice;
 use super::units;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
-use crate::model::{GenerationThresholds, LintThresholds};
+use crate::model::{ErrorSettings, LintThresholds};
 use crate::source::Span;
 use crate::syntax::ast::{self, CheckItem, ErrorsSetting, Quantity, Unit};
 use std::collections::BTreeMap;
 
 /// `scale` is the metres per bare number (the assembly's `units`).
-pub fn resolve_generation(
+pub fn resolve_errors_settings(
     blocks: &[&ast::Errors],
     scale: f64,
     diags: &mut Diagnostics,
-) -> GenerationThresholds {
-    let mut out = GenerationThresholds::default();
+) -> ErrorSettings {
+    let mut out = ErrorSettings::default();
     let mut seen = BTreeMap::new();
     for setting in blocks.iter().flat_map(|b| &b.settings) {
-        // A value given again is reported as set twice, not read.
-        let (key, span, slot, value) = match setting {
-            ErrorsSetting::Indistinguishable(q) => (
-                "indistinguishable",
-                q.span,
-                &mut out.indistinguishable,
-                share(&q.node),
-            ),
-            ErrorsSetting::Collision(q) => (
-                "collision",
-                q.span,
-                &mut out.collision,
-                depth(&q.node, scale),
-            ),
+        let (key, q) = match setting {
+            ErrorsSetting::Depth(q) => ("depth", q),
+            ErrorsSetting::Indistinguishable(q) => ("indistinguishable", q),
+            ErrorsSetting::Collision(q) => ("collision", q),
         };
-        if first_time(&mut seen, key, span, diags) {
-            match value {
-                Ok(v) => *slot = v,
-                Err(d) => diags.push(d),
+        // A value given again is reported as set twice, not read.
+        if !first_time(&mut seen, key, q.span, diags) {
+            continue;
+        }
+        let set = match setting {
+            ErrorsSetting::Depth(q) => {
+                units::positive_count(&q.node, "a depth").map(|d| out.depth = d)
             }
+            ErrorsSetting::Indistinguishable(q) => {
+                share(&q.node).map(|v| out.indistinguishable = v)
+            }
+            ErrorsSetting::Collision(q) => depth(&q.node, scale).map(|v| out.collision = v),
+        };
+        if let Err(d) = set {
+            diags.push(d);
         }
     }
     out
 }
 
-/// `scale` as for [`resolve_generation`].
+/// `scale` as for [`resolve_errors_settings`].
 pub fn resolve_lints(
     blocks: &[&ast::Check],
     scale: f64,

@@ -268,6 +268,8 @@ pub struct Errors {
 /// checks (docs/language.md#error-state-generation).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ErrorsSetting {
+    /// `depth 2`: how many errors a chain may hold.
+    Depth(Spanned<Quantity>),
     /// `indistinguishable 1%`
     Indistinguishable(Spanned<Quantity>),
     /// `collision 1mm`

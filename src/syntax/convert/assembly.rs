@@ -266,6 +266,10 @@ impl Convert {
             let mut line = p.into_inner().skip(1);
             match kind {
                 Rule::errors_use => uses.extend(line.map(|u| self.rule_use(u))),
+                Rule::e_depth => {
+                    let q = self.qty(line.next().expect("grammar: depth"));
+                    settings.push(ErrorsSetting::Depth(Spanned::new(q, pspan)));
+                }
                 Rule::e_indistinguishable => {
                     let q = self.qty(line.next().expect("grammar: indistinguishable"));
                     settings.push(ErrorsSetting::Indistinguishable(Spanned::new(q, pspan)));
