@@ -166,7 +166,11 @@ pub fn swap(cx: &EdgeContext, what: &PartVal, other: &PartVal) -> Result<Swapped
         return Err("a site of the swap is not on a placed part".into());
     };
     let mut config = u.clone();
+    // `other` leaves its seat and what it covered there (`occupies`).
     config.occupied.remove(&seat.moving);
+    for at in &seat.occupies {
+        config.occupied.remove(at);
+    }
     config.poses.set(
         p,
         Some(mate(
