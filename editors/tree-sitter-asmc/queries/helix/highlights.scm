@@ -21,12 +21,12 @@
   "render" "camera" "size" "image" "samples" "per" "state"
   "split" "backgrounds" "min_visible" "seed"
   "category" "param" "message" "repair" "allow" "overlap"
-  "place" "flipped"
+  "place" "flipped" "swap" "add" "omit" "until"
 ] @keyword
 
 ["for" "in" "where"] @keyword.control.repeat
 
-(omit) @keyword
+(early) @keyword
 
 ["not" "and" "or"] @keyword.operator
 
@@ -46,6 +46,7 @@
 (rule name: (identifier) @function)
 (step name: (identifier) @label)
 (after step: (identifier) @label)
+(omit step: (identifier) @label)
 (mount name: (identifier) @variable.other.member)
 (mount kind: (identifier) @type)
 (connector kind: (identifier) @type)
