@@ -22,12 +22,12 @@
   "split" "backgrounds" "min_visible" "seed"
   "check" "surface" "sizes" "to" "interpenetration"
   "category" "param" "message" "repair" "allow" "overlap"
-  "place" "flipped"
+  "place" "flipped" "swap" "add" "omit" "until"
 ] @keyword
 
 ["for" "in" "where"] @keyword.control.repeat
 
-(omit) @keyword
+(early) @keyword
 
 ["not" "and" "or"] @keyword.operator
 
@@ -47,6 +47,7 @@
 (rule name: (identifier) @function)
 (step name: (identifier) @label)
 (after step: (identifier) @label)
+(omit step: (identifier) @label)
 (mount name: (identifier) @variable.other.member)
 (mount kind: (identifier) @type)
 (connector kind: (identifier) @type)
