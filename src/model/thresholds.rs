@@ -2,6 +2,8 @@
 //! }`), with the defaults that apply without a setting. All lengths in
 //! metres, shares as fractions.
 
+use crate::geometry::collision::DEFAULT_TOLERANCE;
+
 /// Parts larger than this (10 m) or smaller than this (1 mm) across are
 /// taken for a `units` mistake.
 pub const DEFAULT_LARGEST_PLAUSIBLE: f64 = 10.0;

@@ -138,6 +138,7 @@ fn usage(func: Func) -> &'static str {
         Func::Free => "free(MOUNT)",
         Func::Distance => "distance(MOUNT, MOUNT)",
         Func::Similar => "similar(PART, PART, size: 30%, surface: 5%)",
+        Func::Fits => "fits(PART, MOUNT)",
         Func::Range => "range(FROM, TO, STEP)",
     }
 }
