@@ -353,3 +353,46 @@ fn radius_query_finds_what_the_full_scan_finds() {
         assert!(planned.contains(&("p0".into(), site.into())), "{planned:?}");
     }
 }
+
+/// A board with two holes whose positions mirror across the board's centre
+/// plane x = 0, and a peg for the left one; `shape` is the board's geometry.
+fn mirrored_holes(shape: &str) -> String {
+    format!(
+        "use std\nassembly holes {{\n  units mm\n  connector peg fits hole\n  \
+         part board {{\n    {shape}\n    \
+         mount l: hole at (-60, 0, 50) facing +z\n    \
+         mount r: hole at ( 60, 0, 50) facing +z\n  }}\n  \
+         part peg {{\n    shape cylinder(r: 4, h: 30)\n    \
+         mount foot: peg at (0, 0, -15) facing -z\n  }}\n  \
+         start board\n  step insert {{ mount peg.foot on board.l }}\n  \
+         errors {{ use std.symmetric_location }}\n}}\n"
+    )
+}
+
+/// `mirrored` mirrors positions and then checks the geometry: the holes of
+/// a plain board mirror each other, and the peg in the right one is a
+/// symmetric-location error; the same holes in a board notched at its left
+/// end (tests/fixtures/language/notched_board.stl, 200 × 20 × 100 mm like
+/// the box, a 30 × 10 mm notch along x < -70) still sit at mirrored
+/// positions, but the board is not its own mirror image, so a user can
+/// tell the holes apart and there is no such error.
+#[test]
+fn mirrored_keeps_a_site_only_where_the_part_is_symmetric() {
+    let path = "tests/fixtures/language/mirrored_holes.asm";
+    let (_, plain) = compile(path, &mirrored_holes("shape box(200, 20, 100)"));
+    assert_eq!(
+        errors_of_step(&plain, "insert"),
+        vec![Causes::from([cause(
+            "std.symmetric_location",
+            "insert",
+            "peg",
+            "board.r"
+        )])]
+    );
+    let (_, notched) = compile(path, &mirrored_holes("mesh \"notched_board.stl\""));
+    assert_eq!(errors_of_step(&notched, "insert"), Vec::<Causes>::new());
+    // Both boards have the same bounding box, so the positions alone
+    // cannot tell them apart: the tolerance decides nothing here.
+    let (m_plain, m_notched) = (plain.extent, notched.extent);
+    assert!((m_plain - m_notched).abs() < 1e-12, "{m_plain} {m_notched}");
+}
