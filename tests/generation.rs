@@ -396,3 +396,28 @@ fn mirrored_keeps_a_site_only_where_the_part_is_symmetric() {
     let (m_plain, m_notched) = (plain.extent, notched.extent);
     assert!((m_plain - m_notched).abs() < 1e-12, "{m_plain} {m_notched}");
 }
+
+/// A `range` whose step comes from a parameter is checked when the rule
+/// runs: overridden to zero, the build stops with an error naming the rule
+/// and the step, instead of looping or making nothing without a word.
+#[test]
+fn a_range_with_a_zero_step_parameter_stops_the_build() {
+    std::env::set_current_dir(common::root()).unwrap();
+    let path = "rules/tests/extra/tilted_tab.asm";
+    let text = std::fs::read_to_string(path)
+        .unwrap()
+        .replace("with step = 90deg", "with step = 0deg");
+    let loaded = project::load_text(Path::new(path), text);
+    let assembly = loaded
+        .into_assembly()
+        .expect("checks: the step is a parameter");
+    let err = project::generate(&assembly.model, &BuildOptions::default(), &mut Silent)
+        .expect_err("a zero step cannot build");
+    let message = err.to_string();
+    assert!(
+        message.contains("extra.any_turn")
+            && message.contains("insert")
+            && message.contains("`range`'s step is 0deg, and must be greater than zero"),
+        "{message}"
+    );
+}

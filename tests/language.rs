@@ -95,3 +95,110 @@ fn errors_block_selects_and_tunes_rules() {
     assert_eq!(wl.params["radius"], asmc::model::ParamValue::Fraction(0.15));
     assert_eq!(model.rules.len(), 5);
 }
+
+/// (code, the text its primary span covers) of each diagnostic of a rule
+/// pack whose one rule has `body` between its braces.
+fn rule_diagnostics(body: &str) -> Vec<(String, String)> {
+    let text = format!("rule r {{\n{body}\n}}\n");
+    let loaded = asmc::project::load_text(std::path::Path::new("pack.rules"), text);
+    loaded
+        .sorted()
+        .iter()
+        .map(|d| {
+            (
+                d.code.0.to_string(),
+                loaded.sources.text(d.primary.span).to_string(),
+            )
+        })
+        .collect()
+}
+
+fn one(code: &str, at: &str) -> Vec<(String, String)> {
+    vec![(code.to_string(), at.to_string())]
+}
+
+#[test]
+fn named_arguments_are_checked_by_name_place_and_type() {
+    let similar = |args: &str| {
+        rule_diagnostics(&format!(
+            "  param size = 10%\n  for other in spares where similar({args})\n  place other on expected"
+        ))
+    };
+    assert_eq!(similar("other, part, size: size"), vec![]);
+    assert_eq!(similar("other, part, size: size, surface: 4mm"), vec![]);
+    assert_eq!(
+        similar("other, part, size: size, size: 5%"),
+        one("duplicate-setting", "size")
+    );
+    assert_eq!(
+        similar("other, size: size, part"),
+        one("wrong-arity", "part")
+    );
+    assert_eq!(
+        similar("other, part, size: 90deg"),
+        one("type-mismatch", "90deg")
+    );
+    assert_eq!(
+        similar("other, part, tolerance: size"),
+        one("unknown-argument", "tolerance")
+    );
+    assert_eq!(
+        rule_diagnostics("  for site in sites where free(site, near: 5mm)\n  place part on site"),
+        one("unknown-argument", "near")
+    );
+}
+
+#[test]
+fn a_parameter_nothing_reads_is_a_warning_and_a_message_reads_it() {
+    let unused = rule_diagnostics(
+        "  param tolerance = 5%\n  for site in mirrored(expected)\n  place part on site",
+    );
+    assert_eq!(unused, one("unused-param", "tolerance"));
+    let passed = rule_diagnostics(
+        "  param tolerance = 5%\n  for site in mirrored(expected, tolerance: tolerance)\n  place part on site",
+    );
+    assert_eq!(passed, vec![]);
+    let in_message =
+        rule_diagnostics("  param note = \"loose\"\n  message \"{part} is {note}\"\n  omit");
+    assert_eq!(in_message, vec![]);
+    // A `for` variable of the same name hides the parameter.
+    let hidden = rule_diagnostics(
+        "  param angle = 90deg\n  for angle in [180deg]\n  place part on expected turned angle",
+    );
+    assert_eq!(hidden, one("unused-param", "angle"));
+}
+
+#[test]
+fn ranges_and_turns_are_typed_and_constant_ranges_checked() {
+    let turn = |source: &str| {
+        rule_diagnostics(&format!(
+            "  for angle in {source}\n  place part on expected turned angle about -y"
+        ))
+    };
+    assert_eq!(turn("range(45deg, 360deg, 45deg)"), vec![]);
+    assert_eq!(
+        turn("range(0deg, 90deg, -15deg)"),
+        one("bad-range", "-15deg")
+    );
+    assert_eq!(
+        turn("range(0deg, 360deg, 0.5deg)"),
+        one("bad-range", "range(0deg, 360deg, 0.5deg)")
+    );
+    assert_eq!(
+        turn("range(0deg, 360mm, 45deg)"),
+        one("type-mismatch", "360mm")
+    );
+    // Lengths make a list of lengths, which `turned` does not take.
+    assert_eq!(
+        turn("range(0mm, 30mm, 10mm)"),
+        one("type-mismatch", "angle")
+    );
+    assert_eq!(
+        rule_diagnostics("  for x in range(part, part, part)\n  omit"),
+        one("type-mismatch", "part")
+    );
+    assert_eq!(
+        rule_diagnostics("  place part on expected turned 5mm about +x"),
+        one("type-mismatch", "5mm")
+    );
+}
