@@ -300,6 +300,7 @@ rule fancy {
   place part on s turned a flipped about +x
 }
 rule listed { for x in [ ] where f( ) place part on expected }
+rule named { for s in mirrored( expected ,tolerance:5% ) for a in range(45deg,360deg , 45deg) place part on s turned a about -x }
 "#;
 
 const RULE_FORMS_FORMATTED: &str = r#"use std
@@ -319,6 +320,12 @@ rule fancy {
 rule listed {
   for x in [] where f()
   place part on expected
+}
+
+rule named {
+  for s in mirrored(expected, tolerance: 5%)
+  for a in range(45deg, 360deg, 45deg)
+  place part on s turned a about -x
 }
 "#;
 
