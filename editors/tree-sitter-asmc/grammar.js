@@ -230,7 +230,7 @@ module.exports = grammar({
         $._expression,
         'on',
         $._expression,
-        optional(seq('turned', $._expression)),
+        optional(seq('turned', $._expression, optional(seq('about', $.axis)))),
         optional(seq('flipped', 'about', $.axis)),
       ),
     omit: (_) => 'omit',
@@ -260,7 +260,13 @@ module.exports = grammar({
         ),
       ),
     call: ($) =>
-      seq(field('function', $.identifier), '(', optional(commaSep1($._expression)), ')'),
+      seq(
+        field('function', $.identifier),
+        '(',
+        optional(commaSep1(choice($.named_argument, $._expression))),
+        ')',
+      ),
+    named_argument: ($) => seq(field('name', $.identifier), ':', $._expression),
     list: ($) => seq('[', optional(commaSep1($._expression)), ']'),
     parenthesized_expression: ($) => seq('(', $._expression, ')'),
     path: ($) => seq($.identifier, repeat(seq('.', $.identifier))),

@@ -60,6 +60,7 @@
 (for_clause variable: (identifier) @variable)
 (path (identifier) @variable)
 (call function: (identifier) @function.call)
+(named_argument name: (identifier) @variable.parameter)
 (instance part: (identifier) @type)
 (mount_ref member: (identifier) @property)
 

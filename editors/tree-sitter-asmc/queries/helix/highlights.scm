@@ -61,6 +61,7 @@
 (for_clause variable: (identifier) @variable)
 (path (identifier) @variable)
 (call function: (identifier) @function)
+(named_argument name: (identifier) @variable.parameter)
 (instance part: (identifier) @type)
 (mount_ref member: (identifier) @variable.other.member)
 
