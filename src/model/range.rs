@@ -26,7 +26,7 @@ pub fn range_values(from: f64, to: f64, step: f64) -> Result<Vec<f64>, RangeErro
         return Err(RangeError::Step);
     }
     let count = ((to - from) / step - STEP_SLACK).ceil().max(0.0);
-    if !(count <= MAX_RANGE as f64) {
+    if count.is_nan() || count > MAX_RANGE as f64 {
         return Err(RangeError::TooLong(count));
     }
     Ok((0..count as usize)

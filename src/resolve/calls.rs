@@ -242,7 +242,7 @@ fn check_constant_range(
         _ => None,
     };
     let step = constant(&args[2]);
-    if step.is_some_and(|s| !(s > 0.0)) {
+    if step.is_some_and(|s| s.is_nan() || s <= 0.0) {
         diags.push(
             Diagnostic::error(
                 codes::BAD_RANGE,
