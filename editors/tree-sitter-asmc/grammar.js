@@ -249,7 +249,7 @@ module.exports = grammar({
         $._expression,
         'on',
         $._expression,
-        optional(seq('turned', $._expression)),
+        optional(seq('turned', $._expression, optional(seq('about', $.axis)))),
         optional(seq('flipped', 'about', $.axis)),
       ),
     swap: ($) => seq('swap', $._expression, 'with', $._expression),
@@ -283,7 +283,13 @@ module.exports = grammar({
         ),
       ),
     call: ($) =>
-      seq(field('function', $.identifier), '(', optional(commaSep1($._expression)), ')'),
+      seq(
+        field('function', $.identifier),
+        '(',
+        optional(commaSep1(choice($.named_argument, $._expression))),
+        ')',
+      ),
+    named_argument: ($) => seq(field('name', $.identifier), ':', $._expression),
     list: ($) => seq('[', optional(commaSep1($._expression)), ']'),
     parenthesized_expression: ($) => seq('(', $._expression, ')'),
     path: ($) => seq($.identifier, repeat(seq('.', $.identifier))),
