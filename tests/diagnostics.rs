@@ -207,3 +207,41 @@ fn interpenetration_setting_silences_parts_interpenetrate() {
     assert_eq!(interpenetrating("check { interpenetration 5mm }"), 2);
     assert_eq!(interpenetrating("check { interpenetration 10mm }"), 0);
 }
+
+/// A connector is reported as reversed only when no step uses it as
+/// written: here one step puts a cap's hole on the peg, as declared, and
+/// only the other step's mating is wrong.
+#[test]
+fn a_connector_used_as_written_by_one_step_is_not_reversed() {
+    let text = |cap_step: &str| {
+        format!(
+            "assembly a {{
+  connector hole fits peg
+  part board {{ shape box(200, 20, 100)  mount h1: hole at (-80, 10, 0) facing +y }}
+  part peg {{
+    shape cylinder(r: 4, h: 30)
+    mount foot: peg at (0, 0, -15) facing -z
+    mount top: peg at (0, 0, 15) facing +z
+  }}
+  part cap {{ shape box(20, 20, 20)  mount c: hole at (0, 0, -10) facing -z }}
+  start board
+  step insert {{ mount peg.foot on board.h1 }}
+  {cap_step}
+}}\n"
+        )
+    };
+    let codes_of = |text: String| -> Vec<String> {
+        project::load_text(Path::new("a.asm"), text)
+            .sorted()
+            .iter()
+            .map(|d| d.code.0.to_string())
+            .collect()
+    };
+    let with_cap = codes_of(text("step cap { mount cap.c on peg.top }"));
+    assert_eq!(with_cap, ["kinds-do-not-fit"]);
+    let without = codes_of(text(""));
+    assert_eq!(
+        without,
+        ["connector-reversed", "never-mounted", "kinds-do-not-fit"]
+    );
+}

@@ -70,6 +70,7 @@ codes! {
     STEP_WITHOUT_ERRORS = "step-without-errors";
     PARTS_INTERPENETRATE = "parts-interpenetrate";
     KINDS_DO_NOT_FIT = "kinds-do-not-fit";
+    CONNECTOR_REVERSED = "connector-reversed";
     MISSING_START = "missing-start";
     AFTER_CYCLE = "after-cycle";
     MOUNTED_TWICE = "mounted-twice";

@@ -2,6 +2,7 @@
 //! render settings, thresholds and the rules that will run.
 
 use super::confine::Reach;
+use super::connectors::{self, ConnectorSpans};
 use super::imports::{Importer, Pack};
 use super::parts::{self, axis_vector};
 use super::rules::{resolve_pack, select, ResolvedPack};
@@ -29,7 +30,7 @@ pub fn resolve_assembly(
 
     let mut title: Option<&ast::Spanned<String>> = None;
     let mut units_item: Option<&ast::Spanned<String>> = None;
-    let mut connectors = BTreeSet::new();
+    let mut connector_spans = ConnectorSpans::new();
     let (mut part_items, mut partition_items, mut step_items) =
         (Vec::new(), Vec::new(), Vec::new());
     let (mut starts, mut errors, mut renders, mut checks, mut symmetries) =
@@ -45,7 +46,9 @@ pub fn resolve_assembly(
                 units_item = Some(u);
             }
             Item::Connector(c) => {
-                connectors.insert((c.from.node.clone(), c.to.node.clone()));
+                connector_spans
+                    .entry((c.from.node.clone(), c.to.node.clone()))
+                    .or_insert(c.span);
             }
             Item::Part(p) => part_items.push(p),
             Item::Partition(p) => partition_items.push(p),
@@ -67,6 +70,7 @@ pub fn resolve_assembly(
     if parts.too_many {
         return None;
     }
+    let connectors: BTreeSet<(String, String)> = connector_spans.keys().cloned().collect();
     warn_unknown_kinds(&parts.parts, &connectors, diags);
     let mut model = Model {
         name: a.name.node.clone(),
@@ -91,7 +95,8 @@ pub fn resolve_assembly(
     let start = resolve_start(&starts, &model, a, scale, diags);
     model.start = start?;
     model.partitions = steps::resolve_partitions(&partition_items, &Names::new(&model), diags);
-    model.steps = steps::resolve_steps(&step_items, &model, diags);
+    model.steps = steps::resolve_steps(&step_items, &model, &connector_spans, diags);
+    connectors::warn_reversed(&model, &connector_spans, diags);
     for s in symmetries {
         match units::length(&s.at, scale) {
             Ok(at) => model.symmetry_planes.push(Plane {

@@ -5,6 +5,7 @@
 mod ancestry;
 mod assembly;
 mod confine;
+mod connectors;
 pub use confine::{project_dir, LoadOptions, PROJECT_MARKER};
 mod exprs;
 mod imports;

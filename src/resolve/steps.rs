@@ -2,6 +2,7 @@
 //! placement rules that make every path through the steps buildable.
 
 use super::ancestry::Ancestry;
+use super::connectors::ConnectorSpans;
 use super::rules::duplicate;
 use super::units;
 use crate::diagnostics::{codes, suggest, Diagnostic, Diagnostics};
@@ -205,7 +206,14 @@ pub fn resolve_partitions(
 
 /// Resolves every step; the model must already have its parts, start and
 /// partitions.
-pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostics) -> Vec<StepDef> {
+/// `connectors` is where each connector is declared, for the help of a
+/// mating that uses one the other way round.
+pub fn resolve_steps(
+    items: &[&ast::Step],
+    model: &Model,
+    connectors: &ConnectorSpans,
+    diags: &mut Diagnostics,
+) -> Vec<StepDef> {
     let names = Names::new(model);
     let mut ids: BTreeMap<&str, usize> = BTreeMap::new();
     let mut kept: Vec<&ast::Step> = Vec::new();
@@ -220,7 +228,7 @@ pub fn resolve_steps(items: &[&ast::Step], model: &Model, diags: &mut Diagnostic
     let mut steps = Vec::new();
     for (index, s) in kept.iter().enumerate() {
         let after = after_of(s, index, &ids, diags);
-        let matings = resolve_matings(s, &names, model, diags);
+        let matings = resolve_matings(s, &names, model, connectors, diags);
         if s.matings.is_empty() {
             diags.push(
                 Diagnostic::error(
@@ -305,6 +313,7 @@ fn resolve_matings(
     s: &ast::Step,
     names: &Names,
     model: &Model,
+    connectors: &ConnectorSpans,
     diags: &mut Diagnostics,
 ) -> Vec<MatingDef> {
     let mut matings = Vec::new();
@@ -324,7 +333,7 @@ fn resolve_matings(
         let turned = mt.turned.as_ref().map(units::angle).transpose();
         match (moving, target, turned) {
             (Ok(moving), Ok(target), Ok(turned)) => {
-                check_fit(model, moving, target, mt, diags);
+                check_fit(model, (moving, target), mt, connectors, diags);
                 matings.push(MatingDef {
                     moving,
                     target,
@@ -345,9 +354,9 @@ fn resolve_matings(
 
 fn check_fit(
     model: &Model,
-    moving: MountAt,
-    target: MountAt,
+    (moving, target): (MountAt, MountAt),
     mt: &ast::Mating,
+    connectors: &ConnectorSpans,
     diags: &mut Diagnostics,
 ) {
     let (a, b) = (model.mount(moving), model.mount(target));
@@ -360,10 +369,10 @@ fn check_fit(
         .filter(|(from, _)| *from == a.kind)
         .map(|(_, to)| format!("`{to}`"))
         .collect();
-    let reversed = model.connectors.contains(&(b.kind.clone(), a.kind.clone()));
-    let help = if reversed {
+    let reversed = connectors.get(&(b.kind.clone(), a.kind.clone()));
+    let help = if reversed.is_some() {
         format!(
-            "`connector {} fits {}` is declared the other way round: the moving mount's kind comes first, so it should read `connector {} fits {}`",
+            "`connector {} fits {}` is declared the other way round: the moving mount's kind comes first, so it should read `connector {} fits {}`; change the connector's line rather than the steps",
             b.kind, a.kind, a.kind, b.kind
         )
     } else if fits.is_empty() {
@@ -380,23 +389,25 @@ fn check_fit(
             b.kind
         )
     };
-    diags.push(
-        Diagnostic::error(
-            codes::KINDS_DO_NOT_FIT,
-            mt.span,
-            format!("a `{}` mount cannot go into a `{}` mount", a.kind, b.kind),
-        )
-        .label(format!(
-            "{} ({}) on {} ({})",
-            model.mount_name(moving),
-            a.kind,
-            model.mount_name(target),
-            b.kind
-        ))
-        .with_secondary(a.span, "the moving mount")
-        .with_secondary(b.span, "the target mount")
-        .help(help),
-    );
+    let mut d = Diagnostic::error(
+        codes::KINDS_DO_NOT_FIT,
+        mt.span,
+        format!("a `{}` mount cannot go into a `{}` mount", a.kind, b.kind),
+    )
+    .label(format!(
+        "{} ({}) on {} ({})",
+        model.mount_name(moving),
+        a.kind,
+        model.mount_name(target),
+        b.kind
+    ))
+    .with_secondary(a.span, "the moving mount")
+    .with_secondary(b.span, "the target mount")
+    .help(help);
+    if let Some(&line) = reversed {
+        d = d.with_secondary(line, "the connector, target kind first");
+    }
+    diags.push(d);
 }
 
 /// Detects cycles in `after`; returns which steps wait for which.
