@@ -24,8 +24,8 @@ pub fn generation_warnings(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnost
 }
 
 /// One warning per step that kept no error state, made none that another
-/// step keeps, and lost candidates to collisions; the message counts the
-/// candidates by why they were dropped.
+/// step keeps nor one that is a correct state, and lost candidates to
+/// collisions; the message counts the candidates by why they were dropped.
 fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic> {
     let mut kept: BTreeMap<&str, usize> = BTreeMap::new();
     for state in graph.states() {
@@ -46,10 +46,15 @@ fn steps_without_errors(model: &Model, graph: &ExtendedGraph) -> Vec<Diagnostic>
         let Some(reasons) = dropped.get(step.id.as_str()) else {
             continue;
         };
-        // Drops of the other reasons alone leave nothing to fix: a
-        // symmetric part, a mistake that is another correct state, a rule
-        // with nothing to do here.
-        if kept.contains_key(step.id.as_str()) || !reasons.contains_key("collision") {
+        // Without a collision there is nothing to fix: a symmetric part, a
+        // rule with nothing to do here. A candidate that is a correct state
+        // says the step's placements are symmetric too (the toy car's rear
+        // axle, either way round), and its collisions are the placements
+        // that are not.
+        if kept.contains_key(step.id.as_str())
+            || reasons.contains_key("duplicate")
+            || !reasons.contains_key("collision")
+        {
             continue;
         }
         let total: usize = reasons.values().sum();
