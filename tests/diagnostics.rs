@@ -139,50 +139,30 @@ fn codes_with(rel: &str, text: &str) -> Vec<String> {
 #[test]
 fn check_settings_silence_and_trigger_the_geometry_lints() {
     let off = "tests/fixtures/check/mount_off_surface.asm";
-    let warned = |codes: &[String], code: &str| codes.iter().filter(|c| *c == code).count();
-    // The holes are 6 mm inside the board; the tolerance is 3.2 mm (1% of
-    // its diagonal).
-    assert_eq!(warned(&codes_with(off, ""), "mount-off-surface"), 2);
-    assert_eq!(
-        warned(
-            &codes_with(off, "check { surface 7mm }"),
-            "mount-off-surface"
-        ),
-        0
-    );
-    assert_eq!(
-        warned(
-            &codes_with(off, "check { surface 0.5mm or 10% }"),
-            "mount-off-surface"
-        ),
-        0
-    );
-    // The pegs' holes are on the face: a tighter tolerance flags no more.
-    assert_eq!(
-        warned(
-            &codes_with(off, "check { surface 1mm or 0% }"),
-            "mount-off-surface"
-        ),
-        2
-    );
-
     let size = "tests/fixtures/check/implausible_size.asm";
-    assert_eq!(warned(&codes_with(size, ""), "implausible-size"), 1);
-    assert_eq!(
-        warned(
-            &codes_with(size, "check { sizes 1mm to 1000m }"),
-            "implausible-size"
+    let cases = [
+        // The pilot holes are 6 mm inside the board; the tolerance is
+        // 3.2 mm (1% of its diagonal).
+        (off, "", "mount-off-surface", 2),
+        (off, "check { surface 7mm }", "mount-off-surface", 0),
+        (
+            off,
+            "check { surface 0.5mm or 10% }",
+            "mount-off-surface",
+            0,
         ),
-        0
-    );
-    // A 60 cm board is too large for an assembly of at most 50 cm.
-    assert_eq!(
-        warned(
-            &codes_with(size, "check { sizes 1mm to 50cm }"),
-            "implausible-size"
-        ),
-        2
-    );
+        // The pegs' holes are on the face: a tighter tolerance flags no more.
+        (off, "check { surface 1mm or 0% }", "mount-off-surface", 2),
+        (size, "", "implausible-size", 1),
+        (size, "check { sizes 1mm to 1000m }", "implausible-size", 0),
+        // The 60 cm board is too large for parts of at most 50 cm.
+        (size, "check { sizes 1mm to 50cm }", "implausible-size", 2),
+    ];
+    for (rel, setting, code, expected) in cases {
+        let codes = codes_with(rel, setting);
+        let warned = codes.iter().filter(|c| *c == code).count();
+        assert_eq!(warned, expected, "{rel} with {setting:?}: {codes:?}");
+    }
 }
 
 #[test]
