@@ -139,50 +139,30 @@ fn codes_with(rel: &str, text: &str) -> Vec<String> {
 #[test]
 fn check_settings_silence_and_trigger_the_geometry_lints() {
     let off = "tests/fixtures/check/mount_off_surface.asm";
-    let warned = |codes: &[String], code: &str| codes.iter().filter(|c| *c == code).count();
-    // The holes are 6 mm inside the board; the tolerance is 3.2 mm (1% of
-    // its diagonal).
-    assert_eq!(warned(&codes_with(off, ""), "mount-off-surface"), 2);
-    assert_eq!(
-        warned(
-            &codes_with(off, "check { surface 7mm }"),
-            "mount-off-surface"
-        ),
-        0
-    );
-    assert_eq!(
-        warned(
-            &codes_with(off, "check { surface 0.5mm or 10% }"),
-            "mount-off-surface"
-        ),
-        0
-    );
-    // The pegs' holes are on the face: a tighter tolerance flags no more.
-    assert_eq!(
-        warned(
-            &codes_with(off, "check { surface 1mm or 0% }"),
-            "mount-off-surface"
-        ),
-        2
-    );
-
     let size = "tests/fixtures/check/implausible_size.asm";
-    assert_eq!(warned(&codes_with(size, ""), "implausible-size"), 1);
-    assert_eq!(
-        warned(
-            &codes_with(size, "check { sizes 1mm to 1000m }"),
-            "implausible-size"
+    let cases = [
+        // The pilot holes are 6 mm inside the board; the tolerance is
+        // 3.2 mm (1% of its diagonal).
+        (off, "", "mount-off-surface", 2),
+        (off, "check { surface 7mm }", "mount-off-surface", 0),
+        (
+            off,
+            "check { surface 0.5mm or 10% }",
+            "mount-off-surface",
+            0,
         ),
-        0
-    );
-    // A 60 cm board is too large for an assembly of at most 50 cm.
-    assert_eq!(
-        warned(
-            &codes_with(size, "check { sizes 1mm to 50cm }"),
-            "implausible-size"
-        ),
-        2
-    );
+        // The pegs' holes are on the face: a tighter tolerance flags no more.
+        (off, "check { surface 1mm or 0% }", "mount-off-surface", 2),
+        (size, "", "implausible-size", 1),
+        (size, "check { sizes 1mm to 1000m }", "implausible-size", 0),
+        // The 60 cm board is too large for parts of at most 50 cm.
+        (size, "check { sizes 1mm to 50cm }", "implausible-size", 2),
+    ];
+    for (rel, setting, code, expected) in cases {
+        let codes = codes_with(rel, setting);
+        let warned = codes.iter().filter(|c| *c == code).count();
+        assert_eq!(warned, expected, "{rel} with {setting:?}: {codes:?}");
+    }
 }
 
 #[test]
@@ -206,4 +186,42 @@ fn interpenetration_setting_silences_parts_interpenetrate() {
     assert_eq!(interpenetrating(""), 2);
     assert_eq!(interpenetrating("check { interpenetration 5mm }"), 2);
     assert_eq!(interpenetrating("check { interpenetration 10mm }"), 0);
+}
+
+/// A connector is reported as reversed only when no step uses it as
+/// written: here one step puts a cap's hole on the peg, as declared, and
+/// only the other step's mating is wrong.
+#[test]
+fn a_connector_used_as_written_by_one_step_is_not_reversed() {
+    let text = |cap_step: &str| {
+        format!(
+            "assembly a {{
+  connector hole fits peg
+  part board {{ shape box(200, 20, 100)  mount h1: hole at (-80, 10, 0) facing +y }}
+  part peg {{
+    shape cylinder(r: 4, h: 30)
+    mount foot: peg at (0, 0, -15) facing -z
+    mount top: peg at (0, 0, 15) facing +z
+  }}
+  part cap {{ shape box(20, 20, 20)  mount c: hole at (0, 0, -10) facing -z }}
+  start board
+  step insert {{ mount peg.foot on board.h1 }}
+  {cap_step}
+}}\n"
+        )
+    };
+    let codes_of = |text: String| -> Vec<String> {
+        project::load_text(Path::new("a.asm"), text)
+            .sorted()
+            .iter()
+            .map(|d| d.code.0.to_string())
+            .collect()
+    };
+    let with_cap = codes_of(text("step cap { mount cap.c on peg.top }"));
+    assert_eq!(with_cap, ["kinds-do-not-fit"]);
+    let without = codes_of(text(""));
+    assert_eq!(
+        without,
+        ["connector-reversed", "never-mounted", "kinds-do-not-fit"]
+    );
 }

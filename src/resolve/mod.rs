@@ -6,6 +6,7 @@ mod ancestry;
 mod assembly;
 mod calls;
 mod confine;
+mod connectors;
 pub use confine::{project_dir, LoadOptions, PROJECT_MARKER};
 mod exprs;
 mod imports;
