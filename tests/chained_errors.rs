@@ -125,35 +125,23 @@ fn om(
 ///   after `right`, so omission has nothing to do.
 fn depth_one() -> Vec<Summary> {
     vec![
-        (
-            "wrong_location(left)".into(),
-            vec!["s1"],
-            vec![wl("left", "S0", "S1")],
+        one("wrong_location(left)", &["s1"], wl("left", "S0", "S1")),
+        one("omission(left)", &["h2"], om("left", "S0", "S1")),
+        one(
+            "wrong_location(middle)@board.s1",
+            &["h1", "s1"],
+            wl("middle", "S1", "S2"),
         ),
-        (
-            "omission(left)".into(),
-            vec!["h2"],
-            vec![om("left", "S0", "S1")],
+        one(
+            "wrong_location(middle)@board.s2",
+            &["h1", "s2"],
+            wl("middle", "S1", "S2"),
         ),
-        (
-            "wrong_location(middle)@board.s1".into(),
-            vec!["h1", "s1"],
-            vec![wl("middle", "S1", "S2")],
-        ),
-        (
-            "wrong_location(middle)@board.s2".into(),
-            vec!["h1", "s2"],
-            vec![wl("middle", "S1", "S2")],
-        ),
-        (
-            "omission(middle)".into(),
-            vec!["h1", "h3"],
-            vec![om("middle", "S1", "S2")],
-        ),
-        (
-            "wrong_location(right)".into(),
-            vec!["h1", "h2", "s2"],
-            vec![wl("right", "S2", "S3")],
+        one("omission(middle)", &["h1", "h3"], om("middle", "S1", "S2")),
+        one(
+            "wrong_location(right)",
+            &["h1", "h2", "s2"],
+            wl("right", "S2", "S3"),
         ),
     ]
 }
@@ -177,25 +165,25 @@ fn depth_two_gives_exactly_the_chains_worked_out_by_hand() {
     // * E4 (omission of middle: right's peg in h3) holds right's part, so
     //   it stands in for S3, after which no step comes; so does E5.
     states.extend([
-        (
-            "wrong_location(left) + wrong_location(middle)".into(),
-            vec!["s1", "s2"],
-            vec![wl("middle", "E0", "S2")],
+        one(
+            "wrong_location(left) + wrong_location(middle)",
+            &["s1", "s2"],
+            wl("middle", "E0", "S2"),
         ),
-        (
-            "wrong_location(left) + omission(middle)".into(),
-            vec!["s1", "h3"],
-            vec![om("middle", "E0", "S2")],
+        one(
+            "wrong_location(left) + omission(middle)",
+            &["s1", "h3"],
+            om("middle", "E0", "S2"),
         ),
-        (
-            "omission(left) + wrong_location(right)".into(),
-            vec!["h2", "s2"],
-            vec![wl("right", "E1", "S3")],
+        one(
+            "omission(left) + wrong_location(right)",
+            &["h2", "s2"],
+            wl("right", "E1", "S3"),
         ),
-        (
-            "wrong_location(middle)@board.s1 + wrong_location(right)".into(),
-            vec!["h1", "s1", "s2"],
-            vec![wl("right", "E2", "S3")],
+        one(
+            "wrong_location(middle)@board.s1 + wrong_location(right)",
+            &["h1", "s1", "s2"],
+            wl("right", "E2", "S3"),
         ),
     ]);
     assert_eq!(summary(&g), expected(&states));
