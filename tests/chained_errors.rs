@@ -39,13 +39,12 @@ fn build(depth: &str) -> ExtendedGraph {
     project::generate(&model(&pegs(depth)), &BuildOptions::default(), &mut Silent).expect("builds")
 }
 
+/// A cause as (rule, step, made in, should reach).
+type Link = (&'static str, &'static str, &'static str, &'static str);
+
 /// A state as the test compares it: its name, the holes its pegs are in,
-/// and each cause as (rule, step, made in, should reach).
-type Summary = (
-    String,
-    Vec<&'static str>,
-    Vec<(&'static str, &'static str, &'static str, &'static str)>,
-);
+/// and its causes.
+type Summary = (String, Vec<&'static str>, Vec<Link>);
 
 fn holes(g: &ExtendedGraph, index: usize) -> Vec<String> {
     let s = g.state(index);
@@ -97,19 +96,16 @@ fn expected(states: &[Summary]) -> Vec<(String, Vec<String>, Vec<[String; 4]>)> 
         .collect()
 }
 
-fn wl(
-    step: &'static str,
-    from: &'static str,
-    to: &'static str,
-) -> (&'static str, &'static str, &'static str, &'static str) {
+/// A state of one cause.
+fn one(name: &str, holes: &[&'static str], cause: Link) -> Summary {
+    (name.to_string(), holes.to_vec(), vec![cause])
+}
+
+fn wl(step: &'static str, from: &'static str, to: &'static str) -> Link {
     ("std.wrong_location", step, from, to)
 }
 
-fn om(
-    step: &'static str,
-    from: &'static str,
-    to: &'static str,
-) -> (&'static str, &'static str, &'static str, &'static str) {
+fn om(step: &'static str, from: &'static str, to: &'static str) -> Link {
     ("std.omission", step, from, to)
 }
 
