@@ -2,7 +2,7 @@
 //! which steps the user can go on with after a mistake, so that the rules
 //! run again on the error states of the depth before.
 
-use super::ErrorState;
+use super::error_state::ErrorState;
 use crate::geometry::Aabb;
 use crate::graph::config::Configuration;
 use crate::graph::lattice::{CorrectEdge, Lattice};

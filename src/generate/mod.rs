@@ -9,6 +9,7 @@
 //! the rules run again on the error states of the depth before (`chain`).
 
 mod chain;
+mod error_state;
 mod names;
 
 use crate::geometry::bounds::transform_aabb;
@@ -24,6 +25,7 @@ use crate::graph::{Cause, Dropped, EdgeKind, ExtendedGraph, State, StateCause, S
 use crate::interpreter::{run_rule, Before, EdgeContext, Generated};
 use crate::model::Model;
 use chain::Work;
+use error_state::ErrorState;
 use petgraph::graph::{DiGraph, NodeIndex};
 use rayon::prelude::*;
 use std::cell::OnceCell;
@@ -421,11 +423,6 @@ fn error_with(
     keys.find(key, |e| {
         errors[e].config.same_placement(config, &lattice.types)
     })
-}
-
-struct ErrorState {
-    config: Configuration,
-    causes: Vec<StateCause>,
 }
 
 /// The state `from` when it is an error state (a chain goes on from it):

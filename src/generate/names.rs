@@ -1,6 +1,6 @@
 //! The names of error states (docs/language.md#names-of-error-states).
 
-use super::ErrorState;
+use super::error_state::ErrorState;
 use crate::graph::lattice::Lattice;
 use std::collections::BTreeMap;
 
