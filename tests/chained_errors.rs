@@ -39,13 +39,12 @@ fn build(depth: &str) -> ExtendedGraph {
     project::generate(&model(&pegs(depth)), &BuildOptions::default(), &mut Silent).expect("builds")
 }
 
+/// A cause as (rule, step, made in, should reach).
+type Link = (&'static str, &'static str, &'static str, &'static str);
+
 /// A state as the test compares it: its name, the holes its pegs are in,
-/// and each cause as (rule, step, made in, should reach).
-type Summary = (
-    String,
-    Vec<&'static str>,
-    Vec<(&'static str, &'static str, &'static str, &'static str)>,
-);
+/// and its causes.
+type Summary = (String, Vec<&'static str>, Vec<Link>);
 
 fn holes(g: &ExtendedGraph, index: usize) -> Vec<String> {
     let s = g.state(index);
@@ -97,19 +96,16 @@ fn expected(states: &[Summary]) -> Vec<(String, Vec<String>, Vec<[String; 4]>)> 
         .collect()
 }
 
-fn wl(
-    step: &'static str,
-    from: &'static str,
-    to: &'static str,
-) -> (&'static str, &'static str, &'static str, &'static str) {
+/// A state of one cause.
+fn one(name: &str, holes: &[&'static str], cause: Link) -> Summary {
+    (name.to_string(), holes.to_vec(), vec![cause])
+}
+
+fn wl(step: &'static str, from: &'static str, to: &'static str) -> Link {
     ("std.wrong_location", step, from, to)
 }
 
-fn om(
-    step: &'static str,
-    from: &'static str,
-    to: &'static str,
-) -> (&'static str, &'static str, &'static str, &'static str) {
+fn om(step: &'static str, from: &'static str, to: &'static str) -> Link {
     ("std.omission", step, from, to)
 }
 
@@ -125,35 +121,23 @@ fn om(
 ///   after `right`, so omission has nothing to do.
 fn depth_one() -> Vec<Summary> {
     vec![
-        (
-            "wrong_location(left)".into(),
-            vec!["s1"],
-            vec![wl("left", "S0", "S1")],
+        one("wrong_location(left)", &["s1"], wl("left", "S0", "S1")),
+        one("omission(left)", &["h2"], om("left", "S0", "S1")),
+        one(
+            "wrong_location(middle)@board.s1",
+            &["h1", "s1"],
+            wl("middle", "S1", "S2"),
         ),
-        (
-            "omission(left)".into(),
-            vec!["h2"],
-            vec![om("left", "S0", "S1")],
+        one(
+            "wrong_location(middle)@board.s2",
+            &["h1", "s2"],
+            wl("middle", "S1", "S2"),
         ),
-        (
-            "wrong_location(middle)@board.s1".into(),
-            vec!["h1", "s1"],
-            vec![wl("middle", "S1", "S2")],
-        ),
-        (
-            "wrong_location(middle)@board.s2".into(),
-            vec!["h1", "s2"],
-            vec![wl("middle", "S1", "S2")],
-        ),
-        (
-            "omission(middle)".into(),
-            vec!["h1", "h3"],
-            vec![om("middle", "S1", "S2")],
-        ),
-        (
-            "wrong_location(right)".into(),
-            vec!["h1", "h2", "s2"],
-            vec![wl("right", "S2", "S3")],
+        one("omission(middle)", &["h1", "h3"], om("middle", "S1", "S2")),
+        one(
+            "wrong_location(right)",
+            &["h1", "h2", "s2"],
+            wl("right", "S2", "S3"),
         ),
     ]
 }
@@ -177,25 +161,25 @@ fn depth_two_gives_exactly_the_chains_worked_out_by_hand() {
     // * E4 (omission of middle: right's peg in h3) holds right's part, so
     //   it stands in for S3, after which no step comes; so does E5.
     states.extend([
-        (
-            "wrong_location(left) + wrong_location(middle)".into(),
-            vec!["s1", "s2"],
-            vec![wl("middle", "E0", "S2")],
+        one(
+            "wrong_location(left) + wrong_location(middle)",
+            &["s1", "s2"],
+            wl("middle", "E0", "S2"),
         ),
-        (
-            "wrong_location(left) + omission(middle)".into(),
-            vec!["s1", "h3"],
-            vec![om("middle", "E0", "S2")],
+        one(
+            "wrong_location(left) + omission(middle)",
+            &["s1", "h3"],
+            om("middle", "E0", "S2"),
         ),
-        (
-            "omission(left) + wrong_location(right)".into(),
-            vec!["h2", "s2"],
-            vec![wl("right", "E1", "S3")],
+        one(
+            "omission(left) + wrong_location(right)",
+            &["h2", "s2"],
+            wl("right", "E1", "S3"),
         ),
-        (
-            "wrong_location(middle)@board.s1 + wrong_location(right)".into(),
-            vec!["h1", "s1", "s2"],
-            vec![wl("right", "E2", "S3")],
+        one(
+            "wrong_location(middle)@board.s1 + wrong_location(right)",
+            &["h1", "s1", "s2"],
+            wl("right", "E2", "S3"),
         ),
     ]);
     assert_eq!(summary(&g), expected(&states));
