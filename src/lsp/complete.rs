@@ -336,9 +336,10 @@ mod tests {
     }
 
     #[test]
-    fn an_errors_block_offers_its_setting_beside_use() {
+    fn an_errors_block_offers_its_settings_beside_use() {
         let text = "assembly a {\n  errors {\n    ";
-        assert_eq!(labels(text), ["use", "depth"]);
-        assert_eq!(labels(&format!("{text}depth 2\n    ")), ["use", "depth"]);
+        let all = ["use", "depth", "indistinguishable", "collision"];
+        assert_eq!(labels(text), all);
+        assert_eq!(labels(&format!("{text}depth 2\n    ")), all);
     }
 }
