@@ -1,7 +1,7 @@
 //! A part's `material` block: its values checked, its image files found.
 
 use super::confine::Reach;
-use super::render::set_twice;
+use super::render::first_time;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::model::Material;
 use crate::source::Span;
@@ -21,11 +21,9 @@ pub fn material(m: &ast::Material, dir: &Path, reach: &Reach, diags: &mut Diagno
             MaterialField::Texture(t) => ("texture", t.span),
             MaterialField::NormalMap(n) => ("normal_map", n.span),
         };
-        if let Some(first) = seen.get(key) {
-            diags.push(set_twice(key, span, *first));
+        if !first_time(&mut seen, key, span, diags) {
             continue;
         }
-        seen.insert(key, span);
         match field {
             MaterialField::Colour(c) => out.colour = colour(c, diags),
             MaterialField::Roughness(r) => out.roughness = roughness(r, diags),

@@ -29,11 +29,9 @@ pub fn resolve_render(
     let mut seen: BTreeMap<&'static str, Span> = BTreeMap::new();
     for item in blocks.iter().flat_map(|b| &b.items) {
         let (key, span) = key_of(item);
-        if let Some(first) = seen.get(key) {
-            diags.push(set_twice(key, span, *first));
+        if !first_time(&mut seen, key, span, diags) {
             continue;
         }
-        seen.insert(key, span);
         match item {
             RenderItem::Camera(c) => {
                 if let Some(cam) = camera(c, diags) {
@@ -84,6 +82,26 @@ pub fn resolve_render(
         }
     }
     settings
+}
+
+/// Whether `key`, at `span`, is set for the first time among the settings
+/// `seen` so far; a second time is reported, and its value is not read.
+pub(super) fn first_time(
+    seen: &mut BTreeMap<&'static str, Span>,
+    key: &'static str,
+    span: Span,
+    diags: &mut Diagnostics,
+) -> bool {
+    match seen.get(key) {
+        Some(first) => {
+            diags.push(set_twice(key, span, *first));
+            false
+        }
+        None => {
+            seen.insert(key, span);
+            true
+        }
+    }
 }
 
 /// `key` of a block of settings (`render`, `material`) given again at `span`.

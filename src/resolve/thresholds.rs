@@ -3,11 +3,10 @@
 //! generated and the thresholds of the geometry lints; each is set once,
 //! over all blocks.
 
-use super::render::set_twice;
+use super::render::first_time;
 use super::units;
 use crate::diagnostics::{codes, Diagnostic, Diagnostics};
 use crate::model::{ErrorSettings, LintThresholds};
-use crate::source::Span;
 use crate::syntax::ast::{self, CheckItem, ErrorsSetting, Quantity, Unit};
 use std::collections::BTreeMap;
 
@@ -74,24 +73,6 @@ pub fn resolve_lints(
         }
     }
     out
-}
-
-fn first_time(
-    seen: &mut BTreeMap<&'static str, Span>,
-    key: &'static str,
-    span: Span,
-    diags: &mut Diagnostics,
-) -> bool {
-    match seen.get(key) {
-        Some(first) => {
-            diags.push(set_twice(key, span, *first));
-            false
-        }
-        None => {
-            seen.insert(key, span);
-            true
-        }
-    }
 }
 
 /// `surface 0.5mm`, `surface 2%` or `surface 0.5mm or 1%`: what is not
